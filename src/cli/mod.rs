@@ -1,0 +1,60 @@
+//! The command-line interface: one subcommand per file, each a thin wrapper over library calls.
+//!
+//! Every subcommand reports bad input as one line on stderr (naming the argument and what is
+//! allowed) and a non-zero exit; see `docs/cli.md`.
+
+use clap::{Parser, Subcommand};
+
+/// Parsed command line.
+#[derive(Debug, Parser)]
+#[command(name = "gimbal-bench", version, about = "Tuning bench for fractional-order servo loops of a stabilized gimbal")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands. Each variant's arguments live in the module of the same name.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+}
+
+/// Runs a parsed subcommand.
+pub fn run(command: Command) -> anyhow::Result<()> {
+    match command {}
+}
+
+/// Parses the process arguments; on a usage error prints one line and exits with status 2.
+pub fn parse_or_exit() -> Cli {
+    match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => exit_on_clap_error(e),
+    }
+}
+
+/// Prints help/version in full, and any other clap error as its first line only.
+pub fn exit_on_clap_error(e: clap::Error) -> ! {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            std::process::exit(if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand { 2 } else { 0 });
+        }
+        _ => {
+            let text = e.render().to_string();
+            let line = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: invalid arguments");
+            eprintln!("{line}");
+            std::process::exit(2);
+        }
+    }
+}
+
+/// Prints an error as one line (the error and its causes joined by ": ") and exits with status 1.
+pub fn exit_on_error(e: anyhow::Error) -> ! {
+    let mut line = format!("error: {e}");
+    for cause in e.chain().skip(1) {
+        line.push_str(": ");
+        line.push_str(&cause.to_string());
+    }
+    eprintln!("{line}");
+    std::process::exit(1);
+}

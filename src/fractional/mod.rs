@@ -1,0 +1,2 @@
+//! Fractional calculus: special functions (Gamma, Beta, Mittag-Leffler), numerical
+//! differintegrals of sampled signals, and the approximations of s^α realized as zpk / SOS.

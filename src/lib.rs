@@ -1,0 +1,24 @@
+//! gimbal-bench: a tuning bench for the fractional-order PI^λD^μ servo loops of a two-axis
+//! stabilized gimbal.
+//!
+//! The crate is a library first: the CLI, the tests and the GUI (feature `gui`) are all thin
+//! clients of the modules below. See `docs/ARCHITECTURE.md` for what each part does and how data
+//! and commands flow between them.
+//!
+//! Sign convention, everywhere: λ and μ are the exponents of s (λ = -0.9 is s^-0.9, a fractional
+//! integral of order 0.9). See `docs/conventions.md`.
+
+pub mod analysis;
+pub mod cli;
+pub mod control;
+pub mod error;
+pub mod fractional;
+pub mod lti;
+pub mod plant;
+pub mod session;
+pub mod sim;
+pub mod link;
+#[cfg(feature = "gui")]
+pub mod gui;
+
+pub use error::{Error, Result};

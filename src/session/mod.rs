@@ -1,0 +1,2 @@
+//! Sessions: crash-safe recording of everything received, reading and recovery, replay and
+//! export.

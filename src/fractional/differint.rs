@@ -1,0 +1,1 @@
+//! Numerical Grünwald–Letnikov, Riemann–Liouville and Caputo differintegrals of sampled signals.

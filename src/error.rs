@@ -31,14 +31,26 @@ pub struct ParamError {
 }
 
 impl ParamError {
-    pub fn new(name: impl Into<String>, value: impl fmt::Display, allowed: impl Into<String>) -> Self {
-        Self { name: name.into(), value: value.to_string(), allowed: allowed.into() }
+    pub fn new(
+        name: impl Into<String>,
+        value: impl fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
     }
 }
 
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "invalid {} = {}: allowed {}", self.name, self.value, self.allowed)
+        write!(
+            f,
+            "invalid {} = {}: allowed {}",
+            self.name, self.value, self.allowed
+        )
     }
 }
 
@@ -46,13 +58,20 @@ impl std::error::Error for ParamError {}
 
 impl Error {
     /// Shorthand for a rejected parameter.
-    pub fn param(name: impl Into<String>, value: impl fmt::Display, allowed: impl Into<String>) -> Self {
+    pub fn param(
+        name: impl Into<String>,
+        value: impl fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Self {
         Error::Param(ParamError::new(name, value, allowed))
     }
 
     /// Shorthand for a numerical failure.
     pub fn numerical(context: impl Into<String>, reason: impl Into<String>) -> Self {
-        Error::Numerical { context: context.into(), reason: reason.into() }
+        Error::Numerical {
+            context: context.into(),
+            reason: reason.into(),
+        }
     }
 }
 
@@ -61,7 +80,11 @@ pub fn check_range(name: &str, value: f64, lo: f64, hi: f64) -> Result<f64> {
     if value.is_finite() && value >= lo && value <= hi {
         Ok(value)
     } else {
-        Err(Error::param(name, value, format!("a finite number in [{lo}, {hi}]")))
+        Err(Error::param(
+            name,
+            value,
+            format!("a finite number in [{lo}, {hi}]"),
+        ))
     }
 }
 
@@ -81,7 +104,10 @@ mod tests {
     #[test]
     fn param_error_names_value_and_range() {
         let e = check_range("alpha", 2.5, -2.0, 2.0).unwrap_err();
-        assert_eq!(e.to_string(), "invalid alpha = 2.5: allowed a finite number in [-2, 2]");
+        assert_eq!(
+            e.to_string(),
+            "invalid alpha = 2.5: allowed a finite number in [-2, 2]"
+        );
         assert!(check_range("alpha", f64::NAN, -2.0, 2.0).is_err());
         assert!(check_positive("ts", 0.0).is_err());
         assert_eq!(check_positive("ts", 1e-3).unwrap(), 1e-3);

@@ -13,12 +13,12 @@ pub mod cli;
 pub mod control;
 pub mod error;
 pub mod fractional;
+#[cfg(feature = "gui")]
+pub mod gui;
+pub mod link;
 pub mod lti;
 pub mod plant;
 pub mod session;
 pub mod sim;
-pub mod link;
-#[cfg(feature = "gui")]
-pub mod gui;
 
 pub use error::{Error, Result};

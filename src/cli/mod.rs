@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand};
 
 /// Parsed command line.
 #[derive(Debug, Parser)]
-#[command(name = "gimbal-bench", version, about = "Tuning bench for fractional-order servo loops of a stabilized gimbal")]
+#[command(
+    name = "gimbal-bench",
+    version,
+    about = "Tuning bench for fractional-order servo loops of a stabilized gimbal"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -15,8 +19,7 @@ pub struct Cli {
 
 /// The subcommands. Each variant's arguments live in the module of the same name.
 #[derive(Debug, Subcommand)]
-pub enum Command {
-}
+pub enum Command {}
 
 /// Runs a parsed subcommand.
 pub fn run(command: Command) -> anyhow::Result<()> {
@@ -35,13 +38,24 @@ pub fn parse_or_exit() -> Cli {
 pub fn exit_on_clap_error(e: clap::Error) -> ! {
     use clap::error::ErrorKind;
     match e.kind() {
-        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+        ErrorKind::DisplayHelp
+        | ErrorKind::DisplayVersion
+        | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
             let _ = e.print();
-            std::process::exit(if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand { 2 } else { 0 });
+            std::process::exit(
+                if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                    2
+                } else {
+                    0
+                },
+            );
         }
         _ => {
             let text = e.render().to_string();
-            let line = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: invalid arguments");
+            let line = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("error: invalid arguments");
             eprintln!("{line}");
             std::process::exit(2);
         }

@@ -1,2 +1,32 @@
 //! Sessions: crash-safe recording of everything received, reading and recovery, replay and
 //! export.
+//!
+//! A session is a folder `sessions/<name>/`:
+//! - `session.json` — the manifest: when, which tool version, the device's hello, the signal
+//!   catalogue and all parameters at start, user notes; at a clean close also the command log
+//!   and a summary.
+//! - `telemetry.bin` — every byte received from the device, exactly as received, in
+//!   append-only checksummed chunks (see [`format`]). Replay feeds these bytes through the same
+//!   decoder as a live link.
+//! - `index.bin` — (host time, byte offset) of every synced chunk, for fast seeking; rebuilt
+//!   from `telemetry.bin` when missing or damaged.
+//! - `commands.jsonl` — every command sent with its host time and its ACK/NACK, one JSON object
+//!   per line, appended as it happens (the crash-safe source of the manifest's command log).
+//!
+//! Data is flushed and synced to disk at least every 100 ms, so a killed recorder loses at
+//! most the last 100 ms.
+
+pub mod format;
+pub mod manifest;
+pub mod reader;
+pub mod writer;
+
+pub use manifest::{CommandLogEntry, Manifest};
+pub use reader::{Recovery, SessionReader};
+pub use writer::SessionWriter;
+
+/// File names inside a session folder.
+pub const MANIFEST_FILE: &str = "session.json";
+pub const TELEMETRY_FILE: &str = "telemetry.bin";
+pub const INDEX_FILE: &str = "index.bin";
+pub const COMMANDS_FILE: &str = "commands.jsonl";

@@ -24,6 +24,9 @@ pub const SERVO_SAMPLE_PERIOD_S: f64 = 1e-3;
 /// Largest number of frequency steps a plan may have (guards against a tiny `step_hz`).
 pub const MAX_SWEEP_STEPS: usize = 100_000;
 
+/// Largest number of samples a sweep may have (2^40: about 35 years at 1 kHz; guards overflow).
+pub const MAX_SWEEP_SAMPLES: u64 = 1 << 40;
+
 /// Tolerance (in steps or in samples) that keeps exact grid values from being lost to rounding.
 const GRID_TOL: f64 = 1e-9;
 
@@ -162,7 +165,16 @@ impl SweepPlan {
                 n_samples: n,
                 settle_samples: settle,
             });
-            start += n;
+            start = start
+                .checked_add(n)
+                .filter(|&e| e <= MAX_SWEEP_SAMPLES)
+                .ok_or_else(|| {
+                    Error::param(
+                        "sweep length",
+                        format!("over {MAX_SWEEP_SAMPLES} samples"),
+                        "at most that many (lower cycles or raise start_hz)",
+                    )
+                })?;
         }
         Ok(SweepSchedule {
             plan: self.clone(),
@@ -182,6 +194,7 @@ impl SweepPlan {
 }
 
 /// Samples covering at least `cycles` periods of `f_hz` at `ts` (tolerant of rounding).
+/// Saturates at `u64::MAX` for absurd inputs, which the schedule's length check then rejects.
 fn samples_for(cycles: u32, f_hz: f64, ts: f64) -> u64 {
     (cycles as f64 / (f_hz * ts) - GRID_TOL).ceil().max(0.0) as u64
 }

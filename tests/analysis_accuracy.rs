@@ -24,7 +24,10 @@ fn yaw_disturbance_sine_rate() {
     assert!((acc.sigma_mrad / want - 1.0).abs() < 1e-4, "{acc:?}");
     // Peak of the angle is A/ω, to ~0.1 %: on N discrete samples Σ k cos(ωk ts) = −N/2 ≠ 0, so the
     // detrend removes a small line (slope −6A/N² per sample) whose integral bends the angle.
-    assert!((acc.peak_mrad / (1000.0 * a / w) - 1.0).abs() < 2e-3, "{acc:?}");
+    assert!(
+        (acc.peak_mrad / (1000.0 * a / w) - 1.0).abs() < 2e-3,
+        "{acc:?}"
+    );
     assert!((acc.removed_trend.slope * ts + 6.0 * a / (n * n) as f64).abs() < 1e-12);
 
     // Gyro bias and linear drift are removed by the detrend: same figure, trend reported.
@@ -53,7 +56,10 @@ fn tracking_statistics() {
     let sigma = 3.0 / SQRT_2 * (n as f64 / (n as f64 - 1.0)).sqrt();
     assert!((acc.sigma_mrad - sigma).abs() < 1e-9, "{acc:?}");
     assert!((acc.mean_mrad - 1.0).abs() < 1e-9, "{acc:?}");
-    assert!((acc.rms_mrad - (1.0f64 + 4.5).sqrt()).abs() < 1e-9, "{acc:?}");
+    assert!(
+        (acc.rms_mrad - (1.0f64 + 4.5).sqrt()).abs() < 1e-9,
+        "{acc:?}"
+    );
     assert!(tracking_accuracy(&[1.0]).is_err());
     assert!(stabilization_accuracy(0.0, &[1.0, 2.0, 3.0]).is_err());
 }

@@ -108,7 +108,11 @@ fn errors(points: &[FrfPoint], sys: &Discrete) -> (f64, f64) {
 fn delay_and_gain_recovered_over_the_traverse_sweep() {
     let plan = SweepPlan::traverse();
     let s = plan.schedule(TS).unwrap();
-    let sys = Discrete { delay: 6, b: vec![0.37], a: vec![1.0] };
+    let sys = Discrete {
+        delay: 6,
+        b: vec![0.37],
+        a: vec![1.0],
+    };
     let u = sweep_input(&s);
     let y = sys.simulate(&u);
     let frf = estimate_frf(&s, &u, &y).unwrap();
@@ -119,7 +123,12 @@ fn delay_and_gain_recovered_over_the_traverse_sweep() {
     // Unwrapped phase is the straight line -360 f d ts (no 360° jumps).
     for p in &frf {
         let expected = -360.0 * p.f_hz * 6.0 * TS;
-        assert!((p.phase_deg - expected).abs() < 1e-6, "{} Hz: {}", p.f_hz, p.phase_deg);
+        assert!(
+            (p.phase_deg - expected).abs() < 1e-6,
+            "{} Hz: {}",
+            p.f_hz,
+            p.phase_deg
+        );
         assert!(p.coherence > 1.0 - 1e-9);
     }
 }
@@ -157,7 +166,11 @@ fn coherence_falls_with_noise_as_predicted() {
         settle_cycles: 5,
     };
     let s = plan.schedule(TS).unwrap();
-    let sys = Discrete { delay: 3, b: vec![2.0], a: vec![1.0] };
+    let sys = Discrete {
+        delay: 3,
+        b: vec![2.0],
+        a: vec![1.0],
+    };
     let u = sweep_input(&s);
     let clean = sys.simulate(&u);
     // Noise power equal to the sine's power (A²/2 = 2): expected coherence 1/2.
@@ -209,9 +222,15 @@ fn truncated_record_gives_the_completed_steps() {
 fn sine_response_of_a_first_order_lag() {
     // y[k] = a y[k-1] + (1-a) u[k]: H = (1-a) / (1 - a z^-1).
     let a = 0.9;
-    let sys = Discrete { delay: 0, b: vec![1.0 - a], a: vec![1.0, -a] };
+    let sys = Discrete {
+        delay: 0,
+        b: vec![1.0 - a],
+        a: vec![1.0, -a],
+    };
     let f = 13.0;
-    let u: Vec<f64> = (0..3000).map(|k| (TAU * f * k as f64 * TS + 0.3).sin()).collect();
+    let u: Vec<f64> = (0..3000)
+        .map(|k| (TAU * f * k as f64 * TS + 0.3).sin())
+        .collect();
     let y = sys.simulate(&u);
     // Skip the transient: 0.9^1000 is negligible.
     let p = sine_response(f, TS, &u[1000..], &y[1000..]).unwrap();

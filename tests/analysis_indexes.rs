@@ -58,11 +58,17 @@ fn itse_from_the_first_crossing_of_a_damped_cosine() {
     // The trapezoid's error is −h²/12 · f'(0) (Euler–Maclaurin, f' vanishing at the end): check
     // the integrals to that prediction. For ITSE f'(0) = 1; for ISE f = e^{-2t}cos²t, f'(0) = −2.
     let trap = |f_prime_0: f64| -ts * ts / 12.0 * f_prime_0;
-    assert!((p.itse - (from(0.0) + trap(1.0))).abs() < 1e-10, "{}", p.itse);
+    assert!(
+        (p.itse - (from(0.0) + trap(1.0))).abs() < 1e-10,
+        "{}",
+        p.itse
+    );
     // ISE: ∫_0^∞ e^{-2t}(1 + cos 2t)/2 dt = ½ (1/2 + Re 1/(2 - 2i)) = 3/8.
     assert!((p.ise - (0.375 + trap(-2.0))).abs() < 1e-10, "{}", p.ise);
     assert_eq!(
-        PerformanceIndex::ItseFirstCrossing.evaluate(&t, &e).unwrap(),
+        PerformanceIndex::ItseFirstCrossing
+            .evaluate(&t, &e)
+            .unwrap(),
         p.itse_first_crossing
     );
 }
@@ -70,7 +76,9 @@ fn itse_from_the_first_crossing_of_a_damped_cosine() {
 #[test]
 fn non_uniform_grid_agrees_with_uniform() {
     // A graded grid (fine at the start where e changes fastest) with non-uniform steps.
-    let t: Vec<f64> = (0..=2000).map(|k| 2.0 * (k as f64 / 2000.0).powi(2)).collect();
+    let t: Vec<f64> = (0..=2000)
+        .map(|k| 2.0 * (k as f64 / 2000.0).powi(2))
+        .collect();
     let e: Vec<f64> = t.iter().map(|&x| (-3.0 * x).exp()).collect();
     let p = performance_indexes(&t, &e).unwrap();
     // ∫_0^2 e^{-3t} dt = (1 - e^{-6}) / 3; ∫_0^2 t e^{-6t} dt = (1 - 13 e^{-12}) / 36.

@@ -7,9 +7,7 @@ use gimbal_bench::analysis::frf::{estimate_frf, fit_sine, sine_response, unwrap_
 use gimbal_bench::analysis::indexes::{
     PerformanceIndex, performance_indexes, performance_indexes_uniform,
 };
-use gimbal_bench::analysis::signal::{
-    cumulative_trapezoid, derivative, detrend_linear, std_dev,
-};
+use gimbal_bench::analysis::signal::{cumulative_trapezoid, derivative, detrend_linear, std_dev};
 use gimbal_bench::analysis::step::{StepOptions, step_metrics, step_metrics_with};
 use gimbal_bench::analysis::sweep::SweepPlan;
 use proptest::prelude::*;

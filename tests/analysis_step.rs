@@ -94,22 +94,38 @@ fn first_order_with_dead_time_and_offset_start() {
     let (tau, td, t_step) = (0.05, 0.0064, 0.5);
     let g = |t: f64| {
         let s = t - t_step - td;
-        if s <= 0.0 { 3.0 } else { 3.0 + 2.0 * (1.0 - (-s / tau).exp()) }
+        if s <= 0.0 {
+            3.0
+        } else {
+            3.0 + 2.0 * (1.0 - (-s / tau).exp())
+        }
     };
     let (t, y) = sampled(g, 1e-4, 2.0);
     let m = step_metrics(&t, &y, 5.0, t_step).unwrap();
     assert!((m.initial_value - 3.0).abs() < 1e-12);
     let close = |a: f64, b: f64| (a - b).abs() < 2e-6;
     assert!(close(m.rise_time_s.unwrap(), tau * 9f64.ln()), "{m:?}");
-    assert!(close(m.delay_time_s.unwrap(), td + tau * 2f64.ln()), "{m:?}");
-    assert!(close(m.dead_time_s.unwrap(), td + tau * (1.0f64 / 0.98).ln()), "{m:?}");
-    assert!(close(m.settling_time_s.unwrap(), td + tau * 50f64.ln()), "{m:?}");
+    assert!(
+        close(m.delay_time_s.unwrap(), td + tau * 2f64.ln()),
+        "{m:?}"
+    );
+    assert!(
+        close(m.dead_time_s.unwrap(), td + tau * (1.0f64 / 0.98).ln()),
+        "{m:?}"
+    );
+    assert!(
+        close(m.settling_time_s.unwrap(), td + tau * 50f64.ln()),
+        "{m:?}"
+    );
     assert_eq!(m.overshoot_pct, 0.0);
     // Negative step: same times.
     let yn: Vec<f64> = y.iter().map(|v| -v).collect();
     let mn = step_metrics(&t, &yn, -5.0, t_step).unwrap();
     assert!(close(mn.rise_time_s.unwrap(), tau * 9f64.ln()));
-    assert!(close(mn.settling_time_s.unwrap(), m.settling_time_s.unwrap()));
+    assert!(close(
+        mn.settling_time_s.unwrap(),
+        m.settling_time_s.unwrap()
+    ));
 }
 
 #[test]
@@ -123,7 +139,10 @@ fn steady_state_error_of_a_response_short_of_the_command() {
     // The tail's mean sits a hair below its last samples: no overshoot to speak of.
     assert!(m.overshoot_final_pct.unwrap() < 1e-9, "{m:?}");
     // Settling band is ±2 % of the step around the final value 0.8: 0.1 ln(0.8 / 0.02).
-    assert!((m.settling_time_s.unwrap() - 0.1 * 40f64.ln()).abs() < 1e-5, "{m:?}");
+    assert!(
+        (m.settling_time_s.unwrap() - 0.1 * 40f64.ln()).abs() < 1e-5,
+        "{m:?}"
+    );
 }
 
 #[test]
@@ -136,8 +155,14 @@ fn mild_noise_barely_moves_the_metrics() {
     let m0 = step_metrics(&t, &clean, 1.0, 0.0).unwrap();
     let m = step_metrics(&t, &y, 1.0, 0.0).unwrap();
     assert!((m.overshoot_pct - m0.overshoot_pct).abs() < 1.0, "{m:?}");
-    assert!((m.rise_time_s.unwrap() - m0.rise_time_s.unwrap()).abs() < 2e-3, "{m:?}");
-    assert!((m.settling_time_s.unwrap() - m0.settling_time_s.unwrap()).abs() < 0.06, "{m:?}");
+    assert!(
+        (m.rise_time_s.unwrap() - m0.rise_time_s.unwrap()).abs() < 2e-3,
+        "{m:?}"
+    );
+    assert!(
+        (m.settling_time_s.unwrap() - m0.settling_time_s.unwrap()).abs() < 0.06,
+        "{m:?}"
+    );
     assert!(m.steady_state_error.unwrap().abs() < 2e-3);
 }
 
@@ -149,10 +174,16 @@ fn noise_above_the_band_means_not_settled() {
     let noise = Normal::new(0.0, 0.05).unwrap();
     let y: Vec<f64> = clean.iter().map(|v| v + noise.sample(&mut rng)).collect();
     let m = step_metrics(&t, &y, 1.0, 0.0).unwrap();
-    assert!(m.settling_time_s.is_none() && m.steady_state_value.is_none(), "{m:?}");
+    assert!(
+        m.settling_time_s.is_none() && m.steady_state_value.is_none(),
+        "{m:?}"
+    );
     assert!(m.overshoot_pct.is_finite() && m.peak_time_s.is_finite());
     // A wider band accepts it.
-    let wide = StepOptions { settling_band: 0.25, ..Default::default() };
+    let wide = StepOptions {
+        settling_band: 0.25,
+        ..Default::default()
+    };
     let mw = step_metrics_with(&t, &y, 1.0, 0.0, &wide).unwrap();
     assert!(mw.settling_time_s.is_some(), "{mw:?}");
 }

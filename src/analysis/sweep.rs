@@ -15,6 +15,21 @@
 //! The thesis does not state a settling allowance; `settle_cycles = 5` (of the 25 cycles) is
 //! gimbal-bench's default, enough for the closed torque loop (200–300 Hz bandwidth) and the
 //! bi-quad resonances to settle at the frequencies swept.
+//!
+//! # Example: driving a 1 kHz simulation and reading the FRF back
+//! ```
+//! use gimbal_bench::analysis::{SweepPlan, estimate_frf};
+//! let schedule = SweepPlan::elevation().schedule(1e-3)?;
+//! // The generator yields one torque sample per 1 ms tick, O(1) each.
+//! let torque: Vec<f64> = schedule.generator().map(|s| s.value).collect();
+//! // Stand-in plant: the rate is the torque delayed by 4 samples, halved.
+//! let rate: Vec<f64> = (0..torque.len()).map(|k| if k >= 4 { 0.5 * torque[k - 4] } else { 0.0 }).collect();
+//! let frf = estimate_frf(&schedule, &torque, &rate)?;
+//! assert_eq!(frf.len(), 761); // 10–200 Hz in 0.25 Hz steps
+//! assert!((frf[0].mag_db - 20.0 * 0.5f64.log10()).abs() < 1e-9);
+//! assert!((frf[0].phase_deg + 360.0 * 10.0 * 4e-3).abs() < 1e-6); // −14.4° at 10 Hz
+//! # Ok::<(), gimbal_bench::Error>(())
+//! ```
 
 use crate::error::{Error, Result, check_positive};
 

@@ -32,6 +32,7 @@
 //! ```
 
 use crate::error::{Error, Result, check_positive};
+use std::borrow::Cow;
 
 /// Sample period of the servo unit's loops and of the test channel (1 kHz), in seconds.
 pub const SERVO_SAMPLE_PERIOD_S: f64 = 1e-3;
@@ -300,7 +301,16 @@ impl SweepSchedule {
     /// A generator yielding every sample of the sweep in order with O(1) work per sample.
     pub fn generator(&self) -> SweepGenerator<'_> {
         SweepGenerator {
-            schedule: self,
+            schedule: Cow::Borrowed(self),
+            step: 0,
+            j: 0,
+        }
+    }
+
+    /// The same generator owning its schedule, for a simulator that keeps it across ticks.
+    pub fn into_generator(self) -> SweepGenerator<'static> {
+        SweepGenerator {
+            schedule: Cow::Owned(self),
             step: 0,
             j: 0,
         }
@@ -325,11 +335,28 @@ pub struct SweepSample {
 }
 
 /// Iterator over the samples of a [`SweepSchedule`], one per call, O(1) each; ends with the sweep.
+/// Borrows its schedule ([`SweepSchedule::generator`]) or owns it
+/// ([`SweepSchedule::into_generator`]).
 #[derive(Debug, Clone)]
 pub struct SweepGenerator<'a> {
-    schedule: &'a SweepSchedule,
+    schedule: Cow<'a, SweepSchedule>,
     step: usize,
     j: u64,
+}
+
+impl SweepGenerator<'_> {
+    /// The schedule being followed.
+    pub fn schedule(&self) -> &SweepSchedule {
+        &self.schedule
+    }
+
+    /// Index (in the whole sweep) of the sample the next call will return.
+    pub fn position(&self) -> u64 {
+        self.schedule
+            .steps
+            .get(self.step)
+            .map_or(self.schedule.total_samples, |s| s.start_sample + self.j)
+    }
 }
 
 impl Iterator for SweepGenerator<'_> {
@@ -415,6 +442,12 @@ mod tests {
         }
         assert_eq!(n, s.total_samples());
         assert!(s.value_at_sample(n).is_none());
+        // The owning generator yields the same samples and tracks its position.
+        let mut owned = s.clone().into_generator();
+        let first: Vec<_> = owned.by_ref().take(100).collect();
+        assert_eq!(owned.position(), 100);
+        assert_eq!(first, s.generator().take(100).collect::<Vec<_>>());
+        assert_eq!(owned.count() as u64, n - 100);
         assert!(s.value_at(-1.0).is_none() && s.value_at(f64::NAN).is_none());
         // Each step starts at zero phase, then follows the sine of its own frequency.
         for st in s.steps() {

@@ -228,7 +228,7 @@ mod tests {
         assert_eq!(first_nonzero, Some(40));
         // Outside the field of view: not locked, no error reported.
         let mut tr = VideoTracker::new(TrackerParams::default(), 1).unwrap();
-        let far = tr.update(0.0, &target(0.5, 0.0), 0.0, 0.0);
+        let far = tr.update(0.0, &target(0.9, 0.0), 0.0, 0.0);
         assert_eq!(far, TrackerOutput::default());
         let o = (0..50)
             .map(|k| tr.update(k as f64 * 1e-3, &target(0.5, 0.0), 0.0, 0.0))

@@ -1,2 +1,28 @@
 //! The link: the wire protocol, its codec, the transports (serial, pseudo-terminal,
 //! in-process) and the client API through which every host-side part talks to a device.
+//!
+//! Layers, bottom up (the protocol itself is specified in `docs/protocol.md`):
+//! - [`cobs`], [`frame`]: COBS framing with a 0x00 delimiter, CRC-32, sequence numbers; the
+//!   streaming [`Decoder`] (fixed buffer, no allocation per frame).
+//! - [`signals`], [`params`]: the signal catalogue and the parameter table.
+//! - [`channel`]: test channel configuration and its line budget ([`frame_budget`]).
+//! - [`message`]: commands, ACK/NACK, telemetry, events and their payload layouts.
+
+pub mod channel;
+pub mod cobs;
+pub mod frame;
+pub mod message;
+pub mod params;
+pub mod signals;
+
+pub use channel::{Budget, ChannelConfig, DEFAULT_BAUD, MAX_SIGNALS, check_baud, frame_budget};
+pub use frame::{
+    DecodeError, Decoder, DecoderStats, Encoder, Frame, MAX_ENCODED, PROTOCOL_VERSION,
+};
+pub use message::{
+    AckValue, Capabilities, Command, DeviceKind, DeviceMsg, Disturbance, Event, Generator, Hello,
+    LinkFaults, Mode, Nack, NackCode, ParamList, ShortStr, StatusFlags, SweepLoop, SweepSpec,
+    TelemetryView, encode_command, encode_device, parse_command, parse_device,
+};
+pub use params::{AxisParam, PARAMS, ParamId, ParamInfo, ParamKind};
+pub use signals::{Axis, AxisSignal, GlobalSignal, SIGNALS, SignalId, SignalInfo, WireType};

@@ -7,6 +7,10 @@
 //! - [`signals`], [`params`]: the signal catalogue and the parameter table.
 //! - [`channel`]: test channel configuration and its line budget ([`frame_budget`]).
 //! - [`message`]: commands, ACK/NACK, telemetry, events and their payload layouts.
+//! - [`transport`], [`serial`], [`pty`]: byte pipes as crossbeam channels (in-process, serial
+//!   port, pseudo-terminal); [`faults`]: device-side link-fault injection.
+//! - [`server`]: the [`DeviceBackend`] trait and the [`DeviceServer`] (device side).
+//! - [`client`]: the [`Client`], the only way the host talks to a device.
 
 pub mod channel;
 pub mod cobs;
@@ -26,3 +30,16 @@ pub use message::{
 };
 pub use params::{AxisParam, PARAMS, ParamId, ParamInfo, ParamKind};
 pub use signals::{Axis, AxisSignal, GlobalSignal, SIGNALS, SignalId, SignalInfo, WireType};
+
+pub mod client;
+pub mod error;
+pub mod faults;
+pub mod pty;
+pub mod serial;
+pub mod server;
+pub mod transport;
+
+pub use client::{Client, ClientConfig, LayoutTracker, LinkHealth, Reply, TelemetrySample, Ticket};
+pub use error::LinkError;
+pub use server::{DeviceBackend, DeviceServer, Pacing, ServerConfig, ServerHandle, ServerStats};
+pub use transport::{Transport, in_process_pair};

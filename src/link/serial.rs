@@ -45,6 +45,9 @@ fn classify(path: &str, e: serialport::Error) -> LinkError {
     use serialport::ErrorKind as K;
     let text = e.to_string();
     match e.kind() {
+        // serialport reports both "gone" and "locked by another opener" (TIOCEXCL's EBUSY,
+        // flock's EWOULDBLOCK) as NoDevice; the path still existing tells them apart.
+        K::NoDevice if std::path::Path::new(path).exists() => LinkError::PortBusy(path.to_string()),
         K::NoDevice => LinkError::PortNotFound(path.to_string()),
         K::Io(std::io::ErrorKind::NotFound) => LinkError::PortNotFound(path.to_string()),
         K::Io(std::io::ErrorKind::WouldBlock) | K::Io(std::io::ErrorKind::ResourceBusy) => {

@@ -258,7 +258,7 @@ fn frames(n: usize, seed: u64) -> Vec<Vec<u8>> {
                 x ^= x << 13;
                 x ^= x >> 7;
                 x ^= x << 17;
-                *d = if x % 5 == 0 { 0 } else { x as u8 };
+                *d = if x.is_multiple_of(5) { 0 } else { x as u8 };
             }
             let t = TelemetryView {
                 config_id: 1,

@@ -25,6 +25,9 @@
 //! - [`DeviceBackend::watchdog_tripped`]: the host went silent for 250 ms: set every torque to
 //!   zero and every axis to `Mode::Off` at once.
 
+// `Nack` is a 162-byte Copy value on purpose: refusing a command never allocates.
+#![allow(clippy::result_large_err)]
+
 use super::channel::{ChannelConfig, DEFAULT_BAUD, frame_budget};
 use super::faults::FaultInjector;
 use super::frame::{Decoder, DecoderStats, Encoder, MAX_ENCODED};
@@ -490,7 +493,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
             self.backend.watchdog_tripped();
             self.send(&DeviceMsg::Event(Event::Watchdog { tripped: true }));
         }
-        if !self.channel.is_off() && self.stats.ticks % self.channel.divider as u64 == 0 {
+        if !self.channel.is_off() && self.stats.ticks.is_multiple_of(self.channel.divider as u64) {
             self.telemetry();
         }
     }

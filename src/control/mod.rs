@@ -1,2 +1,15 @@
 //! Control: the PI^λD^μ runtime as it runs in a servo loop (limits, anti-windup, bumpless
 //! parameter changes), limiters and the servo cascade's building blocks.
+
+pub mod cascade;
+pub mod fopid;
+pub mod limiters;
+pub mod params;
+
+pub use cascade::Cascade;
+pub use fopid::{Fopid, Terms, derivative_sos, integral_sos};
+pub use limiters::{PositionP, RateLimiter, Saturation, SpeedLimiter, wrap_angle};
+pub use params::{
+    AntiWindup, FopidParams, Form, Gains, OutputLimits, Structure, TermRealization,
+    parallel_to_tuning, tuning_to_parallel,
+};

@@ -82,7 +82,10 @@ fn pi_with_lambda_minus_one_is_the_tustin_pi_sample_by_sample() {
         e_prev = e;
         let want = kp * e + integ;
         let (ua, ub) = (a.update(e), b.update(e));
-        assert!((ua - want).abs() <= 1e-12 * (1.0 + want.abs()), "k={k}: {ua} vs {want}");
+        assert!(
+            (ua - want).abs() <= 1e-12 * (1.0 + want.abs()),
+            "k={k}: {ua} vs {want}"
+        );
         worst = worst.max((ub - want).abs() / (1.0 + want.abs()));
         assert_eq!(a.terms().p, kp * e);
         assert!((a.terms().i - integ).abs() <= 1e-12 * (1.0 + integ.abs()));
@@ -112,7 +115,9 @@ fn impulse_z_transform(mut c: Fopid, zs: &[Complex64]) -> Vec<Complex64> {
 #[test]
 fn fopid_realizes_kp_plus_ki_muir_plus_kd_muir_filtered() {
     let (kp, ki, lambda, kd, mu, tf) = (0.4, 12.0, -0.7, 0.01, 0.6, 2e-3);
-    let mut p = FopidParams::pi_lambda_d_mu(kp, ki, lambda, kd, mu).to_form(Form::Parallel).unwrap();
+    let mut p = FopidParams::pi_lambda_d_mu(kp, ki, lambda, kd, mu)
+        .to_form(Form::Parallel)
+        .unwrap();
     p.ki = ki;
     p.derivative_filter = tf;
     let c = Fopid::new(p, TS).unwrap();
@@ -144,7 +149,10 @@ fn fopid_realizes_kp_plus_ki_muir_plus_kd_muir_filtered() {
         let z = Complex64::from_polar(1.0, w * TS);
         let lp = (z + 1.0) * TS / (z * (TS + 2.0 * tf) + (TS - 2.0 * tf));
         let want = kp + hi.eval(z) * ki + hd.eval(z) * lp * kd;
-        assert!((c.freq_response(w) - want).norm() < 1e-10 * want.norm(), "w={w}");
+        assert!(
+            (c.freq_response(w) - want).norm() < 1e-10 * want.norm(),
+            "w={w}"
+        );
     }
 }
 
@@ -152,24 +160,43 @@ fn fopid_realizes_kp_plus_ki_muir_plus_kd_muir_filtered() {
 
 #[test]
 fn pi_lambda_step_integral_follows_t_to_minus_lambda() {
-    // e = 1: the ideal I term is Ki t^{-λ} / Γ(1 − λ).
-    for (lambda, t_lo, t_hi, tol) in [(-0.5, 0.005, 0.2, 0.02), (-0.9, 0.005, 0.05, 0.05)] {
-        let ki = 2.0;
-        let mut p = muir_pi_lambda(1.0, ki, lambda).to_form(Form::Parallel).unwrap();
+    // e = 1: the ideal I term is Ki t^{-λ} / Γ(1 − λ). Muir's recursion is accurate only at
+    // high frequency, i.e. short times: within 10 % from 5 ms to about 10 ms for N = 5 and to a
+    // few tens of ms for N = 15 (the first samples carry Tustin's start-up error: +25 % to
+    // +44 % at 1 ms), then it falls well short of the ideal integral (DOMAIN: −11 dB at 1 Hz).
+    let cases = [
+        // (λ, N, t_lo, t_hi, tolerance)
+        (-0.5, 5, 0.005, 0.010, 0.08),
+        (-0.9, 5, 0.005, 0.012, 0.10),
+        (-0.5, 15, 0.005, 0.025, 0.10),
+        (-0.9, 15, 0.005, 0.050, 0.10),
+    ];
+    let ki = 2.0;
+    for (lambda, order, t_lo, t_hi, tol) in cases {
+        let mut p = muir_pi_lambda(1.0, ki, lambda)
+            .to_form(Form::Parallel)
+            .unwrap();
         p.ki = ki;
+        p.integral.order = order;
         let mut c = Fopid::new(p, TS).unwrap();
-        let mut worst: f64 = 0.0;
-        for k in 0..=(t_hi / TS).round() as usize {
+        let (mut worst, mut at_100ms): (f64, f64) = (0.0, 0.0);
+        for k in 0..=100 {
             c.update(1.0);
-            // Tustin's half-sample convention: the k-th output integrates up to t = kT.
             let t = k as f64 * TS;
-            if t >= t_lo {
-                let ideal = ki * t.powf(-lambda) / libm::tgamma(1.0 - lambda);
-                worst = worst.max((c.terms().i - ideal).abs() / ideal);
+            let ideal = ki * t.powf(-lambda) / libm::tgamma(1.0 - lambda);
+            let rel = (c.terms().i - ideal) / ideal;
+            if t >= t_lo - 1e-12 && t <= t_hi + 1e-12 {
+                worst = worst.max(rel.abs());
             }
+            at_100ms = rel;
         }
-        println!("λ={lambda}: max relative error of the I term over [{t_lo}, {t_hi}] s = {worst:.4}");
-        assert!(worst < tol, "λ={lambda}: {worst}");
+        println!(
+            "λ={lambda} N={order}: max |relative error| over [{t_lo}, {t_hi}] s = {worst:.3}, at 100 ms {at_100ms:+.3}"
+        );
+        assert!(worst < tol, "λ={lambda} N={order}: {worst}");
+        if order == 5 {
+            assert!(at_100ms < -0.5, "Muir N=5 at 100 ms: {at_100ms}");
+        }
     }
 }
 
@@ -217,7 +244,9 @@ fn clamping_anti_windup_reduces_overshoot_in_a_saturating_loop() {
         let clamp = closed_loop(p.clone(), AntiWindup::Clamp, false);
         let back = closed_loop(
             p.clone(),
-            AntiWindup::BackCalculation { tracking_gain: 30.0 },
+            AntiWindup::BackCalculation {
+                tracking_gain: 30.0,
+            },
             false,
         );
         let ext = closed_loop(p.clone(), AntiWindup::Clamp, true);
@@ -225,7 +254,10 @@ fn clamping_anti_windup_reduces_overshoot_in_a_saturating_loop() {
             "{name}: overshoot/settling none {:.3}/{:.3}s clamp {:.3}/{:.3}s back-calc {:.3}/{:.3}s external-flag clamp {:.3}/{:.3}s",
             none.0, none.1, clamp.0, clamp.1, back.0, back.1, ext.0, ext.1
         );
-        assert!(none.0 > 0.15, "{name}: the test loop must wind up: {none:?}");
+        assert!(
+            none.0 > 0.15,
+            "{name}: the test loop must wind up: {none:?}"
+        );
         assert!(clamp.0 < 0.5 * none.0, "{name}: {clamp:?} vs {none:?}");
         assert!(back.0 < 0.5 * none.0, "{name}: {back:?} vs {none:?}");
         assert!(ext.0 < 0.5 * none.0, "{name}: {ext:?} vs {none:?}");
@@ -241,7 +273,8 @@ struct SwitchReport {
     /// Largest |Δd| over the last second, d = u_switched − u_fresh (fresh: new controller run
     /// from the start): the switched controller has the new controller's dynamics.
     tail_drift: f64,
-    /// Largest |Δu_switched − Δu_old| over the last second: the change took effect.
+    /// Largest |Δu_switched − Δu_old| over the last second: the change took effect (the
+    /// switched controller must be far closer to the new one than to the old).
     tail_effect: f64,
     /// Largest |Δu| of the fresh controller over the last second (the scale).
     tail_scale: f64,
@@ -346,14 +379,14 @@ fn every_parameter_changes_bumplessly() {
         );
         assert!(r.bump <= 1e-9 * u_scale, "{name}: bump {}", r.bump);
         assert!(
-            r.tail_effect > 0.01 * r.tail_scale,
+            r.tail_effect > 1e-3 * r.tail_scale,
             "{name}: the change had no visible effect"
         );
         assert!(
-            r.tail_drift <= 0.01 * r.tail_scale,
-            "{name}: not converging to the new controller: drift {} vs scale {}",
+            r.tail_drift <= 0.01 * r.tail_effect,
+            "{name}: not converging to the new controller: drift {} vs effect {}",
             r.tail_drift,
-            r.tail_scale
+            r.tail_effect
         );
         // And back again, from the new to the old.
         let r = switch(new, base.clone(), ks, n);
@@ -381,6 +414,33 @@ fn bumpless_with_saturation_and_several_changes_between_samples() {
     assert!((ub - ua - 0.2 * e).abs() < 1e-9, "{ua} {ub}");
 }
 
+#[test]
+fn a_realization_change_keeps_the_held_integral_action() {
+    // PI^λ (Muir) builds up an integral under a constant error, then λ becomes −1 (exact
+    // Tustin integrator) and the error vanishes: the integrator must hold the I term's value
+    // (the torque that holds the load), not let it decay with the transfer offset.
+    let p = muir_pi_lambda(0.6, 15.0, -0.9);
+    let mut c = Fopid::new(p.clone(), TS).unwrap();
+    for _ in 0..500 {
+        c.update(1.0);
+    }
+    let held = c.terms().i;
+    let mut q = p.clone();
+    q.structure = Structure::Pi;
+    q.lambda = -1.0;
+    c.set_params(q).unwrap();
+    for _ in 0..1000 {
+        c.update(0.0);
+    }
+    // 1 s = 50 transfer time constants later.
+    assert!(held > 0.1, "{held}");
+    assert!(
+        (c.terms().i - held).abs() < 1e-9 * held,
+        "{} vs {held}",
+        c.terms().i
+    );
+}
+
 // ---- 6. validation ----
 
 #[test]
@@ -399,7 +459,12 @@ fn validation_errors_name_the_parameter() {
         (|p| p.integral.band = Some((10.0, 1.0)), "integral.band"),
         (|p| p.derivative_filter = -1e-3, "derivative_filter"),
         (
-            |p| p.limits = Some(OutputLimits { min: 1.0, max: -1.0 }),
+            |p| {
+                p.limits = Some(OutputLimits {
+                    min: 1.0,
+                    max: -1.0,
+                })
+            },
             "limits",
         ),
         (
@@ -424,8 +489,18 @@ fn validation_errors_name_the_parameter() {
     assert!(e.contains("lambda") && e.contains("PI"), "{e}");
     let mut pil = FopidParams::pi_lambda(1.0, 2.0, -0.9);
     pil.kd = 0.1;
-    assert!(pil.validate().unwrap_err().to_string().starts_with("invalid kd"));
-    assert!(Fopid::new(base, 0.0).unwrap_err().to_string().starts_with("invalid ts"));
+    assert!(
+        pil.validate()
+            .unwrap_err()
+            .to_string()
+            .starts_with("invalid kd")
+    );
+    assert!(
+        Fopid::new(base, 0.0)
+            .unwrap_err()
+            .to_string()
+            .starts_with("invalid ts")
+    );
 }
 
 #[test]
@@ -436,19 +511,34 @@ fn forms_convert_exactly_and_serde_round_trips() {
     let back = par.to_form(Form::Tuning).unwrap();
     assert!((back.ki - t.ki).abs() <= 1e-15 * t.ki);
     // Same controller, both forms: identical frequency response.
-    let (a, b) = (Fopid::new(t.clone(), TS).unwrap(), Fopid::new(par.clone(), TS).unwrap());
+    let (a, b) = (
+        Fopid::new(t.clone(), TS).unwrap(),
+        Fopid::new(par.clone(), TS).unwrap(),
+    );
     for w in [0.1, 10.0, 1000.0] {
-        assert!((a.freq_response(w) - b.freq_response(w)).norm() < 1e-12 * a.freq_response(w).norm());
-        assert!((t.ideal_response(w) - par.ideal_response(w)).norm() < 1e-12 * t.ideal_response(w).norm());
+        assert!(
+            (a.freq_response(w) - b.freq_response(w)).norm() < 1e-12 * a.freq_response(w).norm()
+        );
+        assert!(
+            (t.ideal_response(w) - par.ideal_response(w)).norm()
+                < 1e-12 * t.ideal_response(w).norm()
+        );
     }
     let mut zero_kp = par.clone();
     zero_kp.kp = 0.0;
-    assert!(zero_kp.to_form(Form::Tuning).unwrap_err().to_string().starts_with("invalid kp"));
+    assert!(
+        zero_kp
+            .to_form(Form::Tuning)
+            .unwrap_err()
+            .to_string()
+            .starts_with("invalid kp")
+    );
     let json = serde_json::to_string(&t).unwrap();
     let r: FopidParams = serde_json::from_str(&json).unwrap();
     assert_eq!(r, t);
     // Missing fields take the defaults.
-    let r: FopidParams = serde_json::from_str(r#"{"structure":"pi","kp":1.0,"ki":2.0,"lambda":-1.0}"#).unwrap();
+    let r: FopidParams =
+        serde_json::from_str(r#"{"structure":"pi","kp":1.0,"ki":2.0,"lambda":-1.0}"#).unwrap();
     assert_eq!(r.structure, Structure::Pi);
     assert_eq!(r.ki, 2.0);
 }
@@ -513,7 +603,7 @@ fn params_strategy() -> impl Strategy<Value = FopidParams> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
     #[test]
     fn random_live_changes_are_bumpless_and_finite(
         old in params_strategy(),

@@ -471,7 +471,14 @@ impl Fopid {
         // Build both before changing either, so a failure leaves the controller intact.
         let (mut i, mut d) = (self.i.clone(), self.d.clone());
         i.change(g.ki, i_sos)?;
-        d.change(if new.structure.has_derivative() { g.kd } else { 0.0 }, d_sos)?;
+        d.change(
+            if new.structure.has_derivative() {
+                g.kd
+            } else {
+                0.0
+            },
+            d_sos,
+        )?;
         self.i = i;
         self.d = d;
         self.kp = g.kp;

@@ -316,7 +316,13 @@ impl FopidParams {
 
     /// Integer PID, tuning form `Kp [1 + Ki/s] + Kd s`.
     pub fn pid(kp: f64, ki: f64, kd: f64) -> Self {
-        Self::new(Structure::Pid, Form::Tuning, Gains { kp, ki, kd }, -1.0, 1.0)
+        Self::new(
+            Structure::Pid,
+            Form::Tuning,
+            Gains { kp, ki, kd },
+            -1.0,
+            1.0,
+        )
     }
 
     /// PI^λD^μ, tuning form `Kp [1 + Ki s^λ] + Kd s^μ`.

@@ -12,7 +12,7 @@
 use nalgebra::SMatrix;
 
 use super::discretize::{
-    ContinuousModel, MatU, MatX, NU, NX, U_BASE_RATE, U_COMMAND, U_EXT_TORQUE, U_PAYLOAD_RATE, VecU, VecX,
+    ContinuousModel, MatU, NU, NX, U_BASE_RATE, U_COMMAND, U_EXT_TORQUE, U_PAYLOAD_RATE, VecU, VecX,
     X_LOS_ANGLE, X_RATE, X_REL_ANGLE, X_TORQUE,
 };
 use super::disturbance::{BaseMotion, Sine, SineBank};
@@ -48,13 +48,15 @@ pub struct AxisPlant {
     config: PlantConfig,
     h: f64,
     eps: f64,
-    phi: MatX,
     gamma: MatU,
+    /// `[Φ Γ]` row-major, for the fused per-substep product (faster than two generic ones).
+    fused: [[f64; NX + NU]; NX],
     /// Command columns of the substep in which the delayed command switches (old, new).
     g_old: VecX,
     g_new: VecX,
-    split: bool,
-    delay_substeps: i64,
+    /// Per substep index within a tick: (tick offset of the old command, of the new command,
+    /// whether the delayed command switches inside this substep).
+    schedule: Vec<(i64, i64, bool)>,
     cy: Row,
     dy: RowU,
     ca: Row,
@@ -128,22 +130,48 @@ impl AxisPlant {
             (VecX::zeros(), VecX::zeros())
         };
         let delay_substeps = m as i64;
-        let ring_len = (delay_substeps as usize + 1) / config.substeps + 3;
+        let ring_len = ((delay_substeps as usize + 1) / config.substeps + 3).next_power_of_two();
+        // Substep n = tick·N + j sees q = n − m; q mod N and q div N − tick depend on j only,
+        // so the command indices are tick + a fixed offset (no division per substep).
+        let nsub = config.substeps as i64;
+        let schedule = (0..nsub)
+            .map(|j| {
+                let q = j - delay_substeps;
+                if split && q.rem_euclid(nsub) == 0 {
+                    let k = q.div_euclid(nsub);
+                    (k - 1, k, true)
+                } else if split {
+                    let k = (q - 1).div_euclid(nsub);
+                    (k, k, false)
+                } else {
+                    let k = q.div_euclid(nsub);
+                    (k, k, false)
+                }
+            })
+            .collect();
 
         let ca = ss.c * ss.a;
         let cb = ss.c * ss.b;
         let es = &model.end_stops;
+        let mut fused = [[0.0; NX + NU]; NX];
+        for (r, row) in fused.iter_mut().enumerate() {
+            for c in 0..NX {
+                row[c] = phi[(r, c)];
+            }
+            for c in 0..NU {
+                row[NX + c] = gamma[(r, c)];
+            }
+        }
         Ok(Self {
+            fused,
             model: model.clone(),
             config,
             h,
             eps: 1e-6 * h,
-            phi,
             gamma,
             g_old,
             g_new,
-            split,
-            delay_substeps,
+            schedule,
             cy: ss.c,
             dy: ss.d,
             ca,
@@ -238,7 +266,8 @@ impl AxisPlant {
 
     #[inline]
     fn command_at(&self, k: i64) -> f64 {
-        if k < 0 { 0.0 } else { self.cmd_ring[(k as usize) % self.cmd_ring.len()] }
+        // The ring length is a power of two: masking instead of a division.
+        if k < 0 { 0.0 } else { self.cmd_ring[(k as usize) & (self.cmd_ring.len() - 1)] }
     }
 
     /// Advances one firmware tick with the torque command (Nm) held over it. The command is
@@ -249,30 +278,32 @@ impl AxisPlant {
         self.saturated = cmd.abs() > lim;
         self.applied_cmd = cmd.clamp(-lim, lim);
         let len = self.cmd_ring.len();
-        self.cmd_ring[(self.tick as usize) % len] = self.applied_cmd;
-        let nsub = self.config.substeps as i64;
+        self.cmd_ring[(self.tick as usize) & (len - 1)] = self.applied_cmd;
+        let nsub = self.config.substeps;
+        let tick = self.tick as i64;
         for j in 0..nsub {
-            let n = self.tick as i64 * nsub + j;
-            let q = n - self.delay_substeps;
-            if self.split {
-                if q.rem_euclid(nsub) == 0 {
-                    let k = q.div_euclid(nsub);
-                    let (old, new) = (self.command_at(k - 1), self.command_at(k));
-                    self.substep(n as u64, old, new, true);
-                } else {
-                    let c = self.command_at((q - 1).div_euclid(nsub));
-                    self.substep(n as u64, c, c, false);
-                }
-            } else {
-                let c = self.command_at(q.div_euclid(nsub));
-                self.substep(n as u64, c, c, false);
-            }
+            let (ko, kn, split) = self.schedule[j];
+            let (old, new) = (self.command_at(tick + ko), self.command_at(tick + kn));
+            self.substep(self.tick * nsub as u64 + j as u64, old, new, split);
         }
         self.tick += 1;
         let t = self.time_s();
         if let Some(s) = self.gyro.latest_completed(t, self.eps) {
             self.gyro_read = Some(s);
         }
+    }
+
+    /// `Φ x + Γ u` for the current state.
+    #[inline]
+    fn propagate(&self, u: &VecU) -> VecX {
+        let mut z = [0.0; NX + NU];
+        z[..NX].copy_from_slice(self.x.as_slice());
+        z[NX..].copy_from_slice(u.as_slice());
+        let mut out = VecX::zeros();
+        for (o, row) in out.iter_mut().zip(self.fused.iter()) {
+            *o = row.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+        }
+        out
     }
 
     #[inline]
@@ -286,12 +317,12 @@ impl AxisPlant {
         let mut u = VecU::new(u_new, tau, wb, 0.0);
         let mut xn = if split {
             u[U_COMMAND] = 0.0;
-            let mut xn = self.phi * self.x + self.gamma * u;
+            let mut xn = self.propagate(&u);
             xn += self.g_old * u_old + self.g_new * u_new;
             u[U_COMMAND] = u_new;
             xn
         } else {
-            self.phi * self.x + self.gamma * u
+            self.propagate(&u)
         };
         if let Some(fr) = &mut self.friction {
             let g = self.gamma[(X_RATE, U_EXT_TORQUE)];

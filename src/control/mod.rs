@@ -5,6 +5,7 @@ pub mod cascade;
 pub mod fopid;
 pub mod limiters;
 pub mod params;
+pub mod spec;
 
 pub use cascade::Cascade;
 pub use fopid::{Fopid, Terms, derivative_sos, integral_sos};

@@ -178,11 +178,16 @@ mod tests {
                     }
                     lhs[(r, r)] += s;
                 }
-                let bcol = nalgebra::DVector::<Complex64>::from_fn(n, |r, _| Complex64::new(ss.b[(r, U_COMMAND)], 0.0));
+                let bcol = nalgebra::DVector::<Complex64>::from_fn(n, |r, _| {
+                    Complex64::new(ss.b[(r, U_COMMAND)], 0.0)
+                });
                 let x = lhs.lu().solve(&bcol).unwrap();
                 let y: Complex64 = (0..n).map(|i| x[i] * ss.c[i]).sum();
                 let expect = m.transfer(s) * (s * m.transport_delay_s()).exp();
-                assert!((y - expect).norm() < 1e-9 * expect.norm(), "{axis} {f} Hz: {y} vs {expect}");
+                assert!(
+                    (y - expect).norm() < 1e-9 * expect.norm(),
+                    "{axis} {f} Hz: {y} vs {expect}"
+                );
                 // The LOS-angle state is the integral of the payload rate.
                 assert!((x[X_LOS_ANGLE] * s - y).norm() < 1e-9 * y.norm());
             }

@@ -1,6 +1,20 @@
 //! The simulated servo unit: the 1 kHz firmware model (torque, speed and position loops,
 //! modes, generators, safety) over the plant model, with its clocks.
+//!
+//! - [`unit`]: the servo unit (both axes, tracker, watchdog, e-stop, disturbances)
+//! - [`axis`]: one axis's firmware loops over its plant
+//! - [`generator`]: step / ramp / sine demand generators and the frequency sweep
+//! - [`tracker`]: the video tracker model, [`trajectory`]: target LOS trajectories
+//! - [`clock`]: as-fast-as-possible and real-time pacing
+//! - [`scenario`]: headless experiments (step, sweep, disturbance, Stewart, track)
 
+pub mod axis;
 pub mod clock;
+pub mod generator;
+pub mod scenario;
 pub mod tracker;
 pub mod trajectory;
+pub mod unit;
+
+pub use axis::{AxisServo, AxisSignals, LoopSettings, Mode};
+pub use unit::{ServoUnit, UnitConfig, UnitEvent, UnitStatus};

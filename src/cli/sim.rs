@@ -1,0 +1,295 @@
+//! `gimbal-bench sim`: runs a headless scenario on the simulated servo unit, writes every
+//! signal to a CSV and prints the measured figures.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Context, Result, bail};
+use clap::Args as ClapArgs;
+
+use crate::analysis::sweep::SweepPlan;
+use crate::control::FopidParams;
+use crate::control::spec::parse_controller;
+use crate::error::Error;
+use crate::plant::{Axis, AxisModel, BaseMotion, Sine};
+use crate::sim::generator::SweepLoop;
+use crate::sim::scenario::{self, Scenario, ScenarioConfig};
+use crate::sim::trajectory::LosTrajectory;
+use crate::sim::unit::UnitConfig;
+
+/// Arguments of `sim`.
+#[derive(Debug, ClapArgs)]
+#[command(allow_negative_numbers = true)]
+pub struct Args {
+    /// Axis under test: traverse or elevation.
+    #[arg(long)]
+    pub axis: String,
+    /// Axis model file (JSON, docs/model-schema.md); default the shipped model of the axis.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// step, sweep, disturbance, stewart or track.
+    #[arg(long)]
+    pub scenario: String,
+    /// Speed-step size for --scenario step, deg/s (default 10).
+    #[arg(long, value_name = "AMPLITUDE")]
+    pub step: Option<f64>,
+    /// Sweep settings for --scenario sweep: start=HZ,end=HZ,step=HZ,cycles=N,amplitude=NM[,settle=N][,loop=speed|torque].
+    #[arg(long)]
+    pub sweep: Option<String>,
+    /// Torque disturbance for --scenario disturbance: freq=HZ,amplitude=NM (default 10 Hz, 1 Nm).
+    #[arg(long)]
+    pub disturbance: Option<String>,
+    /// Base-motion preset of table 7.6 for --scenario stewart (and track): all, yaw, pitch or roll.
+    #[arg(long, num_args = 0..=1, default_missing_value = "all")]
+    pub stewart: Option<String>,
+    /// LOS trajectory file for --scenario track (default the shipped aircraft pass).
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    pub track: Option<String>,
+    /// Speed controller SPEC, e.g. fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5 (docs/cli/sim.md).
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// Simulated duration, s (default per scenario).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Noise seed (same seed and inputs: bit-identical output).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Gyroscope sampling period, s (e.g. 0.000999).
+    #[arg(long)]
+    pub gyro_period: Option<f64>,
+    /// CSV file to write (refused if it exists, unless --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Overwrite an existing --out file.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the measured figures as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `key=value,key=value` into pairs, naming the option on error.
+fn pairs<'a>(option: &str, text: &'a str, keys: &[&str]) -> Result<Vec<(&'a str, &'a str)>> {
+    let mut out = Vec::new();
+    for p in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let Some((k, v)) = p.split_once('=') else {
+            bail!(
+                "invalid --{option} item '{p}': allowed KEY=VALUE with keys {}",
+                keys.join(", ")
+            );
+        };
+        if !keys.contains(&k.trim()) {
+            bail!(
+                "invalid --{option} key '{}': allowed {}",
+                k.trim(),
+                keys.join(", ")
+            );
+        }
+        out.push((k.trim(), v.trim()));
+    }
+    Ok(out)
+}
+
+fn number(option: &str, key: &str, v: &str) -> Result<f64> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| anyhow::anyhow!("invalid --{option} {key}={v}: allowed a finite number"))
+}
+
+fn base_motion(preset: &str) -> Result<BaseMotion> {
+    let all = BaseMotion::table_7_6();
+    let still = BaseMotion::still();
+    Ok(match preset {
+        "all" | "table-7.6" => all,
+        "yaw" => BaseMotion {
+            yaw: all.yaw,
+            ..still
+        },
+        "pitch" => BaseMotion {
+            pitch: all.pitch,
+            ..still
+        },
+        "roll" => BaseMotion {
+            roll: all.roll,
+            ..still
+        },
+        other => bail!("invalid --stewart '{other}': allowed all, yaw, pitch or roll (table 7.6)"),
+    })
+}
+
+/// Runs `sim`.
+pub fn run(args: Args) -> Result<()> {
+    let axis: Axis = args.axis.parse().map_err(|e: Error| anyhow::anyhow!(e))?;
+    if args.out.exists() && !args.force {
+        bail!(
+            "output file {} exists already: choose another --out or pass --force (nothing was overwritten)",
+            args.out.display()
+        );
+    }
+    let mut model = match &args.model {
+        Some(path) => AxisModel::load(path)
+            .map_err(|e| anyhow::anyhow!("model file {}: {e}", path.display()))?,
+        None => AxisModel::default_for(axis),
+    };
+    if model.axis != axis {
+        bail!(
+            "model file is for the {} axis but --axis is {axis}",
+            model.axis
+        );
+    }
+    if let Some(p) = args.gyro_period {
+        if !(p.is_finite() && (0.5e-3..=2e-3).contains(&p)) {
+            bail!("invalid --gyro-period {p}: allowed a period in [0.0005, 0.002] s");
+        }
+        model.gyro.period_s = p;
+        model.validate()?;
+    }
+    let defaults = UnitConfig::thesis_defaults(args.seed)?;
+    let controller: FopidParams = match &args.controller {
+        Some(spec) => parse_controller(spec)?,
+        None => match axis {
+            Axis::Traverse => defaults.traverse_controller,
+            Axis::Elevation => defaults.elevation_controller,
+        },
+    };
+    let deg = std::f64::consts::PI / 180.0;
+    let scenario =
+        match args.scenario.as_str() {
+            "step" => {
+                let a = args.step.unwrap_or(10.0);
+                if !(a.is_finite() && a != 0.0) {
+                    bail!("invalid --step {a}: allowed a non-zero speed step in deg/s");
+                }
+                Scenario::Step {
+                    amplitude: a * deg,
+                    at_s: 0.1,
+                }
+            }
+            "sweep" => {
+                let mut plan = SweepPlan::for_axis(axis.name())?;
+                let mut sweep_loop = SweepLoop::OpenTorque;
+                if let Some(text) = &args.sweep {
+                    for (k, v) in pairs(
+                        "sweep",
+                        text,
+                        &[
+                            "start",
+                            "end",
+                            "step",
+                            "cycles",
+                            "amplitude",
+                            "settle",
+                            "loop",
+                        ],
+                    )? {
+                        match k {
+                            "start" => plan.start_hz = number("sweep", k, v)?,
+                            "end" => plan.end_hz = number("sweep", k, v)?,
+                            "step" => plan.step_hz = number("sweep", k, v)?,
+                            "cycles" => {
+                                plan.cycles = v.parse().map_err(|_| {
+                                    anyhow::anyhow!(
+                                        "invalid --sweep cycles={v}: allowed a whole number ≥ 1"
+                                    )
+                                })?
+                            }
+                            "settle" => plan.settle_cycles = v.parse().map_err(|_| {
+                                anyhow::anyhow!(
+                                    "invalid --sweep settle={v}: allowed a whole number < cycles"
+                                )
+                            })?,
+                            "amplitude" => plan.amplitude = number("sweep", k, v)?,
+                            _ => {
+                                sweep_loop = match v {
+                                    "torque" => SweepLoop::OpenTorque,
+                                    "speed" => SweepLoop::ClosedSpeed,
+                                    _ => bail!("invalid --sweep loop={v}: allowed torque or speed"),
+                                }
+                            }
+                        }
+                    }
+                }
+                plan.validate_for(crate::sim::axis::TS)?;
+                Scenario::Sweep { plan, sweep_loop }
+            }
+            "disturbance" => {
+                let (mut f, mut a) = (10.0, 1.0);
+                if let Some(text) = &args.disturbance {
+                    for (k, v) in pairs("disturbance", text, &["freq", "amplitude"])? {
+                        match k {
+                            "freq" => f = number("disturbance", k, v)?,
+                            _ => a = number("disturbance", k, v)?,
+                        }
+                    }
+                }
+                if !(f > 0.0 && f < 500.0) {
+                    bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
+                }
+                let s = Sine::new(f, a);
+                s.validate("disturbance")?;
+                Scenario::Disturbance { sines: vec![s] }
+            }
+            "stewart" => Scenario::Stewart {
+                motion: base_motion(args.stewart.as_deref().unwrap_or("all"))?,
+            },
+            "track" => {
+                let trajectory = match args.track.as_deref() {
+                    None | Some("") => LosTrajectory::shipped()?,
+                    Some(path) => LosTrajectory::load(std::path::Path::new(path))?,
+                };
+                let with_base_motion = args.stewart.as_deref().map(base_motion).transpose()?;
+                Scenario::Track {
+                    trajectory: Arc::new(trajectory),
+                    with_base_motion,
+                }
+            }
+            other => bail!(
+                "invalid --scenario '{other}': allowed step, sweep, disturbance, stewart or track"
+            ),
+        };
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("invalid --duration {d}: allowed a number of seconds > 0");
+    }
+    let result = scenario::run(&ScenarioConfig {
+        axis,
+        model,
+        controller,
+        scenario,
+        duration_s: args.duration,
+        seed: args.seed,
+    })?;
+    let csv = scenario::to_csv(&result);
+    write_new(&args.out, csv.as_bytes(), args.force)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&result)?);
+    } else {
+        eprintln!(
+            "wrote {} rows to {} ({:.0}× real time)",
+            result.rows.len(),
+            args.out.display(),
+            result.real_time_factor
+        );
+    }
+    Ok(())
+}
+
+/// Writes a file that must not exist yet (unless `force`).
+fn write_new(path: &std::path::Path, bytes: &[u8], force: bool) -> Result<()> {
+    use std::io::Write;
+    let mut opts = std::fs::OpenOptions::new();
+    opts.write(true);
+    if force {
+        opts.create(true).truncate(true);
+    } else {
+        opts.create_new(true);
+    }
+    let mut f = opts
+        .open(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    f.write_all(bytes)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}

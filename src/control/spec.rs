@@ -1,0 +1,260 @@
+//! The controller SPEC grammar of the command line (`--controller SPEC`), parsed into
+//! [`FopidParams`] and printed back.
+//!
+//! ```text
+//! SPEC  := KIND [ ":" PAIR { "," PAIR } ]
+//! KIND  := "fopid" | "pi" | "pid"
+//! PAIR  := KEY "=" VALUE
+//! KEY   := kp | ki | kd | lambda | mu | form | method | order | rule | wb | wh
+//!        | discretize | tf | aw | exact
+//! ```
+//! - `fopid` is PI^λ, or PI^λD^μ when `kd` or `mu` is given; `pi` and `pid` are the integer
+//!   controllers (λ = −1, μ = 1; giving `lambda`/`mu` to them is an error).
+//! - `lambda` and `mu` are exponents of s (λ = −0.9799 is s^−0.9799).
+//! - `form=tuning` (default, the thesis's tables: `Kp [1 + Ki s^λ] + Kd s^μ`) or `parallel`
+//!   (`Kp + Ki s^λ + Kd s^μ`).
+//! - `method` (default muir), `order` (default 5), `rule`, `wb`/`wh` (rad/s) and `discretize`
+//!   set the realization of both fractional terms; `tf` is the derivative filter time constant
+//!   (s); `aw=clamp|none|backcalc:K` the anti-windup; `exact=false` realizes integer orders by
+//!   the method too.
+//!
+//! Example: `fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5`.
+
+use crate::control::{AntiWindup, FopidParams, Form, Structure};
+use crate::error::{Error, Result};
+use crate::fractional::approx::{Method, Rule};
+use crate::lti::Discretization;
+
+const KEYS: &str =
+    "kp, ki, kd, lambda, mu, form, method, order, rule, wb, wh, discretize, tf, aw, exact";
+
+/// Parses a controller SPEC; the error names the key and what it allows.
+pub fn parse_controller(spec: &str) -> Result<FopidParams> {
+    let (kind, rest) = match spec.split_once(':') {
+        Some((k, r)) => (k.trim(), r),
+        None => (spec.trim(), ""),
+    };
+    let mut p = match kind {
+        "fopid" => FopidParams {
+            structure: Structure::PiLambda,
+            ..FopidParams::default()
+        },
+        "pi" => FopidParams::pi(0.0, 0.0),
+        "pid" => FopidParams::pid(0.0, 0.0, 0.0),
+        other => {
+            return Err(Error::param(
+                "controller kind",
+                other,
+                "fopid, pi or pid (as in fopid:kp=0.6,ki=19,lambda=-0.98)",
+            ));
+        }
+    };
+    if kind == "fopid" {
+        p.kp = 0.0;
+        p.ki = 0.0;
+        p.kd = 0.0;
+    }
+    let (mut wb, mut wh) = (None, None);
+    let mut has_d = false;
+    let mut seen = Vec::new();
+    for pair in rest.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let Some((key, value)) = pair.split_once('=') else {
+            return Err(Error::param(
+                "controller spec",
+                pair,
+                format!("KEY=VALUE pairs separated by commas, keys: {KEYS}"),
+            ));
+        };
+        let (key, value) = (key.trim(), value.trim());
+        if seen.contains(&key) {
+            return Err(Error::param(
+                format!("controller {key}"),
+                value,
+                "each key once",
+            ));
+        }
+        seen.push(key);
+        let num = || -> Result<f64> {
+            value
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| Error::param(format!("controller {key}"), value, "a finite number"))
+        };
+        match key {
+            "kp" => p.kp = num()?,
+            "ki" => p.ki = num()?,
+            "kd" => {
+                p.kd = num()?;
+                has_d = true;
+            }
+            "lambda" if kind == "fopid" => p.lambda = num()?,
+            "mu" if kind == "fopid" => {
+                p.mu = num()?;
+                has_d = true;
+            }
+            "lambda" | "mu" => {
+                return Err(Error::param(
+                    format!("controller {key}"),
+                    value,
+                    format!("not settable for {kind} (integer orders); use fopid"),
+                ));
+            }
+            "form" => {
+                p.form = match value {
+                    "tuning" => Form::Tuning,
+                    "parallel" => Form::Parallel,
+                    _ => return Err(Error::param("controller form", value, "tuning or parallel")),
+                }
+            }
+            "method" => {
+                let m: Method = value.parse()?;
+                p.integral.method = m;
+                p.derivative.method = m;
+            }
+            "order" => {
+                let n = value
+                    .parse::<usize>()
+                    .map_err(|_| Error::param("controller order", value, "a whole number ≥ 1"))?;
+                p.integral.order = n;
+                p.derivative.order = n;
+            }
+            "rule" => {
+                let r = parse_rule(value)?;
+                p.integral.rule = Some(r);
+                p.derivative.rule = Some(r);
+            }
+            "wb" => wb = Some(num()?),
+            "wh" => wh = Some(num()?),
+            "discretize" => {
+                let d = match value {
+                    "tustin" => Discretization::Tustin,
+                    "zoh" => Discretization::Zoh,
+                    "matched" => Discretization::Matched,
+                    _ => {
+                        return Err(Error::param(
+                            "controller discretize",
+                            value,
+                            "tustin, zoh or matched",
+                        ));
+                    }
+                };
+                p.integral.discretization = d;
+                p.derivative.discretization = d;
+            }
+            "tf" => p.derivative_filter = num()?,
+            "aw" => {
+                p.anti_windup = match value {
+                    "clamp" => AntiWindup::Clamp,
+                    "none" => AntiWindup::None,
+                    v if v.starts_with("backcalc:") => {
+                        let k = v["backcalc:".len()..]
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|k| k.is_finite() && *k > 0.0);
+                        AntiWindup::BackCalculation {
+                            tracking_gain: k.ok_or_else(|| {
+                                Error::param("controller aw", value, "backcalc:K with K > 0 (1/s)")
+                            })?,
+                        }
+                    }
+                    _ => {
+                        return Err(Error::param(
+                            "controller aw",
+                            value,
+                            "clamp, none or backcalc:K",
+                        ));
+                    }
+                }
+            }
+            "exact" => {
+                let b = match value {
+                    "true" => true,
+                    "false" => false,
+                    _ => return Err(Error::param("controller exact", value, "true or false")),
+                };
+                p.integral.exact_integer = b;
+                p.derivative.exact_integer = b;
+            }
+            _ => {
+                return Err(Error::param(
+                    "controller key",
+                    key,
+                    format!("one of {KEYS}"),
+                ));
+            }
+        }
+    }
+    match (wb, wh) {
+        (Some(b), Some(h)) => {
+            p.integral.band = Some((b, h));
+            p.derivative.band = Some((b, h));
+        }
+        (None, None) => {}
+        _ => {
+            return Err(Error::param(
+                "controller band",
+                format!("wb={wb:?}, wh={wh:?}"),
+                "both wb and wh (rad/s), or neither",
+            ));
+        }
+    }
+    if kind == "fopid" && has_d {
+        p.structure = Structure::PiLambdaDmu;
+    }
+    p.validate()?;
+    Ok(p)
+}
+
+fn parse_rule(s: &str) -> Result<Rule> {
+    Ok(match s {
+        "euler" => Rule::Euler,
+        "backward-euler" => Rule::BackwardEuler,
+        "tustin" => Rule::Tustin,
+        "al-alaoui" => Rule::AlAlaoui,
+        "adams" => Rule::Adams,
+        _ => {
+            return Err(Error::param(
+                "controller rule",
+                s,
+                "euler, backward-euler, tustin, al-alaoui or adams",
+            ));
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thesis_example_parses_exactly() {
+        let p = parse_controller("fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5")
+            .unwrap();
+        assert_eq!(p.structure, Structure::PiLambda);
+        assert_eq!(p.form, Form::Tuning);
+        assert_eq!((p.kp, p.ki, p.lambda), (0.6395, 19.6296, -0.9799));
+        assert_eq!((p.integral.method, p.integral.order), (Method::Muir, 5));
+        let pi = parse_controller("pi:kp=0.6562,ki=19.998").unwrap();
+        assert_eq!((pi.structure, pi.lambda), (Structure::Pi, -1.0));
+        let d = parse_controller("fopid:kp=0.5,ki=10,lambda=-0.9,kd=0.01,mu=0.5,tf=0.001").unwrap();
+        assert_eq!(d.structure, Structure::PiLambdaDmu);
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        for (spec, needle) in [
+            ("pd:kp=1", "controller kind"),
+            ("fopid:kp=abc", "controller kp"),
+            ("fopid:kp=1,lambda", "KEY=VALUE"),
+            ("fopid:kp=1,speed=3", "controller key"),
+            ("pi:kp=1,lambda=-0.5", "controller lambda"),
+            ("fopid:kp=1,method=foo", "method"),
+            ("fopid:kp=1,wb=0.1", "controller band"),
+            ("fopid:kp=1,kp=2", "each key once"),
+        ] {
+            let e = parse_controller(spec).unwrap_err().to_string();
+            assert!(e.contains(needle), "{spec}: {e}");
+        }
+    }
+}

@@ -1,0 +1,477 @@
+//! One axis of the servo unit's firmware at 1 kHz: the torque, speed and position loops over the
+//! axis's plant, its modes, limiters, generators and sweep (thesis 5.1, figures 5.1–5.4).
+//!
+//! Order of one tick, as on the DSP: read the sensors (the latest gyro sample, the encoder),
+//! form the speed demand for the mode (position loop, tracker, demand, generator, sweep), run
+//! the speed controller with the previous tick's torque-saturation flag for anti-windup,
+//! saturate the torque command at the motor limit, and hand it to the torque loop (the plant).
+//! All controllers work in SI (rad/s error in, Nm out), so the thesis's gains apply unchanged.
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::{Fopid, FopidParams, OutputLimits, PositionP, Saturation, SpeedLimiter};
+use crate::error::{Error, Result, check_range};
+use crate::plant::{Axis, AxisModel, AxisPlant, PlantConfig};
+use crate::sim::generator::{Generator, SweepLoop, SweepProgress, SweepRun};
+use crate::sim::tracker::wrap_pi;
+
+/// Servo-unit period (s).
+pub const TS: f64 = 1e-3;
+
+/// Operating mode of an axis.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Torque zero, controllers at rest.
+    #[default]
+    Off,
+    /// The demand is a torque command (Nm), speed loop open.
+    Torque,
+    /// The demand is a speed (rad/s), speed loop closed.
+    Speed,
+    /// The demand is an angle (rad), position loop closed around the speed loop.
+    Position,
+    /// The video tracker's bore-sight error drives the position loop, with target-velocity
+    /// feed-forward.
+    Track,
+}
+
+impl Mode {
+    /// All modes, in protocol order.
+    pub const ALL: [Mode; 5] = [
+        Mode::Off,
+        Mode::Torque,
+        Mode::Speed,
+        Mode::Position,
+        Mode::Track,
+    ];
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Off => "off",
+            Mode::Torque => "torque",
+            Mode::Speed => "speed",
+            Mode::Position => "position",
+            Mode::Track => "track",
+        }
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Mode::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| Error::param("mode", s, "one of off, torque, speed, position, track"))
+    }
+}
+
+/// Settings of an axis's firmware loops besides the speed controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopSettings {
+    /// Position-loop proportional gain (1/s: rad/s of speed demand per rad of error).
+    pub position_kp: f64,
+    /// Speed limiter (rad/s) and acceleration limiter (rad/s²); `None` = the model's actuator
+    /// limits.
+    pub speed_limit: Option<f64>,
+    pub accel_limit: Option<f64>,
+    /// Torque limit (Nm); `None` = the model's.
+    pub torque_limit: Option<f64>,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        // Assumed: a position bandwidth of ~3 Hz (Kp = 20 1/s), well inside the speed loop.
+        Self {
+            position_kp: 20.0,
+            speed_limit: None,
+            accel_limit: None,
+            torque_limit: None,
+        }
+    }
+}
+
+/// The axis's signals after the last tick, in SI units (what the test channel carries).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct AxisSignals {
+    pub speed_demand: f64,
+    pub gyro_rate: f64,
+    pub speed_error: f64,
+    pub torque_command: f64,
+    pub torque_feedback: f64,
+    pub encoder_position: f64,
+    pub position_demand: f64,
+    pub position_error: f64,
+    pub boresight_error: f64,
+    pub p_term: f64,
+    pub i_term: f64,
+    pub d_term: f64,
+    pub saturated: bool,
+    pub true_rate: f64,
+    pub true_angle: f64,
+    pub base_rate: f64,
+    pub sweep_freq_hz: f64,
+    pub sweep_value: f64,
+}
+
+/// What the tracker tells one axis.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TrackInput {
+    pub error: f64,
+    pub target_velocity: f64,
+    pub locked: bool,
+}
+
+/// One axis of the servo unit.
+#[derive(Debug)]
+pub struct AxisServo {
+    axis: Axis,
+    plant: AxisPlant,
+    controller: Fopid,
+    settings: LoopSettings,
+    torque_limit: Saturation,
+    speed_limiter: SpeedLimiter,
+    position: PositionP,
+    mode: Mode,
+    demand: f64,
+    generator: Option<(Generator, f64)>,
+    sweep: Option<SweepRun>,
+    stabilized: bool,
+    gyro_angle: f64,
+    prev_encoder: f64,
+    saturated_prev: bool,
+    t: f64,
+    signals: AxisSignals,
+}
+
+impl AxisServo {
+    /// An axis with its model, speed controller and loop settings, at rest in mode off.
+    pub fn new(
+        model: &AxisModel,
+        controller: FopidParams,
+        settings: LoopSettings,
+        seed: u64,
+    ) -> Result<Self> {
+        let plant = AxisPlant::new(
+            model,
+            PlantConfig {
+                dt_s: TS,
+                substeps: PlantConfig::default().substeps,
+                seed,
+            },
+        )?;
+        let torque_max = settings
+            .torque_limit
+            .unwrap_or(model.actuator.torque_limit_nm);
+        check_range(
+            "torque_limit",
+            torque_max,
+            1e-6,
+            model.actuator.torque_limit_nm,
+        )?;
+        let speed_max = settings
+            .speed_limit
+            .unwrap_or(model.actuator.speed_limit_rad_s);
+        let accel_max = settings
+            .accel_limit
+            .unwrap_or(model.actuator.accel_limit_rad_s2);
+        check_range("position_kp", settings.position_kp, 0.0, 1e3)?;
+        let controller = Fopid::new(with_limits(controller, torque_max), TS)?;
+        Ok(Self {
+            axis: model.axis,
+            plant,
+            controller,
+            torque_limit: Saturation::symmetric(torque_max)?,
+            speed_limiter: SpeedLimiter::new(speed_max, accel_max, TS)?,
+            position: PositionP::new(settings.position_kp, speed_max)?,
+            settings,
+            mode: Mode::Off,
+            demand: 0.0,
+            generator: None,
+            sweep: None,
+            stabilized: true,
+            gyro_angle: 0.0,
+            prev_encoder: 0.0,
+            saturated_prev: false,
+            t: 0.0,
+            signals: AxisSignals::default(),
+        })
+    }
+
+    /// Which axis.
+    pub fn axis(&self) -> Axis {
+        self.axis
+    }
+
+    /// The plant (for base motion, disturbances and the model).
+    pub fn plant(&self) -> &AxisPlant {
+        &self.plant
+    }
+
+    /// The plant, mutable (disturbance and fault injection).
+    pub fn plant_mut(&mut self) -> &mut AxisPlant {
+        &mut self.plant
+    }
+
+    /// The speed controller.
+    pub fn controller(&self) -> &Fopid {
+        &self.controller
+    }
+
+    /// The loop settings.
+    pub fn settings(&self) -> &LoopSettings {
+        &self.settings
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Current demand (unit of the mode).
+    pub fn demand(&self) -> f64 {
+        self.demand
+    }
+
+    /// Signals after the last tick.
+    pub fn signals(&self) -> &AxisSignals {
+        &self.signals
+    }
+
+    /// Whether feedback is inertial (gyro, stabilized) or relative (encoder).
+    pub fn stabilized(&self) -> bool {
+        self.stabilized
+    }
+
+    /// Switches the mode. The controllers restart from the present state (bumpless): the
+    /// speed limiter from the measured rate, the controller from rest, the demand kept only
+    /// if the mode keeps its unit.
+    pub fn set_mode(&mut self, mode: Mode) {
+        if mode == self.mode {
+            return;
+        }
+        self.mode = mode;
+        self.controller.reset();
+        self.speed_limiter.reset(self.signals.gyro_rate);
+        self.generator = None;
+        self.demand = match mode {
+            Mode::Position => self.measured_position(),
+            _ => 0.0,
+        };
+    }
+
+    /// Sets the demand of the current mode, checked against the axis's limits.
+    pub fn set_demand(&mut self, value: f64) -> Result<()> {
+        let lim = match self.mode {
+            Mode::Off | Mode::Track => {
+                return Err(Error::param(
+                    "demand",
+                    value,
+                    format!(
+                        "no demand in mode {} (choose torque, speed or position)",
+                        self.mode.name()
+                    ),
+                ));
+            }
+            Mode::Torque => self.torque_limit.max(),
+            Mode::Speed => self
+                .settings
+                .speed_limit
+                .unwrap_or(self.plant.model().actuator.speed_limit_rad_s),
+            Mode::Position => std::f64::consts::PI,
+        };
+        let unit = match self.mode {
+            Mode::Torque => "Nm",
+            Mode::Speed => "rad/s",
+            _ => "rad",
+        };
+        if !(value.is_finite() && value.abs() <= lim) {
+            return Err(Error::param(
+                "demand",
+                value,
+                format!(
+                    "a finite {unit} value in [-{lim}, {lim}] in mode {}",
+                    self.mode.name()
+                ),
+            ));
+        }
+        self.demand = value;
+        Ok(())
+    }
+
+    /// Starts (or with `None` stops) a generator on top of the demand.
+    pub fn set_generator(&mut self, generator: Option<Generator>) -> Result<()> {
+        if let Some(g) = &generator {
+            g.validate()?;
+        }
+        self.generator = generator.map(|g| (g, self.t));
+        Ok(())
+    }
+
+    /// Replaces the speed controller's parameters while running (bumpless).
+    pub fn set_controller(&mut self, params: FopidParams) -> Result<()> {
+        self.controller
+            .set_params(with_limits(params, self.torque_limit.max()))
+    }
+
+    /// Starts a sweep; switches to torque mode (open loop) or speed mode (closed loop).
+    pub fn start_sweep(&mut self, run: SweepRun) {
+        let mode = match run.sweep_loop {
+            SweepLoop::OpenTorque => Mode::Torque,
+            SweepLoop::ClosedSpeed => Mode::Speed,
+        };
+        self.set_mode(mode);
+        self.demand = 0.0;
+        self.sweep = Some(run);
+    }
+
+    /// Aborts a running sweep (the axis stays in its mode with zero demand).
+    pub fn abort_sweep(&mut self) -> bool {
+        self.demand = 0.0;
+        self.sweep.take().is_some()
+    }
+
+    /// The running sweep's progress.
+    pub fn sweep_progress(&self) -> Option<SweepProgress> {
+        self.sweep.as_ref().map(|s| s.progress())
+    }
+
+    /// Whether a sweep runs.
+    pub fn sweep_active(&self) -> bool {
+        self.sweep.is_some()
+    }
+
+    /// Selects inertial (gyro) or relative (encoder) feedback.
+    pub fn set_stabilized(&mut self, on: bool) {
+        if on != self.stabilized {
+            self.stabilized = on;
+            if self.mode == Mode::Position {
+                self.demand = self.measured_position();
+            }
+        }
+    }
+
+    fn measured_position(&self) -> f64 {
+        if self.stabilized {
+            wrap_pi(self.gyro_angle)
+        } else {
+            self.plant.encoder_angle_rad()
+        }
+    }
+
+    /// One 1 kHz tick. `track` is the tracker's input for this axis (track mode), `estop`
+    /// forces the torque command to zero. Returns `Some(progress)` on the tick a sweep ends.
+    pub fn tick(&mut self, track: TrackInput, estop: bool) -> Option<SweepProgress> {
+        let gyro = self.plant.gyro_rate_rad_s();
+        let encoder = self.plant.encoder_angle_rad();
+        self.gyro_angle += gyro * TS;
+        let encoder_rate = wrap_pi(encoder - self.prev_encoder) / TS;
+        self.prev_encoder = encoder;
+        let rate = if self.stabilized { gyro } else { encoder_rate };
+        let position = self.measured_position();
+
+        let offset = self
+            .generator
+            .map(|(g, t0)| g.value(self.t - t0))
+            .unwrap_or(0.0);
+        let (sweep_f, sweep_v) = self
+            .sweep
+            .as_mut()
+            .and_then(|s| s.next_sample())
+            .unwrap_or((0.0, 0.0));
+        let sweep_loop = self.sweep.as_ref().map(|s| s.sweep_loop);
+        let mut finished = None;
+        if self.sweep.as_ref().is_some_and(|s| s.is_done()) {
+            finished = self.sweep.take().map(|s| s.progress());
+        }
+
+        let mut s = AxisSignals {
+            gyro_rate: gyro,
+            encoder_position: encoder,
+            sweep_freq_hz: sweep_f,
+            sweep_value: sweep_v,
+            ..AxisSignals::default()
+        };
+        let torque_request = match self.mode {
+            Mode::Off => {
+                self.controller.reset();
+                self.speed_limiter.reset(rate);
+                0.0
+            }
+            Mode::Torque => {
+                let sweep = if sweep_loop == Some(SweepLoop::OpenTorque) {
+                    sweep_v
+                } else {
+                    0.0
+                };
+                self.demand + offset + sweep
+            }
+            Mode::Speed => {
+                let sweep = if sweep_loop == Some(SweepLoop::ClosedSpeed) {
+                    sweep_v
+                } else {
+                    0.0
+                };
+                self.speed_loop(self.demand + offset + sweep, rate, &mut s)
+            }
+            Mode::Position => {
+                let target = wrap_pi(self.demand + offset);
+                s.position_demand = target;
+                s.position_error = wrap_pi(target - position);
+                let speed = self.position.update(target, position, 0.0);
+                self.speed_loop(speed, rate, &mut s)
+            }
+            Mode::Track => {
+                s.boresight_error = track.error;
+                s.position_error = track.error;
+                let speed = if track.locked {
+                    self.position
+                        .update_error(track.error, track.target_velocity)
+                } else {
+                    0.0
+                };
+                self.speed_loop(speed, rate, &mut s)
+            }
+        };
+        let (torque, saturated) = self
+            .torque_limit
+            .apply(if estop { 0.0 } else { torque_request });
+        let torque = if estop { 0.0 } else { torque };
+        self.saturated_prev = saturated;
+        self.plant.step(torque);
+        self.t += TS;
+
+        s.torque_command = torque;
+        s.saturated = saturated || self.controller.terms().saturated;
+        s.torque_feedback = self.plant.torque_feedback_nm();
+        s.true_rate = self.plant.true_rate_rad_s();
+        s.true_angle = self.plant.true_angle_rad();
+        s.base_rate = self.plant.base_rate_rad_s();
+        self.signals = s;
+        finished
+    }
+
+    fn speed_loop(&mut self, speed_request: f64, rate: f64, s: &mut AxisSignals) -> f64 {
+        let demand = self.speed_limiter.update(speed_request);
+        let error = demand - rate;
+        let u = self
+            .controller
+            .update_with_saturation(error, self.saturated_prev);
+        let terms = self.controller.terms();
+        s.speed_demand = demand;
+        s.speed_error = error;
+        s.p_term = terms.p;
+        s.i_term = terms.i;
+        s.d_term = terms.d;
+        u
+    }
+}
+
+/// The controller's output limits are the torque limit.
+fn with_limits(mut p: FopidParams, torque_max: f64) -> FopidParams {
+    p.limits = Some(OutputLimits::symmetric(torque_max));
+    p
+}

@@ -80,6 +80,11 @@ pub struct LoopSettings {
     pub accel_limit: Option<f64>,
     /// Torque limit (Nm); `None` = the model's.
     pub torque_limit: Option<f64>,
+    /// Travel limits of the position demand (rad).
+    pub position_min: f64,
+    pub position_max: f64,
+    /// Gain on the tracker's target velocity fed forward in track mode.
+    pub feedforward_gain: f64,
 }
 
 impl Default for LoopSettings {
@@ -90,6 +95,9 @@ impl Default for LoopSettings {
             speed_limit: None,
             accel_limit: None,
             torque_limit: None,
+            position_min: -std::f64::consts::PI,
+            position_max: std::f64::consts::PI,
+            feedforward_gain: 1.0,
         }
     }
 }
@@ -226,6 +234,21 @@ impl AxisServo {
         &self.settings
     }
 
+    /// Replaces the loop settings (limits, position gain, travel, feed-forward); on error
+    /// nothing changes.
+    pub fn set_loop_settings(&mut self, settings: LoopSettings) -> Result<()> {
+        let (torque_limit, mut speed_limiter, position) = limiters(self.plant.model(), &settings)?;
+        let mut controller_params = self.controller.params().clone();
+        controller_params.limits = Some(OutputLimits::symmetric(torque_limit.max()));
+        self.controller.set_params(controller_params)?;
+        speed_limiter.reset(self.signals.speed_demand);
+        self.torque_limit = torque_limit;
+        self.speed_limiter = speed_limiter;
+        self.position = position;
+        self.settings = settings;
+        Ok(())
+    }
+
     /// Current mode.
     pub fn mode(&self) -> Mode {
         self.mode
@@ -281,7 +304,16 @@ impl AxisServo {
                 .settings
                 .speed_limit
                 .unwrap_or(self.plant.model().actuator.speed_limit_rad_s),
-            Mode::Position => std::f64::consts::PI,
+            Mode::Position => {
+                let (lo, hi) = (self.settings.position_min, self.settings.position_max);
+                if !(value.is_finite() && value >= lo && value <= hi) {
+                    return Err(Error::param("demand", value, format!("a finite rad value within the travel limits [{lo}, {hi}]")));
+                }
+                return {
+                    self.demand = value;
+                    Ok(())
+                };
+            }
         };
         let unit = match self.mode {
             Mode::Torque => "Nm",
@@ -468,6 +500,20 @@ impl AxisServo {
         s.d_term = terms.d;
         u
     }
+}
+
+/// The torque saturation, speed/acceleration limiter and position loop of `settings`.
+fn limiters(model: &AxisModel, settings: &LoopSettings) -> Result<(Saturation, SpeedLimiter, PositionP)> {
+    let torque_max = settings.torque_limit.unwrap_or(model.actuator.torque_limit_nm);
+    check_range("torque_limit", torque_max, 1e-6, model.actuator.torque_limit_nm)?;
+    let speed_max = settings.speed_limit.unwrap_or(model.actuator.speed_limit_rad_s);
+    let accel_max = settings.accel_limit.unwrap_or(model.actuator.accel_limit_rad_s2);
+    check_range("position_kp", settings.position_kp, 0.0, 1e3)?;
+    check_range("feedforward_gain", settings.feedforward_gain, 0.0, 2.0)?;
+    if !(settings.position_min < settings.position_max) {
+        return Err(Error::param("position_min", settings.position_min, format!("below position_max = {}", settings.position_max)));
+    }
+    Ok((Saturation::symmetric(torque_max)?, SpeedLimiter::new(speed_max, accel_max, TS)?, PositionP::new(settings.position_kp, speed_max)?))
 }
 
 /// The controller's output limits are the torque limit.

@@ -1,5 +1,5 @@
 //! The simulated servo unit: both axes, the video tracker, the safety functions (limits,
-//! heartbeat watchdog, e-stop) and the simulator-only disturbances, stepped at 1 kHz.
+//! e-stop, the safe stop the link's heartbeat watchdog calls) and the simulator-only disturbances, stepped at 1 kHz.
 //!
 //! It is a plain deterministic state machine: the same seed and the same calls give
 //! bit-identical signals. Pacing (as fast as possible, or real time) is the caller's
@@ -17,9 +17,6 @@ use crate::sim::axis::{AxisServo, LoopSettings, Mode, TS, TrackInput};
 use crate::sim::generator::{Generator, SweepLoop, SweepProgress, SweepRun};
 use crate::sim::tracker::{TrackerParams, VideoTracker};
 use crate::sim::trajectory::LosTrajectory;
-
-/// Heartbeat timeout of the watchdog (s).
-pub const WATCHDOG_TIMEOUT_S: f64 = 0.25;
 
 /// Everything a servo unit is built from.
 #[derive(Debug, Clone)]
@@ -61,8 +58,6 @@ impl UnitConfig {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct UnitStatus {
     pub estop: bool,
-    pub watchdog_tripped: bool,
-    pub host_connected: bool,
     pub stabilization: bool,
     pub saturated: [bool; 2],
     pub sweep_active: [bool; 2],
@@ -75,7 +70,6 @@ pub enum UnitEvent {
     SweepProgress { axis: Axis, progress: SweepProgress },
     SweepDone { axis: Axis },
     SweepAborted { axis: Axis },
-    WatchdogTripped,
 }
 
 /// The simulated servo unit.
@@ -90,9 +84,6 @@ pub struct ServoUnit {
     ticks: u64,
     estop: bool,
     stabilization: bool,
-    host_connected: bool,
-    last_heartbeat: f64,
-    watchdog_tripped: bool,
     events: Vec<UnitEvent>,
 }
 
@@ -134,9 +125,6 @@ impl ServoUnit {
             ticks: 0,
             estop: false,
             stabilization: true,
-            host_connected: false,
-            last_heartbeat: 0.0,
-            watchdog_tripped: false,
             events: Vec::with_capacity(64),
         })
     }
@@ -165,8 +153,6 @@ impl ServoUnit {
     pub fn status(&self) -> UnitStatus {
         UnitStatus {
             estop: self.estop,
-            watchdog_tripped: self.watchdog_tripped,
-            host_connected: self.host_connected,
             stabilization: self.stabilization,
             saturated: [
                 self.axes[0].signals().saturated,
@@ -182,16 +168,15 @@ impl ServoUnit {
         self.events.drain(..)
     }
 
-    /// A heartbeat from the host: arms the watchdog and clears a tripped one.
-    pub fn heartbeat(&mut self) {
-        self.host_connected = true;
-        self.last_heartbeat = self.t;
-        self.watchdog_tripped = false;
-    }
-
-    /// The host went away on purpose: the watchdog is disarmed.
-    pub fn host_disconnected(&mut self) {
-        self.host_connected = false;
+    /// Safe stop (the host watchdog tripped, see [`crate::link::server`]): torque zero and
+    /// every axis off at once, sweeps aborted; unlike the e-stop nothing is latched.
+    pub fn safe_stop(&mut self) {
+        for a in &mut self.axes {
+            if a.abort_sweep() {
+                self.events.push(UnitEvent::SweepAborted { axis: a.axis() });
+            }
+            a.set_mode(Mode::Off);
+        }
     }
 
     /// Emergency stop: torque zero, every axis off, sweeps aborted. Holds until cleared.
@@ -310,17 +295,6 @@ impl ServoUnit {
 
     /// One 1 kHz tick of both axes.
     pub fn tick(&mut self) {
-        if self.host_connected
-            && !self.watchdog_tripped
-            && self.t - self.last_heartbeat > WATCHDOG_TIMEOUT_S
-        {
-            self.watchdog_tripped = true;
-            for a in &mut self.axes {
-                a.abort_sweep();
-                a.set_mode(Mode::Off);
-            }
-            self.events.push(UnitEvent::WatchdogTripped);
-        }
         let mut inputs = [TrackInput::default(); 2];
         if let Some((traj, t0, (off_az, off_el))) = &self.trajectory {
             let mut target = traj.sample(self.t - t0);
@@ -344,7 +318,7 @@ impl ServoUnit {
         }
         for (k, a) in self.axes.iter_mut().enumerate() {
             let was_sweeping = a.sweep_active();
-            let done = a.tick(inputs[k], self.estop || self.watchdog_tripped);
+            let done = a.tick(inputs[k], self.estop);
             if done.is_some() {
                 self.events.push(UnitEvent::SweepDone { axis: a.axis() });
             } else if was_sweeping

@@ -17,9 +17,19 @@ fn one_second(p: &mut AxisPlant) -> f64 {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("plant");
     g.throughput(Throughput::Elements(1000));
-    for (name, substeps) in [("elevation_sensors_8sub", 8), ("elevation_sensors_4sub", 4)] {
+    for (name, substeps) in [
+        ("elevation_sensors_4sub_default", 4),
+        ("elevation_sensors_8sub", 8),
+    ] {
         let model = AxisModel::default_for(Axis::Elevation);
-        let mut p = AxisPlant::new(&model, PlantConfig { substeps, ..PlantConfig::default() }).unwrap();
+        let mut p = AxisPlant::new(
+            &model,
+            PlantConfig {
+                substeps,
+                ..PlantConfig::default()
+            },
+        )
+        .unwrap();
         g.bench_function(name, |b| b.iter(|| one_second(&mut p)));
     }
     let mut model = AxisModel::default_for(Axis::Elevation);
@@ -27,8 +37,11 @@ fn bench(c: &mut Criterion) {
     model.backlash.enabled = true;
     let mut p = AxisPlant::new(&model, PlantConfig::default()).unwrap();
     p.set_base_motion(&BaseMotion::table_7_6()).unwrap();
-    p.set_torque_disturbance(&[Sine::new(20.0, 0.1), Sine::new(40.0, 0.1)]).unwrap();
-    g.bench_function("elevation_everything_on_8sub", |b| b.iter(|| one_second(&mut p)));
+    p.set_torque_disturbance(&[Sine::new(20.0, 0.1), Sine::new(40.0, 0.1)])
+        .unwrap();
+    g.bench_function("elevation_everything_on_4sub", |b| {
+        b.iter(|| one_second(&mut p))
+    });
     g.finish();
 }
 

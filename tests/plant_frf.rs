@@ -10,7 +10,9 @@ use num_complex::Complex64;
 /// integrator is pure and its start-up offset is a constant (orthogonal to the sine over an
 /// integer number of periods).
 fn linear_model(axis: Axis) -> AxisModel {
-    let mut m = AxisModel::default_for(axis).linear().without_sensor_errors();
+    let mut m = AxisModel::default_for(axis)
+        .linear()
+        .without_sensor_errors();
     m.base_coupling.enabled = false;
     m
 }
@@ -23,7 +25,11 @@ fn measure(model: &AxisModel, config: PlantConfig, f_hz: f64, amp: f64) -> (Comp
     let w = 2.0 * PI * f_hz;
     let settle = (1.0 / dt).round() as usize;
     let n = (1.0 / dt).round() as usize;
-    let (mut u_ph, mut y_ph, mut g_ph) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+    let (mut u_ph, mut y_ph, mut g_ph) = (
+        Complex64::new(0.0, 0.0),
+        Complex64::new(0.0, 0.0),
+        Complex64::new(0.0, 0.0),
+    );
     for k in 0..settle + n {
         let t = k as f64 * dt;
         let u = amp * (w * t).sin();
@@ -55,8 +61,12 @@ fn open_loop_sines_match_the_sampled_frequency_response() {
     let mut worst_deg: f64 = 0.0;
     for axis in Axis::ALL {
         let model = linear_model(axis);
-        for substeps in [8, 3] {
-            let config = PlantConfig { dt_s: 1e-3, substeps, seed: 1 };
+        for substeps in [4, 8, 3] {
+            let config = PlantConfig {
+                dt_s: 1e-3,
+                substeps,
+                seed: 1,
+            };
             for f in [5.0, 20.0, 50.0, 110.0, 150.0] {
                 let (y, g) = measure(&model, config, f, 1.0);
                 // Analytic: G(s) with the 1 ms zero-order hold on the command and the output
@@ -65,7 +75,10 @@ fn open_loop_sines_match_the_sampled_frequency_response() {
                 for (name, got) in [("true rate", y), ("gyro", g)] {
                     let e_db = (db(got) - db(expect)).abs();
                     let e_deg = phase_err_deg(got, expect).abs();
-                    assert!(e_db < 0.1 && e_deg < 1.0, "{axis} {substeps} substeps {f} Hz {name}: {e_db} dB {e_deg}°");
+                    assert!(
+                        e_db < 0.1 && e_deg < 1.0,
+                        "{axis} {substeps} substeps {f} Hz {name}: {e_db} dB {e_deg}°"
+                    );
                     worst_db = worst_db.max(e_db);
                     worst_deg = worst_deg.max(e_deg);
                 }
@@ -80,11 +93,16 @@ fn fine_tick_matches_the_continuous_frequency_response() {
     // At a 0.1 ms tick the hold is nearly transparent: compare with the continuous G(jω) times
     // the hold's own e^{-jωT/2} sinc, aliases being negligible there (< 1e-4 dB).
     let model = linear_model(Axis::Traverse);
-    let config = PlantConfig { dt_s: 1e-4, substeps: 1, seed: 1 };
+    let config = PlantConfig {
+        dt_s: 1e-4,
+        substeps: 1,
+        seed: 1,
+    };
     for f in [5.0, 50.0, 150.0] {
         let w = 2.0 * PI * f;
         let (y, _) = measure(&model, config, f, 1.0);
-        let hold = (Complex64::new(1.0, 0.0) - Complex64::from_polar(1.0, -w * 1e-4)) / Complex64::new(0.0, w * 1e-4);
+        let hold = (Complex64::new(1.0, 0.0) - Complex64::from_polar(1.0, -w * 1e-4))
+            / Complex64::new(0.0, w * 1e-4);
         let expect = model.frequency_response(w) * hold;
         let (e_db, e_deg) = ((db(y) - db(expect)).abs(), phase_err_deg(y, expect).abs());
         assert!(e_db < 0.01 && e_deg < 0.1, "{f} Hz: {e_db} dB {e_deg}°");
@@ -110,13 +128,24 @@ fn gyro_clock_sweep(period_s: f64) -> Sweep {
     let mut p = AxisPlant::new(&model, PlantConfig::default()).unwrap();
     let dt = 1e-3;
     let mut phase: f64 = 0.0;
-    let mut out = Sweep { freqs: vec![], phase_deg: vec![], predicted_deg: vec![], skips: 0, repeats: 0, duration_s: 0.0 };
+    let mut out = Sweep {
+        freqs: vec![],
+        phase_deg: vec![],
+        predicted_deg: vec![],
+        skips: 0,
+        repeats: 0,
+        duration_s: 0.0,
+    };
     let mut last_index: Option<u64> = None;
     let mut f = 100.0;
     while f <= 150.0 + 1e-9 {
         let w = 2.0 * PI * f;
         let ticks = (25.0 / f / dt).round() as usize;
-        let (mut yt, mut yg, mut pred) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+        let (mut yt, mut yg, mut pred) = (
+            Complex64::new(0.0, 0.0),
+            Complex64::new(0.0, 0.0),
+            Complex64::new(0.0, 0.0),
+        );
         for _ in 0..ticks {
             p.step(7.5 * phase.sin());
             phase += w * dt;
@@ -163,34 +192,60 @@ fn fast_gyro_clock_gives_the_saw_tooth_of_section_4_3_1() {
     // Mechanism: the 0.999 ms gyro gains one sample per 999 servo ticks, so the 1 kHz reader
     // skips one sample about every second; the read sample's age ramps 0 → 1 ms and resets.
     let expected_skips = s.duration_s * (1.0 / 0.999e-3 - 1.0 / 1e-3);
-    assert!((s.skips as f64 - expected_skips).abs() <= 1.0, "{} skips, expected {expected_skips}", s.skips);
+    assert!(
+        (s.skips as f64 - expected_skips).abs() <= 1.0,
+        "{} skips, expected {expected_skips}",
+        s.skips
+    );
     assert_eq!(s.repeats, 0);
     // The measured phase is that of the mean sample age: −ω·age, window by window.
     for ((f, m), p) in s.freqs.iter().zip(&s.phase_deg).zip(&s.predicted_deg) {
-        assert!((m - p).abs() < 1.0, "{f} Hz: measured {m}° vs age-predicted {p}°");
+        assert!(
+            (m - p).abs() < 1.0,
+            "{f} Hz: measured {m}° vs age-predicted {p}°"
+        );
     }
     // Saw-tooth: a large spread growing with frequency, slow downward ramps and sudden
     // upward jumps (fast gyro: "downward triangles, then a positive jump").
     let spread = |lo: f64, hi: f64| {
-        let v: Vec<f64> = s.freqs.iter().zip(&s.phase_deg).filter(|(f, _)| **f >= lo && **f < hi).map(|(_, p)| *p).collect();
+        let v: Vec<f64> = s
+            .freqs
+            .iter()
+            .zip(&s.phase_deg)
+            .filter(|(f, _)| **f >= lo && **f < hi)
+            .map(|(_, p)| *p)
+            .collect();
         v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
     };
     let (low, high) = (spread(100.0, 110.0), spread(140.0, 150.01));
-    assert!(low > 20.0 && high > low * 1.2, "spread {low}° at 100-110 Hz, {high}° at 140-150 Hz");
+    assert!(
+        low > 20.0 && high > low * 1.2,
+        "spread {low}° at 100-110 Hz, {high}° at 140-150 Hz"
+    );
     let d = jumps(&s.phase_deg);
     let up = d.iter().filter(|j| **j > 10.0).count();
     let down = d.iter().filter(|j| **j < -10.0).count();
-    assert!(up as f64 >= 0.5 * expected_skips && down == 0, "{up} upward, {down} downward jumps");
+    assert!(
+        up as f64 >= 0.5 * expected_skips && down == 0,
+        "{up} upward, {down} downward jumps"
+    );
 }
 
 #[test]
 fn slow_gyro_clock_turns_the_saw_tooth_over() {
     let s = gyro_clock_sweep(1.001e-3);
     let expected_repeats = s.duration_s * (1.0 / 1e-3 - 1.0 / 1.001e-3);
-    assert!((s.repeats as f64 - expected_repeats).abs() <= 1.0, "{} repeats vs {expected_repeats}", s.repeats);
+    assert!(
+        (s.repeats as f64 - expected_repeats).abs() <= 1.0,
+        "{} repeats vs {expected_repeats}",
+        s.repeats
+    );
     assert_eq!(s.skips, 0);
     let d = jumps(&s.phase_deg);
     let up = d.iter().filter(|j| **j > 10.0).count();
     let down = d.iter().filter(|j| **j < -10.0).count();
-    assert!(down as f64 >= 0.5 * expected_repeats && up == 0, "{up} upward, {down} downward jumps");
+    assert!(
+        down as f64 >= 0.5 * expected_repeats && up == 0,
+        "{up} upward, {down} downward jumps"
+    );
 }

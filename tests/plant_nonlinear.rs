@@ -4,7 +4,9 @@
 use gimbal_bench::plant::{Axis, AxisModel, AxisPlant, PlantConfig};
 
 fn quiet(axis: Axis) -> AxisModel {
-    AxisModel::default_for(axis).linear().without_sensor_errors()
+    AxisModel::default_for(axis)
+        .linear()
+        .without_sensor_errors()
 }
 
 #[test]
@@ -33,13 +35,23 @@ fn end_stops_hold_the_elevation_under_full_torque() {
         // At rest against the stop: τ − k_c θ − k (θ − limit) = 0.
         let limit = if sign > 0.0 { hi } else { lo };
         let rest = (sign * tau + k * limit) / (k + kc);
-        assert!((p.relative_angle_rad() - rest).abs() < 1e-5, "rest {} vs {rest}", p.relative_angle_rad());
+        assert!(
+            (p.relative_angle_rad() - rest).abs() < 1e-5,
+            "rest {} vs {rest}",
+            p.relative_angle_rad()
+        );
         assert!(p.motor_rate_rad_s().abs() < 1e-3);
     }
     // Impact bound of a spring with a constant push (damping only lowers it).
     let bound = 2.0 * tau / k + max_v * (j / k).sqrt();
-    assert!(max_v > 10.0, "the axis should hit the stop fast, got {max_v} rad/s");
-    assert!(max_th <= hi + bound && min_th >= lo - bound, "{max_th} / {min_th} vs ±{bound}");
+    assert!(
+        max_v > 10.0,
+        "the axis should hit the stop fast, got {max_v} rad/s"
+    );
+    assert!(
+        max_th <= hi + bound && min_th >= lo - bound,
+        "{max_th} / {min_th} vs ±{bound}"
+    );
     assert!(max_th > hi && min_th < lo, "the stops were reached");
 
     // Without stops the same torque carries the axis far past the limits.
@@ -63,7 +75,11 @@ fn friction_holds_below_breakaway_and_slides_above() {
         p.step(0.95 * fr.breakaway_nm);
         assert!(p.is_stuck());
     }
-    assert!(p.relative_angle_rad().abs() < 1e-7, "crept {} rad", p.relative_angle_rad());
+    assert!(
+        p.relative_angle_rad().abs() < 1e-7,
+        "crept {} rad",
+        p.relative_angle_rad()
+    );
     assert_eq!(p.encoder_angle_rad(), 0.0);
     assert!((p.torque_feedback_nm() - 0.95 * fr.breakaway_nm).abs() < 1e-9);
 
@@ -74,7 +90,10 @@ fn friction_holds_below_breakaway_and_slides_above() {
     assert!(!p.is_stuck());
     let v = p.motor_rate_rad_s();
     let net = 1.05 * fr.breakaway_nm - fr.coulomb_nm;
-    assert!(v > 0.5 * net / model.inertia_kg_m2 && v < 1.05 * net / model.inertia_kg_m2, "rate {v}");
+    assert!(
+        v > 0.5 * net / model.inertia_kg_m2 && v < 1.05 * net / model.inertia_kg_m2,
+        "rate {v}"
+    );
 
     // Stick-slip hysteresis: once sliding, a torque between Coulomb and breakaway keeps it
     // moving (it would not start it): the rate changes only by the small net torque of the
@@ -95,7 +114,11 @@ fn friction_holds_below_breakaway_and_slides_above() {
     }
     assert!(!p.is_stuck());
     let v2 = p.motor_rate_rad_s();
-    assert!(v2 > 0.5 * v && (v2 - v_expect).abs() < 0.02, "rate {v2} (from {v}), expected about {v_expect}, angle {}", p.relative_angle_rad());
+    assert!(
+        v2 > 0.5 * v && (v2 - v_expect).abs() < 0.02,
+        "rate {v2} (from {v}), expected about {v_expect}, angle {}",
+        p.relative_angle_rad()
+    );
     // No torque: friction stops it, and it stays stopped.
     for _ in 0..3000 {
         p.step(0.0);

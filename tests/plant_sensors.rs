@@ -7,13 +7,24 @@ fn noisy_run(seed: u64, ticks: usize) -> Vec<(u64, u64, u64)> {
     let mut model = AxisModel::default_for(Axis::Elevation);
     model.friction.enabled = true;
     model.gyro.period_s = 0.999e-3;
-    let mut p = AxisPlant::new(&model, PlantConfig { seed, ..PlantConfig::default() }).unwrap();
+    let mut p = AxisPlant::new(
+        &model,
+        PlantConfig {
+            seed,
+            ..PlantConfig::default()
+        },
+    )
+    .unwrap();
     p.set_base_motion(&BaseMotion::table_7_6()).unwrap();
     p.set_torque_disturbance(&[Sine::new(20.0, 0.3)]).unwrap();
     (0..ticks)
         .map(|k| {
             p.step(0.5 * (k as f64 * 0.01).sin());
-            (p.gyro_rate_rad_s().to_bits(), p.encoder_angle_rad().to_bits(), p.true_rate_rad_s().to_bits())
+            (
+                p.gyro_rate_rad_s().to_bits(),
+                p.encoder_angle_rad().to_bits(),
+                p.true_rate_rad_s().to_bits(),
+            )
         })
         .collect()
 }
@@ -24,7 +35,10 @@ fn same_seed_is_bit_identical_and_another_seed_differs() {
     assert_eq!(a, noisy_run(42, 3000));
     let b = noisy_run(43, 3000);
     let differing = a.iter().zip(&b).filter(|(x, y)| x.0 != y.0).count();
-    assert!(differing > 2900, "only {differing} gyro readings differ across seeds");
+    assert!(
+        differing > 2900,
+        "only {differing} gyro readings differ across seeds"
+    );
     // The truth does not depend on the seed.
     assert!(a.iter().zip(&b).all(|(x, y)| x.2 == y.2));
 }
@@ -32,8 +46,22 @@ fn same_seed_is_bit_identical_and_another_seed_differs() {
 #[test]
 fn reset_replays_the_same_noise() {
     let model = AxisModel::default_for(Axis::Traverse);
-    let mut p = AxisPlant::new(&model, PlantConfig { seed: 7, ..PlantConfig::default() }).unwrap();
-    let run = |p: &mut AxisPlant| (0..500).map(|_| { p.step(0.1); p.gyro_rate_rad_s().to_bits() }).collect::<Vec<_>>();
+    let mut p = AxisPlant::new(
+        &model,
+        PlantConfig {
+            seed: 7,
+            ..PlantConfig::default()
+        },
+    )
+    .unwrap();
+    let run = |p: &mut AxisPlant| {
+        (0..500)
+            .map(|_| {
+                p.step(0.1);
+                p.gyro_rate_rad_s().to_bits()
+            })
+            .collect::<Vec<_>>()
+    };
     let first = run(&mut p);
     p.reset();
     assert_eq!(first, run(&mut p));
@@ -45,7 +73,14 @@ fn white_noise_has_the_documented_sigma_and_readings_are_quantized() {
     model.gyro.noise.enabled = true;
     model.gyro.noise.density_rad_s_per_sqrt_hz = 1e-4;
     let sigma = 1e-4 / model.gyro.period_s.sqrt();
-    let mut p = AxisPlant::new(&model, PlantConfig { seed: 3, ..PlantConfig::default() }).unwrap();
+    let mut p = AxisPlant::new(
+        &model,
+        PlantConfig {
+            seed: 3,
+            ..PlantConfig::default()
+        },
+    )
+    .unwrap();
     let n = 40_000;
     let (mut s1, mut s2) = (0.0, 0.0);
     for _ in 0..n {
@@ -80,7 +115,14 @@ fn bias_random_walk_grows_like_sqrt_time() {
     let seeds = 200;
     let mut s2 = 0.0;
     for seed in 0..seeds {
-        let mut p = AxisPlant::new(&model, PlantConfig { seed, ..PlantConfig::default() }).unwrap();
+        let mut p = AxisPlant::new(
+            &model,
+            PlantConfig {
+                seed,
+                ..PlantConfig::default()
+            },
+        )
+        .unwrap();
         for _ in 0..1000 {
             p.step(0.0);
         }
@@ -114,7 +156,11 @@ fn base_motion_reaches_the_gyro_through_the_cable_coupling() {
     let mut p = AxisPlant::new(&model, PlantConfig::default()).unwrap();
     let motion = BaseMotion::table_7_6();
     p.set_base_motion(&motion).unwrap();
-    let (j, c, k) = (model.inertia_kg_m2, model.base_coupling.cable_damping_nm_s_per_rad, model.base_coupling.cable_stiffness_nm_per_rad);
+    let (j, c, k) = (
+        model.inertia_kg_m2,
+        model.base_coupling.cable_damping_nm_s_per_rad,
+        model.base_coupling.cable_stiffness_nm_per_rad,
+    );
     let wb = |t: f64| motion.yaw.value(t);
     let f = |t: f64, w: f64, th: f64| ((-c * (w - wb(t)) - k * th) / j, w - wb(t));
     let (mut w, mut th, mut t) = (0.0, 0.0, 0.0);
@@ -135,6 +181,9 @@ fn base_motion_reaches_the_gyro_through_the_cable_coupling() {
         peak = peak.max(w.abs());
     }
     assert!(peak > 0.01, "the base drags the axis: peak {peak} rad/s");
-    assert!(worst < 5e-3 * peak, "worst deviation {worst} rad/s of peak {peak}");
+    assert!(
+        worst < 5e-3 * peak,
+        "worst deviation {worst} rad/s of peak {peak}"
+    );
     assert!((p.base_rate_rad_s() - wb(5.0 - 0.5 * p.substep_s())).abs() < 1e-9);
 }

@@ -43,7 +43,11 @@ impl FromStr for Axis {
         match s.trim().to_ascii_lowercase().as_str() {
             "traverse" => Ok(Axis::Traverse),
             "elevation" => Ok(Axis::Elevation),
-            _ => Err(Error::param("axis", format!("{s:?}"), "\"traverse\" or \"elevation\"")),
+            _ => Err(Error::param(
+                "axis",
+                format!("{s:?}"),
+                "\"traverse\" or \"elevation\"",
+            )),
         }
     }
 }

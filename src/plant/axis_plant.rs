@@ -11,14 +11,14 @@
 
 use nalgebra::SMatrix;
 
+use super::AxisModel;
 use super::discretize::{
-    ContinuousModel, MatU, NU, NX, U_BASE_RATE, U_COMMAND, U_EXT_TORQUE, U_PAYLOAD_RATE, VecU, VecX,
-    X_LOS_ANGLE, X_RATE, X_REL_ANGLE, X_TORQUE,
+    ContinuousModel, MatU, NU, NX, U_BASE_RATE, U_COMMAND, U_EXT_TORQUE, U_PAYLOAD_RATE, VecU,
+    VecX, X_LOS_ANGLE, X_RATE, X_REL_ANGLE, X_TORQUE,
 };
 use super::disturbance::{BaseMotion, Sine, SineBank};
 use super::nonlinear::{BacklashOperator, StickSlip, end_stop_torque};
 use super::sensors::{GyroSample, GyroSensor, encoder_reading};
-use super::AxisModel;
 use crate::error::{Error, Result, check_range};
 
 /// How the plant is stepped.
@@ -26,7 +26,7 @@ use crate::error::{Error, Result, check_range};
 pub struct PlantConfig {
     /// Firmware tick: time advanced by one [`AxisPlant::step`], s (default 1 ms).
     pub dt_s: f64,
-    /// Plant substeps per tick (default 8, i.e. 8 kHz at a 1 ms tick).
+    /// Plant substeps per tick (default 4, i.e. 4 kHz at a 1 ms tick; see docs/model-schema.md).
     pub substeps: usize,
     /// Seed of every noise source.
     pub seed: u64,
@@ -34,7 +34,11 @@ pub struct PlantConfig {
 
 impl Default for PlantConfig {
     fn default() -> Self {
-        Self { dt_s: 1e-3, substeps: 8, seed: 0 }
+        Self {
+            dt_s: 1e-3,
+            substeps: 4,
+            seed: 0,
+        }
     }
 }
 
@@ -51,6 +55,8 @@ pub struct AxisPlant {
     gamma: MatU,
     /// `[Φ Γ]` row-major, for the fused per-substep product (faster than two generic ones).
     fused: [[f64; NX + NU]; NX],
+    /// Per row of `Φ`, one past its last nonzero column (Φ is block lower triangular).
+    row_len: [usize; NX],
     /// Command columns of the substep in which the delayed command switches (old, new).
     g_old: VecX,
     g_new: VecX,
@@ -86,7 +92,11 @@ impl AxisPlant {
         model.validate()?;
         check_range("dt_s", config.dt_s, 1e-5, 0.1)?;
         if !(1..=1000).contains(&config.substeps) {
-            return Err(Error::param("substeps", config.substeps, "an integer in [1, 1000]"));
+            return Err(Error::param(
+                "substeps",
+                config.substeps,
+                "an integer in [1, 1000]",
+            ));
         }
         let h = config.dt_s / config.substeps as f64;
         let j = model.inertia_kg_m2;
@@ -97,7 +107,9 @@ impl AxisPlant {
                 return Err(Error::param(
                     "end_stops.stiffness_nm_per_rad",
                     model.end_stops.stiffness_nm_per_rad,
-                    format!("at most {k_max:.4e} at a substep of {h:e} s (more substeps allow more)"),
+                    format!(
+                        "at most {k_max:.4e} at a substep of {h:e} s (more substeps allow more)"
+                    ),
                 ));
             }
             let c_max = 0.5 * j / h;
@@ -105,7 +117,9 @@ impl AxisPlant {
                 return Err(Error::param(
                     "end_stops.damping_nm_s_per_rad",
                     model.end_stops.damping_nm_s_per_rad,
-                    format!("at most {c_max:.4e} at a substep of {h:e} s (more substeps allow more)"),
+                    format!(
+                        "at most {c_max:.4e} at a substep of {h:e} s (more substeps allow more)"
+                    ),
                 ));
             }
         }
@@ -125,7 +139,10 @@ impl AxisPlant {
         let (g_old, g_new) = if split {
             let (_, gamma1) = ss.zoh(f * h);
             let (phi2, gamma2) = ss.zoh((1.0 - f) * h);
-            (phi2 * gamma1.column(U_COMMAND), gamma2.column(U_COMMAND).into_owned())
+            (
+                phi2 * gamma1.column(U_COMMAND),
+                gamma2.column(U_COMMAND).into_owned(),
+            )
         } else {
             (VecX::zeros(), VecX::zeros())
         };
@@ -162,8 +179,16 @@ impl AxisPlant {
                 row[NX + c] = gamma[(r, c)];
             }
         }
+        let mut row_len = [0usize; NX];
+        for (r, len) in row_len.iter_mut().enumerate() {
+            *len = (0..NX)
+                .rev()
+                .find(|&c| phi[(r, c)] != 0.0)
+                .map_or(0, |c| c + 1);
+        }
         Ok(Self {
             fused,
+            row_len,
             model: model.clone(),
             config,
             h,
@@ -184,8 +209,13 @@ impl AxisPlant {
             saturated: false,
             gyro: GyroSensor::new(&model.gyro, config.seed),
             gyro_read: None,
-            friction: model.friction.enabled.then(|| StickSlip::new(&model.friction)),
-            end_stops: es.enabled.then(|| (es.lower_deg.to_radians(), es.upper_deg.to_radians())),
+            friction: model
+                .friction
+                .enabled
+                .then(|| StickSlip::new(&model.friction)),
+            end_stops: es
+                .enabled
+                .then(|| (es.lower_deg.to_radians(), es.upper_deg.to_radians())),
             backlash: backlash.then(|| BacklashOperator::new(&model.backlash)),
             base_sines: Vec::new(),
             base: SineBank::new(&[], h),
@@ -261,20 +291,32 @@ impl AxisPlant {
     /// An extra torque on the body (Nm), held until changed (e.g. a disturbance the firmware
     /// injects tick by tick).
     pub fn set_external_torque_nm(&mut self, torque_nm: f64) {
-        self.ext_torque = if torque_nm.is_finite() { torque_nm } else { 0.0 };
+        self.ext_torque = if torque_nm.is_finite() {
+            torque_nm
+        } else {
+            0.0
+        };
     }
 
     #[inline]
     fn command_at(&self, k: i64) -> f64 {
         // The ring length is a power of two: masking instead of a division.
-        if k < 0 { 0.0 } else { self.cmd_ring[(k as usize) & (self.cmd_ring.len() - 1)] }
+        if k < 0 {
+            0.0
+        } else {
+            self.cmd_ring[(k as usize) & (self.cmd_ring.len() - 1)]
+        }
     }
 
     /// Advances one firmware tick with the torque command (Nm) held over it. The command is
     /// saturated at ± `actuator.torque_limit_nm` (a non-finite command counts as 0).
     pub fn step(&mut self, torque_command_nm: f64) {
         let lim = self.model.actuator.torque_limit_nm;
-        let cmd = if torque_command_nm.is_finite() { torque_command_nm } else { 0.0 };
+        let cmd = if torque_command_nm.is_finite() {
+            torque_command_nm
+        } else {
+            0.0
+        };
         self.saturated = cmd.abs() > lim;
         self.applied_cmd = cmd.clamp(-lim, lim);
         let len = self.cmd_ring.len();
@@ -296,12 +338,22 @@ impl AxisPlant {
     /// `Φ x + Γ u` for the current state.
     #[inline]
     fn propagate(&self, u: &VecU) -> VecX {
-        let mut z = [0.0; NX + NU];
-        z[..NX].copy_from_slice(self.x.as_slice());
-        z[NX..].copy_from_slice(u.as_slice());
+        let x = self.x.as_slice();
         let mut out = VecX::zeros();
-        for (o, row) in out.iter_mut().zip(self.fused.iter()) {
-            *o = row.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+        for ((o, row), &len) in out
+            .iter_mut()
+            .zip(self.fused.iter())
+            .zip(self.row_len.iter())
+        {
+            let (phi_row, gamma_row) = row.split_at(NX);
+            let mut acc = gamma_row[0] * u[0]
+                + gamma_row[1] * u[1]
+                + gamma_row[2] * u[2]
+                + gamma_row[3] * u[3];
+            for (a, b) in phi_row[..len].iter().zip(&x[..len]) {
+                acc += a * b;
+            }
+            *o = acc;
         }
         out
     }
@@ -394,12 +446,20 @@ impl AxisPlant {
 
     /// Encoder angle (payload relative to the base), quantized when enabled, rad.
     pub fn encoder_angle_rad(&self) -> f64 {
-        encoder_reading(&self.model.encoder, self.enc_res_rad, self.relative_angle_rad())
+        encoder_reading(
+            &self.model.encoder,
+            self.enc_res_rad,
+            self.relative_angle_rad(),
+        )
     }
 
     /// Torque feedback: the torque applied by the motor (torque-loop output), Nm.
     pub fn torque_feedback_nm(&self) -> f64 {
-        if self.model.torque_loop.enabled { self.x[X_TORQUE] } else { self.u_last[U_COMMAND] }
+        if self.model.torque_loop.enabled {
+            self.x[X_TORQUE]
+        } else {
+            self.u_last[U_COMMAND]
+        }
     }
 
     /// Motor current feedback, A (eq 4.1: τ = i Kt/√2).

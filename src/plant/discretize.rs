@@ -2,7 +2,8 @@
 //! by the matrix exponential of the augmented matrix `[[A, B], [0, 0]]`.
 //!
 //! State (index constants below): torque loop (2), motor-side inertial rate, relative angle,
-//! inertial payload (line-of-sight) angle, four bi-quads (2 each). Inputs: the delayed torque
+//! four bi-quads (2 each), inertial payload (line-of-sight) angle. The order makes A (and so
+//! e^{Ah}) block lower triangular, which the plant exploits to skip the zero upper part. Inputs: the delayed torque
 //! command, an external torque (friction, end-stops, disturbances), the base rate projected on
 //! the axis, and the payload rate fed to the structure when backlash decouples it from the motor.
 
@@ -25,10 +26,10 @@ pub const X_TORQUE_AUX: usize = 1;
 pub const X_RATE: usize = 2;
 /// State index: motor angle relative to the base θ_rel, rad.
 pub const X_REL_ANGLE: usize = 3;
-/// State index: inertial payload angle (integral of the true payload rate), rad.
-pub const X_LOS_ANGLE: usize = 4;
 /// First bi-quad state index.
-pub const X_BIQUAD: usize = 5;
+pub const X_BIQUAD: usize = 4;
+/// State index: inertial payload angle (integral of the true payload rate), rad.
+pub const X_LOS_ANGLE: usize = X_BIQUAD + 2 * MAX_BIQUADS;
 
 /// Input index: delayed, saturated torque command, Nm.
 pub const U_COMMAND: usize = 0;
@@ -178,11 +179,16 @@ mod tests {
                     }
                     lhs[(r, r)] += s;
                 }
-                let bcol = nalgebra::DVector::<Complex64>::from_fn(n, |r, _| Complex64::new(ss.b[(r, U_COMMAND)], 0.0));
+                let bcol = nalgebra::DVector::<Complex64>::from_fn(n, |r, _| {
+                    Complex64::new(ss.b[(r, U_COMMAND)], 0.0)
+                });
                 let x = lhs.lu().solve(&bcol).unwrap();
                 let y: Complex64 = (0..n).map(|i| x[i] * ss.c[i]).sum();
                 let expect = m.transfer(s) * (s * m.transport_delay_s()).exp();
-                assert!((y - expect).norm() < 1e-9 * expect.norm(), "{axis} {f} Hz: {y} vs {expect}");
+                assert!(
+                    (y - expect).norm() < 1e-9 * expect.norm(),
+                    "{axis} {f} Hz: {y} vs {expect}"
+                );
                 // The LOS-angle state is the integral of the payload rate.
                 assert!((x[X_LOS_ANGLE] * s - y).norm() < 1e-9 * y.norm());
             }

@@ -31,7 +31,11 @@ pub struct Sine {
 impl Sine {
     /// A sine of zero phase.
     pub fn new(freq_hz: f64, amplitude: f64) -> Self {
-        Self { freq_hz, amplitude, phase_rad: 0.0 }
+        Self {
+            freq_hz,
+            amplitude,
+            phase_rad: 0.0,
+        }
     }
 
     /// Value at time `t_s`.
@@ -67,7 +71,12 @@ impl BaseMotion {
     /// No base motion.
     pub fn still() -> Self {
         let z = Sine::new(0.0, 0.0);
-        Self { roll: z, pitch: z, yaw: z, traverse_angle_rad: 0.0 }
+        Self {
+            roll: z,
+            pitch: z,
+            yaw: z,
+            traverse_angle_rad: 0.0,
+        }
     }
 
     /// Thesis table 7.6: roll 0.3 Hz 0.2°/s, yaw 0.4 Hz 9°/s, pitch 0.3 Hz 4°/s (phases 0).
@@ -101,7 +110,12 @@ impl BaseMotion {
         self.roll.validate("base_motion.roll")?;
         self.pitch.validate("base_motion.pitch")?;
         self.yaw.validate("base_motion.yaw")?;
-        check_range("base_motion.traverse_angle_rad", self.traverse_angle_rad, -2.0 * PI, 2.0 * PI)?;
+        check_range(
+            "base_motion.traverse_angle_rad",
+            self.traverse_angle_rad,
+            -2.0 * PI,
+            2.0 * PI,
+        )?;
         Ok(())
     }
 }
@@ -124,8 +138,17 @@ impl SineBank {
 
     /// A bank for `sines` evaluated at substep midpoints `(n + ½) h`, starting at n = 0.
     pub fn new(sines: &[Sine], h: f64) -> Self {
-        let rot = sines.iter().map(|s| Complex64::from_polar(1.0, 2.0 * PI * s.freq_hz * h)).collect();
-        let mut bank = Self { sines: sines.to_vec(), rot, phasor: vec![Complex64::new(0.0, 0.0); sines.len()], h, n: 0 };
+        let rot = sines
+            .iter()
+            .map(|s| Complex64::from_polar(1.0, 2.0 * PI * s.freq_hz * h))
+            .collect();
+        let mut bank = Self {
+            sines: sines.to_vec(),
+            rot,
+            phasor: vec![Complex64::new(0.0, 0.0); sines.len()],
+            h,
+            n: 0,
+        };
         bank.resync();
         bank
     }
@@ -155,7 +178,7 @@ impl SineBank {
             return;
         }
         self.n += 1;
-        if self.n % Self::RESYNC == 0 {
+        if self.n.is_multiple_of(Self::RESYNC) {
             self.resync();
         } else {
             for (p, r) in self.phasor.iter_mut().zip(&self.rot) {
@@ -177,7 +200,14 @@ mod tests {
 
     #[test]
     fn bank_matches_direct_evaluation() {
-        let sines = [Sine::new(5.0, 1.0), Sine { freq_hz: 37.0, amplitude: 0.3, phase_rad: 1.1 }];
+        let sines = [
+            Sine::new(5.0, 1.0),
+            Sine {
+                freq_hz: 37.0,
+                amplitude: 0.3,
+                phase_rad: 1.1,
+            },
+        ];
         let h = 1.25e-4;
         let mut bank = SineBank::new(&sines, h);
         let mut worst: f64 = 0.0;

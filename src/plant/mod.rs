@@ -20,7 +20,7 @@ pub use axis::Axis;
 pub use axis_plant::{AxisPlant, PlantConfig};
 pub use disturbance::{BaseMotion, Sine, SineBank};
 pub use model::{
-    Actuator, AxisModel, Backlash, BaseCoupling, Biquad, Encoder, EndStops, Friction, Gyro, GyroBias, GyroNoise,
-    MAX_BIQUAD_FREQ_HZ, MAX_BIQUADS, Quantization, TorqueLoop,
+    Actuator, AxisModel, Backlash, BaseCoupling, Biquad, Encoder, EndStops, Friction, Gyro,
+    GyroBias, GyroNoise, MAX_BIQUAD_FREQ_HZ, MAX_BIQUADS, Quantization, TorqueLoop,
 };
 pub use sensors::GyroSample;

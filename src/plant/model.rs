@@ -246,7 +246,8 @@ impl AxisModel {
         };
         // The embedded assets are checked by this module's tests, so this cannot fail at run
         // time for a released build.
-        Self::from_json_str(text).unwrap_or_else(|e| panic!("built-in {axis} model is invalid: {e}"))
+        Self::from_json_str(text)
+            .unwrap_or_else(|e| panic!("built-in {axis} model is invalid: {e}"))
     }
 
     /// Pretty JSON text of the model (loadable by [`AxisModel::from_json_str`]).
@@ -278,7 +279,8 @@ impl AxisModel {
     /// Low-frequency equivalent delay of the torque loop, `2ζ/ω_t` s (0 when disabled).
     pub fn torque_loop_equivalent_delay_s(&self) -> f64 {
         if self.torque_loop.enabled {
-            2.0 * self.torque_loop.damping / (2.0 * std::f64::consts::PI * self.torque_loop.natural_freq_hz)
+            2.0 * self.torque_loop.damping
+                / (2.0 * std::f64::consts::PI * self.torque_loop.natural_freq_hz)
         } else {
             0.0
         }
@@ -308,7 +310,11 @@ impl AxisModel {
 
     /// Spring torque per relative angle from the enabled cable coupling, Nm/rad.
     pub fn linear_stiffness_nm_per_rad(&self) -> f64 {
-        if self.base_coupling.enabled { self.base_coupling.cable_stiffness_nm_per_rad } else { 0.0 }
+        if self.base_coupling.enabled {
+            self.base_coupling.cable_stiffness_nm_per_rad
+        } else {
+            0.0
+        }
     }
 
     /// Checks every field; the error names the first offending field, its value and the range.
@@ -330,7 +336,12 @@ impl AxisModel {
             check_range(&f("pole_damping"), b.pole_damping, 1e-4, 1.0)?;
         }
         let t = &self.torque_loop;
-        check_range("torque_loop.natural_freq_hz", t.natural_freq_hz, 1.0, 2000.0)?;
+        check_range(
+            "torque_loop.natural_freq_hz",
+            t.natural_freq_hz,
+            1.0,
+            2000.0,
+        )?;
         check_range("torque_loop.damping", t.damping, 0.05, 2.0)?;
         if t.subtract_equivalent_delay && self.torque_loop_equivalent_delay_s() > self.delay_s {
             return Err(Error::param(
@@ -350,27 +361,60 @@ impl AxisModel {
         let g = &self.gyro;
         check_range("gyro.period_s", g.period_s, 1e-5, 0.1)?;
         if !(g.phase_s.is_finite() && g.phase_s >= 0.0 && g.phase_s < g.period_s) {
-            return Err(Error::param("gyro.phase_s", g.phase_s, format!("in [0, gyro.period_s = {})", g.period_s)));
+            return Err(Error::param(
+                "gyro.phase_s",
+                g.phase_s,
+                format!("in [0, gyro.period_s = {})", g.period_s),
+            ));
         }
         if !(g.latency_s.is_finite() && g.latency_s >= 0.0 && g.latency_s < g.period_s) {
-            return Err(Error::param("gyro.latency_s", g.latency_s, format!("in [0, gyro.period_s = {})", g.period_s)));
+            return Err(Error::param(
+                "gyro.latency_s",
+                g.latency_s,
+                format!("in [0, gyro.period_s = {})", g.period_s),
+            ));
         }
-        check_range("gyro.noise.density_rad_s_per_sqrt_hz", g.noise.density_rad_s_per_sqrt_hz, 0.0, 1.0)?;
+        check_range(
+            "gyro.noise.density_rad_s_per_sqrt_hz",
+            g.noise.density_rad_s_per_sqrt_hz,
+            0.0,
+            1.0,
+        )?;
         check_range("gyro.bias.initial_rad_s", g.bias.initial_rad_s, -1.0, 1.0)?;
-        check_range("gyro.bias.random_walk_rad_s_per_sqrt_s", g.bias.random_walk_rad_s_per_sqrt_s, 0.0, 1.0)?;
+        check_range(
+            "gyro.bias.random_walk_rad_s_per_sqrt_s",
+            g.bias.random_walk_rad_s_per_sqrt_s,
+            0.0,
+            1.0,
+        )?;
         check_range("gyro.quantization.step", g.quantization.step, 1e-12, 1.0)?;
-        check_range("encoder.resolution_deg", self.encoder.resolution_deg, 1e-9, 1.0)?;
+        check_range(
+            "encoder.resolution_deg",
+            self.encoder.resolution_deg,
+            1e-9,
+            1.0,
+        )?;
         let fr = &self.friction;
         check_range("friction.coulomb_nm", fr.coulomb_nm, 0.0, 1e3)?;
-        check_range("friction.breakaway_nm", fr.breakaway_nm, fr.coulomb_nm, 1e3).map_err(|_| {
-            Error::param(
-                "friction.breakaway_nm",
-                fr.breakaway_nm,
-                format!("a finite number ≥ friction.coulomb_nm = {}", fr.coulomb_nm),
-            )
-        })?;
-        check_positive("friction.stribeck_velocity_rad_s", fr.stribeck_velocity_rad_s)?;
-        check_range("friction.viscous_nm_s_per_rad", fr.viscous_nm_s_per_rad, 0.0, 1e3)?;
+        check_range("friction.breakaway_nm", fr.breakaway_nm, fr.coulomb_nm, 1e3).map_err(
+            |_| {
+                Error::param(
+                    "friction.breakaway_nm",
+                    fr.breakaway_nm,
+                    format!("a finite number ≥ friction.coulomb_nm = {}", fr.coulomb_nm),
+                )
+            },
+        )?;
+        check_positive(
+            "friction.stribeck_velocity_rad_s",
+            fr.stribeck_velocity_rad_s,
+        )?;
+        check_range(
+            "friction.viscous_nm_s_per_rad",
+            fr.viscous_nm_s_per_rad,
+            0.0,
+            1e3,
+        )?;
         check_range("backlash.width_deg", self.backlash.width_deg, 0.0, 10.0)?;
         let es = &self.end_stops;
         check_range("end_stops.lower_deg", es.lower_deg, -360.0, 360.0)?;
@@ -383,10 +427,25 @@ impl AxisModel {
             ));
         }
         check_positive("end_stops.stiffness_nm_per_rad", es.stiffness_nm_per_rad)?;
-        check_range("end_stops.damping_nm_s_per_rad", es.damping_nm_s_per_rad, 0.0, 1e6)?;
+        check_range(
+            "end_stops.damping_nm_s_per_rad",
+            es.damping_nm_s_per_rad,
+            0.0,
+            1e6,
+        )?;
         let bc = &self.base_coupling;
-        check_range("base_coupling.cable_stiffness_nm_per_rad", bc.cable_stiffness_nm_per_rad, 0.0, 1e4)?;
-        check_range("base_coupling.cable_damping_nm_s_per_rad", bc.cable_damping_nm_s_per_rad, 0.0, 1e3)?;
+        check_range(
+            "base_coupling.cable_stiffness_nm_per_rad",
+            bc.cable_stiffness_nm_per_rad,
+            0.0,
+            1e4,
+        )?;
+        check_range(
+            "base_coupling.cable_damping_nm_s_per_rad",
+            bc.cable_damping_nm_s_per_rad,
+            0.0,
+            1e3,
+        )?;
         Ok(())
     }
 }
@@ -401,18 +460,44 @@ mod tests {
         assert_eq!(t.axis, Axis::Traverse);
         assert_eq!(t.inertia_kg_m2, 0.0567);
         assert_eq!(t.delay_s, 0.006402);
-        let f: Vec<(f64, f64)> = t.biquads.iter().map(|b| (b.zero_freq_hz, b.pole_freq_hz)).collect();
-        assert_eq!(f, vec![(26.0, 32.0), (112.0, 115.0), (122.0, 125.0), (160.0, 195.0)]);
+        let f: Vec<(f64, f64)> = t
+            .biquads
+            .iter()
+            .map(|b| (b.zero_freq_hz, b.pole_freq_hz))
+            .collect();
+        assert_eq!(
+            f,
+            vec![(26.0, 32.0), (112.0, 115.0), (122.0, 125.0), (160.0, 195.0)]
+        );
         let e = AxisModel::default_for(Axis::Elevation);
         assert_eq!(e.axis, Axis::Elevation);
         assert_eq!(e.inertia_kg_m2, 0.0098);
         assert_eq!(e.delay_s, 0.0044986);
-        let f: Vec<(f64, f64)> = e.biquads.iter().map(|b| (b.zero_freq_hz, b.pole_freq_hz)).collect();
-        assert_eq!(f, vec![(22.0, 24.0), (34.0, 36.0), (112.0, 116.0), (190.0, 196.0)]);
+        let f: Vec<(f64, f64)> = e
+            .biquads
+            .iter()
+            .map(|b| (b.zero_freq_hz, b.pole_freq_hz))
+            .collect();
+        assert_eq!(
+            f,
+            vec![(22.0, 24.0), (34.0, 36.0), (112.0, 116.0), (190.0, 196.0)]
+        );
         // Every default has its provenance recorded.
         for m in [&t, &e] {
-            for key in ["inertia_kg_m2", "delay_s", "biquads", "torque_loop", "actuator.torque_limit_nm", "gyro", "friction"] {
-                assert!(m.sources.keys().any(|k| k.starts_with(key)), "{} lacks sources.{key}", m.axis);
+            for key in [
+                "inertia_kg_m2",
+                "delay_s",
+                "biquads",
+                "torque_loop",
+                "actuator.torque_limit_nm",
+                "gyro",
+                "friction",
+            ] {
+                assert!(
+                    m.sources.keys().any(|k| k.starts_with(key)),
+                    "{} lacks sources.{key}",
+                    m.axis
+                );
             }
         }
     }
@@ -426,7 +511,8 @@ mod tests {
     #[test]
     fn equivalent_delay_of_the_torque_loop() {
         let t = AxisModel::default_for(Axis::Traverse);
-        let expect = 2.0 * t.torque_loop.damping / (2.0 * std::f64::consts::PI * t.torque_loop.natural_freq_hz);
+        let expect = 2.0 * t.torque_loop.damping
+            / (2.0 * std::f64::consts::PI * t.torque_loop.natural_freq_hz);
         assert!((t.transport_delay_s() - (0.006402 - expect)).abs() < 1e-15);
     }
 }

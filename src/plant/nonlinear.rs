@@ -33,7 +33,12 @@ impl StickSlip {
     #[inline]
     pub fn sliding(&self, v: f64) -> f64 {
         let x = v * self.inv_vs;
-        self.coulomb + self.excess * (-x * x).exp()
+        // Beyond 6 Stribeck velocities the excess is below 2e-16 of itself: skip the exp.
+        if x > 6.0 {
+            self.coulomb
+        } else {
+            self.coulomb + self.excess * (-x * x).exp()
+        }
     }
 
     /// Friction torque to hold over the substep (it is subtracted from the body torque), given
@@ -86,7 +91,10 @@ pub struct BacklashOperator {
 impl BacklashOperator {
     /// From the model (degrees in the file), output starting centred at 0.
     pub fn new(b: &Backlash) -> Self {
-        Self { half: 0.5 * b.width_deg.to_radians(), output: 0.0 }
+        Self {
+            half: 0.5 * b.width_deg.to_radians(),
+            output: 0.0,
+        }
     }
 
     /// Updates with a new input and returns the output.
@@ -106,7 +114,13 @@ mod tests {
     use super::*;
 
     fn friction() -> Friction {
-        Friction { enabled: true, coulomb_nm: 0.3, breakaway_nm: 0.4, stribeck_velocity_rad_s: 0.01, viscous_nm_s_per_rad: 0.0 }
+        Friction {
+            enabled: true,
+            coulomb_nm: 0.3,
+            breakaway_nm: 0.4,
+            stribeck_velocity_rad_s: 0.01,
+            viscous_nm_s_per_rad: 0.0,
+        }
     }
 
     #[test]
@@ -134,7 +148,10 @@ mod tests {
 
     #[test]
     fn backlash_dead_band() {
-        let mut b = BacklashOperator::new(&Backlash { enabled: true, width_deg: 2.0 });
+        let mut b = BacklashOperator::new(&Backlash {
+            enabled: true,
+            width_deg: 2.0,
+        });
         let h = 1f64.to_radians();
         assert_eq!(b.update(0.5 * h), 0.0);
         assert!((b.update(3.0 * h) - 2.0 * h).abs() < 1e-15);
@@ -144,7 +161,13 @@ mod tests {
 
     #[test]
     fn end_stop_pushes_only() {
-        let es = EndStops { enabled: true, lower_deg: -10.0, upper_deg: 10.0, stiffness_nm_per_rad: 100.0, damping_nm_s_per_rad: 10.0 };
+        let es = EndStops {
+            enabled: true,
+            lower_deg: -10.0,
+            upper_deg: 10.0,
+            stiffness_nm_per_rad: 100.0,
+            damping_nm_s_per_rad: 10.0,
+        };
         assert_eq!(end_stop_torque(&es, -1.0, 1.0, 0.5, 3.0), 0.0);
         assert!((end_stop_torque(&es, -1.0, 1.0, 1.1, 0.0) + 10.0).abs() < 1e-12);
         // Leaving the stop fast: the damper would pull; the stop does not.

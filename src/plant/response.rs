@@ -39,7 +39,9 @@ impl AxisModel {
 
     /// Product of the bi-quads at `s`.
     pub fn structure_response(&self, s: Complex64) -> Complex64 {
-        self.biquads.iter().fold(Complex64::new(1.0, 0.0), |acc, b| acc * b.eval(s))
+        self.biquads
+            .iter()
+            .fold(Complex64::new(1.0, 0.0), |acc, b| acc * b.eval(s))
     }
 
     /// Transfer function of the linearized plant at complex `s`, torque command → true payload
@@ -65,7 +67,13 @@ impl AxisModel {
     /// the true rate read at the tick; a constant gyro sample age otherwise). Maps u\[k\] (applied over
     /// \[k dt, (k+1) dt)) to y(k dt − age): `(1 − e^{−jω dt}) Σ_m G(jω_m) e^{−jω_m age} / (jω_m dt)`
     /// with ω_m = ω + 2π m/dt, summed for |m| ≤ `aliases`.
-    pub fn sampled_frequency_response(&self, w_rad_s: f64, dt_s: f64, age_s: f64, aliases: usize) -> Complex64 {
+    pub fn sampled_frequency_response(
+        &self,
+        w_rad_s: f64,
+        dt_s: f64,
+        age_s: f64,
+        aliases: usize,
+    ) -> Complex64 {
         let ws = 2.0 * PI / dt_s;
         let hold_num = Complex64::new(1.0, 0.0) - Complex64::new(0.0, -w_rad_s * dt_s).exp();
         let mut sum = Complex64::new(0.0, 0.0);
@@ -96,7 +104,10 @@ mod tests {
         let ideal = -20.0 * (0.0567 * 2.0 * PI * 10.0f64).log10();
         assert!((ideal - -11.04).abs() < 0.01, "{ideal}");
         // Bi-quad 1 (26/32 Hz) bends the curve a little already at 10 Hz.
-        let bq = 20.0 * m.structure_response(Complex64::new(0.0, 2.0 * PI * 10.0)).norm().log10();
+        let bq = 20.0
+            * m.structure_response(Complex64::new(0.0, 2.0 * PI * 10.0))
+                .norm()
+                .log10();
         assert!((db - ideal - bq).abs() < 0.02, "{db} vs {ideal} + {bq}");
     }
 

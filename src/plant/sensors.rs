@@ -46,7 +46,11 @@ impl GyroSensor {
             walk_sigma: params.bias.random_walk_rad_s_per_sqrt_s * params.period_s.sqrt(),
             bias: 0.0,
             next_index: 0,
-            ring: [GyroSample { index: 0, time_s: f64::NEG_INFINITY, rate_rad_s: 0.0 }; 4],
+            ring: [GyroSample {
+                index: 0,
+                time_s: f64::NEG_INFINITY,
+                rate_rad_s: 0.0,
+            }; 4],
             count: 0,
         };
         g.reset();
@@ -59,9 +63,17 @@ impl GyroSensor {
         // the numbers of another.
         self.noise_rng = Pcg64Mcg::seed_from_u64(self.seed ^ 0x6a09_e667_f3bc_c908);
         self.bias_rng = Pcg64Mcg::seed_from_u64(self.seed ^ 0xbb67_ae85_84ca_a73b);
-        self.bias = if self.params.bias.enabled { self.params.bias.initial_rad_s } else { 0.0 };
+        self.bias = if self.params.bias.enabled {
+            self.params.bias.initial_rad_s
+        } else {
+            0.0
+        };
         self.next_index = 0;
-        self.ring = [GyroSample { index: 0, time_s: f64::NEG_INFINITY, rate_rad_s: 0.0 }; 4];
+        self.ring = [GyroSample {
+            index: 0,
+            time_s: f64::NEG_INFINITY,
+            rate_rad_s: 0.0,
+        }; 4];
         self.count = 0;
     }
 
@@ -88,7 +100,11 @@ impl GyroSensor {
             let q = self.params.quantization.step;
             v = (v / q).round() * q;
         }
-        self.ring[(self.count % 4) as usize] = GyroSample { index: self.next_index, time_s, rate_rad_s: v };
+        self.ring[(self.count % 4) as usize] = GyroSample {
+            index: self.next_index,
+            time_s,
+            rate_rad_s: v,
+        };
         self.count += 1;
         self.next_index += 1;
     }
@@ -111,5 +127,9 @@ impl GyroSensor {
 /// Encoder reading of relative angle `theta` (rad): rounded to the resolution when enabled.
 #[inline]
 pub fn encoder_reading(enc: &Encoder, resolution_rad: f64, theta: f64) -> f64 {
-    if enc.quantization_enabled { (theta / resolution_rad).round() * resolution_rad } else { theta }
+    if enc.quantization_enabled {
+        (theta / resolution_rad).round() * resolution_rad
+    } else {
+        theta
+    }
 }

@@ -26,7 +26,7 @@ use crate::error::{Error, Result, check_range};
 pub struct PlantConfig {
     /// Firmware tick: time advanced by one [`AxisPlant::step`], s (default 1 ms).
     pub dt_s: f64,
-    /// Plant substeps per tick (default 8, i.e. 8 kHz at a 1 ms tick).
+    /// Plant substeps per tick (default 4, i.e. 4 kHz at a 1 ms tick; see docs/model-schema.md).
     pub substeps: usize,
     /// Seed of every noise source.
     pub seed: u64,
@@ -36,7 +36,11 @@ impl Default for PlantConfig {
     fn default() -> Self {
         Self {
             dt_s: 1e-3,
+<<<<<<< HEAD
             substeps: 8,
+=======
+            substeps: 4,
+>>>>>>> plant
             seed: 0,
         }
     }
@@ -55,6 +59,8 @@ pub struct AxisPlant {
     gamma: MatU,
     /// `[Φ Γ]` row-major, for the fused per-substep product (faster than two generic ones).
     fused: [[f64; NX + NU]; NX],
+    /// Per row of `Φ`, one past its last nonzero column (Φ is block lower triangular).
+    row_len: [usize; NX],
     /// Command columns of the substep in which the delayed command switches (old, new).
     g_old: VecX,
     g_new: VecX,
@@ -177,8 +183,16 @@ impl AxisPlant {
                 row[NX + c] = gamma[(r, c)];
             }
         }
+        let mut row_len = [0usize; NX];
+        for (r, len) in row_len.iter_mut().enumerate() {
+            *len = (0..NX)
+                .rev()
+                .find(|&c| phi[(r, c)] != 0.0)
+                .map_or(0, |c| c + 1);
+        }
         Ok(Self {
             fused,
+            row_len,
             model: model.clone(),
             config,
             h,
@@ -328,12 +342,22 @@ impl AxisPlant {
     /// `Φ x + Γ u` for the current state.
     #[inline]
     fn propagate(&self, u: &VecU) -> VecX {
-        let mut z = [0.0; NX + NU];
-        z[..NX].copy_from_slice(self.x.as_slice());
-        z[NX..].copy_from_slice(u.as_slice());
+        let x = self.x.as_slice();
         let mut out = VecX::zeros();
-        for (o, row) in out.iter_mut().zip(self.fused.iter()) {
-            *o = row.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+        for ((o, row), &len) in out
+            .iter_mut()
+            .zip(self.fused.iter())
+            .zip(self.row_len.iter())
+        {
+            let (phi_row, gamma_row) = row.split_at(NX);
+            let mut acc = gamma_row[0] * u[0]
+                + gamma_row[1] * u[1]
+                + gamma_row[2] * u[2]
+                + gamma_row[3] * u[3];
+            for (a, b) in phi_row[..len].iter().zip(&x[..len]) {
+                acc += a * b;
+            }
+            *o = acc;
         }
         out
     }

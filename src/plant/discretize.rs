@@ -2,7 +2,8 @@
 //! by the matrix exponential of the augmented matrix `[[A, B], [0, 0]]`.
 //!
 //! State (index constants below): torque loop (2), motor-side inertial rate, relative angle,
-//! inertial payload (line-of-sight) angle, four bi-quads (2 each). Inputs: the delayed torque
+//! four bi-quads (2 each), inertial payload (line-of-sight) angle. The order makes A (and so
+//! e^{Ah}) block lower triangular, which the plant exploits to skip the zero upper part. Inputs: the delayed torque
 //! command, an external torque (friction, end-stops, disturbances), the base rate projected on
 //! the axis, and the payload rate fed to the structure when backlash decouples it from the motor.
 
@@ -25,10 +26,10 @@ pub const X_TORQUE_AUX: usize = 1;
 pub const X_RATE: usize = 2;
 /// State index: motor angle relative to the base θ_rel, rad.
 pub const X_REL_ANGLE: usize = 3;
-/// State index: inertial payload angle (integral of the true payload rate), rad.
-pub const X_LOS_ANGLE: usize = 4;
 /// First bi-quad state index.
-pub const X_BIQUAD: usize = 5;
+pub const X_BIQUAD: usize = 4;
+/// State index: inertial payload angle (integral of the true payload rate), rad.
+pub const X_LOS_ANGLE: usize = X_BIQUAD + 2 * MAX_BIQUADS;
 
 /// Input index: delayed, saturated torque command, Nm.
 pub const U_COMMAND: usize = 0;

@@ -178,7 +178,7 @@ impl SineBank {
             return;
         }
         self.n += 1;
-        if self.n % Self::RESYNC == 0 {
+        if self.n.is_multiple_of(Self::RESYNC) {
             self.resync();
         } else {
             for (p, r) in self.phasor.iter_mut().zip(&self.rot) {

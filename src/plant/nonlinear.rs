@@ -33,7 +33,12 @@ impl StickSlip {
     #[inline]
     pub fn sliding(&self, v: f64) -> f64 {
         let x = v * self.inv_vs;
-        self.coulomb + self.excess * (-x * x).exp()
+        // Beyond 6 Stribeck velocities the excess is below 2e-16 of itself: skip the exp.
+        if x > 6.0 {
+            self.coulomb
+        } else {
+            self.coulomb + self.excess * (-x * x).exp()
+        }
     }
 
     /// Friction torque to hold over the substep (it is subtracted from the body torque), given

@@ -39,11 +39,7 @@ fn bench(c: &mut Criterion) {
     p.set_base_motion(&BaseMotion::table_7_6()).unwrap();
     p.set_torque_disturbance(&[Sine::new(20.0, 0.1), Sine::new(40.0, 0.1)])
         .unwrap();
-<<<<<<< HEAD
-    g.bench_function("elevation_everything_on_8sub", |b| {
-=======
     g.bench_function("elevation_everything_on_4sub", |b| {
->>>>>>> plant
         b.iter(|| one_second(&mut p))
     });
     g.finish();

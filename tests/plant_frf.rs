@@ -61,11 +61,7 @@ fn open_loop_sines_match_the_sampled_frequency_response() {
     let mut worst_deg: f64 = 0.0;
     for axis in Axis::ALL {
         let model = linear_model(axis);
-<<<<<<< HEAD
-        for substeps in [8, 3] {
-=======
         for substeps in [4, 8, 3] {
->>>>>>> plant
             let config = PlantConfig {
                 dt_s: 1e-3,
                 substeps,

@@ -36,11 +36,7 @@ impl Default for PlantConfig {
     fn default() -> Self {
         Self {
             dt_s: 1e-3,
-<<<<<<< HEAD
-            substeps: 8,
-=======
             substeps: 4,
->>>>>>> plant
             seed: 0,
         }
     }

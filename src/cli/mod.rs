@@ -5,6 +5,8 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod approx;
+
 /// Parsed command line.
 #[derive(Debug, Parser)]
 #[command(
@@ -19,11 +21,16 @@ pub struct Cli {
 
 /// The subcommands. Each variant's arguments live in the module of the same name.
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Approximate s^α by one method and print it (zpk, tf, sos, Bode) as JSON.
+    Approx(approx::ApproxArgs),
+}
 
 /// Runs a parsed subcommand.
 pub fn run(command: Command) -> anyhow::Result<()> {
-    match command {}
+    match command {
+        Command::Approx(args) => approx::run(&args),
+    }
 }
 
 /// Parses the process arguments; on a usage error prints one line and exits with status 2.

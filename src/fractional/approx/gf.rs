@@ -66,8 +66,12 @@ pub fn generating_series(alpha: f64, rule: Rule, ts: f64, len: usize) -> Vec<f64
         .collect()
 }
 
+/// Smallest singular value ratio accepted in the Padé system before the degree is lowered.
+pub const PADE_RCOND: f64 = 1e-12;
+
 /// Diagonal Padé approximant [n/n] of a series `c` (ascending, at least 2n+1 terms): numerator
-/// and denominator in ascending powers, denominator normalized to q₀ = 1.
+/// and denominator in ascending powers, denominator normalized to q₀ = 1. `n` is an upper
+/// bound: the degree is lowered while the Padé system is numerically singular.
 pub fn pade(c: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
     if c.len() < 2 * n + 1 {
         return Err(Error::param(
@@ -75,6 +79,20 @@ pub fn pade(c: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
             c.len(),
             format!("at least {} terms for a [{n}/{n}] Padé approximant", 2 * n + 1),
         ));
+    }
+    // Robust degree (Gonnet, Güttel & Trefethen, SIAM Rev. 55, 2013): when the Toeplitz system
+    // is numerically singular the function is already resolved at a lower degree, and solving
+    // it anyway creates spurious pole/zero doublets (often outside the unit circle). Lower the
+    // degree until the system is well conditioned.
+    let mut n = n;
+    while n > 0 {
+        let m = DMatrix::from_fn(n, n, |i, j| c[n + i - j]);
+        let sv = m.singular_values();
+        let (lo, hi) = (sv.min(), sv.max());
+        if hi > 0.0 && lo > PADE_RCOND * hi {
+            break;
+        }
+        n -= 1;
     }
     let mut q = vec![1.0];
     if n > 0 {

@@ -21,6 +21,12 @@ pub fn matsuda(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
     if !(wh.is_finite() && wh > wb) {
         return Err(Error::param("wh", wh, format!("a frequency above wb = {wb} rad/s")));
     }
+    if beta.abs() == 1.0 {
+        // s^±1 is rational: the interpolating fraction terminates and is exact.
+        let origin = vec![Complex64::new(0.0, 0.0)];
+        let (z, p) = if beta > 0.0 { (origin, vec![]) } else { (vec![], origin) };
+        return Zpk::new(z, p, 1.0, Domain::Continuous);
+    }
     let wc = (wb * wh).sqrt();
     let half = (wh / wb).sqrt();
     let m = 2 * n + 1;

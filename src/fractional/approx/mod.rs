@@ -303,6 +303,12 @@ pub fn realize(spec: &ApproxSpec, ts: Option<f64>) -> Result<Realization> {
     if !spec.method.is_continuous() {
         let ts = require_ts(spec.method, ts)?;
         let zpk = match spec.method {
+            // Beyond |α| = 1 the raw recursion is unstable: split off an exact Tustin s^(±1).
+            Method::Muir if alpha.abs() > 1.0 => {
+                let n = alpha.signum() as i32;
+                muir(alpha - n as f64, spec.order, ts)?
+                    .series(&integer_power_discrete(n, ts, Discretization::Tustin)?)?
+            }
             Method::Muir => muir(alpha, spec.order, ts)?,
             Method::Cfe => cfe(alpha, spec.order, spec.effective_rule().unwrap_or(Rule::Tustin), ts)?,
             _ => pse(
@@ -322,6 +328,8 @@ pub fn realize(spec: &ApproxSpec, ts: Option<f64>) -> Result<Realization> {
         Method::Carlson => carlson(frac, spec.order, wb, wh)?,
         _ => matsuda(frac, spec.order, wb, wh)?,
     };
+    // The refined filter's zero at s = 0 cancels one integrator of the split exactly.
+    let (frac_zpk, n) = cancel_origin_zero(frac_zpk, n);
     let zpk = match ts {
         None => frac_zpk.series(&integer_power(n))?,
         Some(ts) => {
@@ -339,6 +347,7 @@ pub fn realize(spec: &ApproxSpec, ts: Option<f64>) -> Result<Realization> {
 /// Splits α into the exact integer part n and the part the method approximates.
 ///
 /// Oustaloup, Carlson and Matsuda approximate any |β| ≤ 1 directly, so only |α| > 1 is split
+/// (Muir likewise, with an exact Tustin `s^(±1)`)
 /// (n = ±1, β = α ∓ 1, same sign). The refined Oustaloup filter is defined for 0 < β < 1 only,
 /// so it always takes n = ⌊α⌋ (for α in (−1, 0): s^α = s^-1 · s^(α+1)).
 pub fn split_alpha(method: Method, alpha: f64) -> (i32, f64) {
@@ -352,6 +361,20 @@ pub fn split_alpha(method: Method, alpha: f64) -> (i32, f64) {
     } else {
         (0, alpha)
     }
+}
+
+/// Removes zeros at s = 0 of `h` against integrator poles of the integer part `s^n` (n < 0).
+fn cancel_origin_zero(mut h: Zpk, mut n: i32) -> (Zpk, i32) {
+    while n < 0 {
+        match h.zeros.iter().position(|z| z.norm() == 0.0) {
+            Some(i) => {
+                h.zeros.swap_remove(i);
+                n += 1;
+            }
+            None => break,
+        }
+    }
+    (h, n)
 }
 
 /// Exact `(jω)^α`, the ideal operator a realization is compared against.

@@ -31,6 +31,11 @@ fn bench(c: &mut Criterion) {
         let mut p = FopidParams::pi_lambda(0.6395, 19.6296, -0.9799);
         p.integral.method = m;
         p.integral.order = 5;
+        if m == Method::Carlson {
+            // Carlson reaches only s^(±1/q); two iterations give degree 4.
+            p.lambda = -0.5;
+            p.integral.order = 2;
+        }
         p.limits = Some(OutputLimits::symmetric(10.0));
         run(c, &format!("fopid_sample/pi_lambda/{m}/N5"), p);
     }

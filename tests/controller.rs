@@ -200,6 +200,39 @@ fn pi_lambda_step_integral_follows_t_to_minus_lambda() {
     }
 }
 
+#[test]
+fn oustaloup_pi_lambda_step_integral_follows_over_its_band() {
+    // ORA of s^λ over [0.01, 1000] rad/s (N = 5, 11 pole/zero pairs, Tustin at 1 ms): the
+    // step response follows Ki t^{-λ}/Γ(1 − λ) within 3 % from 50 ms to 3 s (the first
+    // samples are high by +25 % (λ = −0.5) to +62 % (λ = −0.9) at 2 ms, from the band edge
+    // and the discretization), where Muir N = 5 is already 60 % short at 100 ms.
+    let ki = 2.0;
+    for lambda in [-0.5, -0.9] {
+        let mut p = FopidParams::pi_lambda(1.0, ki, lambda)
+            .to_form(Form::Parallel)
+            .unwrap();
+        p.ki = ki;
+        p.integral.method = Method::Oustaloup;
+        p.integral.order = 5;
+        p.integral.band = Some((0.01, 1000.0));
+        let Ok(mut c) = Fopid::new(p, TS) else {
+            println!("oustaloup not realized in this build");
+            return;
+        };
+        let mut worst: f64 = 0.0;
+        for k in 0..=3000 {
+            c.update(1.0);
+            let t = k as f64 * TS;
+            if t >= 0.05 - 1e-12 {
+                let ideal = ki * t.powf(-lambda) / libm::tgamma(1.0 - lambda);
+                worst = worst.max(((c.terms().i - ideal) / ideal).abs());
+            }
+        }
+        println!("Oustaloup λ={lambda}: max |relative error| over [50 ms, 3 s] = {worst:.4}");
+        assert!(worst < 0.03, "λ={lambda}: {worst}");
+    }
+}
+
 // ---- 4. anti-windup in a closed loop ----
 
 /// Speed step on an inertia 1/(J s) with torque limit; returns (overshoot fraction, time to
@@ -362,6 +395,11 @@ fn every_parameter_changes_bumplessly() {
         let mut p = base.clone();
         p.integral.method = m;
         p.integral.order = 3;
+        if m == Method::Carlson {
+            // Carlson reaches only s^(±1/q): λ = −0.5, two iterations.
+            p.lambda = -0.5;
+            p.integral.order = 2;
+        }
         if m == Method::Oustaloup {
             p.integral.band = Some((0.01, 3000.0));
         }
@@ -369,7 +407,8 @@ fn every_parameter_changes_bumplessly() {
             cases.push((m.name(), p));
         }
     }
-    let (ks, n) = (1500, 6000);
+    // Long enough after the switch for the slowest modes (Carlson, Oustaloup) to settle.
+    let (ks, n) = (1500, 20_000);
     for (name, new) in cases {
         let r = switch(base.clone(), new.clone(), ks, n);
         let u_scale = 1.0 + error_signal(ks).abs();

@@ -11,8 +11,11 @@ use gimbal_bench::fractional::approx::Method;
 const TS: f64 = 1e-3;
 
 fn run(c: &mut Criterion, name: &str, p: FopidParams) {
+    let p_err = p.clone();
     let Ok(mut f) = Fopid::new(p, TS) else {
-        eprintln!("{name}: not realized in this build, skipped");
+        if let Err(e) = Fopid::new(p_err, TS) {
+            eprintln!("{name}: not realized in this build ({e}), skipped");
+        }
         return;
     };
     let mut k = 0u32;

@@ -11,8 +11,11 @@ use gimbal_bench::fractional::approx::Method;
 const TS: f64 = 1e-3;
 
 fn run(c: &mut Criterion, name: &str, p: FopidParams) {
+    let p_err = p.clone();
     let Ok(mut f) = Fopid::new(p, TS) else {
-        eprintln!("{name}: not realized in this build, skipped");
+        if let Err(e) = Fopid::new(p_err, TS) {
+            eprintln!("{name}: not realized in this build ({e}), skipped");
+        }
         return;
     };
     let mut k = 0u32;
@@ -31,6 +34,11 @@ fn bench(c: &mut Criterion) {
         let mut p = FopidParams::pi_lambda(0.6395, 19.6296, -0.9799);
         p.integral.method = m;
         p.integral.order = 5;
+        if m == Method::Carlson {
+            // Carlson reaches only s^(±1/q); two iterations give degree 4.
+            p.lambda = -0.5;
+            p.integral.order = 2;
+        }
         p.limits = Some(OutputLimits::symmetric(10.0));
         run(c, &format!("fopid_sample/pi_lambda/{m}/N5"), p);
     }

@@ -6,6 +6,7 @@
 use clap::{Parser, Subcommand};
 
 pub mod sim;
+pub mod approx;
 
 /// Parsed command line.
 #[derive(Debug, Parser)]
@@ -24,12 +25,15 @@ pub struct Cli {
 pub enum Command {
     /// Run a headless scenario on the simulated servo unit (step, sweep, disturbance, stewart, track).
     Sim(sim::Args),
+    /// Approximate s^α by one method and print it (zpk, tf, sos, Bode) as JSON.
+    Approx(approx::ApproxArgs),
 }
 
 /// Runs a parsed subcommand.
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Sim(a) => sim::run(a),
+        Command::Approx(args) => approx::run(&args),
     }
 }
 

@@ -193,6 +193,8 @@ fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>> {
     if !a.iter().all(|v| v.is_finite()) {
         return Err(Error::numerical("eigenvalues", "non-finite matrix entry"));
     }
+    let mut a = a.clone();
+    balance(&mut a);
     let ev: Vec<Complex64> = a.complex_eigenvalues().iter().copied().collect();
     if ev.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
         Ok(ev)
@@ -201,6 +203,51 @@ fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>> {
             "eigenvalues",
             "Schur iteration did not converge",
         ))
+    }
+}
+
+/// Balances a matrix in place by a diagonal similarity with powers of two (Parlett–Reinsch,
+/// as LAPACK's gebal): rows and columns of comparable norm make the Schur solver's eigenvalue
+/// errors scale with the balanced norm instead of the (companion blocks') huge raw norm.
+fn balance(a: &mut DMatrix<f64>) {
+    let n = a.nrows();
+    for _ in 0..100 {
+        let mut done = true;
+        for i in 0..n {
+            let mut c = 0.0;
+            let mut r = 0.0;
+            for j in 0..n {
+                if j != i {
+                    c += a[(j, i)].abs();
+                    r += a[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let s = c + r;
+            let mut f = 1.0;
+            let mut g = r / 2.0;
+            while c < g && f < 1e150 {
+                f *= 2.0;
+                c *= 4.0;
+            }
+            g = r * 2.0;
+            while c > g && f > 1e-150 {
+                f /= 2.0;
+                c /= 4.0;
+            }
+            if (c + r) / f < 0.95 * s {
+                done = false;
+                for j in 0..n {
+                    a[(i, j)] /= f;
+                    a[(j, i)] *= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
     }
 }
 

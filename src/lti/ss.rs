@@ -129,7 +129,13 @@ impl StateSpace {
 /// Controllable canonical form of one SOS row.
 fn section_ss(r: &[f64; 6], domain: Domain) -> Result<StateSpace> {
     // Bring both domains to "b(x)/a(x)" in descending powers of x (s, or z for z⁻¹ rows).
-    let (b, a) = ([r[0], r[1], r[2]], [r[3], r[4], r[5]]);
+    let (mut b, mut a) = ([r[0], r[1], r[2]], [r[3], r[4], r[5]]);
+    // A first-order z⁻¹ row [b0, b1, 0, 1, a1, 0] read in z is z(b0 z + b1) / z(z + a1):
+    // cancel the common z so the realization is minimal (no spurious state at z = 0).
+    while domain != Domain::Continuous && a[2] == 0.0 && b[2] == 0.0 && a[..2] != [0.0, 0.0] {
+        a = [0.0, a[0], a[1]];
+        b = [0.0, b[0], b[1]];
+    }
     let lead = |p: &[f64; 3]| p.iter().position(|&c| c != 0.0);
     let (Some(la), lb) = (lead(&a), lead(&b)) else {
         return Err(Error::param(

@@ -83,7 +83,8 @@ fn feedback_matches_formula_and_polynomial_route() {
     }
     let poly_poles = poly::roots(&den);
     let m = root_mismatch(&t.poles, &poly_poles);
-    assert!(m < 1e-9, "state-space vs polynomial poles differ by {m:e}");
+    eprintln!("continuous feedback: state-space vs polynomial poles {m:e}");
+    assert!(m < 1e-12, "state-space vs polynomial poles differ by {m:e}");
 }
 
 #[test]
@@ -141,7 +142,8 @@ fn discrete_feedback_poles_match_polynomial_route() {
     // Discrete poles cluster near z = 1, where the polynomial route is at its worst; the
     // comparison tolerance reflects the polynomial route's accuracy, not the state space's.
     let m = root_mismatch(&t.poles, &poly::roots(&den));
-    assert!(m < 1e-6, "{m:e}");
+    eprintln!("discrete feedback: state-space vs polynomial poles {m:e}");
+    assert!(m < 1e-10, "{m:e}");
     for w in [1.0, 100.0, 1000.0, 3000.0] {
         let (gw, kw) = (gd.freq_response(w), kd.freq_response(w));
         let want = gw / (1.0 + gw * kw);
@@ -173,7 +175,32 @@ fn wide_band_feedback_stays_accurate() {
         let want = gw / (1.0 + gw * kw);
         worst = worst.max((t.freq_response(w) - want).norm() / want.norm());
     }
-    assert!(worst < 1e-8, "relative error {worst:e}");
+    eprintln!("wide-band feedback: max relative error of T {worst:e}");
+    // The polynomial route on the same loop, for the record (not asserted).
+    let (ng, dg) = g.to_tf();
+    let (nk, dk) = k.to_tf();
+    let mut den = poly::mul(&dg, &dk);
+    let nn = poly::mul(&ng, &nk);
+    let off = den.len() - nn.len();
+    for (i, v) in nn.iter().enumerate() {
+        den[off + i] += v;
+    }
+    let mut zeros = g.zeros.clone();
+    zeros.extend_from_slice(&k.poles);
+    let tp = Zpk {
+        zeros,
+        poles: poly::roots(&den),
+        gain: t.gain,
+        domain: Domain::Continuous,
+    };
+    let mut worst_poly: f64 = 0.0;
+    for w in gimbal_bench::lti::logspace(1e-4, 1e4, 81) {
+        let (gw, kw) = (g.freq_response(w), k.freq_response(w));
+        let want = gw / (1.0 + gw * kw);
+        worst_poly = worst_poly.max((tp.freq_response(w) - want).norm() / want.norm());
+    }
+    eprintln!("wide-band feedback, polynomial route: max relative error of T {worst_poly:e}");
+    assert!(worst < 1e-9, "relative error {worst:e}");
 }
 
 #[test]

@@ -7,6 +7,10 @@
 //! refinement: bisection (in log ω) for crossings, golden-section search for peaks. A feature
 //! narrower than the grid spacing (a resonance with damping ξ well below the relative spacing
 //! ln(10)/points_per_decade) can be missed entirely; raise `points_per_decade` for such loops.
+//! Likewise a delay e^{−sT} turns the phase once every 2π/T rad/s: phase crossovers are all
+//! found only where the grid step ω·ln(10)/points_per_decade is below about π/T (up to
+//! ≈ 5·10⁴ rad/s for T = 6.4 ms at the default density); crossings missed there have |L| ≪ 1
+//! in practice and would not set the reported (closest to 0 dB) gain margin anyway.
 
 use std::f64::consts::PI;
 
@@ -132,27 +136,50 @@ pub fn phase_crossovers<L: FrequencyResponse>(
     l: &L,
     opts: &GridOptions,
 ) -> Result<Vec<(f64, f64)>> {
+    let (grid, vals) = sample(l, opts)?;
+    Ok(phase_crossovers_on(l, &grid, &vals))
+}
+
+/// Every gain crossover in the grid: (ω, phase margin in degrees) where |L(jω)| crosses 1.
+pub fn gain_crossovers<L: FrequencyResponse>(l: &L, opts: &GridOptions) -> Result<Vec<(f64, f64)>> {
+    let (grid, vals) = sample(l, opts)?;
+    Ok(gain_crossovers_on(l, &grid, &vals))
+}
+
+/// The grid for `l` and the response on it (evaluated once, shared by the analyses).
+fn sample<L: FrequencyResponse>(l: &L, opts: &GridOptions) -> Result<(Vec<f64>, Vec<Complex64>)> {
     let grid = opts.grid(l.nyquist_limit())?;
-    let im = |w: f64| l.freq_response(w).im;
+    let vals = grid.iter().map(|&w| l.freq_response(w)).collect();
+    Ok((grid, vals))
+}
+
+fn phase_crossovers_on<L: FrequencyResponse>(
+    l: &L,
+    grid: &[f64],
+    vals: &[Complex64],
+) -> Vec<(f64, f64)> {
+    let im: Vec<f64> = vals.iter().map(|v| v.im).collect();
     let mut out = Vec::new();
-    for w in sign_changes(&grid, im) {
+    for w in sign_changes(grid, &im, |w| l.freq_response(w).im) {
         let v = l.freq_response(w);
         // A sign change of Im L through a pole, or on the positive real axis, is no crossover.
         if v.re < 0.0 && v.norm().is_finite() && v.im.abs() <= 1e-6 * v.norm() {
             out.push((w, 1.0 / v.norm()));
         }
     }
-    Ok(out)
+    out
 }
 
-/// Every gain crossover in the grid: (ω, phase margin in degrees) where |L(jω)| crosses 1.
-pub fn gain_crossovers<L: FrequencyResponse>(l: &L, opts: &GridOptions) -> Result<Vec<(f64, f64)>> {
-    let grid = opts.grid(l.nyquist_limit())?;
-    let logmag = |w: f64| l.freq_response(w).norm().ln();
-    Ok(sign_changes(&grid, logmag)
+fn gain_crossovers_on<L: FrequencyResponse>(
+    l: &L,
+    grid: &[f64],
+    vals: &[Complex64],
+) -> Vec<(f64, f64)> {
+    let logmag: Vec<f64> = vals.iter().map(|v| v.norm().ln()).collect();
+    sign_changes(grid, &logmag, |w| l.freq_response(w).norm().ln())
         .into_iter()
         .map(|w| (w, phase_margin_at(l.freq_response(w))))
-        .collect())
+        .collect()
 }
 
 /// `(∠L in degrees mod 360) − 180`, python-control's phase margin formula.
@@ -162,15 +189,18 @@ fn phase_margin_at(v: Complex64) -> f64 {
 
 /// Gain, phase and stability margins of the loop `l`, with their frequencies.
 pub fn stability_margins<L: FrequencyResponse>(l: &L, opts: &GridOptions) -> Result<Margins> {
-    let (wcg, gm) = phase_crossovers(l, opts)?
+    let (grid, vals) = sample(l, opts)?;
+    let (wcg, gm) = phase_crossovers_on(l, &grid, &vals)
         .into_iter()
         .min_by(|a, b| a.1.ln().abs().total_cmp(&b.1.ln().abs()))
         .unwrap_or((f64::NAN, f64::INFINITY));
-    let (wcp, pm) = gain_crossovers(l, opts)?
+    let (wcp, pm) = gain_crossovers_on(l, &grid, &vals)
         .into_iter()
         .min_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
         .unwrap_or((f64::NAN, f64::INFINITY));
-    let ms = peak_sensitivity(l, opts)?;
+    let s = Sensitivity(l);
+    let mags: Vec<f64> = vals.iter().map(|&v| magnitude(sensitivity_of(v))).collect();
+    let ms = peak_on(&|w| magnitude(s.freq_response(w)), &grid, &mags);
     Ok(Margins {
         gm,
         gm_db: db(gm),
@@ -182,20 +212,28 @@ pub fn stability_margins<L: FrequencyResponse>(l: &L, opts: &GridOptions) -> Res
     })
 }
 
+/// |H|, with NaN (0/0 at a pole-zero point on the axis) read as unbounded.
+fn magnitude(v: Complex64) -> f64 {
+    let m = v.norm();
+    if m.is_nan() { f64::INFINITY } else { m }
+}
+
 /// Peak of |H(jω)| over the grid, refined by golden-section search around the largest local
 /// maxima. A non-finite magnitude (a pole on the axis) is returned as an infinite peak.
 pub fn peak_gain<H: FrequencyResponse>(h: &H, opts: &GridOptions) -> Result<Peak> {
     let grid = opts.grid(h.nyquist_limit())?;
-    let mag = |w: f64| {
-        let m = h.freq_response(w).norm();
-        if m.is_nan() { f64::INFINITY } else { m }
-    };
+    let mag = |w: f64| magnitude(h.freq_response(w));
     let vals: Vec<f64> = grid.iter().map(|&w| mag(w)).collect();
+    Ok(peak_on(&mag, &grid, &vals))
+}
+
+/// Peak of a magnitude sampled as `vals` on `grid`, refined with `mag`.
+fn peak_on(mag: &impl Fn(f64) -> f64, grid: &[f64], vals: &[f64]) -> Peak {
     if let Some(k) = vals.iter().position(|v| v.is_infinite()) {
-        return Ok(Peak {
+        return Peak {
             value: f64::INFINITY,
             w: grid[k],
-        });
+        };
     }
     // Local maxima of the sampled magnitude (ends included), largest first.
     let n = vals.len();
@@ -210,12 +248,12 @@ pub fn peak_gain<H: FrequencyResponse>(h: &H, opts: &GridOptions) -> Result<Peak
     for &k in maxima.iter().take(8) {
         let lo = grid[k.saturating_sub(1)];
         let hi = grid[(k + 1).min(n - 1)];
-        let (w, v) = golden_max(&mag, lo, hi);
+        let (w, v) = golden_max(mag, lo, hi);
         if v > best.value {
             best = Peak { value: v, w };
         }
     }
-    Ok(best)
+    best
 }
 
 /// Peak sensitivity Ms = max |1 / (1 + L(jω))|, and its frequency.
@@ -276,15 +314,19 @@ pub struct Sensitivity<L>(pub L);
 
 impl<L: FrequencyResponse> FrequencyResponse for Sensitivity<L> {
     fn freq_response(&self, w: f64) -> Complex64 {
-        let l = self.0.freq_response(w);
-        if l.norm().is_infinite() {
-            return Complex64::new(0.0, 0.0);
-        }
-        (Complex64::new(1.0, 0.0) + l).inv()
+        sensitivity_of(self.0.freq_response(w))
     }
     fn nyquist_limit(&self) -> Option<f64> {
         self.0.nyquist_limit()
     }
+}
+
+/// 1/(1 + L), with S = 0 where L is unbounded.
+fn sensitivity_of(l: Complex64) -> Complex64 {
+    if l.norm().is_infinite() {
+        return Complex64::new(0.0, 0.0);
+    }
+    (Complex64::new(1.0, 0.0) + l).inv()
 }
 
 /// T = L/(1 + L) of a loop.
@@ -303,10 +345,9 @@ impl<L: FrequencyResponse> FrequencyResponse for Complementary<L> {
     }
 }
 
-/// Roots of `f` between consecutive grid points where it changes sign, refined by bisection.
-/// Non-finite samples break the chain (no crossing is claimed across them).
-fn sign_changes(grid: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
-    let vals: Vec<f64> = grid.iter().map(|&w| f(w)).collect();
+/// Roots of `f` between consecutive grid points where its samples `vals` change sign, refined
+/// by bisection. Non-finite samples break the chain (no crossing is claimed across them).
+fn sign_changes(grid: &[f64], vals: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
     let mut out = Vec::new();
     for k in 0..grid.len().saturating_sub(1) {
         let (a, b) = (vals[k], vals[k + 1]);
@@ -322,26 +363,52 @@ fn sign_changes(grid: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
     out
 }
 
-/// Bisection in log ω for a sign change of `f` on [lo, hi].
-fn bisect_log(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
-    let mut f_lo = f(lo);
+/// Root of `f` bracketed by a sign change on [lo, hi], in log ω: the Illinois variant of
+/// regula falsi (superlinear on smooth crossings, the bracket kept), with a bisection step
+/// whenever interpolation is impossible; stops when the bracket or the step is a few ulps.
+fn bisect_log(f: &impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
+    let (mut a, mut b) = (lo.ln(), hi.ln());
+    let (mut fa, mut fb) = (f(lo), f(hi));
+    let mut side = 0i8;
+    let mut prev = f64::NAN;
     for _ in 0..200 {
-        let mid = (lo * hi).sqrt();
-        if mid <= lo || mid >= hi || (hi - lo) <= 4.0 * f64::EPSILON * hi {
+        let tol = 4.0 * f64::EPSILON * a.abs().max(b.abs()).max(1.0);
+        if (b - a).abs() <= tol {
             break;
         }
-        let fm = f(mid);
-        if fm == 0.0 {
-            return mid;
-        }
-        if (fm < 0.0) == (f_lo < 0.0) {
-            lo = mid;
-            f_lo = fm;
+        let x = if fa.is_finite() && fb.is_finite() && fa != fb {
+            let x = b - fb * (b - a) / (fb - fa);
+            if x > a && x < b { x } else { 0.5 * (a + b) }
         } else {
-            hi = mid;
+            0.5 * (a + b)
+        };
+        let fx = f(x.exp());
+        if fx == 0.0 || (x - prev).abs() <= tol {
+            return x.exp();
+        }
+        prev = x;
+        if (fx < 0.0) == (fa < 0.0) {
+            a = x;
+            fa = fx;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = x;
+            fb = fx;
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
         }
     }
-    (lo * hi).sqrt()
+    // The end with the smaller residual.
+    if fa.abs() <= fb.abs() {
+        a.exp()
+    } else {
+        b.exp()
+    }
 }
 
 /// Golden-section search for the maximum of `f` on [lo, hi] in log ω.

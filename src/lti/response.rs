@@ -92,12 +92,15 @@ pub fn forced_response(sys: &Zpk, t: &[f64], u: &[f64]) -> Result<TimeResponse> 
         };
         return Ok(TimeResponse { t: t.to_vec(), y });
     }
+    if let Some(bad) = t.iter().find(|v| !v.is_finite()) {
+        return Err(Error::param("t", bad, "finite times"));
+    }
     let dt = t[1] - t[0];
     check_positive("time step t[1] - t[0]", dt)?;
     for (k, w) in t.windows(2).enumerate() {
         let step = w[1] - w[0];
         // Relative 1e-6 tolerates times written with a few significant digits.
-        if !((step - dt).abs() <= 1e-6 * dt) {
+        if (step - dt).abs() > 1e-6 * dt {
             return Err(Error::param(
                 format!("t[{}] - t[{k}]", k + 1),
                 step,

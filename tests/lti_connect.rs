@@ -289,3 +289,46 @@ fn discrete_realization_is_minimal() {
         assert!((ss.freq_response(w).unwrap() - h.freq_response(w)).norm() < 1e-12);
     }
 }
+
+/// A random proper zpk: `np` poles (a conjugate pair when `pair`), up to `np` real zeros.
+fn random_zpk(gain: f64, re: &[f64], pair: Option<(f64, f64)>, zeros: &[f64]) -> Zpk {
+    let mut poles: Vec<Complex64> = re.iter().map(|&p| c(p, 0.0)).collect();
+    if let Some((r, i)) = pair {
+        poles.push(c(r, i));
+        poles.push(c(r, -i));
+    }
+    let nz = zeros.len().min(poles.len());
+    let zeros = zeros[..nz].iter().map(|&z| c(z, 0.0)).collect();
+    Zpk::new(zeros, poles, gain, Domain::Continuous).unwrap()
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+    #[test]
+    fn connections_match_their_formulas(
+        ga in -5.0f64..5.0, gb in 0.1f64..5.0,
+        pa in proptest::collection::vec(-20.0f64..-0.05, 0..3),
+        pb in proptest::collection::vec(-20.0f64..-0.05, 1..3),
+        za in proptest::collection::vec(-30.0f64..30.0, 0..3),
+        zb in proptest::collection::vec(-30.0f64..-0.1, 0..2),
+        cr in -10.0f64..-0.1, ci in 0.5f64..30.0,
+    ) {
+        proptest::prop_assume!(ga.abs() > 0.05);
+        let a = random_zpk(ga, &pa, Some((cr, ci)), &za);
+        let b = random_zpk(gb, &pb, None, &zb);
+        let p = parallel(&a, &b).unwrap();
+        let t = feedback(&a, &b, FeedbackSign::Negative).unwrap();
+        for w in [0.01, 0.7, 5.0, 60.0] {
+            let (x, y) = (a.freq_response(w), b.freq_response(w));
+            let sum = x + y;
+            // Relative to the larger branch: cancellation in the sum limits what any method
+            // can deliver relative to the sum itself.
+            let scale = x.norm().max(y.norm());
+            proptest::prop_assert!((p.freq_response(w) - sum).norm() <= 1e-9 * scale,
+                "parallel at w={}: {} vs {}", w, p.freq_response(w), sum);
+            let cl = x / (1.0 + x * y);
+            proptest::prop_assert!((t.freq_response(w) - cl).norm() <= 1e-8 * cl.norm(),
+                "feedback at w={}: {} vs {}", w, t.freq_response(w), cl);
+        }
+    }
+}

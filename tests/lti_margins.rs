@@ -234,8 +234,17 @@ proptest! {
         }
         prop_assert!((m.pm - pm).abs() <= 1e-4, "pm {} vs brute {pm}", m.pm);
         let got = 1.0 / m.sm;
-        // Refinement can only find a higher peak than the grid samples, and not by much.
-        prop_assert!(got >= ms * (1.0 - 1e-12) && got <= ms * (1.0 + 1e-7), "Ms {got} vs brute {ms}");
+        // The refined peak is at least every sample of the 400 000-point grid, it is the
+        // sensitivity actually found at the reported frequency, and it is a local maximum
+        // there (so neither a grid-resolution underestimate nor a misplaced value).
+        let s_at = |w: f64| 1.0 / (1.0 + l.freq_response(w)).norm();
+        prop_assert!(got >= ms * (1.0 - 1e-12), "Ms {got} below brute {ms}");
+        prop_assert!((got - s_at(m.wsm)).abs() <= 1e-14 * got);
+        for f in [1.0 - 1e-5, 1.0 - 1e-7, 1.0 + 1e-7, 1.0 + 1e-5] {
+            prop_assert!(s_at(m.wsm * f) <= got * (1.0 + 1e-14), "not a maximum at w·{f}");
+        }
+        // And the dense grid's own estimate is close (its spacing is 4.6e-5 relative).
+        prop_assert!(got <= ms * (1.0 + 1e-5), "Ms {got} vs brute {ms}");
         // The closure route gives the same figures as the Zpk route.
         let f = FnResponse::new(|w: f64| l.freq_response(w));
         let mf = stability_margins(&f, &GridOptions::default()).unwrap();

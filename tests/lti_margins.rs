@@ -5,8 +5,8 @@ use std::f64::consts::PI;
 
 use gimbal_bench::lti::{
     Complex64, Discretization, Domain, FeedbackSign, FnResponse, FrequencyModel, FrequencyResponse,
-    GridOptions, Zpk, closed_loop_bandwidth, discretize, feedback, peak_sensitivity,
-    stability_margins, unity,
+    GridOptions, Zpk, closed_loop_bandwidth, discretize, feedback, peak_complementary_sensitivity,
+    peak_sensitivity, stability_margins, unity,
 };
 use proptest::prelude::*;
 
@@ -72,6 +72,17 @@ fn second_order_loop_pm_ms_and_bandwidth() {
             x.sqrt()
         );
         assert!((m.sm - 1.0 / ms).abs() < 1e-12);
+        // Mt: (K−x)² + x is least at x = K − 1/2 (for K > 1/2), so Mt = K/√(K − 1/4).
+        if k > 0.5 {
+            let mt = peak_complementary_sensitivity(&l, &opts).unwrap();
+            let want = k / (k - 0.25).sqrt();
+            assert!(
+                (mt.value - want).abs() < 1e-12 * want,
+                "K={k}: Mt {} vs {want}",
+                mt.value
+            );
+            assert!((mt.w - (k - 0.5).sqrt()).abs() < 1e-5 * (k - 0.5).sqrt());
+        }
         // |T|² = K²/((K−x)² + x) = 10^{−0.3} (exactly −3 dB, not 1/2):
         // x² − (2K−1)x + K²(1 − 10^{0.3}) = 0.
         let cst = k * k * (1.0 - 10f64.powf(0.3));
@@ -250,5 +261,17 @@ proptest! {
         let mf = stability_margins(&f, &GridOptions::default()).unwrap();
         // (Compared through Debug so that NaN crossover frequencies compare equal.)
         prop_assert_eq!(format!("{mf:?}"), format!("{m:?}"));
+    }
+}
+
+#[test]
+fn unwrapped_phase_of_triple_lag() {
+    // 1/(s+1)³: phase −3·atan ω, reaching below −180° without wrapping to +180°.
+    let l = real_poles(1.0, &[-1.0, -1.0, -1.0]);
+    let grid = gimbal_bench::lti::logspace(1e-2, 1e3, 200);
+    let ph = gimbal_bench::lti::margins::unwrapped_phase_deg(&l, &grid);
+    for (w, p) in grid.iter().zip(&ph) {
+        let want = -3.0 * w.atan().to_degrees();
+        assert!((p - want).abs() < 1e-9, "w={w}: {p} vs {want}");
     }
 }

@@ -5,8 +5,8 @@
 
 use clap::{Parser, Subcommand};
 
-pub mod sim;
 pub mod approx;
+pub mod sim;
 
 /// Parsed command line.
 #[derive(Debug, Parser)]

@@ -29,7 +29,9 @@ pub use message::{
     TelemetryView, encode_command, encode_device, parse_command, parse_device,
 };
 pub use params::{AxisParam, PARAMS, ParamId, ParamInfo, ParamKind};
-pub use signals::{Axis, AxisSignal, GlobalSignal, SIGNALS, SignalId, SignalInfo, WireType};
+pub use signals::{
+    Axis, AxisSignal, GlobalSignal, SIGNALS, SignalId, SignalInfo, SignalRef, WireType,
+};
 
 pub mod client;
 pub mod error;

@@ -37,6 +37,37 @@ pub enum AxisParam {
     PositionFeedback = 18,
 }
 
+impl AxisParam {
+    /// Every per-axis parameter, in id order.
+    pub const ALL: [AxisParam; 19] = [
+        AxisParam::ControllerStructure,
+        AxisParam::Kp,
+        AxisParam::Ki,
+        AxisParam::Kd,
+        AxisParam::Lambda,
+        AxisParam::Mu,
+        AxisParam::Realization,
+        AxisParam::ApproximationOrder,
+        AxisParam::OraLowHz,
+        AxisParam::OraHighHz,
+        AxisParam::TorqueLimit,
+        AxisParam::SpeedLimit,
+        AxisParam::AccelLimit,
+        AxisParam::PositionKp,
+        AxisParam::PositionMin,
+        AxisParam::PositionMax,
+        AxisParam::AntiWindup,
+        AxisParam::SpeedFeedForward,
+        AxisParam::PositionFeedback,
+    ];
+
+    /// The per-axis parameter an id names (`None` for an id outside the table).
+    pub fn from_id(id: ParamId) -> Option<AxisParam> {
+        id.axis_of()?;
+        AxisParam::ALL.get((id.0 & 0xff) as usize).copied()
+    }
+}
+
 impl ParamId {
     /// The id of a per-axis parameter.
     pub const fn axis(axis: Axis, kind: AxisParam) -> ParamId {
@@ -98,6 +129,9 @@ pub const REALIZATIONS: &[&str] = &[
     "cfe_tustin",
     "cfe_al_alaoui",
     "pse_grunwald",
+    "refined_oustaloup",
+    "carlson",
+    "matsuda",
 ];
 /// Position-loop feedback sources (`position_feedback` values).
 pub const POSITION_FEEDBACKS: &[&str] = &["encoder", "gyro_integral"];
@@ -171,7 +205,7 @@ param_table! {
     Kd "kd" "Nm s^(1+mu)/rad" ParamKind::Real, 0.0, 10.0, "derivative gain";
     Lambda "lambda" "-" ParamKind::Real, -1.0, 0.0, "exponent of s of the integral term (-1: integer integral)";
     Mu "mu" "-" ParamKind::Real, 0.0, 1.0, "exponent of s of the derivative term (1: integer derivative)";
-    Realization "realization" "-" ParamKind::Enum(REALIZATIONS), 0.0, 4.0, "discrete realization of s^lambda and s^mu";
+    Realization "realization" "-" ParamKind::Enum(REALIZATIONS), 0.0, 7.0, "discrete realization of s^lambda and s^mu";
     ApproximationOrder "approximation_order" "-" ParamKind::Integer, 1.0, 20.0,
         "order of the realization (Muir n, ORA N, CFE/PSE terms)";
     OraLowHz "ora_low_hz" "Hz" ParamKind::Real, 1e-4, 100.0, "lower edge of the Oustaloup band";

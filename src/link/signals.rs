@@ -110,6 +110,13 @@ pub enum AxisSignal {
     Mode = 14,
 }
 
+/// A signal id resolved to what it measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SignalRef {
+    Axis(Axis, AxisSignal),
+    Global(GlobalSignal),
+}
+
 /// The global signals.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GlobalSignal {
@@ -135,6 +142,43 @@ impl SignalId {
     /// The catalogue entry, or `None` for an id not in the catalogue.
     pub fn info(self) -> Option<&'static SignalInfo> {
         SIGNALS.iter().find(|s| s.id == self)
+    }
+
+    /// Which signal this is: a per-axis one, or a global one (`None` outside the catalogue).
+    pub fn split(self) -> Option<SignalRef> {
+        const AXIS_SIGNALS: [AxisSignal; 15] = [
+            AxisSignal::SpeedDemand,
+            AxisSignal::GyroRate,
+            AxisSignal::SpeedError,
+            AxisSignal::TorqueCommand,
+            AxisSignal::TorqueFeedback,
+            AxisSignal::EncoderPosition,
+            AxisSignal::PositionDemand,
+            AxisSignal::BoresightError,
+            AxisSignal::PTerm,
+            AxisSignal::ITerm,
+            AxisSignal::DTerm,
+            AxisSignal::Saturation,
+            AxisSignal::TrueRate,
+            AxisSignal::BaseRate,
+            AxisSignal::Mode,
+        ];
+        let id = self.0;
+        if id >= GLOBAL_SIGNAL_BASE {
+            return match id - GLOBAL_SIGNAL_BASE {
+                0 => Some(SignalRef::Global(GlobalSignal::SweepFrequency)),
+                1 => Some(SignalRef::Global(GlobalSignal::GyroPeriod)),
+                _ => None,
+            };
+        }
+        let (axis, k) = if id >= ELEVATION_SIGNAL_BASE {
+            (Axis::Elevation, id - ELEVATION_SIGNAL_BASE)
+        } else {
+            (Axis::Traverse, id)
+        };
+        AXIS_SIGNALS
+            .get(k as usize)
+            .map(|&s| SignalRef::Axis(axis, s))
     }
 
     /// Looks a signal up by its full name, e.g. `"traverse.gyro_rate"`.

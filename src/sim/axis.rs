@@ -307,7 +307,11 @@ impl AxisServo {
             Mode::Position => {
                 let (lo, hi) = (self.settings.position_min, self.settings.position_max);
                 if !(value.is_finite() && value >= lo && value <= hi) {
-                    return Err(Error::param("demand", value, format!("a finite rad value within the travel limits [{lo}, {hi}]")));
+                    return Err(Error::param(
+                        "demand",
+                        value,
+                        format!("a finite rad value within the travel limits [{lo}, {hi}]"),
+                    ));
                 }
                 return {
                     self.demand = value;
@@ -503,17 +507,39 @@ impl AxisServo {
 }
 
 /// The torque saturation, speed/acceleration limiter and position loop of `settings`.
-fn limiters(model: &AxisModel, settings: &LoopSettings) -> Result<(Saturation, SpeedLimiter, PositionP)> {
-    let torque_max = settings.torque_limit.unwrap_or(model.actuator.torque_limit_nm);
-    check_range("torque_limit", torque_max, 1e-6, model.actuator.torque_limit_nm)?;
-    let speed_max = settings.speed_limit.unwrap_or(model.actuator.speed_limit_rad_s);
-    let accel_max = settings.accel_limit.unwrap_or(model.actuator.accel_limit_rad_s2);
+fn limiters(
+    model: &AxisModel,
+    settings: &LoopSettings,
+) -> Result<(Saturation, SpeedLimiter, PositionP)> {
+    let torque_max = settings
+        .torque_limit
+        .unwrap_or(model.actuator.torque_limit_nm);
+    check_range(
+        "torque_limit",
+        torque_max,
+        1e-6,
+        model.actuator.torque_limit_nm,
+    )?;
+    let speed_max = settings
+        .speed_limit
+        .unwrap_or(model.actuator.speed_limit_rad_s);
+    let accel_max = settings
+        .accel_limit
+        .unwrap_or(model.actuator.accel_limit_rad_s2);
     check_range("position_kp", settings.position_kp, 0.0, 1e3)?;
     check_range("feedforward_gain", settings.feedforward_gain, 0.0, 2.0)?;
-    if !(settings.position_min < settings.position_max) {
-        return Err(Error::param("position_min", settings.position_min, format!("below position_max = {}", settings.position_max)));
+    if settings.position_min.partial_cmp(&settings.position_max) != Some(std::cmp::Ordering::Less) {
+        return Err(Error::param(
+            "position_min",
+            settings.position_min,
+            format!("below position_max = {}", settings.position_max),
+        ));
     }
-    Ok((Saturation::symmetric(torque_max)?, SpeedLimiter::new(speed_max, accel_max, TS)?, PositionP::new(settings.position_kp, speed_max)?))
+    Ok((
+        Saturation::symmetric(torque_max)?,
+        SpeedLimiter::new(speed_max, accel_max, TS)?,
+        PositionP::new(settings.position_kp, speed_max)?,
+    ))
 }
 
 /// The controller's output limits are the torque limit.

@@ -10,6 +10,7 @@
 
 pub mod axis;
 pub mod clock;
+pub mod device;
 pub mod generator;
 pub mod scenario;
 pub mod tracker;

@@ -1,0 +1,590 @@
+//! The simulated servo unit behind the link: implements [`DeviceBackend`] for [`ServoUnit`],
+//! so the device server speaks exactly the hardware's protocol for it (in-process or on a
+//! pseudo-terminal) and only its hello says "simulated".
+//!
+//! Protocol parameters map onto the simulator's controller and loop settings; every change is
+//! validated by the library (e.g. [`FopidParams::validate`]) and a refusal becomes a NACK with
+//! the library's one-line reason, so nothing invalid reaches the simulated firmware.
+
+// `Nack` is a 162-byte Copy value on purpose (refusing never allocates), as in the server.
+#![allow(clippy::result_large_err)]
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+use crate::analysis::sweep::SweepPlan;
+use crate::control::{AntiWindup, FopidParams, Structure};
+use crate::fractional::approx::{Method, Rule};
+use crate::link::frame::PROTOCOL_VERSION;
+use crate::link::message::{
+    Capabilities, Command, DeviceKind, Event, Generator as WireGenerator, Hello, Mode as WireMode,
+    Nack, NackCode, ShortStr, StatusFlags, SweepLoop as WireSweepLoop,
+};
+use crate::link::params::{AxisParam, ParamId};
+use crate::link::server::DeviceBackend;
+use crate::link::signals::{Axis as WireAxis, AxisSignal, GlobalSignal, SignalId, SignalRef};
+use crate::plant::{Axis, BaseMotion, Sine};
+use crate::sim::axis::{LoopSettings, Mode};
+use crate::sim::generator::{Generator, SweepLoop};
+use crate::sim::trajectory::LosTrajectory;
+use crate::sim::unit::{ServoUnit, UnitConfig, UnitEvent};
+
+/// The simulator as a link device.
+#[derive(Debug)]
+pub struct SimDevice {
+    unit: ServoUnit,
+    disturbances: [[Option<Sine>; 4]; 2],
+    events: VecDeque<Event>,
+    base_motion: BaseMotion,
+}
+
+fn axis_of(a: WireAxis) -> Axis {
+    match a {
+        WireAxis::Traverse => Axis::Traverse,
+        WireAxis::Elevation => Axis::Elevation,
+    }
+}
+
+fn wire_axis(a: Axis) -> WireAxis {
+    match a {
+        Axis::Traverse => WireAxis::Traverse,
+        Axis::Elevation => WireAxis::Elevation,
+    }
+}
+
+fn mode_of(m: WireMode) -> Mode {
+    match m {
+        WireMode::Off => Mode::Off,
+        WireMode::Torque => Mode::Torque,
+        WireMode::Speed => Mode::Speed,
+        WireMode::Position => Mode::Position,
+        WireMode::Track => Mode::Track,
+    }
+}
+
+fn refuse(code: NackCode, e: impl std::fmt::Display) -> Nack {
+    Nack::new(code, &e.to_string())
+}
+
+/// Protocol realization index → (method, rule).
+fn realization(index: f64) -> Option<(Method, Option<Rule>)> {
+    Some(match index as u32 {
+        0 => (Method::Muir, None),
+        1 => (Method::Oustaloup, None),
+        2 => (Method::Cfe, Some(Rule::Tustin)),
+        3 => (Method::Cfe, Some(Rule::AlAlaoui)),
+        4 => (Method::Pse, Some(Rule::BackwardEuler)),
+        5 => (Method::RefinedOustaloup, None),
+        6 => (Method::Carlson, None),
+        7 => (Method::Matsuda, None),
+        _ => return None,
+    })
+}
+
+fn realization_index(method: Method, rule: Option<Rule>) -> f64 {
+    match (method, rule) {
+        (Method::Muir, _) => 0.0,
+        (Method::Oustaloup, _) => 1.0,
+        (Method::Cfe, Some(Rule::AlAlaoui)) => 3.0,
+        (Method::Cfe, _) => 2.0,
+        (Method::Pse, _) => 4.0,
+        (Method::RefinedOustaloup, _) => 5.0,
+        (Method::Carlson, _) => 6.0,
+        (Method::Matsuda, _) => 7.0,
+    }
+}
+
+fn structure_index(s: Structure) -> f64 {
+    match s {
+        Structure::Pi => 0.0,
+        Structure::PiLambda => 1.0,
+        Structure::Pid => 2.0,
+        Structure::PiLambdaDmu => 3.0,
+    }
+}
+
+const HZ: f64 = std::f64::consts::TAU;
+
+impl SimDevice {
+    /// The default simulated gimbal (thesis models and simulation-optimal controllers).
+    pub fn new(seed: u64) -> crate::error::Result<Self> {
+        Self::with_config(UnitConfig::thesis_defaults(seed)?)
+    }
+
+    /// A simulated gimbal built from `config`.
+    pub fn with_config(config: UnitConfig) -> crate::error::Result<Self> {
+        Ok(Self {
+            unit: ServoUnit::new(config)?,
+            disturbances: [[None; 4]; 2],
+            events: VecDeque::with_capacity(64),
+            base_motion: BaseMotion::table_7_6(),
+        })
+    }
+
+    /// The simulated unit (for tests that look behind the protocol).
+    pub fn unit(&self) -> &ServoUnit {
+        &self.unit
+    }
+
+    fn set_controller_field(
+        &mut self,
+        axis: Axis,
+        kind: AxisParam,
+        value: f64,
+    ) -> Result<f64, Nack> {
+        let mut p = self.unit.axis(axis).controller().params().clone();
+        match kind {
+            AxisParam::ControllerStructure => {
+                p.structure = match value as u32 {
+                    0 => Structure::Pi,
+                    1 => Structure::PiLambda,
+                    2 => Structure::Pid,
+                    _ => Structure::PiLambdaDmu,
+                };
+                if !p.structure.free_lambda() {
+                    p.lambda = -1.0;
+                }
+                if !p.structure.has_derivative() {
+                    p.kd = 0.0;
+                } else if !p.structure.free_mu() {
+                    p.mu = 1.0;
+                }
+            }
+            AxisParam::Kp => p.kp = value,
+            AxisParam::Ki => p.ki = value,
+            AxisParam::Kd => p.kd = value,
+            AxisParam::Lambda => p.lambda = value,
+            AxisParam::Mu => p.mu = value,
+            AxisParam::Realization => {
+                let (m, r) = realization(value)
+                    .ok_or_else(|| refuse(NackCode::OutOfRange, "unknown realization"))?;
+                for t in [&mut p.integral, &mut p.derivative] {
+                    t.method = m;
+                    t.rule = r;
+                }
+            }
+            AxisParam::ApproximationOrder => {
+                p.integral.order = value as usize;
+                p.derivative.order = value as usize;
+            }
+            AxisParam::OraLowHz | AxisParam::OraHighHz => {
+                let (lo, hi) = p.integral.band.unwrap_or((0.01 * HZ, 500.0 * HZ));
+                let band = if kind == AxisParam::OraLowHz {
+                    (value * HZ, hi)
+                } else {
+                    (lo, value * HZ)
+                };
+                if band.0 >= band.1 {
+                    return Err(refuse(
+                        NackCode::Conflict,
+                        format!(
+                            "ORA band low {} Hz must be below high {} Hz",
+                            band.0 / HZ,
+                            band.1 / HZ
+                        ),
+                    ));
+                }
+                p.integral.band = Some(band);
+                p.derivative.band = Some(band);
+            }
+            AxisParam::AntiWindup => {
+                p.anti_windup = if value != 0.0 {
+                    AntiWindup::Clamp
+                } else {
+                    AntiWindup::None
+                }
+            }
+            _ => return Err(refuse(NackCode::UnknownParam, "not a controller parameter")),
+        }
+        self.unit
+            .set_controller(axis, p)
+            .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+        Ok(value)
+    }
+
+    fn set_loop_field(&mut self, axis: Axis, kind: AxisParam, value: f64) -> Result<f64, Nack> {
+        let mut s: LoopSettings = self.unit.axis(axis).settings().clone();
+        match kind {
+            AxisParam::TorqueLimit => s.torque_limit = Some(value),
+            AxisParam::SpeedLimit => s.speed_limit = Some(value),
+            AxisParam::AccelLimit => s.accel_limit = Some(value),
+            AxisParam::PositionKp => s.position_kp = value,
+            AxisParam::PositionMin => s.position_min = value,
+            AxisParam::PositionMax => s.position_max = value,
+            AxisParam::SpeedFeedForward => s.feedforward_gain = value,
+            _ => return Err(refuse(NackCode::UnknownParam, "not a loop parameter")),
+        }
+        let code = if matches!(kind, AxisParam::PositionMin | AxisParam::PositionMax) {
+            NackCode::Conflict
+        } else {
+            NackCode::OutOfRange
+        };
+        self.unit
+            .axis_mut(axis)
+            .set_loop_settings(s)
+            .map_err(|e| refuse(code, e))?;
+        Ok(value)
+    }
+
+    fn apply_disturbances(&mut self, axis: Axis) -> Result<(), Nack> {
+        let sines: Vec<Sine> = self.disturbances[axis as usize]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        self.unit
+            .set_torque_disturbance(axis, &sines)
+            .map_err(|e| refuse(NackCode::OutOfRange, e))
+    }
+}
+
+impl DeviceBackend for SimDevice {
+    fn hello(&self) -> Hello {
+        Hello {
+            protocol_version: PROTOCOL_VERSION,
+            kind: DeviceKind::Simulated,
+            firmware: ShortStr::new(concat!("gimbal-bench sim ", env!("CARGO_PKG_VERSION"))),
+            capabilities: Capabilities(
+                Capabilities::SWEEP
+                    | Capabilities::FRACTIONAL
+                    | Capabilities::TRACKING
+                    | Capabilities::DISTURBANCE
+                    | Capabilities::BASE_MOTION
+                    | Capabilities::LINK_FAULTS
+                    | Capabilities::TRUE_SIGNALS,
+            ),
+        }
+    }
+
+    fn handle(&mut self, cmd: &Command) -> Result<Option<f64>, Nack> {
+        match *cmd {
+            Command::SetMode { axis, mode } => {
+                let (axis, mode) = (axis_of(axis), mode_of(mode));
+                if mode == Mode::Track
+                    && self.unit.axis(Axis::Traverse).mode() != Mode::Track
+                    && self.unit.axis(Axis::Elevation).mode() != Mode::Track
+                {
+                    // The simulated target: the shipped aircraft pass, acquired now.
+                    let t = LosTrajectory::shipped().map_err(|e| refuse(NackCode::Internal, e))?;
+                    self.unit.start_tracking(Arc::new(t));
+                }
+                let code = if self.unit.status().estop {
+                    NackCode::NotAllowed
+                } else {
+                    NackCode::OutOfRange
+                };
+                self.unit
+                    .set_mode(axis, mode)
+                    .map_err(|e| refuse(code, e))?;
+                Ok(None)
+            }
+            Command::SetDemand { axis, value } => {
+                self.unit
+                    .set_demand(axis_of(axis), value)
+                    .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+                Ok(Some(value))
+            }
+            Command::SetGenerator { axis, generator } => {
+                let g = match generator {
+                    WireGenerator::Off => None,
+                    WireGenerator::Step { amplitude } => Some(Generator::Step { amplitude }),
+                    WireGenerator::Ramp { slope, target } => Some(Generator::Ramp {
+                        rate: slope,
+                        limit: target.abs(),
+                    }),
+                    WireGenerator::Sine {
+                        amplitude,
+                        frequency_hz,
+                    } => Some(Generator::Sine {
+                        amplitude,
+                        freq_hz: frequency_hz,
+                    }),
+                };
+                let axis = axis_of(axis);
+                if g.is_some() && self.unit.axis(axis).mode() == Mode::Off {
+                    return Err(refuse(
+                        NackCode::NotAllowed,
+                        "the axis is off: choose torque, speed or position mode first",
+                    ));
+                }
+                self.unit
+                    .set_generator(axis, g)
+                    .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+                Ok(None)
+            }
+            Command::StartSweep(s) => {
+                let axis = axis_of(s.axis);
+                if self.unit.axis(axis).sweep_active() {
+                    return Err(refuse(
+                        NackCode::Busy,
+                        "a sweep already runs on this axis: abort it first",
+                    ));
+                }
+                let plan = SweepPlan {
+                    start_hz: s.start_hz,
+                    end_hz: s.end_hz,
+                    step_hz: s.step_hz,
+                    cycles: s.cycles as u32,
+                    amplitude: s.amplitude,
+                    settle_cycles: (s.cycles as u32 / 5).min(s.cycles as u32 - 1),
+                };
+                let sweep_loop = match s.loop_kind {
+                    WireSweepLoop::OpenTorque => SweepLoop::OpenTorque,
+                    WireSweepLoop::ClosedSpeed => SweepLoop::ClosedSpeed,
+                };
+                if s.cycles == 0 {
+                    return Err(refuse(
+                        NackCode::OutOfRange,
+                        "invalid cycles = 0: allowed a whole number ≥ 1",
+                    ));
+                }
+                let code = if self.unit.status().estop {
+                    NackCode::NotAllowed
+                } else {
+                    NackCode::OutOfRange
+                };
+                let d = self
+                    .unit
+                    .start_sweep(axis, &plan, sweep_loop)
+                    .map_err(|e| refuse(code, e))?;
+                let total = plan
+                    .frequencies()
+                    .map(|f| f.len())
+                    .unwrap_or(0)
+                    .min(u16::MAX as usize) as u16;
+                self.events.push_back(Event::SweepProgress {
+                    axis: s.axis,
+                    index: 0,
+                    total,
+                    frequency_hz: s.start_hz as f32,
+                });
+                Ok(Some(d))
+            }
+            Command::AbortSweep { axis } => {
+                self.unit.abort_sweep(axis_of(axis));
+                Ok(None)
+            }
+            Command::EStop { engage } => {
+                if engage {
+                    self.unit.estop();
+                } else {
+                    self.unit.clear_estop();
+                }
+                self.events.push_back(Event::EStop { engaged: engage });
+                Ok(None)
+            }
+            Command::Stabilization { on } => {
+                self.unit.set_stabilization(on);
+                Ok(None)
+            }
+            Command::SetDisturbance(d) => {
+                let axis = axis_of(d.axis);
+                let slot = self.disturbances[axis as usize]
+                    .get_mut(d.slot as usize)
+                    .ok_or_else(|| {
+                        refuse(
+                            NackCode::OutOfRange,
+                            format!("invalid slot = {}: allowed 0..3", d.slot),
+                        )
+                    })?;
+                *slot = if d.amplitude_nm == 0.0 {
+                    None
+                } else {
+                    Some(Sine {
+                        freq_hz: d.frequency_hz,
+                        amplitude: d.amplitude_nm,
+                        phase_rad: d.phase_rad,
+                    })
+                };
+                self.apply_disturbances(axis)?;
+                Ok(None)
+            }
+            Command::BaseMotion { on } => {
+                let m = if on {
+                    self.base_motion
+                } else {
+                    BaseMotion::still()
+                };
+                self.unit
+                    .set_base_motion(&m)
+                    .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+                Ok(None)
+            }
+            _ => Err(refuse(
+                NackCode::Unsupported,
+                "handled by the device server",
+            )),
+        }
+    }
+
+    fn get_param(&self, id: ParamId) -> Option<f64> {
+        let wire = id.axis_of()?;
+        let kind = AxisParam::from_id(id)?;
+        let ax = self.unit.axis(axis_of(wire));
+        let p = ax.controller().params();
+        let s = ax.settings();
+        let m = &ax.plant().model().actuator;
+        let band = p.integral.band.unwrap_or((0.01 * HZ, 500.0 * HZ));
+        Some(match kind {
+            AxisParam::ControllerStructure => structure_index(p.structure),
+            AxisParam::Kp => p.kp,
+            AxisParam::Ki => p.ki,
+            AxisParam::Kd => p.kd,
+            AxisParam::Lambda => p.lambda,
+            AxisParam::Mu => p.mu,
+            AxisParam::Realization => realization_index(p.integral.method, p.integral.rule),
+            AxisParam::ApproximationOrder => p.integral.order as f64,
+            AxisParam::OraLowHz => band.0 / HZ,
+            AxisParam::OraHighHz => band.1 / HZ,
+            AxisParam::TorqueLimit => s.torque_limit.unwrap_or(m.torque_limit_nm),
+            AxisParam::SpeedLimit => s.speed_limit.unwrap_or(m.speed_limit_rad_s),
+            AxisParam::AccelLimit => s.accel_limit.unwrap_or(m.accel_limit_rad_s2),
+            AxisParam::PositionKp => s.position_kp,
+            AxisParam::PositionMin => s.position_min,
+            AxisParam::PositionMax => s.position_max,
+            AxisParam::AntiWindup => {
+                if p.anti_windup == AntiWindup::None {
+                    0.0
+                } else {
+                    1.0
+                }
+            }
+            AxisParam::SpeedFeedForward => s.feedforward_gain,
+            AxisParam::PositionFeedback => {
+                if ax.stabilized() {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        })
+    }
+
+    fn set_param(&mut self, id: ParamId, value: f64) -> Result<f64, Nack> {
+        let wire = id
+            .axis_of()
+            .ok_or_else(|| refuse(NackCode::UnknownParam, format!("{id} has no axis")))?;
+        let kind = AxisParam::from_id(id)
+            .ok_or_else(|| refuse(NackCode::UnknownParam, format!("unknown parameter {id}")))?;
+        let axis = axis_of(wire);
+        match kind {
+            AxisParam::TorqueLimit
+            | AxisParam::SpeedLimit
+            | AxisParam::AccelLimit
+            | AxisParam::PositionKp
+            | AxisParam::PositionMin
+            | AxisParam::PositionMax
+            | AxisParam::SpeedFeedForward => self.set_loop_field(axis, kind, value),
+            AxisParam::PositionFeedback => {
+                self.unit.axis_mut(axis).set_stabilized(value != 0.0);
+                Ok(value)
+            }
+            _ => self.set_controller_field(axis, kind, value),
+        }
+    }
+
+    fn tick(&mut self) {
+        self.unit.tick();
+        for e in self.unit.drain_events() {
+            let ev = match e {
+                UnitEvent::SweepProgress { axis, progress } => Event::SweepProgress {
+                    axis: wire_axis(axis),
+                    index: progress.step_index.min(u16::MAX as usize) as u16,
+                    total: progress.steps.min(u16::MAX as usize) as u16,
+                    frequency_hz: progress.f_hz as f32,
+                },
+                UnitEvent::SweepDone { axis } => Event::SweepDone {
+                    axis: wire_axis(axis),
+                    completed: true,
+                },
+                UnitEvent::SweepAborted { axis } => Event::SweepDone {
+                    axis: wire_axis(axis),
+                    completed: false,
+                },
+            };
+            if self.events.len() >= 256 {
+                self.events.pop_front();
+            }
+            self.events.push_back(ev);
+        }
+    }
+
+    fn signal(&self, id: SignalId) -> f64 {
+        let (wire, which) = match id.split() {
+            Some(SignalRef::Axis(a, s)) => (a, s),
+            Some(SignalRef::Global(GlobalSignal::SweepFrequency)) => {
+                return Axis::ALL
+                    .iter()
+                    .map(|&a| self.unit.axis(a).signals().sweep_freq_hz)
+                    .fold(0.0, f64::max);
+            }
+            Some(SignalRef::Global(GlobalSignal::GyroPeriod)) => {
+                return self
+                    .unit
+                    .axis(Axis::Elevation)
+                    .plant()
+                    .model()
+                    .gyro
+                    .period_s;
+            }
+            None => return 0.0,
+        };
+        let ax = self.unit.axis(axis_of(wire));
+        let s = ax.signals();
+        match which {
+            AxisSignal::SpeedDemand => s.speed_demand,
+            AxisSignal::GyroRate => s.gyro_rate,
+            AxisSignal::SpeedError => s.speed_error,
+            AxisSignal::TorqueCommand => s.torque_command,
+            AxisSignal::TorqueFeedback => s.torque_feedback,
+            AxisSignal::EncoderPosition => s.encoder_position,
+            AxisSignal::PositionDemand => s.position_demand,
+            AxisSignal::BoresightError => s.boresight_error,
+            AxisSignal::PTerm => s.p_term,
+            AxisSignal::ITerm => s.i_term,
+            AxisSignal::DTerm => s.d_term,
+            AxisSignal::Saturation => f64::from(u8::from(s.saturated)),
+            AxisSignal::TrueRate => s.true_rate,
+            AxisSignal::BaseRate => s.base_rate,
+            AxisSignal::Mode => ax.mode() as u8 as f64,
+        }
+    }
+
+    fn status(&self) -> StatusFlags {
+        let st = self.unit.status();
+        let mut bits = 0;
+        for a in Axis::ALL {
+            let w = wire_axis(a);
+            let i = a as usize;
+            if st.saturated[i] {
+                bits |= StatusFlags::axis(w, StatusFlags::TORQUE_SATURATED);
+            }
+            if st.modes[i] != Mode::Off {
+                bits |= StatusFlags::axis(w, StatusFlags::AXIS_ENABLED);
+            }
+            if st.sweep_active[i] {
+                bits |= StatusFlags::axis(w, StatusFlags::SWEEP_ACTIVE);
+            }
+        }
+        if st.estop {
+            bits |= StatusFlags::ESTOP;
+        }
+        if st.stabilization {
+            bits |= StatusFlags::STABILIZATION;
+        }
+        StatusFlags(bits)
+    }
+
+    fn poll_event(&mut self) -> Option<Event> {
+        self.events.pop_front()
+    }
+
+    fn watchdog_tripped(&mut self) {
+        self.unit.safe_stop();
+    }
+}
+
+/// Convenience for unit-level tests and the CLI: the unit's parameters as FopidParams.
+pub fn controller_of(device: &SimDevice, axis: Axis) -> FopidParams {
+    device.unit.axis(axis).controller().params().clone()
+}

@@ -181,8 +181,14 @@ fn unit_alpha_is_the_rules_integer_operator() {
             let s = rule.eval(z, TS);
             let d = cfe(1.0, 5, rule, TS).unwrap().freq_response(w);
             let i = cfe(-1.0, 5, rule, TS).unwrap().freq_response(w);
-            assert!((d - s).norm() < 1e-9 * s.norm(), "{rule} α=1 f={f}: {d} vs {s}");
-            assert!((i * s - 1.0).norm() < 1e-9, "{rule} α=-1 f={f}: {i} vs 1/{s}");
+            assert!(
+                (d - s).norm() < 1e-9 * s.norm(),
+                "{rule} α=1 f={f}: {d} vs {s}"
+            );
+            assert!(
+                (i * s - 1.0).norm() < 1e-9,
+                "{rule} α=-1 f={f}: {i} vs 1/{s}"
+            );
             if matches!(rule, Rule::BackwardEuler | Rule::Euler) {
                 let p = pse(1.0, 5, rule, TS).unwrap().freq_response(w);
                 assert!((p - s).norm() < 1e-9 * s.norm(), "PSE {rule}: {p} vs {s}");

@@ -40,8 +40,18 @@ fn ora_eq51() -> ApproxSpec {
 fn eq_5_1_ora_continuous() {
     let r = realize(&ora_eq51(), None).unwrap();
     let (num, den) = r.zpk.to_tf();
-    assert_printed("num", &num, &["0.001", "1.067", "67.61", "269.2", "67.34", "1"], 1.0);
-    assert_printed("den", &den, &["1", "67.34", "269.2", "67.61", "1.067", "0.001"], 1.0);
+    assert_printed(
+        "num",
+        &num,
+        &["0.001", "1.067", "67.61", "269.2", "67.34", "1"],
+        1.0,
+    );
+    assert_printed(
+        "den",
+        &den,
+        &["1", "67.34", "269.2", "67.61", "1.067", "0.001"],
+        1.0,
+    );
 }
 
 #[test]
@@ -53,10 +63,22 @@ fn eq_5_2_ora_tustin_1ms_no_prewarp() {
     assert_printed(
         "num",
         &num,
-        &["0.0015", "-0.006402", "0.01067", "-0.008608", "0.003304", "-0.0004674"],
+        &[
+            "0.0015",
+            "-0.006402",
+            "0.01067",
+            "-0.008608",
+            "0.003304",
+            "-0.0004674",
+        ],
         1.0,
     );
-    assert_printed("den", &den, &["1", "-4.935", "9.739", "-9.608", "4.739", "-0.9349"], 1.0);
+    assert_printed(
+        "den",
+        &den,
+        &["1", "-4.935", "9.739", "-9.608", "4.739", "-0.9349"],
+        1.0,
+    );
 }
 
 #[test]
@@ -105,7 +127,11 @@ fn eq_6_3_is_muir_of_s_pow_minus_0_9481() {
     };
     assert_eq!(off(&num, &EQ_6_3_NUM, 1e3), vec![1, 2], "num = {num:?}");
     assert_eq!(off(&den, &EQ_6_3_DEN, 1.0), vec![2], "den = {den:?}");
-    for (g, p) in [(num[1] * 1e3, 0.7034), (num[2] * 1e3, 0.2668), (den[2], 0.3595)] {
+    for (g, p) in [
+        (num[1] * 1e3, 0.7034),
+        (num[2] * 1e3, 0.2668),
+        (den[2], 0.3595),
+    ] {
         assert!((g - p).abs() < 1.5e-4, "{g} vs {p}: more than one unit off");
     }
     // Scan the λ that print as −0.9481.
@@ -116,7 +142,10 @@ fn eq_6_3_is_muir_of_s_pow_minus_0_9481() {
             matches_printed(&n, &EQ_6_3_NUM, 1e3) && matches_printed(&d, &EQ_6_3_DEN, 1.0)
         })
         .collect();
-    assert!(!hits.is_empty(), "no λ rounding to -0.9481 reproduces eq 6.3");
+    assert!(
+        !hits.is_empty(),
+        "no λ rounding to -0.9481 reproduces eq 6.3"
+    );
     let (lo, hi) = (hits[0], hits[hits.len() - 1]);
     assert!(lo > -0.94815 && hi < -0.94805, "{lo}..{hi}");
     println!("eq 6.3 reproduced exactly for λ in [{lo:.7}, {hi:.7}]");
@@ -132,7 +161,12 @@ fn eq_6_6_is_muir_of_s_pow_minus_0_9799() {
         &["0.5825", "0.5708", "0.2237", "0.2268", "0.1119", "0.1142"],
         1e3,
     );
-    assert_printed("den", &den, &["1", "-0.9799", "0.3841", "-0.3894", "0.192", "-0.196"], 1.0);
+    assert_printed(
+        "den",
+        &den,
+        &["1", "-0.9799", "0.3841", "-0.3894", "0.192", "-0.196"],
+        1.0,
+    );
 }
 
 #[test]
@@ -150,8 +184,12 @@ fn eq_5_3_cfe_integrator_is_euler_integrator_plus_four_samples_of_delay() {
     // The printed 0.001/(z^5 − z^4) has the Euler integrator's magnitude exactly, and four
     // extra samples of delay: it is T/(z − 1) · z⁻⁴, i.e. T/(1 − z⁻¹) with its z⁻¹ coefficient
     // vectors [T] and [1, −1, 0, 0, 0, 0] read as descending powers of z.
-    let printed = Zpk::from_tf(&[0.001], &[1.0, -1.0, 0.0, 0.0, 0.0, 0.0], Domain::Discrete { ts })
-        .unwrap();
+    let printed = Zpk::from_tf(
+        &[0.001],
+        &[1.0, -1.0, 0.0, 0.0, 0.0, 0.0],
+        Domain::Discrete { ts },
+    )
+    .unwrap();
     for f in [0.1, 1.0, 10.0, 100.0] {
         let w = 2.0 * PI * f;
         let ratio = printed.freq_response(w) / fe.freq_response(w);
@@ -171,6 +209,9 @@ fn muir_converges_slowly_near_dc_measured() {
     };
     for (n, f, want) in [(5, 0.1, -29.0), (5, 1.0, -11.0), (15, 1.0, -4.0)] {
         let got = e(n, f);
-        assert!((got - want).abs() <= 1.5, "n={n}, f={f} Hz: {got} dB, want {want} ± 1.5");
+        assert!(
+            (got - want).abs() <= 1.5,
+            "n={n}, f={f} Hz: {got} dB, want {want} ± 1.5"
+        );
     }
 }

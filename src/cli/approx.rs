@@ -88,7 +88,9 @@ pub fn spec_from_args(a: &ApproxArgs) -> Result<(ApproxSpec, Option<f64>), Error
             return Err(Error::param(
                 "--continuous",
                 "given",
-                format!("only with a continuous method (oustaloup, refined-oustaloup, carlson, matsuda), not the discrete {method}"),
+                format!(
+                    "only with a continuous method (oustaloup, refined-oustaloup, carlson, matsuda), not the discrete {method}"
+                ),
             ));
         }
         None
@@ -99,13 +101,20 @@ pub fn spec_from_args(a: &ApproxArgs) -> Result<(ApproxSpec, Option<f64>), Error
         }
         Some(ts)
     };
-    let (wb, wh) = (a.wb.unwrap_or(DEFAULT_BAND.0), a.wh.unwrap_or(DEFAULT_BAND.1));
+    let (wb, wh) = (
+        a.wb.unwrap_or(DEFAULT_BAND.0),
+        a.wh.unwrap_or(DEFAULT_BAND.1),
+    );
     if method.is_continuous() {
         if !(wb.is_finite() && wb > 0.0) {
             return Err(Error::param("--wb", wb, "a finite frequency > 0 rad/s"));
         }
         if !(wh.is_finite() && wh > wb) {
-            return Err(Error::param("--wh", wh, format!("a finite frequency above --wb = {wb} rad/s")));
+            return Err(Error::param(
+                "--wh",
+                wh,
+                format!("a finite frequency above --wb = {wb} rad/s"),
+            ));
         }
         if let Some(ts) = ts {
             let nyq = PI / ts;
@@ -113,7 +122,9 @@ pub fn spec_from_args(a: &ApproxArgs) -> Result<(ApproxSpec, Option<f64>), Error
                 return Err(Error::param(
                     "--wh",
                     wh,
-                    format!("below the Nyquist frequency π/ts = {nyq:.6} rad/s for a discretized method"),
+                    format!(
+                        "below the Nyquist frequency π/ts = {nyq:.6} rad/s for a discretized method"
+                    ),
                 ));
             }
         }
@@ -128,7 +139,9 @@ pub fn spec_from_args(a: &ApproxArgs) -> Result<(ApproxSpec, Option<f64>), Error
         "tustin" => Discretization::Tustin,
         "tustin-prewarp" => {
             let ts = ts.unwrap_or(1e-3);
-            let w = a.prewarp.unwrap_or_else(|| (wb * wh).sqrt().min(PI / (2.0 * ts)));
+            let w = a
+                .prewarp
+                .unwrap_or_else(|| (wb * wh).sqrt().min(PI / (2.0 * ts)));
             if !(w.is_finite() && w > 0.0 && w < PI / ts) {
                 return Err(Error::param(
                     "--prewarp",
@@ -149,7 +162,11 @@ pub fn spec_from_args(a: &ApproxArgs) -> Result<(ApproxSpec, Option<f64>), Error
         }
     };
     if a.prewarp.is_some() && a.discretize != "tustin-prewarp" {
-        return Err(Error::param("--prewarp", "given", "only with --discretize tustin-prewarp"));
+        return Err(Error::param(
+            "--prewarp",
+            "given",
+            "only with --discretize tustin-prewarp",
+        ));
     }
     let spec = ApproxSpec {
         method,
@@ -224,7 +241,10 @@ pub fn run(a: &ApproxArgs) -> Result<()> {
     let (spec, ts) = spec_from_args(a)?;
     let bode = a.bode.clone().unwrap_or_default();
     let f_max = ts.map_or(f64::INFINITY, |ts| 0.5 / ts);
-    if let Some(f) = bode.iter().find(|f| !(f.is_finite() && **f > 0.0 && **f <= f_max)) {
+    if let Some(f) = bode
+        .iter()
+        .find(|f| !(f.is_finite() && **f > 0.0 && **f <= f_max))
+    {
         return Err(Error::param(
             "--bode",
             f,

@@ -35,7 +35,11 @@ pub fn carlson(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
     }
     crate::error::check_positive("wb", wb)?;
     if !(wh.is_finite() && wh > wb) {
-        return Err(Error::param("wh", wh, format!("a frequency above wb = {wb} rad/s")));
+        return Err(Error::param(
+            "wh",
+            wh,
+            format!("a frequency above wb = {wb} rad/s"),
+        ));
     }
     let q = q as usize;
     let wc = (wb * wh).sqrt();

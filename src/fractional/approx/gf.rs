@@ -77,7 +77,10 @@ pub fn pade(c: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
         return Err(Error::param(
             "series length",
             c.len(),
-            format!("at least {} terms for a [{n}/{n}] Padé approximant", 2 * n + 1),
+            format!(
+                "at least {} terms for a [{n}/{n}] Padé approximant",
+                2 * n + 1
+            ),
         ));
     }
     // Robust degree (Gonnet, Güttel & Trefethen, SIAM Rev. 55, 2013): when the Toeplitz system
@@ -104,9 +107,7 @@ pub fn pade(c: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
             .lu()
             .solve(&rhs)
             .filter(|s| s.iter().all(|v| v.is_finite()))
-            .ok_or_else(|| {
-                Error::numerical("CFE (Padé)", "singular system: lower the order")
-            })?;
+            .ok_or_else(|| Error::numerical("CFE (Padé)", "singular system: lower the order"))?;
         q.extend(sol.iter());
     }
     let p = (0..=n)
@@ -231,7 +232,12 @@ mod tests {
         // ((1−x)/(1+x))^α = exp(−2α(x + x³/3 + …)) = 1 − 2αx + 2α²x² − (4α³/3 + 2α/3)x³ …
         let a = 0.3;
         let c = generating_series(a, Rule::Tustin, 2.0, 4);
-        let want = [1.0, -2.0 * a, 2.0 * a * a, -(4.0 * a * a * a + 2.0 * a) / 3.0];
+        let want = [
+            1.0,
+            -2.0 * a,
+            2.0 * a * a,
+            -(4.0 * a * a * a + 2.0 * a) / 3.0,
+        ];
         for (x, y) in c.iter().zip(want) {
             assert!((x - y).abs() < 1e-14, "{c:?}");
         }

@@ -15,16 +15,28 @@ use crate::lti::{Domain, Zpk, poly};
 /// Matsuda's approximation of `s^beta`, |β| ≤ 1, of degree `n` over `n` (continuous).
 pub fn matsuda(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
     if !(beta.is_finite() && beta.abs() <= 1.0) {
-        return Err(Error::param("alpha (fractional part)", beta, "a number in [-1, 1]"));
+        return Err(Error::param(
+            "alpha (fractional part)",
+            beta,
+            "a number in [-1, 1]",
+        ));
     }
     crate::error::check_positive("wb", wb)?;
     if !(wh.is_finite() && wh > wb) {
-        return Err(Error::param("wh", wh, format!("a frequency above wb = {wb} rad/s")));
+        return Err(Error::param(
+            "wh",
+            wh,
+            format!("a frequency above wb = {wb} rad/s"),
+        ));
     }
     if beta.abs() == 1.0 {
         // s^±1 is rational: the interpolating fraction terminates and is exact.
         let origin = vec![Complex64::new(0.0, 0.0)];
-        let (z, p) = if beta > 0.0 { (origin, vec![]) } else { (vec![], origin) };
+        let (z, p) = if beta > 0.0 {
+            (origin, vec![])
+        } else {
+            (vec![], origin)
+        };
         return Zpk::new(z, p, 1.0, Domain::Continuous);
     }
     let wc = (wb * wh).sqrt();
@@ -43,13 +55,19 @@ pub fn matsuda(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
         }
     }
     if a.iter().any(|x| !x.is_finite()) {
-        return Err(Error::numerical("matsuda", "inverse differences diverged: lower the order"));
+        return Err(Error::numerical(
+            "matsuda",
+            "inverse differences diverged: lower the order",
+        ));
     }
     // Backward evaluation as polynomials: R = a_K; R ← a_i + (u − u_i)/R.
     let (mut p, mut q) = (vec![a[m - 1]], vec![1.0]);
     for i in (0..m - 1).rev() {
         let lin = [1.0, -u[i]];
-        let new_p = add(&p.iter().map(|c| c * a[i]).collect::<Vec<_>>(), &poly::mul(&lin, &q));
+        let new_p = add(
+            &p.iter().map(|c| c * a[i]).collect::<Vec<_>>(),
+            &poly::mul(&lin, &q),
+        );
         q = p;
         p = new_p;
     }
@@ -57,9 +75,8 @@ pub fn matsuda(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
     let to_s = |r: Complex64| r * wc;
     let zeros: Vec<Complex64> = poly::roots(&p).into_iter().map(to_s).collect();
     let poles: Vec<Complex64> = poly::roots(&q).into_iter().map(to_s).collect();
-    let gain = lead(&p) / lead(&q)
-        * wc.powi(poles.len() as i32 - zeros.len() as i32)
-        * wc.powf(beta);
+    let gain =
+        lead(&p) / lead(&q) * wc.powi(poles.len() as i32 - zeros.len() as i32) * wc.powf(beta);
     Zpk::new(zeros, poles, gain, Domain::Continuous)
 }
 

@@ -221,7 +221,6 @@ impl Realization {
     }
 }
 
-
 impl ApproxSpec {
     /// A spec with the defaults: no rule (the method's default), the default band, Tustin.
     pub fn new(method: Method, alpha: f64, order: usize) -> Self {
@@ -306,11 +305,19 @@ pub fn realize(spec: &ApproxSpec, ts: Option<f64>) -> Result<Realization> {
             // Beyond |α| = 1 the raw recursion is unstable: split off an exact Tustin s^(±1).
             Method::Muir if alpha.abs() > 1.0 => {
                 let n = alpha.signum() as i32;
-                muir(alpha - n as f64, spec.order, ts)?
-                    .series(&integer_power_discrete(n, ts, Discretization::Tustin)?)?
+                muir(alpha - n as f64, spec.order, ts)?.series(&integer_power_discrete(
+                    n,
+                    ts,
+                    Discretization::Tustin,
+                )?)?
             }
             Method::Muir => muir(alpha, spec.order, ts)?,
-            Method::Cfe => cfe(alpha, spec.order, spec.effective_rule().unwrap_or(Rule::Tustin), ts)?,
+            Method::Cfe => cfe(
+                alpha,
+                spec.order,
+                spec.effective_rule().unwrap_or(Rule::Tustin),
+                ts,
+            )?,
             _ => pse(
                 alpha,
                 spec.order,

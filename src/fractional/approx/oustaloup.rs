@@ -109,8 +109,15 @@ mod tests {
         for alpha in [-0.7, 0.3, 0.9] {
             let h = oustaloup(alpha, 4, 1e-2, 1e2).unwrap();
             let r = h.freq_response(1.0);
-            assert!((r.arg().to_degrees() - 90.0 * alpha).abs() < 0.2, "{alpha}: {r}");
-            assert!((20.0 * r.norm().log10()).abs() < 0.05, "{alpha}: {}", r.norm());
+            assert!(
+                (r.arg().to_degrees() - 90.0 * alpha).abs() < 0.2,
+                "{alpha}: {r}"
+            );
+            assert!(
+                (20.0 * r.norm().log10()).abs() < 0.05,
+                "{alpha}: {}",
+                r.norm()
+            );
             // Zero k lies between poles k−1 and k (α > 0) or k and k+1 (α < 0).
             assert!(h.is_stable() && h.is_minimum_phase());
         }

@@ -105,9 +105,10 @@ mod tests {
 
     #[test]
     fn mid_band_response_is_close_and_corners_interlace() {
-        // Over 4 decades with 9 pairs the ripple at ω = √(ωb ωh) is far below 0.05 dB / 0.2°.
+        // Band edges 4 decades away and 2 pairs per decade: at √(ωb ωh) the error is below
+        // 0.05 dB / 0.2° (with the edges only 2 decades away it is ≈ 0.8° at α = −0.7).
         for alpha in [-0.7, 0.3, 0.9] {
-            let h = oustaloup(alpha, 4, 1e-2, 1e2).unwrap();
+            let h = oustaloup(alpha, 8, 1e-4, 1e4).unwrap();
             let r = h.freq_response(1.0);
             assert!(
                 (r.arg().to_degrees() - 90.0 * alpha).abs() < 0.2,

@@ -1,1 +1,195 @@
-//! Special functions: Gamma, Beta, Mittag-Leffler E_{α,β}(z) for real and complex z.
+//! Special functions of fractional calculus (thesis appendix A.1): Gamma, Beta and the
+//! two-parameter Mittag-Leffler function E_{α,β}(z) for real and complex z.
+//!
+//! Gamma and its logarithm come from `libm` (a port of musl's `tgamma`/`lgamma_r`, accurate to a
+//! few ulp); this module adds what `libm` leaves to the caller: poles and overflow reported as
+//! errors instead of `inf`/`NaN`. The Mittag-Leffler function is evaluated with Garrappa's
+//! inverse-Laplace-transform algorithm through the `mittagleffler` crate; see
+//! [`mittag_leffler_complex`] for its accuracy and validated domain.
+
+use num_complex::Complex64;
+
+use crate::error::{Error, Result};
+
+/// Largest α accepted by the Mittag-Leffler functions.
+///
+/// Garrappa's algorithm handles any α > 0, but the number of residues it sums grows like α and
+/// E_{α,β} of large α is barely distinguishable from its first series terms; beyond 16 nothing
+/// has been validated here.
+pub const ALPHA_MAX: f64 = 16.0;
+
+/// Largest |β| accepted by the Mittag-Leffler functions (same reason as [`ALPHA_MAX`]).
+pub const BETA_MAX: f64 = 64.0;
+
+/// True if `x` is one of the poles 0, -1, -2, … of Γ.
+fn is_gamma_pole(x: f64) -> bool {
+    x <= 0.0 && x == x.floor()
+}
+
+/// Euler's Gamma function Γ(x) for real x.
+///
+/// Errors at the poles x = 0, -1, -2, … (naming `x`), for a non-finite x, and where Γ(x)
+/// overflows f64 (x > 171.6). Γ of large negative non-integers underflows gracefully to ±0.
+pub fn gamma(x: f64) -> Result<f64> {
+    if !x.is_finite() {
+        return Err(Error::param("x", x, "a finite real number"));
+    }
+    if is_gamma_pole(x) {
+        return Err(Error::param("x", x, "a real number other than the poles 0, -1, -2, … of Gamma"));
+    }
+    let g = libm::tgamma(x);
+    if !g.is_finite() {
+        return Err(Error::numerical("gamma", format!("Gamma({x}) overflows f64 (x must be below about 171.6)")));
+    }
+    Ok(g)
+}
+
+/// 1/Γ(x) for real x: an entire function, zero at the poles of Γ and tending to 0 where Γ
+/// overflows, so it never fails on finite input. Used wherever a formula divides by Γ (the
+/// differintegral of t^k, the Mittag-Leffler series).
+pub fn reciprocal_gamma(x: f64) -> Result<f64> {
+    if !x.is_finite() {
+        return Err(Error::param("x", x, "a finite real number"));
+    }
+    if is_gamma_pole(x) {
+        return Ok(0.0);
+    }
+    let g = libm::tgamma(x);
+    if g.is_finite() {
+        return Ok(1.0 / g);
+    }
+    // Γ overflowed (x > 171.6): 1/Γ underflows through the logarithm instead.
+    let (lg, sign) = libm::lgamma_r(x);
+    Ok(f64::from(sign) * (-lg).exp())
+}
+
+/// ln|Γ(x)| and the sign of Γ(x) (+1 or -1), for real x; errors at the poles and for non-finite x.
+///
+/// Finite for all other x, so it serves where Γ itself overflows.
+pub fn ln_gamma(x: f64) -> Result<(f64, f64)> {
+    if !x.is_finite() {
+        return Err(Error::param("x", x, "a finite real number"));
+    }
+    if is_gamma_pole(x) {
+        return Err(Error::param("x", x, "a real number other than the poles 0, -1, -2, … of Gamma"));
+    }
+    let (lg, sign) = libm::lgamma_r(x);
+    Ok((lg, f64::from(sign)))
+}
+
+/// Euler's Beta function B(p, q) = Γ(p)Γ(q)/Γ(p+q) for real p, q (thesis eq A.4).
+///
+/// Defined where neither p nor q is a pole of Γ; it is 0 where p+q is a pole and p, q are not.
+/// Errors (naming `p` or `q`) at the poles, for non-finite arguments, and on overflow. Computed
+/// from Γ directly when the factors are representable, through ln Γ otherwise.
+pub fn beta(p: f64, q: f64) -> Result<f64> {
+    for (name, v) in [("p", p), ("q", q)] {
+        if !v.is_finite() {
+            return Err(Error::param(name, v, "a finite real number"));
+        }
+        if is_gamma_pole(v) {
+            return Err(Error::param(name, v, "a real number other than the poles 0, -1, -2, … of Gamma"));
+        }
+    }
+    let s = p + q;
+    if is_gamma_pole(s) {
+        return Ok(0.0);
+    }
+    let (gp, gq, gs) = (libm::tgamma(p), libm::tgamma(q), libm::tgamma(s));
+    let direct = gp * gq / gs;
+    if gp.is_finite() && gq.is_finite() && gs.is_finite() && gs != 0.0 && direct.is_finite() && direct != 0.0 {
+        return Ok(direct);
+    }
+    let (lp, sp) = libm::lgamma_r(p);
+    let (lq, sq) = libm::lgamma_r(q);
+    let (ls, ss) = libm::lgamma_r(s);
+    let value = f64::from(sp * sq * ss) * (lp + lq - ls).exp();
+    if !value.is_finite() {
+        return Err(Error::numerical("beta", format!("B({p}, {q}) overflows f64")));
+    }
+    Ok(value)
+}
+
+/// Checks the parameters of E_{α,β}: 0 < α ≤ [`ALPHA_MAX`], |β| ≤ [`BETA_MAX`], both finite.
+fn check_ml_params(alpha: f64, beta: f64) -> Result<()> {
+    if !(alpha.is_finite() && alpha > 0.0 && alpha <= ALPHA_MAX) {
+        return Err(Error::param("alpha", alpha, format!("a finite number in (0, {ALPHA_MAX}]")));
+    }
+    if !(beta.is_finite() && beta.abs() <= BETA_MAX) {
+        return Err(Error::param("beta", beta, format!("a finite number in [-{BETA_MAX}, {BETA_MAX}]")));
+    }
+    Ok(())
+}
+
+/// The two-parameter Mittag-Leffler function E_{α,β}(z) = Σ_k z^k / Γ(αk + β) for complex z
+/// (thesis eq A.5).
+///
+/// Evaluated with Garrappa's algorithm: R. Garrappa, *Numerical evaluation of two and three
+/// parameter Mittag-Leffler functions*, SIAM J. Numer. Anal. 53(3), 1350–1369 (2015),
+/// doi:10.1137/140971191, as implemented by the `mittagleffler` crate (a port of Garrappa's
+/// MATLAB `ml.m`): the inverse Laplace transform of s^(α-β)/(s^α - z) by the trapezoidal rule on
+/// an optimal parabolic contour, plus the residues of the poles left of it. The crate also
+/// returns closed forms for (α, β) = (1, 1), (2, 1), (3, 1), (4, 1), (1, 2), (2, 2).
+///
+/// Accuracy (measured in `tests/special_functions.rs`): about 1e-14 relative against closed
+/// forms and the recurrence E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z) for 0 < α ≤ 2 and |z| up to
+/// a few hundred. Like every evaluation of E_{α,β}, where the function is exponentially small
+/// against its terms (e.g. z = -x, x ≫ 1 with α near 2, where E_2(-x²) = cos x) the error is
+/// relative to the size of the terms, not of the result.
+///
+/// Errors: α outside (0, [`ALPHA_MAX`]], β outside [-[`BETA_MAX`], [`BETA_MAX`]], non-finite z
+/// (naming `z`), and a result that overflows or that the algorithm could not produce.
+pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Complex64> {
+    use mittagleffler::MittagLeffler;
+    check_ml_params(alpha, beta)?;
+    if !(z.re.is_finite() && z.im.is_finite()) {
+        return Err(Error::param("z", z, "a finite complex number"));
+    }
+    let value = z
+        .mittag_leffler(alpha, beta)
+        .ok_or_else(|| Error::numerical("Mittag-Leffler", format!("no value for E_{{{alpha},{beta}}}({z})")))?;
+    if !(value.re.is_finite() && value.im.is_finite()) {
+        return Err(Error::numerical("Mittag-Leffler", format!("E_{{{alpha},{beta}}}({z}) overflows f64")));
+    }
+    Ok(value)
+}
+
+/// E_{α,β}(x) for real x: [`mittag_leffler_complex`] on the real axis, where the function is
+/// real (the imaginary round-off of the contour integral is dropped).
+pub fn mittag_leffler(alpha: f64, beta: f64, x: f64) -> Result<f64> {
+    if !x.is_finite() {
+        return Err(Error::param("z", x, "a finite real number"));
+    }
+    Ok(mittag_leffler_complex(alpha, beta, Complex64::new(x, 0.0))?.re)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poles_are_errors_and_reciprocal_is_zero_there() {
+        for x in [0.0, -1.0, -7.0] {
+            assert!(gamma(x).is_err());
+            assert_eq!(reciprocal_gamma(x).unwrap(), 0.0);
+        }
+        let e = gamma(-2.0).unwrap_err().to_string();
+        assert!(e.contains("x = -2"), "{e}");
+        assert!(gamma(172.0).is_err());
+        // Γ(171.7) overflows f64 but 1/Γ(171.7) is a (subnormal) positive number.
+        let r = reciprocal_gamma(171.7).unwrap();
+        assert!(r > 0.0 && (r - (-libm::lgamma_r(171.7).0).exp()).abs() <= 1e-3 * r, "{r}");
+        assert_eq!(reciprocal_gamma(200.0).unwrap(), 0.0);
+        assert_eq!(beta(1.5, -1.5).unwrap(), 0.0);
+        assert!(beta(-1.0, 2.5).unwrap_err().to_string().contains("p = -1"));
+    }
+
+    #[test]
+    fn ml_parameters_are_checked() {
+        let e = mittag_leffler(0.0, 1.0, 1.0).unwrap_err().to_string();
+        assert!(e.contains("alpha = 0"), "{e}");
+        assert!(mittag_leffler(1.0, f64::NAN, 1.0).unwrap_err().to_string().contains("beta"));
+        assert!(mittag_leffler(1.0, 1.0, f64::INFINITY).unwrap_err().to_string().contains("z"));
+        assert!(mittag_leffler(1.0, 1.0, 1000.0).is_err()); // e^1000 overflows
+    }
+}

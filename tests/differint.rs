@@ -58,16 +58,30 @@ fn power_law_converges_at_the_documented_order() {
         for q in [-1.5f64, -0.5, 0.3, 0.5, 0.8, 1.0, 1.5, 2.5] {
             // The three-point differences are exact up to quadratics, so for q > 1 only powers
             // above ⌈q⌉ exercise the L1 part of the RL/Caputo scheme.
-            let ks = if q > 1.0 { [q.ceil() + 1.0, q.ceil() + 2.0] } else { [2.0, 3.0] };
+            let ks = if q > 1.0 {
+                [q.ceil() + 1.0, q.ceil() + 2.0]
+            } else {
+                [2.0, 3.0]
+            };
             for k in ks {
                 let errs = power_errors(def, k, q, &DTS);
                 let p = observed_order(&errs);
                 let want = expected_order(def, q);
-                report.push_str(&format!("{def} q={q} k={k}: errors {:?} order {p:.3} (expected {want})\n", errs.iter().map(|e| format!("{e:.2e}")).collect::<Vec<_>>()));
-                assert!((p - want).abs() < 0.12, "{def} q={q} k={k}: order {p} vs {want}; errors {errs:?}");
+                report.push_str(&format!(
+                    "{def} q={q} k={k}: errors {:?} order {p:.3} (expected {want})\n",
+                    errs.iter().map(|e| format!("{e:.2e}")).collect::<Vec<_>>()
+                ));
+                assert!(
+                    (p - want).abs() < 0.12,
+                    "{def} q={q} k={k}: order {p} vs {want}; errors {errs:?}"
+                );
                 // The finest error is small against the value too (GL, first order, is the worst).
                 let scale = power_exact(k, q, 1.0).abs().max(1.0);
-                assert!(errs[3] < 0.01 * scale, "{def} q={q} k={k}: error {}", errs[3]);
+                assert!(
+                    errs[3] < 0.01 * scale,
+                    "{def} q={q} k={k}: error {}",
+                    errs[3]
+                );
             }
         }
     }
@@ -85,15 +99,31 @@ fn product_scheme_is_exact_for_linear_signals() {
         for (i, (a, b)) in rl.iter().zip(&cap).enumerate().skip(1) {
             let t = i as f64 * dt;
             let exact_rl = power_exact(0.0, q, t) + 2.0 * power_exact(1.0, q, t);
-            let exact_caputo = if q > 0.0 { 2.0 * power_exact(1.0, q, t) } else { exact_rl };
-            assert!((a - exact_rl).abs() <= 1e-11 * (1.0 + exact_rl.abs()), "RL q={q} t={t}: {a} vs {exact_rl}");
-            assert!((b - exact_caputo).abs() <= 1e-11 * (1.0 + exact_caputo.abs()), "Caputo q={q} t={t}: {b} vs {exact_caputo}");
+            let exact_caputo = if q > 0.0 {
+                2.0 * power_exact(1.0, q, t)
+            } else {
+                exact_rl
+            };
+            assert!(
+                (a - exact_rl).abs() <= 1e-11 * (1.0 + exact_rl.abs()),
+                "RL q={q} t={t}: {a} vs {exact_rl}"
+            );
+            assert!(
+                (b - exact_caputo).abs() <= 1e-11 * (1.0 + exact_caputo.abs()),
+                "Caputo q={q} t={t}: {b} vs {exact_caputo}"
+            );
         }
     }
 }
 
 /// Max |error| over t ∈ [0.5, 4] of a differintegral of g against `exact`.
-fn max_error(def: Definition, q: f64, dt: f64, g: fn(f64) -> f64, exact: &dyn Fn(f64) -> f64) -> f64 {
+fn max_error(
+    def: Definition,
+    q: f64,
+    dt: f64,
+    g: fn(f64) -> f64,
+    exact: &dyn Fn(f64) -> f64,
+) -> f64 {
     let y = differintegral(&sample(g, dt, 4.0), dt, q, def, None).unwrap();
     y.iter()
         .enumerate()
@@ -102,21 +132,43 @@ fn max_error(def: Definition, q: f64, dt: f64, g: fn(f64) -> f64, exact: &dyn Fn
         .fold(0.0, f64::max)
 }
 
+/// Definition, order, signal name, signal, exact differintegral.
+type Case = (
+    Definition,
+    f64,
+    &'static str,
+    fn(f64) -> f64,
+    Box<dyn Fn(f64) -> f64>,
+);
+
 #[test]
 fn sine_and_cosine_match_their_mittag_leffler_forms() {
     // D^q sin t = t^(1−q) E_{2,2−q}(−t²), D^q cos t = t^(−q) E_{2,1−q}(−t²) (RL, from the series);
     // Caputo drops the initial-value terms f^(j)(0) t^(j−q)/Γ(j+1−q), j < ⌈q⌉.
-    let sin_rl = |q: f64| move |t: f64| t.powf(1.0 - q) * mittag_leffler(2.0, 2.0 - q, -t * t).unwrap();
+    let sin_rl =
+        |q: f64| move |t: f64| t.powf(1.0 - q) * mittag_leffler(2.0, 2.0 - q, -t * t).unwrap();
     let cos_rl = |q: f64| move |t: f64| t.powf(-q) * mittag_leffler(2.0, 1.0 - q, -t * t).unwrap();
     let mut report = String::new();
-    let cases: Vec<(Definition, f64, &str, fn(f64) -> f64, Box<dyn Fn(f64) -> f64>)> = vec![
+    let cases: Vec<Case> = vec![
         (Rl, 0.5, "sin", f64::sin, Box::new(sin_rl(0.5))),
         (Caputo, 0.5, "sin", f64::sin, Box::new(sin_rl(0.5))),
         (Rl, -0.5, "sin", f64::sin, Box::new(sin_rl(-0.5))),
         (Rl, 1.5, "sin", f64::sin, Box::new(sin_rl(1.5))),
-        (Caputo, 1.5, "sin", f64::sin, Box::new(move |t| sin_rl(1.5)(t) - t.powf(-0.5) * reciprocal_gamma(0.5).unwrap())),
+        (
+            Caputo,
+            1.5,
+            "sin",
+            f64::sin,
+            Box::new(move |t| sin_rl(1.5)(t) - t.powf(-0.5) * reciprocal_gamma(0.5).unwrap()),
+        ),
         (Rl, 0.5, "cos", f64::cos, Box::new(cos_rl(0.5))),
-        (Caputo, 0.5, "cos", f64::cos, Box::new(move |t| cos_rl(0.5)(t) - t.powf(-0.5) * reciprocal_gamma(0.5).unwrap())),
+        (
+            Caputo,
+            0.5,
+            "cos",
+            f64::cos,
+            Box::new(move |t| cos_rl(0.5)(t) - t.powf(-0.5) * reciprocal_gamma(0.5).unwrap()),
+        ),
         (Rl, -0.7, "cos", f64::cos, Box::new(cos_rl(-0.7))),
         (Gl, 0.5, "cos", f64::cos, Box::new(cos_rl(0.5))),
         (Gl, -0.5, "sin", f64::sin, Box::new(sin_rl(-0.5))),
@@ -126,8 +178,13 @@ fn sine_and_cosine_match_their_mittag_leffler_forms() {
         let e2 = max_error(def, q, 1e-3, g, &*exact);
         let p = (e1 / e2).log2();
         let want = expected_order(def, q);
-        report.push_str(&format!("{def} D^{q} {name}: max error {e1:.2e} (dt 2e-3), {e2:.2e} (dt 1e-3), order {p:.3}\n"));
-        assert!((p - want).abs() < 0.15, "{def} D^{q} {name}: order {p} vs {want} ({e1:e}, {e2:e})");
+        report.push_str(&format!(
+            "{def} D^{q} {name}: max error {e1:.2e} (dt 2e-3), {e2:.2e} (dt 1e-3), order {p:.3}\n"
+        ));
+        assert!(
+            (p - want).abs() < 0.15,
+            "{def} D^{q} {name}: order {p} vs {want} ({e1:e}, {e2:e})"
+        );
         assert!(e2 < 5e-3, "{def} D^{q} {name}: error {e2}");
     }
     println!("{report}");
@@ -209,11 +266,20 @@ fn short_memory_error_is_within_podlubnys_bound() {
             let full = differintegral(&f, dt, q, def, None).unwrap();
             let short = differintegral(&f, dt, q, def, Some(l)).unwrap();
             let bound = l.powf(-q) * reciprocal_gamma(1.0 - q).unwrap().abs();
-            let worst = full.iter().zip(&short).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            report.push_str(&format!("{def} q={q} L={l}: max |full − short| {worst:.3e}, bound {bound:.3e}\n"));
+            let worst = full
+                .iter()
+                .zip(&short)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            report.push_str(&format!(
+                "{def} q={q} L={l}: max |full − short| {worst:.3e}, bound {bound:.3e}\n"
+            ));
             assert!(worst <= bound, "{def} q={q} L={l}: {worst} > {bound}");
             // Not vacuous: the truncation does change the result by a visible fraction of it.
-            assert!(worst > 0.01 * bound, "{def} q={q} L={l}: {worst} suspiciously small");
+            assert!(
+                worst > 0.01 * bound,
+                "{def} q={q} L={l}: {worst} suspiciously small"
+            );
         }
     }
     println!("{report}");
@@ -224,7 +290,12 @@ fn memory_is_rounded_to_whole_samples() {
     assert_eq!(memory_samples(Some(0.0104), 1e-3).unwrap(), Some(10));
     assert_eq!(memory_samples(Some(1e-5), 1e-3).unwrap(), Some(1));
     assert_eq!(memory_samples(None, 1e-3).unwrap(), None);
-    assert!(memory_samples(Some(0.0), 1e-3).unwrap_err().to_string().contains("memory = 0"));
+    assert!(
+        memory_samples(Some(0.0), 1e-3)
+            .unwrap_err()
+            .to_string()
+            .contains("memory = 0")
+    );
 }
 
 #[test]
@@ -238,6 +309,9 @@ fn gl_weight_partial_sums_match_the_closed_form() {
         let (lg_n, _) = ln_gamma(n as f64).unwrap();
         let exact = sign_nq * (lg_nq - lg_n).exp() * reciprocal_gamma(1.0 - q).unwrap();
         // Rounding: the sum of O(1) terms cancels to 1e-10 for q = 1.7, hence the absolute part.
-        assert!((s - exact).abs() <= 1e-9 * exact.abs() + 1e-14, "q={q}: {s} vs {exact}");
+        assert!(
+            (s - exact).abs() <= 1e-9 * exact.abs() + 1e-14,
+            "q={q}: {s} vs {exact}"
+        );
     }
 }

@@ -5,6 +5,9 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod fracdiff;
+pub mod mlf;
+
 /// Parsed command line.
 #[derive(Debug, Parser)]
 #[command(name = "gimbal-bench", version, about = "Tuning bench for fractional-order servo loops of a stabilized gimbal")]
@@ -16,11 +19,18 @@ pub struct Cli {
 /// The subcommands. Each variant's arguments live in the module of the same name.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Fractional differintegral (GL, RL or Caputo) of samples read from stdin.
+    Fracdiff(fracdiff::FracdiffArgs),
+    /// Mittag-Leffler function E_{α,β}(z) of real or complex arguments.
+    Mlf(mlf::MlfArgs),
 }
 
 /// Runs a parsed subcommand.
 pub fn run(command: Command) -> anyhow::Result<()> {
-    match command {}
+    match command {
+        Command::Fracdiff(args) => fracdiff::run(args),
+        Command::Mlf(args) => mlf::run(args),
+    }
 }
 
 /// Parses the process arguments; on a usage error prints one line and exits with status 2.

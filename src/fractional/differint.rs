@@ -94,7 +94,11 @@ fn check_order(order: f64) -> Result<f64> {
     if order.is_finite() && order.abs() <= ORDER_MAX {
         Ok(order)
     } else {
-        Err(Error::param("order", order, format!("a finite number in [-{ORDER_MAX}, {ORDER_MAX}]")))
+        Err(Error::param(
+            "order",
+            order,
+            format!("a finite number in [-{ORDER_MAX}, {ORDER_MAX}]"),
+        ))
     }
 }
 
@@ -111,7 +115,11 @@ pub fn memory_samples(memory: Option<f64>, dt: f64) -> Result<Option<usize>> {
             }
             let samples = (m / dt).round();
             // Anything beyond usize is the full history in practice.
-            Ok(Some(if samples >= usize::MAX as f64 { usize::MAX } else { (samples as usize).max(1) }))
+            Ok(Some(if samples >= usize::MAX as f64 {
+                usize::MAX
+            } else {
+                (samples as usize).max(1)
+            }))
         }
     }
 }
@@ -136,7 +144,11 @@ pub fn differintegral(
     let order = check_order(order)?;
     let memory = memory_samples(memory, dt)?;
     if let Some(i) = samples.iter().position(|x| !x.is_finite()) {
-        return Err(Error::param(format!("samples[{i}]"), samples[i], "a finite number"));
+        return Err(Error::param(
+            format!("samples[{i}]"),
+            samples[i],
+            "a finite number",
+        ));
     }
     let out = match definition {
         Definition::GrunwaldLetnikov => gl_batch(samples, dt, order, memory),
@@ -153,12 +165,22 @@ pub fn differintegral(
 }
 
 /// Grünwald–Letnikov differintegral (see [`differintegral`]).
-pub fn grunwald_letnikov(samples: &[f64], dt: f64, order: f64, memory: Option<f64>) -> Result<Vec<f64>> {
+pub fn grunwald_letnikov(
+    samples: &[f64],
+    dt: f64,
+    order: f64,
+    memory: Option<f64>,
+) -> Result<Vec<f64>> {
     differintegral(samples, dt, order, Definition::GrunwaldLetnikov, memory)
 }
 
 /// Riemann–Liouville differintegral (see [`differintegral`]).
-pub fn riemann_liouville(samples: &[f64], dt: f64, order: f64, memory: Option<f64>) -> Result<Vec<f64>> {
+pub fn riemann_liouville(
+    samples: &[f64],
+    dt: f64,
+    order: f64,
+    memory: Option<f64>,
+) -> Result<Vec<f64>> {
     differintegral(samples, dt, order, Definition::RiemannLiouville, memory)
 }
 
@@ -176,7 +198,11 @@ fn gl_batch(f: &[f64], h: f64, q: f64, memory: Option<usize>) -> Vec<f64> {
     (0..n)
         .map(|i| {
             let taps = (i + 1).min(len);
-            let sum: f64 = w[..taps].iter().zip(f[..=i].iter().rev()).map(|(wk, x)| wk * x).sum();
+            let sum: f64 = w[..taps]
+                .iter()
+                .zip(f[..=i].iter().rev())
+                .map(|(wk, x)| wk * x)
+                .sum();
             scale * sum
         })
         .collect()
@@ -199,18 +225,30 @@ fn derivative(f: &[f64], h: f64) -> Vec<f64> {
             vec![d, d]
         }
         3 => vec![forward(0), (f[2] - f[0]) / (2.0 * h), backward(2)],
-        _ => (0..n).map(|i| if i < 2 { forward(i) } else { backward(i) }).collect(),
+        _ => (0..n)
+            .map(|i| if i < 2 { forward(i) } else { backward(i) })
+            .collect(),
     }
 }
 
 /// Riemann–Liouville (`with_initial_terms`) or Caputo differintegral by product integration of
 /// the piecewise-linear interpolant (see the module documentation).
-fn product_scheme(f: &[f64], h: f64, q: f64, memory: Option<usize>, with_initial_terms: bool) -> Result<Vec<f64>> {
+fn product_scheme(
+    f: &[f64],
+    h: f64,
+    q: f64,
+    memory: Option<usize>,
+    with_initial_terms: bool,
+) -> Result<Vec<f64>> {
     if f.is_empty() {
         return Ok(Vec::new());
     }
     // q = k + r with r ≤ 1: differentiate k times, then the L1 / trapezoid scheme of order r.
-    let k = if q > 1.0 { (q.ceil() as usize).saturating_sub(1) } else { 0 };
+    let k = if q > 1.0 {
+        (q.ceil() as usize).saturating_sub(1)
+    } else {
+        0
+    };
     let r = q - k as f64;
     let mut derivs = vec![f.to_vec()];
     for j in 0..k {
@@ -222,12 +260,20 @@ fn product_scheme(f: &[f64], h: f64, q: f64, memory: Option<usize>, with_initial
     // b_i = K(i+1) − K(i) with K(0) = 0, K(i) = i^(1−r): the weight of the slope i intervals back.
     let n = f.len();
     let window = memory.map_or(n, |m| m.min(n));
-    let kernel = |i: usize| if i == 0 { 0.0 } else { (i as f64).powf(1.0 - r) };
+    let kernel = |i: usize| {
+        if i == 0 {
+            0.0
+        } else {
+            (i as f64).powf(1.0 - r)
+        }
+    };
     let b: Vec<f64> = (0..window).map(|i| kernel(i + 1) - kernel(i)).collect();
     let rg_step = reciprocal_gamma(1.0 - r)?;
     let rg_ramp = reciprocal_gamma(2.0 - r)?;
     // Initial-value terms of the derivatives below g: f^(j)(a) (t−a)^(j−q) / Γ(j+1−q).
-    let rg_lower: Vec<f64> = (0..k).map(|j| reciprocal_gamma(j as f64 + 1.0 - q)).collect::<Result<_>>()?;
+    let rg_lower: Vec<f64> = (0..k)
+        .map(|j| reciprocal_gamma(j as f64 + 1.0 - q))
+        .collect::<Result<_>>()?;
     let scale = h.powf(-r);
 
     let mut out = Vec::with_capacity(n);
@@ -245,7 +291,10 @@ fn product_scheme(f: &[f64], h: f64, q: f64, memory: Option<usize>, with_initial
         }
         let s = i.saturating_sub(window); // lower terminal sample
         let span = (i - s) as f64; // (t − a)/h
-        let mut acc: f64 = (s..i).map(|j| (g[j + 1] - g[j]) * b[i - 1 - j]).sum::<f64>() * rg_ramp;
+        let mut acc: f64 = (s..i)
+            .map(|j| (g[j + 1] - g[j]) * b[i - 1 - j])
+            .sum::<f64>()
+            * rg_ramp;
         // For q ≤ 0 the step f(a)(t−a)^(−q)/Γ(1−q) is part of the integral itself.
         if with_initial_terms || q <= 0.0 {
             acc += g[s] * span.powf(-r) * rg_step;
@@ -282,8 +331,17 @@ impl GlDifferintegrator {
         let dt = check_positive("dt", dt)?;
         let order = check_order(order)?;
         let memory = memory_samples(memory, dt)?;
-        let weights = memory.map_or_else(|| gl_weights(order, 1), |m| gl_weights(order, m.saturating_add(1).min(1 << 20)));
-        Ok(Self { order, scale: dt.powf(-order), weights, history: VecDeque::new(), memory })
+        let weights = memory.map_or_else(
+            || gl_weights(order, 1),
+            |m| gl_weights(order, m.saturating_add(1).min(1 << 20)),
+        );
+        Ok(Self {
+            order,
+            scale: dt.powf(-order),
+            weights,
+            history: VecDeque::new(),
+            memory,
+        })
     }
 
     /// Feeds one sample and returns the differintegral at that sample.
@@ -296,9 +354,16 @@ impl GlDifferintegrator {
         while self.weights.len() < self.history.len() {
             let k = self.weights.len();
             let prev = self.weights[k - 1];
-            self.weights.push(prev * (1.0 - (self.order + 1.0) / k as f64));
+            self.weights
+                .push(prev * (1.0 - (self.order + 1.0) / k as f64));
         }
-        self.scale * self.history.iter().zip(&self.weights).map(|(x, w)| x * w).sum::<f64>()
+        self.scale
+            * self
+                .history
+                .iter()
+                .zip(&self.weights)
+                .map(|(x, w)| x * w)
+                .sum::<f64>()
     }
 
     /// Forgets the history (the signal is zero before the next sample).
@@ -322,16 +387,36 @@ mod tests {
     fn definition_parses_and_rejects() {
         assert_eq!("Caputo".parse::<Definition>().unwrap(), Definition::Caputo);
         let e = "gx".parse::<Definition>().unwrap_err().to_string();
-        assert!(e.contains("definition = gx") && e.contains("gl, rl or caputo"), "{e}");
+        assert!(
+            e.contains("definition = gx") && e.contains("gl, rl or caputo"),
+            "{e}"
+        );
     }
 
     #[test]
     fn bad_arguments_name_themselves() {
         let d = Definition::GrunwaldLetnikov;
-        assert!(differintegral(&[1.0], 0.0, 0.5, d, None).unwrap_err().to_string().contains("dt = 0"));
-        assert!(differintegral(&[1.0], 1.0, f64::NAN, d, None).unwrap_err().to_string().contains("order = NaN"));
-        assert!(differintegral(&[1.0], 1.0, 0.5, d, Some(-1.0)).unwrap_err().to_string().contains("memory = -1"));
-        let e = differintegral(&[1.0, f64::NAN], 1.0, 0.5, d, None).unwrap_err().to_string();
+        assert!(
+            differintegral(&[1.0], 0.0, 0.5, d, None)
+                .unwrap_err()
+                .to_string()
+                .contains("dt = 0")
+        );
+        assert!(
+            differintegral(&[1.0], 1.0, f64::NAN, d, None)
+                .unwrap_err()
+                .to_string()
+                .contains("order = NaN")
+        );
+        assert!(
+            differintegral(&[1.0], 1.0, 0.5, d, Some(-1.0))
+                .unwrap_err()
+                .to_string()
+                .contains("memory = -1")
+        );
+        let e = differintegral(&[1.0, f64::NAN], 1.0, 0.5, d, None)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("samples[1]"), "{e}");
     }
 }

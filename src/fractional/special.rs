@@ -35,11 +35,18 @@ pub fn gamma(x: f64) -> Result<f64> {
         return Err(Error::param("x", x, "a finite real number"));
     }
     if is_gamma_pole(x) {
-        return Err(Error::param("x", x, "a real number other than the poles 0, -1, -2, … of Gamma"));
+        return Err(Error::param(
+            "x",
+            x,
+            "a real number other than the poles 0, -1, -2, … of Gamma",
+        ));
     }
     let g = libm::tgamma(x);
     if !g.is_finite() {
-        return Err(Error::numerical("gamma", format!("Gamma({x}) overflows f64 (x must be below about 171.6)")));
+        return Err(Error::numerical(
+            "gamma",
+            format!("Gamma({x}) overflows f64 (x must be below about 171.6)"),
+        ));
     }
     Ok(g)
 }
@@ -71,7 +78,11 @@ pub fn ln_gamma(x: f64) -> Result<(f64, f64)> {
         return Err(Error::param("x", x, "a finite real number"));
     }
     if is_gamma_pole(x) {
-        return Err(Error::param("x", x, "a real number other than the poles 0, -1, -2, … of Gamma"));
+        return Err(Error::param(
+            "x",
+            x,
+            "a real number other than the poles 0, -1, -2, … of Gamma",
+        ));
     }
     let (lg, sign) = libm::lgamma_r(x);
     Ok((lg, f64::from(sign)))
@@ -88,7 +99,11 @@ pub fn beta(p: f64, q: f64) -> Result<f64> {
             return Err(Error::param(name, v, "a finite real number"));
         }
         if is_gamma_pole(v) {
-            return Err(Error::param(name, v, "a real number other than the poles 0, -1, -2, … of Gamma"));
+            return Err(Error::param(
+                name,
+                v,
+                "a real number other than the poles 0, -1, -2, … of Gamma",
+            ));
         }
     }
     let s = p + q;
@@ -97,7 +112,13 @@ pub fn beta(p: f64, q: f64) -> Result<f64> {
     }
     let (gp, gq, gs) = (libm::tgamma(p), libm::tgamma(q), libm::tgamma(s));
     let direct = gp * gq / gs;
-    if gp.is_finite() && gq.is_finite() && gs.is_finite() && gs != 0.0 && direct.is_finite() && direct != 0.0 {
+    if gp.is_finite()
+        && gq.is_finite()
+        && gs.is_finite()
+        && gs != 0.0
+        && direct.is_finite()
+        && direct != 0.0
+    {
         return Ok(direct);
     }
     let (lp, sp) = libm::lgamma_r(p);
@@ -105,7 +126,10 @@ pub fn beta(p: f64, q: f64) -> Result<f64> {
     let (ls, ss) = libm::lgamma_r(s);
     let value = f64::from(sp * sq * ss) * (lp + lq - ls).exp();
     if !value.is_finite() {
-        return Err(Error::numerical("beta", format!("B({p}, {q}) overflows f64")));
+        return Err(Error::numerical(
+            "beta",
+            format!("B({p}, {q}) overflows f64"),
+        ));
     }
     Ok(value)
 }
@@ -113,10 +137,18 @@ pub fn beta(p: f64, q: f64) -> Result<f64> {
 /// Checks the parameters of E_{α,β}: 0 < α ≤ [`ALPHA_MAX`], |β| ≤ [`BETA_MAX`], both finite.
 fn check_ml_params(alpha: f64, beta: f64) -> Result<()> {
     if !(alpha.is_finite() && alpha > 0.0 && alpha <= ALPHA_MAX) {
-        return Err(Error::param("alpha", alpha, format!("a finite number in (0, {ALPHA_MAX}]")));
+        return Err(Error::param(
+            "alpha",
+            alpha,
+            format!("a finite number in (0, {ALPHA_MAX}]"),
+        ));
     }
     if !(beta.is_finite() && beta.abs() <= BETA_MAX) {
-        return Err(Error::param("beta", beta, format!("a finite number in [-{BETA_MAX}, {BETA_MAX}]")));
+        return Err(Error::param(
+            "beta",
+            beta,
+            format!("a finite number in [-{BETA_MAX}, {BETA_MAX}]"),
+        ));
     }
     Ok(())
 }
@@ -145,11 +177,17 @@ pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Com
     if !(z.re.is_finite() && z.im.is_finite()) {
         return Err(Error::param("z", z, "a finite complex number"));
     }
-    let value = z
-        .mittag_leffler(alpha, beta)
-        .ok_or_else(|| Error::numerical("Mittag-Leffler", format!("no value for E_{{{alpha},{beta}}}({z})")))?;
+    let value = z.mittag_leffler(alpha, beta).ok_or_else(|| {
+        Error::numerical(
+            "Mittag-Leffler",
+            format!("no value for E_{{{alpha},{beta}}}({z})"),
+        )
+    })?;
     if !(value.re.is_finite() && value.im.is_finite()) {
-        return Err(Error::numerical("Mittag-Leffler", format!("E_{{{alpha},{beta}}}({z}) overflows f64")));
+        return Err(Error::numerical(
+            "Mittag-Leffler",
+            format!("E_{{{alpha},{beta}}}({z}) overflows f64"),
+        ));
     }
     Ok(value)
 }
@@ -178,7 +216,10 @@ mod tests {
         assert!(gamma(172.0).is_err());
         // Γ(171.7) overflows f64 but 1/Γ(171.7) is a (subnormal) positive number.
         let r = reciprocal_gamma(171.7).unwrap();
-        assert!(r > 0.0 && (r - (-libm::lgamma_r(171.7).0).exp()).abs() <= 1e-3 * r, "{r}");
+        assert!(
+            r > 0.0 && (r - (-libm::lgamma_r(171.7).0).exp()).abs() <= 1e-3 * r,
+            "{r}"
+        );
         assert_eq!(reciprocal_gamma(200.0).unwrap(), 0.0);
         assert_eq!(beta(1.5, -1.5).unwrap(), 0.0);
         assert!(beta(-1.0, 2.5).unwrap_err().to_string().contains("p = -1"));
@@ -188,8 +229,18 @@ mod tests {
     fn ml_parameters_are_checked() {
         let e = mittag_leffler(0.0, 1.0, 1.0).unwrap_err().to_string();
         assert!(e.contains("alpha = 0"), "{e}");
-        assert!(mittag_leffler(1.0, f64::NAN, 1.0).unwrap_err().to_string().contains("beta"));
-        assert!(mittag_leffler(1.0, 1.0, f64::INFINITY).unwrap_err().to_string().contains("z"));
+        assert!(
+            mittag_leffler(1.0, f64::NAN, 1.0)
+                .unwrap_err()
+                .to_string()
+                .contains("beta")
+        );
+        assert!(
+            mittag_leffler(1.0, 1.0, f64::INFINITY)
+                .unwrap_err()
+                .to_string()
+                .contains("z")
+        );
         assert!(mittag_leffler(1.0, 1.0, 1000.0).is_err()); // e^1000 overflows
     }
 }

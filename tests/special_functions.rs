@@ -306,7 +306,7 @@ fn ml_series(alpha: f64, beta: f64, z: Complex64) -> Complex64 {
 fn ml_matches_its_series_where_the_series_is_exact() {
     let mut w_real = 0.0f64;
     let mut w_disc = 0.0f64;
-    for alpha in [0.25, 0.5, 0.7, 0.9, 1.3, 1.7, 2.0, 2.6, 3.5] {
+    for alpha in [0.25, 0.5, 0.7, 0.9, 1.3, 1.7, 2.0, 2.6, 3.0, 3.5, 4.0] {
         for beta in [0.3, 1.0, 1.5, 2.2, 4.0] {
             for x in [0.01, 0.3, 1.0, 2.5, 5.0] {
                 let got = mittag_leffler(alpha, beta, x).unwrap();
@@ -325,12 +325,37 @@ fn ml_matches_its_series_where_the_series_is_exact() {
     assert!(w_real < 1e-13 && w_disc < 1e-13);
 }
 
+#[test]
+fn ml_alpha_three_closed_form_matches_the_series() {
+    // E_3(z) = Σ z^k/(3k)!: mittagleffler 0.3.0's closed form for (3, 1) returns 3·E_3(z).
+    let mut w = 0.0f64;
+    for &re in &grid(-30.0, 30.0, 12) {
+        for &im in &grid(-30.0, 30.0, 12) {
+            let z = Complex64::new(re, im);
+            // The series cancels for large |z| off the positive axis; its terms stay below
+            // e^(|z|^(1/3)) ≈ 33 here, so f64 summation is exact to ~1e-14 of that.
+            let got = mittag_leffler_complex(3.0, 1.0, z).unwrap();
+            let want = ml_series(3.0, 1.0, z);
+            let terms = z.norm().cbrt().exp();
+            w = w.max((got - want).norm() / want.norm().max(terms * 1e-3));
+        }
+    }
+    println!("E_3(z) against its series, |re|, |im| <= 30: worst relative error {w:.2e}");
+    assert!(w < 1e-12, "{w}");
+    for x in [-5.0, 0.5, 2.0] {
+        let want = ml_series(3.0, 1.0, Complex64::new(x, 0.0)).re;
+        assert!(rel(mittag_leffler(3.0, 1.0, x).unwrap(), want) < 1e-14);
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     #[test]
     fn ml_recurrence_in_beta(alpha in 0.2f64..2.5, beta in 0.5f64..2.5, r in 0.0f64..8.0, theta in -PI..PI) {
         // E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z), relative to the size of the terms.
+        // |E_{α,β}(z)| grows like e^(|z|^(1/α)) near the positive axis: keep it inside f64.
+        prop_assume!(r.powf(1.0 / alpha) < 600.0);
         let z = Complex64::from_polar(r, theta);
         let lhs = mittag_leffler_complex(alpha, beta, z).unwrap();
         let tail = z * mittag_leffler_complex(alpha, alpha + beta, z).unwrap();
@@ -344,6 +369,7 @@ proptest! {
     #[test]
     fn ml_real_axis_is_real_and_conjugate_symmetric(alpha in 0.2f64..2.5, beta in 0.5f64..2.5, re in -10.0f64..4.0, im in 0.1f64..8.0) {
         let z = Complex64::new(re, im);
+        prop_assume!(z.norm().powf(1.0 / alpha) < 600.0);
         let a = mittag_leffler_complex(alpha, beta, z).unwrap();
         let b = mittag_leffler_complex(alpha, beta, z.conj()).unwrap();
         prop_assert!((a - b.conj()).norm() <= 1e-13 * a.norm().max(1e-300));

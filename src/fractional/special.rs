@@ -161,7 +161,8 @@ fn check_ml_params(alpha: f64, beta: f64) -> Result<()> {
 /// doi:10.1137/140971191, as implemented by the `mittagleffler` crate (a port of Garrappa's
 /// MATLAB `ml.m`): the inverse Laplace transform of s^(α-β)/(s^α - z) by the trapezoidal rule on
 /// an optimal parabolic contour, plus the residues of the poles left of it. The crate also
-/// returns closed forms for (α, β) = (1, 1), (2, 1), (3, 1), (4, 1), (1, 2), (2, 2).
+/// returns closed forms for (α, β) = (1, 1), (2, 1), (4, 1), (1, 2), (2, 2); its form for
+/// (3, 1) is off by a factor 3 in version 0.3.0, so that case is computed here.
 ///
 /// Accuracy (measured in `tests/special_functions.rs`): about 1e-14 relative against closed
 /// forms and the recurrence E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z) for 0 < α ≤ 2 and |z| up to
@@ -177,7 +178,12 @@ pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Com
     if !(z.re.is_finite() && z.im.is_finite()) {
         return Err(Error::param("z", z, "a finite complex number"));
     }
-    let value = z.mittag_leffler(alpha, beta).ok_or_else(|| {
+    let value = if is_crate_e3_case(alpha, beta) {
+        Some(e3(z))
+    } else {
+        z.mittag_leffler(alpha, beta)
+    };
+    let value = value.ok_or_else(|| {
         Error::numerical(
             "Mittag-Leffler",
             format!("no value for E_{{{alpha},{beta}}}({z})"),
@@ -190,6 +196,20 @@ pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Com
         ));
     }
     Ok(value)
+}
+
+/// True where `mittagleffler` 0.3.0 takes its closed form for E_{3,1}, which lacks the factor
+/// 1/3 (it returns 3·E_3(z); `tests/special_functions.rs` checks the series). Same test
+/// (|α − 3| < ε, |β − 1| < ε) as the crate's.
+fn is_crate_e3_case(alpha: f64, beta: f64) -> bool {
+    (alpha - 3.0).abs() < f64::EPSILON && (beta - 1.0).abs() < f64::EPSILON
+}
+
+/// E_3(z) = (e^w + 2 e^(−w/2) cos(√3 w/2)) / 3 with w = z^(1/3) (any cube root gives the same
+/// sum over the three roots of unity).
+fn e3(z: Complex64) -> Complex64 {
+    let w = z.cbrt();
+    (w.exp() + 2.0 * (-w / 2.0).exp() * (3f64.sqrt() / 2.0 * w).cos()) / 3.0
 }
 
 /// E_{α,β}(x) for real x: [`mittag_leffler_complex`] on the real axis, where the function is

@@ -7,6 +7,8 @@ use clap::{Parser, Subcommand};
 
 pub mod approx;
 pub mod sim;
+pub mod fracdiff;
+pub mod mlf;
 
 /// Parsed command line.
 #[derive(Debug, Parser)]
@@ -27,6 +29,10 @@ pub enum Command {
     Sim(sim::Args),
     /// Approximate s^α by one method and print it (zpk, tf, sos, Bode) as JSON.
     Approx(approx::ApproxArgs),
+    /// Fractional differintegral (GL, RL or Caputo) of samples read from stdin.
+    Fracdiff(fracdiff::FracdiffArgs),
+    /// Mittag-Leffler function E_{α,β}(z) of real or complex arguments.
+    Mlf(mlf::MlfArgs),
 }
 
 /// Runs a parsed subcommand.
@@ -34,6 +40,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Sim(a) => sim::run(a),
         Command::Approx(args) => approx::run(&args),
+        Command::Fracdiff(args) => fracdiff::run(args),
+        Command::Mlf(args) => mlf::run(args),
     }
 }
 

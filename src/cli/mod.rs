@@ -6,9 +6,10 @@
 use clap::{Parser, Subcommand};
 
 pub mod approx;
-pub mod sim;
+pub mod device;
 pub mod fracdiff;
 pub mod mlf;
+pub mod sim;
 
 /// Parsed command line.
 #[derive(Debug, Parser)]
@@ -27,6 +28,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a headless scenario on the simulated servo unit (step, sweep, disturbance, stewart, track).
     Sim(sim::Args),
+    /// Serve the simulated servo unit on a pseudo-terminal (prints `pty: /dev/pts/N`).
+    Device(device::Args),
     /// Approximate s^α by one method and print it (zpk, tf, sos, Bode) as JSON.
     Approx(approx::ApproxArgs),
     /// Fractional differintegral (GL, RL or Caputo) of samples read from stdin.
@@ -39,6 +42,7 @@ pub enum Command {
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Sim(a) => sim::run(a),
+        Command::Device(a) => device::run(a),
         Command::Approx(args) => approx::run(&args),
         Command::Fracdiff(args) => fracdiff::run(args),
         Command::Mlf(args) => mlf::run(args),

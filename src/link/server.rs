@@ -32,8 +32,8 @@ use super::channel::{ChannelConfig, DEFAULT_BAUD, frame_budget};
 use super::faults::FaultInjector;
 use super::frame::{Decoder, DecoderStats, Encoder, MAX_ENCODED};
 use super::message::{
-    AckValue, Command, DeviceKind, DeviceMsg, Event, Hello, Nack, NackCode, ParamList, StatusFlags,
-    TelemetryView, encode_device, parse_command,
+    AckValue, Command, DeviceKind, DeviceMsg, Event, Hello, LinkFaults, Nack, NackCode, ParamList,
+    StatusFlags, TelemetryView, encode_device, parse_command,
 };
 use super::params::{PARAMS, ParamId};
 use super::signals::SignalId;
@@ -152,6 +152,12 @@ pub struct DeviceServer<B: DeviceBackend> {
 
 impl<B: DeviceBackend> DeviceServer<B> {
     /// A server with telemetry off, no host yet.
+    /// Injects link faults into everything the server sends from now on (simulator testing;
+    /// the host can change them with `SetLinkFaults`).
+    pub fn set_link_faults(&mut self, faults: LinkFaults) {
+        self.faults.configure(faults);
+    }
+
     pub fn new(backend: B, transport: Transport, config: ServerConfig) -> Self {
         let hello = backend.hello();
         DeviceServer {

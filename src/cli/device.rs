@@ -1,0 +1,112 @@
+//! `gimbal-bench device --pty`: serves the simulated servo unit (both axes) on a
+//! pseudo-terminal, paced at real time, so any serial client (this tool's `record` and GUI
+//! included) can connect to it as to hardware. Optional link faults test the host side.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Result, bail};
+use clap::Args as ClapArgs;
+
+use crate::link::message::LinkFaults;
+use crate::link::{DeviceServer, Pacing, ServerConfig, pty};
+use crate::sim::device::SimDevice;
+
+/// Arguments of `device`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// Serve on a new pseudo-terminal (prints `pty: /dev/pts/N` first).
+    #[arg(long)]
+    pub pty: bool,
+    /// Noise seed of the simulated gimbal.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Probability that each sent bit is flipped, in [0, 0.01].
+    #[arg(long, default_value_t = 0.0)]
+    pub bit_flip_rate: f64,
+    /// Probability that each sent byte is dropped, in [0, 0.1].
+    #[arg(long, default_value_t = 0.0)]
+    pub drop_rate: f64,
+    /// Probability that a random byte is inserted before each sent byte, in [0, 0.1].
+    #[arg(long, default_value_t = 0.0)]
+    pub insert_rate: f64,
+    /// One stall of the device's output, in ms, at start (0: none).
+    #[arg(long, default_value_t = 0)]
+    pub stall_ms: u32,
+}
+
+fn check_rate(name: &str, v: f64, max: f64) -> Result<()> {
+    if !(v.is_finite() && (0.0..=max).contains(&v)) {
+        bail!("invalid --{name} {v}: allowed a probability in [0, {max}]");
+    }
+    Ok(())
+}
+
+/// Runs `device`.
+pub fn run(args: Args) -> Result<()> {
+    if !args.pty {
+        bail!(
+            "missing --pty: the simulated device serves on a pseudo-terminal (gimbal-bench device --pty)"
+        );
+    }
+    check_rate("bit-flip-rate", args.bit_flip_rate, 0.01)?;
+    check_rate("drop-rate", args.drop_rate, 0.1)?;
+    check_rate("insert-rate", args.insert_rate, 0.1)?;
+    if args.stall_ms > 60_000 {
+        bail!(
+            "invalid --stall-ms {}: allowed at most 60000",
+            args.stall_ms
+        );
+    }
+    let device = SimDevice::new(args.seed)?;
+    let port = pty::open()?;
+    let mut server = DeviceServer::new(
+        device,
+        port.transport,
+        ServerConfig {
+            pacing: Pacing::RealTime,
+            ..ServerConfig::default()
+        },
+    );
+    server.set_link_faults(LinkFaults {
+        bit_flip_rate: args.bit_flip_rate,
+        drop_rate: args.drop_rate,
+        insert_rate: args.insert_rate,
+        stall_ms: args.stall_ms,
+    });
+    println!("pty: {}", port.slave_path);
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [
+        nix::sys::signal::Signal::SIGINT,
+        nix::sys::signal::Signal::SIGTERM,
+    ] {
+        let flag = stop.clone();
+        // Stop cleanly on Ctrl-C / SIGTERM; SIGKILL needs no cleanup.
+        let _ = signal_flag(sig, flag);
+    }
+    server.run(&stop);
+    Ok(())
+}
+
+/// Sets `flag` when `sig` arrives.
+fn signal_flag(sig: nix::sys::signal::Signal, flag: Arc<AtomicBool>) -> Result<()> {
+    use std::sync::OnceLock;
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    let _ = FLAG.set(flag);
+    extern "C" fn on_signal(_: i32) {
+        if let Some(f) = FLAG.get() {
+            f.store(true, Ordering::SeqCst);
+        }
+    }
+    let action = nix::sys::signal::SigAction::new(
+        nix::sys::signal::SigHandler::Handler(on_signal),
+        nix::sys::signal::SaFlags::empty(),
+        nix::sys::signal::SigSet::empty(),
+    );
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe { nix::sys::signal::sigaction(sig, &action) }
+        .map_err(|e| anyhow::anyhow!("cannot install a handler for {sig}: {e}"))?;
+    Ok(())
+}

@@ -161,27 +161,35 @@ fn check_ml_params(alpha: f64, beta: f64) -> Result<()> {
 /// doi:10.1137/140971191, as implemented by the `mittagleffler` crate (a port of Garrappa's
 /// MATLAB `ml.m`): the inverse Laplace transform of s^(α-β)/(s^α - z) by the trapezoidal rule on
 /// an optimal parabolic contour, plus the residues of the poles left of it. The crate also
-/// returns closed forms for (α, β) = (1, 1), (2, 1), (4, 1), (1, 2), (2, 2); its form for
-/// (3, 1) is off by a factor 3 in version 0.3.0, so that case is computed here.
+/// returns closed forms for (α, β) = (1, 1), (2, 1), (4, 1), (1, 2), (2, 2), used here too; its
+/// form for (3, 1) is off by a factor 3 in version 0.3.0, so that case is computed here. Where
+/// the power series converges fast without cancellation (|z|^(1/α) ≤ 4) it is summed directly,
+/// which is more accurate than the contour integral for large α.
 ///
-/// Accuracy (measured in `tests/special_functions.rs`): about 1e-14 relative against closed
-/// forms and the recurrence E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z) for 0 < α ≤ 2 and |z| up to
-/// a few hundred. Like every evaluation of E_{α,β}, where the function is exponentially small
-/// against its terms (e.g. z = -x, x ≫ 1 with α near 2, where E_2(-x²) = cos x) the error is
-/// relative to the size of the terms, not of the result.
+/// Accuracy: ≤ 3e-14 relative against closed forms, erfcx, the series and the recurrence
+/// E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z) (`tests/special_functions.rs`). A one-off comparison with
+/// the series summed in 60-digit arithmetic (mpmath) on a grid of α ∈ [0.1, 5],
+/// β ∈ {−0.7, 0.5, 1, 1.3, 2}, |z| ≤ 40 gave at most 1e-12, at points where the result is
+/// about 100 times smaller than its largest series term, and ≤ 1e-13 elsewhere. As for every
+/// evaluation of E_{α,β}, where the function is small against its terms (near its zeros, or
+/// E_α(−x) for large x) the error is relative to the terms, not to the result.
 ///
 /// Errors: α outside (0, [`ALPHA_MAX`]], β outside [-[`BETA_MAX`], [`BETA_MAX`]], non-finite z
 /// (naming `z`), and a result that overflows or that the algorithm could not produce.
 pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Complex64> {
-    use mittagleffler::MittagLeffler;
     check_ml_params(alpha, beta)?;
     if !(z.re.is_finite() && z.im.is_finite()) {
         return Err(Error::param("z", z, "a finite complex number"));
     }
     let value = if is_crate_e3_case(alpha, beta) {
         Some(e3(z))
+    } else if let Some(closed) = mittagleffler::mittag_leffler_special(z, alpha, beta) {
+        Some(closed)
+    } else if let Some(sum) = series_without_cancellation(alpha, beta, z) {
+        Some(sum)
     } else {
-        z.mittag_leffler(alpha, beta)
+        use mittagleffler::MittagLefflerAlgorithm;
+        mittagleffler::GarrappaMittagLeffler::default().evaluate(z, alpha, beta)
     };
     let value = value.ok_or_else(|| {
         Error::numerical(
@@ -210,6 +218,34 @@ fn is_crate_e3_case(alpha: f64, beta: f64) -> bool {
 fn e3(z: Complex64) -> Complex64 {
     let w = z.cbrt();
     (w.exp() + 2.0 * (-w / 2.0).exp() * (3f64.sqrt() / 2.0 * w).cos()) / 3.0
+}
+
+/// The power series Σ z^k/Γ(αk+β) where it is both short and free of cancellation: |z|^(1/α) ≤ 4
+/// (the terms peak near e^(|z|^(1/α))), at most 400 terms, and Σ|terms| ≤ 8·|sum| (at most one
+/// digit lost). `None` otherwise, and Garrappa's algorithm is used instead.
+///
+/// Why: Garrappa's contour integral loses digits where many residues crowd a small |z|, e.g.
+/// about 1e-10 for α = 5, β = −0.7 at z = 2 − 15j, where this series is exact to rounding.
+fn series_without_cancellation(alpha: f64, beta: f64, z: Complex64) -> Option<Complex64> {
+    let r = z.norm();
+    if r.powf(1.0 / alpha) > 4.0 {
+        return None;
+    }
+    let mut sum = Complex64::new(0.0, 0.0);
+    let mut abs_sum = 0.0;
+    let mut zk = Complex64::new(1.0, 0.0);
+    for k in 0..400 {
+        let arg = alpha * k as f64 + beta;
+        let term = zk * reciprocal_gamma(arg).ok()?;
+        sum += term;
+        abs_sum += term.norm();
+        // Past the peak of the terms (Γ's argument beyond the peak position) and negligible.
+        if arg > 1.0 && arg > r.powf(1.0 / alpha) && term.norm() <= 1e-17 * sum.norm() {
+            return (abs_sum <= 8.0 * sum.norm()).then_some(sum);
+        }
+        zk *= z;
+    }
+    None
 }
 
 /// E_{α,β}(x) for real x: [`mittag_leffler_complex`] on the real axis, where the function is

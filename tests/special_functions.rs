@@ -367,6 +367,22 @@ proptest! {
     }
 
     #[test]
+    fn ml_duplication_formula(alpha in 0.4f64..5.0, beta in -0.9f64..2.5, r in 0.0f64..20.0, theta in -PI..PI) {
+        // E_{α,β}(z) = ½[E_{α/2,β}(w) + E_{α/2,β}(−w)], w = √z: the odd terms cancel. Relates the
+        // series, closed-form and contour-integral paths at different α.
+        prop_assume!(r.powf(1.0 / alpha) < 600.0);
+        let z = Complex64::from_polar(r, theta);
+        let w = z.sqrt();
+        let lhs = mittag_leffler_complex(alpha, beta, z).unwrap();
+        let a = mittag_leffler_complex(alpha / 2.0, beta, w).unwrap();
+        let b = mittag_leffler_complex(alpha / 2.0, beta, -w).unwrap();
+        let rhs = (a + b) / 2.0;
+        let size = lhs.norm().max(a.norm()).max(b.norm());
+        prop_assert!((lhs - rhs).norm() <= 1e-12 * size,
+            "alpha={} beta={} z={}: {} vs {} ({:e})", alpha, beta, z, lhs, rhs, (lhs - rhs).norm() / size);
+    }
+
+    #[test]
     fn ml_real_axis_is_real_and_conjugate_symmetric(alpha in 0.2f64..2.5, beta in 0.5f64..2.5, re in -10.0f64..4.0, im in 0.1f64..8.0) {
         let z = Complex64::new(re, im);
         prop_assume!(z.norm().powf(1.0 / alpha) < 600.0);
@@ -399,4 +415,37 @@ fn ml_rejects_bad_parameters_by_name() {
     assert!(e.contains("invalid z"), "{e}");
     let e = mittag_leffler(0.5, 1.0, 30.0).unwrap_err().to_string();
     assert!(e.contains("overflows"), "{e}");
+}
+
+#[test]
+fn ml_identities_on_a_grid() {
+    // The recurrence and duplication identities on a fixed grid, to report the worst error
+    // (relative to the largest quantity in each identity).
+    let (mut rec, mut dup) = (0.0f64, 0.0f64);
+    for alpha in [0.3, 0.5, 0.8, 1.2, 1.7, 2.4, 3.3, 4.5] {
+        for beta in [-0.5, 0.5, 1.0, 1.7, 2.5] {
+            for r in [0.5, 2.0, 6.0, 15.0] {
+                if f64::powf(r, 1.0 / alpha) > 600.0 {
+                    continue;
+                }
+                for k in 0..12 {
+                    let z = Complex64::from_polar(r, -PI + 2.0 * PI * (k as f64 + 0.5) / 12.0);
+                    let e = mittag_leffler_complex(alpha, beta, z).unwrap();
+                    let tail = z * mittag_leffler_complex(alpha, alpha + beta, z).unwrap();
+                    let first = reciprocal_gamma(beta).unwrap();
+                    let size = e.norm().max(tail.norm()).max(first.abs());
+                    rec = rec.max((e - tail - first).norm() / size);
+                    let w = z.sqrt();
+                    let a = mittag_leffler_complex(alpha / 2.0, beta, w).unwrap();
+                    let b = mittag_leffler_complex(alpha / 2.0, beta, -w).unwrap();
+                    let size = e.norm().max(a.norm()).max(b.norm());
+                    dup = dup.max((e - (a + b) / 2.0).norm() / size);
+                }
+            }
+        }
+    }
+    println!(
+        "recurrence E_{{a,b}} = 1/G(b) + z E_{{a,a+b}}: worst {rec:.2e}; duplication: worst {dup:.2e}"
+    );
+    assert!(rec < 1e-12 && dup < 1e-12, "{rec} {dup}");
 }

@@ -74,11 +74,20 @@ pub fn exit_on_clap_error(e: clap::Error) -> ! {
             );
         }
         _ => {
+            // One line: clap's first line, joined with the next when it ends in ':' (e.g.
+            // "required arguments were not provided:" followed by their names).
             let text = e.render().to_string();
-            let line = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("error: invalid arguments");
+            let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+            let mut line = lines
+                .next()
+                .unwrap_or("error: invalid arguments")
+                .to_string();
+            if line.ends_with(':')
+                && let Some(next) = lines.next()
+            {
+                line.push(' ');
+                line.push_str(next);
+            }
             eprintln!("{line}");
             std::process::exit(2);
         }

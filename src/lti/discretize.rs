@@ -135,9 +135,15 @@ fn matched(h: &Zpk, ts: f64) -> Result<Zpk> {
     Ok(d)
 }
 
-/// Exact ZOH through the state space. Discrete poles are e^{pT} exactly; the numerator is
-/// recovered by evaluating H(z)·D(z) at n+1 points on the unit circle (offset by half a step to
-/// avoid poles at z = 1) and an inverse DFT, which is well conditioned there.
+/// Exact ZOH through the state space. Discrete poles are e^{pT} exactly. The zeros are the
+/// invariant zeros of the discrete state space, as eigenvalues (never polynomial roots, which
+/// are hopeless for the clustered poles near z = 1 of a wide-band realization):
+/// - D ≠ 0: the eigenvalues of A − B C / D, gain D;
+/// - relative degree 1 (CB ≠ 0, the generic case of a strictly proper system under ZOH): the
+///   zero dynamics x⁺ = (I − B (CB)⁻¹ C) A x on ker C; their matrix has one extra eigenvalue 0
+///   from the quotient, which is dropped; gain CB.
+/// - otherwise the numerator is recovered by evaluating H(z)·D(z) at n+1 points on the unit
+///   circle and an inverse DFT.
 fn zoh(h: &Zpk, ts: f64) -> Result<Zpk> {
     if h.relative_degree() < 0 {
         return Err(Error::param(
@@ -148,6 +154,49 @@ fn zoh(h: &Zpk, ts: f64) -> Result<Zpk> {
     }
     let ssd = StateSpace::from_zpk(h)?.zoh(ts)?;
     let poles: Vec<Complex64> = h.poles.iter().map(|p| (p * ts).exp()).collect();
+    let n = ssd.order();
+    let domain = Domain::Discrete { ts };
+    if n == 0 {
+        return Ok(Zpk {
+            zeros: Vec::new(),
+            poles,
+            gain: ssd.d,
+            domain,
+        });
+    }
+    let scale = ssd.b.norm() * ssd.c.norm();
+    let cb = ssd.c.dot(&ssd.b);
+    if ssd.d.abs() > 1e-12 * scale.max(1e-300) {
+        let m = &ssd.a - &ssd.b * ssd.c.transpose() / ssd.d;
+        return Zpk::new(eigenvalues(&m), poles, ssd.d, domain);
+    }
+    if cb.abs() > 1e-9 * scale {
+        let p = nalgebra::DMatrix::<f64>::identity(n, n) - &ssd.b * ssd.c.transpose() / cb;
+        let mut zeros = eigenvalues(&(p * &ssd.a));
+        if let Some(i) =
+            (0..zeros.len()).min_by(|&i, &j| zeros[i].norm().total_cmp(&zeros[j].norm()))
+        {
+            zeros.swap_remove(i);
+        }
+        return Zpk::new(zeros, poles, cb, domain);
+    }
+    zoh_by_dft(&ssd, poles, ts)
+}
+
+/// Eigenvalues of a real matrix, with conjugate pairs made exact (so `Zpk::new` accepts them).
+fn eigenvalues(m: &nalgebra::DMatrix<f64>) -> Vec<Complex64> {
+    let mut ev: Vec<Complex64> = m.complex_eigenvalues().iter().copied().collect();
+    for z in &mut ev {
+        if z.im.abs() <= 1e-12 * (1.0 + z.norm()) {
+            z.im = 0.0;
+        }
+    }
+    ev
+}
+
+/// The numerator of a ZOH system with relative degree > 1, by an inverse DFT of H(z)·D(z) on
+/// the unit circle (offset by half a step to avoid poles at z = 1).
+fn zoh_by_dft(ssd: &StateSpace, poles: Vec<Complex64>, ts: f64) -> Result<Zpk> {
     let n = poles.len();
     let m = n + 1;
     let mut values = Vec::with_capacity(m);
@@ -240,6 +289,35 @@ mod tests {
             let exact =
                 1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin());
             assert!((y - exact).abs() < 1e-10, "k={k}: {y} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn zoh_of_a_wide_band_oustaloup_matches_the_continuous_response() {
+        // ORA of s^-0.5, N = 5 over 1e-3 … 1e3 rad/s: 11 poles from 6e-4 to 1.6e3 rad/s, so the
+        // discrete poles crowd z = 1. Well below Nyquist ZOH is the continuous response times
+        // the hold's e^{-jωT/2} sinc(ωT/2).
+        let spec = crate::fractional::approx::ApproxSpec::new(
+            crate::fractional::approx::Method::Oustaloup,
+            -0.5,
+            5,
+        );
+        let h = crate::fractional::approx::realize(&spec, None).unwrap().zpk;
+        let d = discretize(&h, 1e-3, Discretization::Zoh).unwrap();
+        assert!(d.is_stable());
+        // Exact reference: the discrete state space itself (matrix exponential), evaluated
+        // without any zeros; the zpk's zeros must reproduce it.
+        let ssd = StateSpace::from_zpk(&h).unwrap().zoh(1e-3).unwrap();
+        for w in [0.01f64, 0.1, 1.0, 10.0, 100.0, 1000.0, 3000.0] {
+            let (a, b) = (d.freq_response(w), ssd.freq_response(w).unwrap());
+            assert!((a / b - 1.0).norm() < 1e-8, "w={w}: {a} vs {b}");
+        }
+        // And well below Nyquist it is the continuous response behind the hold.
+        for w in [0.01f64, 0.1, 1.0, 10.0] {
+            let x = w * 1e-3 / 2.0;
+            let hold = Complex64::from_polar(x.sin() / x, -x);
+            let (a, b) = (d.freq_response(w), h.freq_response(w) * hold);
+            assert!((a / b - 1.0).norm() < 2e-3, "w={w}: {a} vs {b}");
         }
     }
 

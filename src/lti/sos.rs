@@ -27,7 +27,10 @@ impl Sos {
     /// Realizes a zpk as sections: complex pairs stay together, real poles are paired with
     /// their neighbours, and each section takes the zeros nearest its poles.
     pub fn from_zpk(h: &Zpk) -> Sos {
-        let pole_groups = group_roots(&h.poles);
+        // The lone real pole (if the count is odd) takes its zero first: it can only take a
+        // real one, and leaving it for last could strand a conjugate pair of zeros.
+        let mut pole_groups = group_roots(&h.poles);
+        pole_groups.sort_by_key(|g| g.len());
         let mut zeros: Vec<Complex64> = h.zeros.clone();
         let mut sections = Vec::new();
         for poles in &pole_groups {
@@ -326,6 +329,35 @@ mod tests {
             assert_eq!(back.zeros.len(), h.zeros.len());
             assert!((back.freq_response(3.0) - h.freq_response(3.0)).norm() < 1e-10);
         }
+    }
+
+    #[test]
+    fn odd_pole_count_keeps_every_section_proper() {
+        // Five poles at the origin (an FIR), the real zero nearest them: every
+        // section must stay causal (a0 = 1), none zero-only.
+        let zeros = vec![
+            c(0.5, 0.5),
+            c(0.5, -0.5),
+            c(-0.6, 0.4),
+            c(-0.6, -0.4),
+            c(0.1, 0.0),
+        ];
+        let h = Zpk::new(
+            zeros,
+            vec![c(0.0, 0.0); 5],
+            2.0,
+            Domain::Discrete { ts: 1e-3 },
+        )
+        .unwrap();
+        let sos = h.to_sos();
+        assert_eq!(sos.len(), 3);
+        assert!(
+            sos.sections.iter().all(|r| r[3] == 1.0),
+            "{:?}",
+            sos.sections
+        );
+        assert!(SosFilter::new(&sos).is_ok());
+        assert!((sos.freq_response(100.0) - h.freq_response(100.0)).norm() < 1e-12);
     }
 
     #[test]

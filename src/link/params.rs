@@ -268,7 +268,7 @@ mod tests {
             .unwrap()
             .info()
             .unwrap();
-        assert!(s.check(4.0).is_ok() && s.check(5.0).is_err());
+        assert!(s.check(7.0).is_ok() && s.check(8.0).is_err());
     }
 
     #[test]

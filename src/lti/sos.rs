@@ -27,17 +27,33 @@ impl Sos {
     /// Realizes a zpk as sections: complex pairs stay together, real poles are paired with
     /// their neighbours, and each section takes the zeros nearest its poles.
     pub fn from_zpk(h: &Zpk) -> Sos {
-        // The lone real pole (if the count is odd) takes its zero first: it can only take a
-        // real one, and leaving it for last could strand a conjugate pair of zeros.
-        let mut pole_groups = group_roots(&h.poles);
-        pole_groups.sort_by_key(|g| g.len());
-        let mut zeros: Vec<Complex64> = h.zeros.clone();
-        let mut sections = Vec::new();
-        for poles in &pole_groups {
-            let want = poles.len().min(zeros.len());
-            let picked = take_nearest(&mut zeros, poles, want);
-            sections.push(section_row(&picked, poles, h.domain));
+        // Each section takes the zeros nearest its poles, in the grouping's order (which sets
+        // the conditioning of the state space). If that strands a conjugate pair of zeros on
+        // the lone real pole of an odd count, the lone pole chooses first instead (it can only
+        // take a real zero).
+        let pole_groups = group_roots(&h.poles);
+        let assign = |lone_first: bool| {
+            let mut order: Vec<usize> = (0..pole_groups.len()).collect();
+            if lone_first {
+                order.sort_by_key(|&i| pole_groups[i].len());
+            }
+            let mut zeros: Vec<Complex64> = h.zeros.clone();
+            let mut picked_for = vec![Vec::new(); pole_groups.len()];
+            for &i in &order {
+                let want = pole_groups[i].len().min(zeros.len());
+                picked_for[i] = take_nearest(&mut zeros, &pole_groups[i], want);
+            }
+            (picked_for, zeros)
+        };
+        let (mut picked_for, mut zeros) = assign(false);
+        if !zeros.is_empty() && h.zeros.len() <= h.poles.len() {
+            (picked_for, zeros) = assign(true);
         }
+        let mut sections: Vec<[f64; 6]> = pole_groups
+            .iter()
+            .zip(&picked_for)
+            .map(|(poles, picked)| section_row(picked, poles, h.domain))
+            .collect();
         // Zeros left over (an improper system): zero-only sections.
         for zs in group_roots(&zeros) {
             sections.push(section_row(&zs, &[], h.domain));

@@ -18,11 +18,10 @@
 
 use num_complex::Complex64;
 
-use crate::control::cascade::Cascade;
 use crate::control::params::{AntiWindup, FopidParams, OutputLimits};
 use crate::error::{Error, Result, check_positive};
 use crate::fractional::approx::{ApproxSpec, realize};
-use crate::lti::{Domain, Sos};
+use crate::lti::{Domain, Sos, SosFilter};
 
 /// The terms of the last sample, as the test channel shows them.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -47,7 +46,7 @@ enum Old {
     /// Same filter, only the gain changed.
     Same,
     /// Another filter (`None`: the term did not exist).
-    Other(Option<Cascade>),
+    Other(Option<SosFilter>),
 }
 
 /// A change waiting for the next sample, where its residual is measured.
@@ -63,7 +62,7 @@ struct Pending {
 /// parameter changes and decays, and a possibly pending change.
 #[derive(Debug, Clone)]
 struct Path {
-    filter: Option<Cascade>,
+    filter: Option<SosFilter>,
     sos: Option<Sos>,
     gain: f64,
     gain_before: bool,
@@ -77,7 +76,7 @@ struct Path {
 
 impl Path {
     fn new(sos: Option<Sos>, gain: f64, gain_before: bool) -> Result<Self> {
-        let filter = sos.as_ref().map(Cascade::new).transpose()?;
+        let filter = sos.as_ref().map(SosFilter::new).transpose()?;
         Ok(Self {
             filter,
             sos,
@@ -167,7 +166,7 @@ impl Path {
     /// arming the transfer that the next sample completes.
     fn change(&mut self, gain: f64, sos: Option<Option<Sos>>) -> Result<()> {
         let new_filter = match &sos {
-            Some(Some(s)) => Some(Some(Cascade::new(s)?)),
+            Some(Some(s)) => Some(Some(SosFilter::new(s)?)),
             Some(None) => Some(None),
             None => None,
         };

@@ -1,13 +1,11 @@
 //! Control: the PI^λD^μ runtime as it runs in a servo loop (limits, anti-windup, bumpless
 //! parameter changes), limiters and the servo cascade's building blocks.
 
-pub mod cascade;
 pub mod fopid;
 pub mod limiters;
 pub mod params;
 pub mod spec;
 
-pub use cascade::Cascade;
 pub use fopid::{Fopid, Terms, derivative_sos, integral_sos};
 pub use limiters::{PositionP, RateLimiter, Saturation, SpeedLimiter, wrap_angle};
 pub use params::{

@@ -9,6 +9,7 @@
 
 pub mod connect;
 pub mod discretize;
+pub mod filter;
 pub mod fractional_model;
 pub mod frequency;
 pub mod margins;
@@ -21,6 +22,7 @@ pub mod zpk;
 
 pub use connect::{FeedbackSign, feedback, minreal, parallel, series, unity};
 pub use discretize::{Discretization, discretize};
+pub use filter::SosFilter;
 pub use fractional_model::FrequencyModel;
 pub use frequency::{FnResponse, FrequencyResponse, logspace};
 pub use margins::{
@@ -29,7 +31,7 @@ pub use margins::{
 };
 pub use matignon::{Commensurate, MatignonReport, commensurate_order, matignon, matignon_pseudo};
 pub use response::{TimeResponse, forced_response, impulse_response, step_response};
-pub use sos::{Sos, SosFilter};
+pub use sos::Sos;
 pub use ss::StateSpace;
 pub use zpk::{Domain, Zpk};
 

@@ -8,7 +8,7 @@
 use nalgebra::DVector;
 
 use crate::error::{Error, Result, check_positive};
-use crate::lti::sos::SosFilter;
+use crate::lti::filter::SosFilter;
 use crate::lti::ss::StateSpace;
 use crate::lti::zpk::{Domain, Zpk};
 

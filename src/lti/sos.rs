@@ -7,7 +7,8 @@
 //! - Continuous: `(b0 s² + b1 s + b2) / (a0 s² + a1 s + a2)`; a first-order section is
 //!   `[0, b1, b2, 0, a1, a2]`.
 //!
-//! The overall gain is folded into the first row.
+//! The overall gain is folded into the first row. [`crate::lti::SosFilter`] runs a discrete
+//! cascade.
 
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -237,75 +238,10 @@ fn cancel_origin(zeros: &mut Vec<Complex64>, poles: &mut Vec<Complex64>) {
     }
 }
 
-/// A running discrete SOS cascade in transposed direct form II: O(sections) work per sample,
-/// no allocation after construction.
-#[derive(Debug, Clone)]
-pub struct SosFilter {
-    sections: Vec<[f64; 5]>,
-    state: Vec<[f64; 2]>,
-}
-
-impl SosFilter {
-    /// Prepares a filter for a discrete cascade (rows normalized to a0 = 1).
-    pub fn new(sos: &Sos) -> Result<Self> {
-        if sos.domain.ts().is_none() {
-            return Err(Error::param(
-                "sos domain",
-                "continuous",
-                "a discrete system (discretize it first)",
-            ));
-        }
-        let mut sections = Vec::with_capacity(sos.sections.len());
-        for r in &sos.sections {
-            if r[3] == 0.0 || !r.iter().all(|c| c.is_finite()) {
-                return Err(Error::param(
-                    "sos row",
-                    format!("{r:?}"),
-                    "finite coefficients with a0 ≠ 0",
-                ));
-            }
-            let a0 = r[3];
-            sections.push([r[0] / a0, r[1] / a0, r[2] / a0, r[4] / a0, r[5] / a0]);
-        }
-        let n = sections.len();
-        Ok(Self {
-            sections,
-            state: vec![[0.0; 2]; n],
-        })
-    }
-
-    /// Processes one sample.
-    #[inline]
-    pub fn process(&mut self, x: f64) -> f64 {
-        let mut v = x;
-        for (c, s) in self.sections.iter().zip(self.state.iter_mut()) {
-            let y = c[0] * v + s[0];
-            s[0] = c[1] * v - c[3] * y + s[1];
-            s[1] = c[2] * v - c[4] * y;
-            v = y;
-        }
-        v
-    }
-
-    /// Clears the state (all past inputs zero).
-    pub fn reset(&mut self) {
-        self.state.iter_mut().for_each(|s| *s = [0.0; 2]);
-    }
-
-    /// Number of sections.
-    pub fn len(&self) -> usize {
-        self.sections.len()
-    }
-
-    /// Whether the cascade is empty (a unit gain).
-    pub fn is_empty(&self) -> bool {
-        self.sections.is_empty()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lti::SosFilter;
 
     fn c(re: f64, im: f64) -> Complex64 {
         Complex64::new(re, im)

@@ -171,30 +171,15 @@ impl AxisServo {
                 seed,
             },
         )?;
-        let torque_max = settings
-            .torque_limit
-            .unwrap_or(model.actuator.torque_limit_nm);
-        check_range(
-            "torque_limit",
-            torque_max,
-            1e-6,
-            model.actuator.torque_limit_nm,
-        )?;
-        let speed_max = settings
-            .speed_limit
-            .unwrap_or(model.actuator.speed_limit_rad_s);
-        let accel_max = settings
-            .accel_limit
-            .unwrap_or(model.actuator.accel_limit_rad_s2);
-        check_range("position_kp", settings.position_kp, 0.0, 1e3)?;
-        let controller = Fopid::new(with_limits(controller, torque_max), TS)?;
+        let (torque_limit, speed_limiter, position) = limiters(model, &settings)?;
+        let controller = Fopid::new(with_limits(controller, torque_limit.max()), TS)?;
         Ok(Self {
             axis: model.axis,
             plant,
             controller,
-            torque_limit: Saturation::symmetric(torque_max)?,
-            speed_limiter: SpeedLimiter::new(speed_max, accel_max, TS)?,
-            position: PositionP::new(settings.position_kp, speed_max)?,
+            torque_limit,
+            speed_limiter,
+            position,
             settings,
             mode: Mode::Off,
             demand: 0.0,

@@ -1,26 +1,23 @@
-//! A discrete SOS cascade in transposed direct form II whose state can be set: the filter each
-//! controller term runs, with the steady-state initializations that bumpless parameter changes
-//! need.
-//!
-//! This duplicates the per-sample loop of `lti::SosFilter` on purpose: a live parameter change
-//! must place the new filter in a chosen state (steady state for a given input, or for a given
-//! output), and `SosFilter` keeps its state private.
+//! The filter that runs a discrete SOS cascade, in transposed direct form II: O(sections)
+//! work per sample, no allocation after construction, and a state that can be placed at a
+//! steady state (for a given input, or a given output) — what bumpless live parameter changes
+//! of the controller need.
 
 use crate::error::{Error, Result};
-use crate::lti::Sos;
+use crate::lti::sos::Sos;
 
 /// Relative tolerance below which `1 + a1 + a2` counts as zero (a pole at z = 1).
 const INTEGRATOR_TOL: f64 = 1e-12;
 
 /// A running TDF-II cascade: O(sections) work per sample, no allocation after construction.
 #[derive(Debug, Clone)]
-pub struct Cascade {
+pub struct SosFilter {
     /// Rows `[b0, b1, b2, a1, a2]` (a0 normalized to 1).
     coeffs: Vec<[f64; 5]>,
     state: Vec<[f64; 2]>,
 }
 
-impl Cascade {
+impl SosFilter {
     /// Prepares a cascade from discrete sections.
     pub fn new(sos: &Sos) -> Result<Self> {
         if sos.domain.ts().is_none() {
@@ -208,7 +205,7 @@ mod tests {
     #[test]
     fn steady_input_holds_the_output() {
         // 0.2 (1 + z⁻¹) / (1 − 0.6 z⁻¹), DC gain 1, then a second-order section.
-        let mut c = Cascade::from_rows(&[
+        let mut c = SosFilter::from_rows(&[
             [0.2, 0.2, 0.0, 1.0, -0.6, 0.0],
             [1.0, 0.5, 0.1, 1.0, -0.3, 0.02],
         ])
@@ -226,7 +223,7 @@ mod tests {
     fn steady_output_through_an_integrator() {
         let ts = 1e-3;
         // Low-pass, then Tustin integrator, then a gain-2 section.
-        let mut c = Cascade::from_rows(&[
+        let mut c = SosFilter::from_rows(&[
             [0.5, 0.0, 0.0, 1.0, -0.5, 0.0],
             [ts / 2.0, ts / 2.0, 0.0, 1.0, -1.0, 0.0],
             [2.0, 0.0, 0.0, 1.0, 0.0, 0.0],

@@ -3,15 +3,8 @@
 
 use std::time::{Duration, Instant};
 
-/// How simulated time relates to wall time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Pacing {
-    /// Tick as fast as the host allows.
-    AsFastAsPossible,
-    /// One simulated second per wall second.
-    RealTime,
-}
+/// How simulated time relates to wall time: the link's device server paces the same way.
+pub use crate::link::Pacing;
 
 /// Paces ticks of a fixed period and measures the real-time factor (simulated seconds per
 /// wall second).

@@ -7,8 +7,10 @@ use clap::{Parser, Subcommand};
 
 pub mod approx;
 pub mod device;
+pub mod export;
 pub mod fracdiff;
 pub mod mlf;
+pub mod record;
 pub mod sim;
 
 /// Parsed command line.
@@ -36,6 +38,10 @@ pub enum Command {
     Fracdiff(fracdiff::FracdiffArgs),
     /// Mittag-Leffler function E_{α,β}(z) of real or complex arguments.
     Mlf(mlf::MlfArgs),
+    /// Record a session (every received byte, commands, parameters) from a port or the simulator.
+    Record(record::Args),
+    /// Export a recorded session's telemetry as CSV, or its manifest as JSON.
+    Export(export::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -46,6 +52,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Approx(args) => approx::run(&args),
         Command::Fracdiff(args) => fracdiff::run(args),
         Command::Mlf(args) => mlf::run(args),
+        Command::Record(a) => record::run(a),
+        Command::Export(a) => export::run(a),
     }
 }
 

@@ -16,7 +16,9 @@ use super::message::{
 use super::params::ParamId;
 use super::signals::SignalId;
 use super::transport::Transport;
-use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded, unbounded};
+use crossbeam_channel::{
+    Receiver, RecvTimeoutError, SendTimeoutError, Sender, TrySendError, bounded, unbounded,
+};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -187,6 +189,23 @@ pub struct LinkHealth {
     pub rtt_mean_s: f64,
 }
 
+/// One finished command as a command tap sees it: what was sent, when, and how it ended.
+/// Heartbeats are not reported (they would drown the log at 20 per second).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommandRecord {
+    /// The command id on the wire.
+    pub cmd_id: u32,
+    pub command: Command,
+    /// When the first try was sent.
+    pub sent_at: Instant,
+    /// When the final answer (ACK, NACK, give-up) was known.
+    pub finished_at: Instant,
+    /// Sends in all (first try included).
+    pub tries: u32,
+    /// The final answer.
+    pub outcome: Result<Reply, LinkError>,
+}
+
 /// A submitted command's answer, to wait for or poll (the GUI polls each frame).
 pub struct Ticket {
     /// The command id on the wire.
@@ -217,6 +236,7 @@ impl Ticket {
 struct Pending {
     cmd: Command,
     name: &'static str,
+    first_sent: Instant,
     sent: Instant,
     deadline: Instant,
     tries: u32,
@@ -236,6 +256,9 @@ struct Shared {
     heartbeat_on: AtomicBool,
     stop: AtomicBool,
     hello: Mutex<Option<Hello>>,
+    command_taps: Mutex<Vec<Sender<CommandRecord>>>,
+    /// A passive client (replay) sends nothing and blocks instead of dropping telemetry.
+    passive: bool,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -285,37 +308,7 @@ impl Client {
     /// Connects over `transport`: starts the link thread, exchanges `Hello` and checks the
     /// protocol version.
     pub fn connect(transport: Transport, config: ClientConfig) -> Result<Client, LinkError> {
-        let (tel_tx, tel_rx) = bounded(config.telemetry_capacity.max(1));
-        let (ev_tx, ev_rx) = unbounded();
-        let shared = Arc::new(Shared {
-            tx: transport.tx.clone(),
-            encoder: Mutex::new(Encoder::new()),
-            pending: Mutex::new(HashMap::new()),
-            // A random start keeps ids of a new session apart from a previous one's.
-            next_id: AtomicU32::new(session_start_id()),
-            config,
-            health: Mutex::new(LinkHealth {
-                connected: true,
-                ..Default::default()
-            }),
-            rtt_count: Mutex::new((0, 0.0)),
-            taps: Mutex::new(Vec::new()),
-            channel: Mutex::new((0, ChannelConfig::off())),
-            heartbeat_on: AtomicBool::new(false),
-            stop: AtomicBool::new(false),
-            hello: Mutex::new(None),
-        });
-        let s = shared.clone();
-        let thread = std::thread::Builder::new()
-            .name("link-client".into())
-            .spawn(move || link_thread(s, transport, tel_tx, ev_tx))
-            .map_err(|e| LinkError::Io(format!("spawning the client thread: {e}")))?;
-        let client = Client {
-            shared,
-            telemetry: tel_rx,
-            events: ev_rx,
-            thread: Arc::new(Mutex::new(Some(thread))),
-        };
+        let client = Client::start(transport, config, false)?;
         let hello = match client.call(Command::Hello)? {
             Reply::Hello(h) => h,
             other => {
@@ -336,6 +329,63 @@ impl Client {
         Ok(client)
     }
 
+    /// A passive client for replay: decodes what `transport` delivers exactly like a live
+    /// link (same decoder, layouts, health, taps), takes the device's identity from `hello`
+    /// (e.g. a session manifest) and sends nothing — no `Hello`, no heartbeat; every command
+    /// is refused at once. Telemetry is never dropped: the link thread waits for the consumer
+    /// (a replay can outrun any reader). `is_connected` turns false when the stream ends.
+    pub fn passive(
+        transport: Transport,
+        hello: Hello,
+        config: ClientConfig,
+    ) -> Result<Client, LinkError> {
+        let client = Client::start(transport, config, true)?;
+        *lock(&client.shared.hello) = Some(hello);
+        Ok(client)
+    }
+
+    /// True for a [`Client::passive`] (replay) client.
+    pub fn is_passive(&self) -> bool {
+        self.shared.passive
+    }
+
+    fn start(transport: Transport, config: ClientConfig, passive: bool) -> Result<Client, LinkError> {
+        let (tel_tx, tel_rx) = bounded(config.telemetry_capacity.max(1));
+        let (ev_tx, ev_rx) = unbounded();
+        let shared = Arc::new(Shared {
+            tx: transport.tx.clone(),
+            encoder: Mutex::new(Encoder::new()),
+            pending: Mutex::new(HashMap::new()),
+            // A random start keeps ids of a new session apart from a previous one's.
+            next_id: AtomicU32::new(session_start_id()),
+            config,
+            health: Mutex::new(LinkHealth {
+                connected: true,
+                ..Default::default()
+            }),
+            rtt_count: Mutex::new((0, 0.0)),
+            taps: Mutex::new(Vec::new()),
+            channel: Mutex::new((0, ChannelConfig::off())),
+            heartbeat_on: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+            hello: Mutex::new(None),
+            command_taps: Mutex::new(Vec::new()),
+            passive,
+        });
+        let s = shared.clone();
+        let thread = std::thread::Builder::new()
+            .name("link-client".into())
+            .spawn(move || link_thread(s, transport, tel_tx, ev_tx))
+            .map_err(|e| LinkError::Io(format!("spawning the client thread: {e}")))?;
+        let client = Client {
+            shared,
+            telemetry: tel_rx,
+            events: ev_rx,
+            thread: Arc::new(Mutex::new(Some(thread))),
+        };
+        Ok(client)
+    }
+
     /// The device's identity from the `Hello` exchange.
     pub fn hello(&self) -> Hello {
         lock(&self.shared.hello).expect("connect() always stores the hello")
@@ -345,6 +395,13 @@ impl Client {
     pub fn submit(&self, cmd: Command) -> Ticket {
         let (done, rx) = bounded(1);
         let cmd_id = self.shared.next_id.fetch_add(1, Ordering::Relaxed);
+        if self.shared.passive {
+            let _ = done.send(Err(LinkError::Protocol(format!(
+                "{} not sent: a replay (passive) client sends no commands",
+                command_name(&cmd)
+            ))));
+            return Ticket { cmd_id, rx };
+        }
         let mut out = [0u8; MAX_ENCODED];
         let mut enc = lock(&self.shared.encoder);
         let n = match encode_command(&mut enc, cmd_id, &cmd, &mut out) {
@@ -362,6 +419,7 @@ impl Client {
         let pending = Pending {
             cmd,
             name: command_name(&cmd),
+            first_sent: now,
             sent: now,
             deadline: now + self.shared.config.try_timeout,
             tries: 1,
@@ -457,6 +515,15 @@ impl Client {
         rx
     }
 
+    /// A new tap of every command sent through this client (any clone) from now on, reported
+    /// when its final answer is known, with host times and the outcome. Heartbeats are left
+    /// out. Unbounded: drop the receiver to stop tapping.
+    pub fn command_tap(&self) -> Receiver<CommandRecord> {
+        let (tx, rx) = unbounded();
+        lock(&self.shared.command_taps).push(tx);
+        rx
+    }
+
     /// Link health now.
     pub fn health(&self) -> LinkHealth {
         *lock(&self.shared.health)
@@ -536,12 +603,27 @@ fn link_thread(
                         }),
                     ),
                     DeviceMsg::Event(e) => {
+                        // The configuration in force, also when announced rather than acked
+                        // (after Hello): a recorder re-applies it to get it into the recording.
+                        if let Event::ChannelConfig { config_id, config } = e {
+                            *lock(&s.channel) = (config_id, config);
+                        }
                         let _ = ev_tx.send(e);
                     }
                     DeviceMsg::Telemetry(_) => window_frames += 1,
                 }
                 if let DeviceMsg::Telemetry(_) = msg {
                     match layouts.observe(f.seq, &msg) {
+                        Some(sample) if s.passive => {
+                            // Replay: wait for the consumer rather than drop (stop still works).
+                            let mut item = sample;
+                            while !s.stop.load(Ordering::Relaxed) {
+                                match tel_tx.send_timeout(item, Duration::from_millis(20)) {
+                                    Err(SendTimeoutError::Timeout(back)) => item = back,
+                                    _ => break,
+                                }
+                            }
+                        }
                         Some(sample) => {
                             if let Err(TrySendError::Full(_)) = tel_tx.try_send(sample) {
                                 dropped += 1;
@@ -583,10 +665,12 @@ fn link_thread(
                     if !matches!(p.cmd, Command::Heartbeat) {
                         h.timeouts += 1;
                     }
-                    let _ = p.done.send(Err(LinkError::Timeout {
+                    let err = LinkError::Timeout {
                         command: p.name,
                         tries: p.tries,
-                    }));
+                    };
+                    report(&s, id, &p, &err_result(&err), now);
+                    let _ = p.done.send(Err(err));
                 }
             }
         }
@@ -630,6 +714,7 @@ fn send_heartbeat(s: &Arc<Shared>) {
         let p = Pending {
             cmd: Command::Heartbeat,
             name: "Heartbeat",
+            first_sent: now,
             sent: now,
             deadline: now + s.config.try_timeout,
             tries: s.config.tries,
@@ -657,11 +742,40 @@ fn finish(s: &Shared, cmd_id: u32, r: Result<Reply, LinkError>) {
     if let Ok(Reply::Config { config_id, config }) = &r {
         *lock(&s.channel) = (*config_id, *config);
     }
+    report(s, cmd_id, &p, &r, Instant::now());
     let _ = p.done.send(r);
 }
 
+fn err_result(e: &LinkError) -> Result<Reply, LinkError> {
+    Err(e.clone())
+}
+
+/// Tells the command taps how a command ended (heartbeats excepted).
+fn report(s: &Shared, cmd_id: u32, p: &Pending, r: &Result<Reply, LinkError>, at: Instant) {
+    if matches!(p.cmd, Command::Heartbeat) {
+        return;
+    }
+    let mut taps = lock(&s.command_taps);
+    if taps.is_empty() {
+        return;
+    }
+    let rec = CommandRecord {
+        cmd_id,
+        command: p.cmd,
+        sent_at: p.first_sent,
+        finished_at: at,
+        tries: p.tries,
+        outcome: r.clone(),
+    };
+    taps.retain(|t| t.send(rec.clone()).is_ok());
+}
+
 fn fail_all(s: &Shared, why: &str) {
-    for (_, p) in lock(&s.pending).drain() {
-        let _ = p.done.send(Err(LinkError::Disconnected(why.to_string())));
+    let now = Instant::now();
+    let drained: Vec<(u32, Pending)> = lock(&s.pending).drain().collect();
+    for (id, p) in drained {
+        let err = Err(LinkError::Disconnected(why.to_string()));
+        report(s, id, &p, &err, now);
+        let _ = p.done.send(err);
     }
 }

@@ -41,6 +41,7 @@ pub mod serial;
 pub mod server;
 pub mod transport;
 
+pub use client::CommandRecord;
 pub use client::{Client, ClientConfig, LayoutTracker, LinkHealth, Reply, TelemetrySample, Ticket};
 pub use error::LinkError;
 pub use server::{DeviceBackend, DeviceServer, Pacing, ServerConfig, ServerHandle, ServerStats};

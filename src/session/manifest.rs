@@ -16,6 +16,10 @@ pub struct Manifest {
     pub name: String,
     /// Creation time, RFC 3339 UTC.
     pub created: String,
+    /// The session's host-time origin as Unix time in µs: every `host_time_us` in the session
+    /// counts from here (set by [`crate::session::SessionWriter::create`]).
+    #[serde(default)]
+    pub started_unix_us: u64,
     pub tool_version: String,
     /// The device's hello as received.
     pub hello: serde_json::Value,
@@ -50,6 +54,7 @@ impl Manifest {
             format: SESSION_FORMAT,
             name: name.to_string(),
             created: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+            started_unix_us: 0,
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
             hello,
             signal_catalogue,
@@ -81,12 +86,33 @@ pub struct CommandLogEntry {
     pub round_trip_us: Option<u64>,
 }
 
-/// Totals written at a clean close.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Totals written at a clean close. The frame counts come from decoding the recorded bytes
+/// (the same decoder as the live link), so they describe exactly what the session holds.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Summary {
+    /// Telemetry frames recorded (CRC good).
     pub frames: u64,
+    /// Frames missing by sequence-number gaps (all message types share the counter).
     pub lost: u64,
     pub crc_errors: u64,
+    /// Host time from the session's start to the close, s.
     pub duration_s: f64,
+    /// Bytes recorded.
     pub bytes: u64,
+    /// All frames recorded (telemetry, ACK/NACK, events).
+    #[serde(default)]
+    pub messages: u64,
+    /// Delimited blocks that were not frames (bad COBS, wrong length).
+    #[serde(default)]
+    pub framing_errors: u64,
+    /// Telemetry frames whose layout the recording does not announce (0 when the recorder
+    /// put the layout in, as it always does).
+    #[serde(default)]
+    pub unknown_layout: u64,
+    /// Bytes before the first frame boundary (a recording that began mid-frame).
+    #[serde(default)]
+    pub leading_fragment: u64,
+    /// Why recording stopped: "requested", "duration", "device lost".
+    #[serde(default)]
+    pub stop_reason: String,
 }

@@ -14,15 +14,27 @@
 //!   per line, appended as it happens (the crash-safe source of the manifest's command log).
 //!
 //! Data is flushed and synced to disk at least every 100 ms, so a killed recorder loses at
-//! most the last 100 ms.
+//! most the last 100 ms (see `docs/sessions.md`).
+//!
+//! [`Recorder`] records a live [`crate::link::Client`]; [`Replay`] plays a session back
+//! through a passive client; [`export`] writes its telemetry as CSV.
 
+pub mod describe;
+pub mod export;
 pub mod format;
 pub mod manifest;
 pub mod reader;
+pub mod recorder;
+pub mod replay;
+pub mod stream;
 pub mod writer;
 
-pub use manifest::{CommandLogEntry, Manifest};
+pub use export::{Decoded, decode, write_csv};
+pub use manifest::{CommandLogEntry, Manifest, Summary};
 pub use reader::{Recovery, SessionReader};
+pub use recorder::{Recorder, RecorderOptions, RecorderStatus};
+pub use replay::{Replay, ReplayPacing};
+pub use stream::{StreamDecoder, StreamStats};
 pub use writer::SessionWriter;
 
 /// File names inside a session folder.

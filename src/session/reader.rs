@@ -244,7 +244,7 @@ mod tests {
             lost: 0,
             crc_errors: 0,
             duration_s: n as f64 / 1e3,
-            bytes: 0,
+            ..Default::default()
         })
         .unwrap();
         all

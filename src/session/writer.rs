@@ -56,6 +56,12 @@ impl SessionWriter {
         }
         fs::create_dir(dir)
             .with_context(|| format!("cannot create session folder {}", dir.display()))?;
+        let start = Instant::now();
+        let mut manifest = manifest;
+        manifest.started_unix_us = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_micros() as u64)
+            .unwrap_or(0);
         write_manifest(dir, &manifest)?;
         let open = |name: &str| -> Result<File> {
             let path = dir.join(name);
@@ -75,7 +81,7 @@ impl SessionWriter {
         sync_dir(dir);
         Ok(Self {
             dir: dir.to_path_buf(),
-            start: Instant::now(),
+            start,
             manifest,
             telemetry,
             index,
@@ -97,6 +103,28 @@ impl SessionWriter {
     /// Host time since the session was created, µs.
     pub fn now_us(&self) -> u64 {
         self.start.elapsed().as_micros() as u64
+    }
+
+    /// Host time of `at` since the session was created, µs (0 for an earlier instant).
+    pub fn host_time_us(&self, at: Instant) -> u64 {
+        at.saturating_duration_since(self.start).as_micros() as u64
+    }
+
+    /// Bytes appended so far.
+    pub fn bytes(&self) -> u64 {
+        self.bytes
+    }
+
+    /// The manifest as it will be written.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// Changes the manifest (e.g. to add what became known after the start) and rewrites it
+    /// atomically.
+    pub fn update_manifest(&mut self, change: impl FnOnce(&mut Manifest)) -> Result<()> {
+        change(&mut self.manifest);
+        write_manifest(&self.dir, &self.manifest)
     }
 
     /// Appends bytes received now.

@@ -1,0 +1,91 @@
+//! `gimbal-bench export`: a recorded session's telemetry as CSV (decoded through the link's
+//! decoder), and/or its manifest with the recovery report as JSON.
+
+use std::fs::OpenOptions;
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args as ClapArgs;
+
+use crate::session::{SessionReader, decode, write_csv};
+
+/// Arguments of `export`.
+#[derive(Debug, ClapArgs)]
+#[command(group(clap::ArgGroup::new("what").required(true).multiple(true).args(["csv", "json"])))]
+pub struct Args {
+    /// The session folder.
+    #[arg(long)]
+    pub session: PathBuf,
+    /// Write the telemetry to this CSV file (refused if it exists, unless --force).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Print the manifest with the recovery report and the decoded totals as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Overwrite an existing CSV file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Runs `export`.
+pub fn run(args: Args) -> Result<()> {
+    let reader = SessionReader::open(&args.session)
+        .map_err(|e| anyhow!("invalid --session = {}: {e:#}", args.session.display()))?;
+    if let Some(path) = &args.csv
+        && path.exists()
+        && !args.force
+    {
+        bail!(
+            "invalid --csv = {}: the file exists (nothing was overwritten); allowed a new file, \
+             or add --force",
+            path.display()
+        );
+    }
+    let decoded = decode(&reader);
+    let mut rows = None;
+    if let Some(path) = &args.csv {
+        let file = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .create_new(!args.force)
+            .truncate(args.force)
+            .open(path)
+            .map_err(|e| anyhow!("invalid --csv = {}: cannot create the file: {e}", path.display()))?;
+        let mut out = BufWriter::new(file);
+        rows = Some(
+            write_csv(&decoded.samples, &mut out)
+                .with_context(|| format!("--csv {}", path.display()))?,
+        );
+    }
+    if args.json {
+        let mut v = serde_json::to_value(&reader.manifest).context("encoding the manifest")?;
+        if let Some(m) = v.as_object_mut() {
+            m.insert("recovery".into(), serde_json::to_value(&reader.recovery)?);
+            m.insert("decoded".into(), serde_json::to_value(decoded.stats)?);
+            // The command log of a crashed session lives in commands.jsonl.
+            m.insert("commands".into(), serde_json::to_value(&reader.commands)?);
+        }
+        print_line(&serde_json::to_string_pretty(&v)?);
+    } else if let (Some(path), Some(rows)) = (&args.csv, rows) {
+        let cols = crate::session::export::columns(&decoded.samples);
+        print_line(
+            &serde_json::json!({
+                "rows": rows,
+                "columns": cols.len() + 1,
+                "csv": path.display().to_string(),
+                "crc_errors": decoded.stats.crc_errors,
+                "lost": decoded.stats.lost,
+                "recovered_cleanly": reader.recovery.is_clean(),
+            })
+            .to_string(),
+        );
+    }
+    Ok(())
+}
+
+/// Prints to stdout; a closed pipe (`| head`) is not an error worth a panic.
+fn print_line(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "{text}");
+}

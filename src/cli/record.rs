@@ -1,0 +1,192 @@
+//! `gimbal-bench record`: records a session from a serial port (hardware, or `device --pty`)
+//! or from the in-process simulator for a set duration, then prints one JSON line with the
+//! totals. Every argument is checked before anything is opened or created.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::{Result, anyhow, bail};
+use clap::Args as ClapArgs;
+
+use crate::link::channel::check_baud;
+use crate::link::{
+    ChannelConfig, Client, ClientConfig, DEFAULT_BAUD, DeviceServer, Pacing, ServerConfig,
+    SignalId, frame_budget, in_process_pair, serial,
+};
+use crate::session::{Recorder, RecorderOptions};
+use crate::sim::device::SimDevice;
+
+/// The default channel: the speed loop of both axes (40 sample bytes of the 71 a 1 kHz frame
+/// carries at 921 600 baud).
+pub const DEFAULT_SIGNALS: &str = "traverse.speed_demand,traverse.gyro_rate,traverse.speed_error,\
+traverse.torque_command,traverse.encoder_position,traverse.saturation,traverse.mode,\
+elevation.speed_demand,elevation.gyro_rate,elevation.speed_error,elevation.torque_command,\
+elevation.encoder_position,elevation.saturation,elevation.mode";
+
+/// Longest recording accepted, s (a week; guards against a typo in the unit).
+const MAX_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
+
+/// Arguments of `record`.
+#[derive(Debug, ClapArgs)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["port", "sim"])))]
+pub struct Args {
+    /// Serial port of the servo unit (or the path `device --pty` printed).
+    #[arg(long)]
+    pub port: Option<String>,
+    /// Line rate of the port, 8N1.
+    #[arg(long, default_value_t = DEFAULT_BAUD)]
+    pub baud: u32,
+    /// Record the in-process simulator instead of a port (paced at real time).
+    #[arg(long)]
+    pub sim: bool,
+    /// Noise seed of the simulator (with --sim).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Comma list of catalogue signal names for the 1 kHz test channel.
+    #[arg(long, default_value = DEFAULT_SIGNALS)]
+    pub signals: String,
+    /// Recording length in seconds (> 0).
+    #[arg(long)]
+    pub duration: f64,
+    /// New session folder, e.g. sessions/step-01 (must not exist).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Parses `--signals` into a 1 kHz channel configuration that fits the line at `baud`.
+pub fn parse_signals(list: &str, baud: u32) -> Result<ChannelConfig> {
+    let mut ids = Vec::new();
+    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let id = SignalId::from_name(name).ok_or_else(|| {
+            anyhow!(
+                "invalid --signals: unknown signal name `{name}`: allowed names of the signal \
+                 catalogue, e.g. traverse.gyro_rate (see docs/protocol.md)"
+            )
+        })?;
+        ids.push(id);
+    }
+    if ids.is_empty() {
+        bail!("invalid --signals = `{list}`: allowed a comma list of at least one signal name");
+    }
+    let config = ChannelConfig::new(1, &ids).map_err(|e| anyhow!("invalid --signals: {e}"))?;
+    frame_budget(&config, baud)
+        .check(&config)
+        .map_err(|e| anyhow!("invalid --signals: {e}"))?;
+    Ok(config)
+}
+
+/// Runs `record`.
+pub fn run(args: Args) -> Result<()> {
+    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= MAX_DURATION_S) {
+        bail!(
+            "invalid --duration = {}: allowed a number of seconds in (0, {MAX_DURATION_S}]",
+            args.duration
+        );
+    }
+    check_baud(args.baud).map_err(|e| anyhow!("invalid --baud: {e}"))?;
+    let channel = parse_signals(&args.signals, args.baud)?;
+    if args.out.exists() {
+        bail!(
+            "invalid --out = {}: the session folder exists already (nothing was overwritten); \
+             allowed a new folder",
+            args.out.display()
+        );
+    }
+    // Keep the simulator's server alive for the whole recording.
+    let mut _server = None;
+    let client = if args.sim {
+        let device = SimDevice::new(args.seed).map_err(|e| anyhow!("--sim: {e}"))?;
+        let (host, dev) = in_process_pair();
+        let server = DeviceServer::new(
+            device,
+            dev,
+            ServerConfig {
+                pacing: Pacing::RealTime,
+                baud: args.baud,
+                ..ServerConfig::default()
+            },
+        )
+        .spawn();
+        _server = Some(server);
+        connect(host, args.baud, "the simulator")?
+    } else {
+        let path = args.port.as_deref().unwrap_or_default();
+        let transport =
+            serial::open(path, args.baud).map_err(|e| anyhow!("invalid --port = {path}: {e}"))?;
+        connect(transport, args.baud, path)?
+    };
+    let recorder = Recorder::start(
+        &client,
+        RecorderOptions {
+            dir: args.out.clone(),
+            channel: Some(channel),
+            duration: Some(Duration::from_secs_f64(args.duration)),
+        },
+    )
+    .map_err(|e| anyhow!("recording --out {}: {e:#}", args.out.display()))?;
+    let interrupted = Arc::new(AtomicBool::new(false));
+    on_interrupt(interrupted.clone());
+    while recorder.is_running() && !interrupted.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let manifest = recorder.stop()?;
+    // Leave the channel off: the next user of the port starts from a quiet line.
+    let _ = client.configure_channel(ChannelConfig::off());
+    client.close();
+    let s = manifest.summary.unwrap_or_default();
+    let line = serde_json::json!({
+        "frames": s.frames,
+        "lost": s.lost,
+        "crc_errors": s.crc_errors,
+        "duration_s": s.duration_s,
+        "bytes": s.bytes,
+        "messages": s.messages,
+        "framing_errors": s.framing_errors,
+        "stop_reason": s.stop_reason,
+        "path": args.out.display().to_string(),
+    });
+    println!("{line}");
+    if s.stop_reason == "device lost" {
+        bail!(
+            "the device was lost after {:.3} s; the session up to then is in {}",
+            s.duration_s,
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn connect(transport: crate::link::Transport, baud: u32, what: &str) -> Result<Client> {
+    Client::connect(
+        transport,
+        ClientConfig {
+            baud,
+            ..ClientConfig::default()
+        },
+    )
+    .map_err(|e| anyhow!("no device answered on {what} at {baud} baud: {e}"))
+}
+
+/// Sets `flag` on SIGINT or SIGTERM, so an interrupted recording still closes cleanly.
+fn on_interrupt(flag: Arc<AtomicBool>) {
+    use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction};
+    use std::sync::OnceLock;
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    let _ = FLAG.set(flag);
+    extern "C" fn handler(_: i32) {
+        if let Some(f) = FLAG.get() {
+            f.store(true, Ordering::SeqCst);
+        }
+    }
+    let action = SigAction::new(
+        SigHandler::Handler(handler),
+        SaFlags::empty(),
+        SigSet::empty(),
+    );
+    for sig in [Signal::SIGINT, Signal::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        let _ = unsafe { sigaction(sig, &action) };
+    }
+}

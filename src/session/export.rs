@@ -1,0 +1,85 @@
+//! Export: a session's telemetry decoded through the link's decoder and written as CSV, one
+//! row per telemetry frame, one column per signal with its unit in the header.
+//!
+//! Columns: `time [s]` (device time), then every signal that any layout in the recording
+//! carries, in order of first appearance. A frame whose layout lacks a column (the channel was
+//! reconfigured) leaves that cell empty. Values are written in Rust's shortest round-trip
+//! form, so a CSV reader gets back exactly the decoded `f64`.
+
+use std::io::Write;
+
+use anyhow::{Context, Result};
+
+use crate::link::{SignalId, TelemetrySample};
+use crate::session::reader::SessionReader;
+use crate::session::stream::{StreamDecoder, StreamStats};
+
+/// A session's telemetry, decoded.
+#[derive(Debug, Clone)]
+pub struct Decoded {
+    pub samples: Vec<TelemetrySample>,
+    pub stats: StreamStats,
+}
+
+/// Decodes every recovered chunk of a session.
+pub fn decode(reader: &SessionReader) -> Decoded {
+    let mut d = StreamDecoder::new();
+    let mut samples = Vec::new();
+    for (_, bytes) in reader.chunks() {
+        d.feed(bytes, |s| samples.push(*s));
+    }
+    Decoded {
+        samples,
+        stats: d.stats(),
+    }
+}
+
+/// The CSV columns of a set of samples: every signal carried, in order of first appearance.
+pub fn columns(samples: &[TelemetrySample]) -> Vec<SignalId> {
+    let mut cols: Vec<SignalId> = Vec::new();
+    let mut last_config = None;
+    for s in samples {
+        if last_config == Some(s.config_id) {
+            continue;
+        }
+        last_config = Some(s.config_id);
+        for &id in s.config.signals() {
+            if !cols.contains(&id) {
+                cols.push(id);
+            }
+        }
+    }
+    cols
+}
+
+/// The header line: `time [s]`, then `name [unit]` per column.
+pub fn header(cols: &[SignalId]) -> String {
+    let mut h = String::from("time [s]");
+    for id in cols {
+        let unit = id.info().map(|i| i.unit).unwrap_or("-");
+        h.push_str(&format!(",{id} [{unit}]"));
+    }
+    h
+}
+
+/// Writes the samples as CSV; returns the number of rows.
+pub fn write_csv(samples: &[TelemetrySample], out: &mut impl Write) -> Result<usize> {
+    let cols = columns(samples);
+    writeln!(out, "{}", header(&cols)).context("writing the CSV header")?;
+    let mut line = String::new();
+    for s in samples {
+        line.clear();
+        line.push_str(&format!("{}", s.time_us as f64 / 1e6));
+        for &id in &cols {
+            line.push(',');
+            if let Some(v) = s.get(id) {
+                line.push_str(&format!("{v}"));
+            }
+        }
+        line.push('\n');
+        out.write_all(line.as_bytes())
+            .context("writing a CSV row")?;
+    }
+    out.flush().context("writing the CSV")?;
+    Ok(samples.len())
+}

@@ -1,0 +1,130 @@
+//! Replay: a recorded session reviewed like a live device. The stored bytes go through an
+//! in-process transport into a passive [`Client`] — the same decoder, layout tracking,
+//! telemetry channel, health and raw tap as a live link — paced at the recorded host times or
+//! as fast as the consumer takes them.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow};
+
+use crate::link::{Client, ClientConfig, in_process_pair};
+use crate::session::describe::hello_from_json;
+use crate::session::reader::SessionReader;
+use crate::session::stream::fragment_len;
+
+/// How fast the stored bytes are delivered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReplayPacing {
+    /// Each chunk at its recorded host time, divided by `speed` (1.0 = real time).
+    RecordedTime { speed: f64 },
+    /// Back to back; the passive client waits for its telemetry consumer, so nothing drops.
+    AsFastAsPossible,
+}
+
+/// A replay in progress: the client to read it through.
+pub struct Replay {
+    client: Client,
+    stop: Arc<AtomicBool>,
+    /// Bytes before the first frame boundary that were not delivered (see
+    /// [`crate::session::stream`]).
+    pub leading_fragment: u64,
+}
+
+impl Replay {
+    /// Starts replaying `reader`'s recovered chunks into a passive client whose hello is the
+    /// manifest's.
+    pub fn start(reader: &SessionReader, pacing: ReplayPacing) -> Result<Replay> {
+        if let ReplayPacing::RecordedTime { speed } = pacing
+            && !(speed.is_finite() && speed > 0.0)
+        {
+            return Err(anyhow!(
+                "invalid replay speed = {speed}: allowed a finite number > 0"
+            ));
+        }
+        let hello = hello_from_json(&reader.manifest.hello).with_context(|| {
+            format!(
+                "{}: the manifest's hello is not a device hello",
+                reader.dir.display()
+            )
+        })?;
+        let mut chunks: Vec<(u64, Vec<u8>)> =
+            reader.chunks().map(|(t, b)| (t, b.to_vec())).collect();
+        let leading_fragment = skip_fragment(&mut chunks) as u64;
+        let (host, device) = in_process_pair();
+        let client = Client::passive(host, hello, ClientConfig::default())
+            .map_err(|e| anyhow!("starting the replay client: {e}"))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        std::thread::Builder::new()
+            .name("session-replay".into())
+            .spawn(move || {
+                let start = Instant::now();
+                for (t_us, bytes) in chunks {
+                    if let ReplayPacing::RecordedTime { speed } = pacing {
+                        let due = start + Duration::from_secs_f64(t_us as f64 / 1e6 / speed);
+                        while Instant::now() < due {
+                            if s.load(Ordering::Relaxed) {
+                                return;
+                            }
+                            let left = due.saturating_duration_since(Instant::now());
+                            std::thread::sleep(left.min(Duration::from_millis(20)));
+                        }
+                    }
+                    if s.load(Ordering::Relaxed) || device.tx.send(bytes).is_err() {
+                        return;
+                    }
+                }
+                // Dropping the device end ends the stream: the client reports disconnected.
+            })
+            .context("cannot start the replay thread")?;
+        Ok(Replay {
+            client,
+            stop,
+            leading_fragment,
+        })
+    }
+
+    /// The client the recording plays through (commands are refused: it is passive).
+    pub fn client(&self) -> &Client {
+        &self.client
+    }
+}
+
+impl Drop for Replay {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        self.client.close();
+    }
+}
+
+/// Removes the leading fragment (bytes before the first frame boundary that are no frame)
+/// from the chunks; returns its length.
+fn skip_fragment(chunks: &mut [(u64, Vec<u8>)]) -> usize {
+    let mut prefix = Vec::new();
+    let mut end = None;
+    for (i, (_, b)) in chunks.iter().enumerate() {
+        match memchr::memchr(0, b) {
+            Some(k) => {
+                prefix.extend_from_slice(&b[..=k]);
+                end = Some((i, k));
+                break;
+            }
+            None => prefix.extend_from_slice(b),
+        }
+    }
+    let Some((last, k)) = end else {
+        return 0;
+    };
+    let skip = fragment_len(&prefix);
+    if skip > 0 {
+        for (_, b) in chunks.iter_mut().take(last) {
+            b.clear();
+        }
+        if let Some((_, b)) = chunks.get_mut(last) {
+            b.drain(..=k);
+        }
+    }
+    skip
+}

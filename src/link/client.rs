@@ -259,6 +259,8 @@ struct Shared {
     command_taps: Mutex<Vec<Sender<CommandRecord>>>,
     /// A passive client (replay) sends nothing and blocks instead of dropping telemetry.
     passive: bool,
+    /// Layouts known before the stream starts (passive clients only).
+    known_layouts: Vec<(u8, ChannelConfig)>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -308,7 +310,7 @@ impl Client {
     /// Connects over `transport`: starts the link thread, exchanges `Hello` and checks the
     /// protocol version.
     pub fn connect(transport: Transport, config: ClientConfig) -> Result<Client, LinkError> {
-        let client = Client::start(transport, config, false)?;
+        let client = Client::start(transport, config, false, &[])?;
         let hello = match client.call(Command::Hello)? {
             Reply::Hello(h) => h,
             other => {
@@ -334,12 +336,16 @@ impl Client {
     /// (e.g. a session manifest) and sends nothing — no `Hello`, no heartbeat; every command
     /// is refused at once. Telemetry is never dropped: the link thread waits for the consumer
     /// (a replay can outrun any reader). `is_connected` turns false when the stream ends.
+    ///
+    /// `layouts` are sample layouts known before the stream starts (a recording that began
+    /// while telemetry was already flowing carries them in its manifest).
     pub fn passive(
         transport: Transport,
         hello: Hello,
+        layouts: &[(u8, ChannelConfig)],
         config: ClientConfig,
     ) -> Result<Client, LinkError> {
-        let client = Client::start(transport, config, true)?;
+        let client = Client::start(transport, config, true, layouts)?;
         *lock(&client.shared.hello) = Some(hello);
         Ok(client)
     }
@@ -349,7 +355,12 @@ impl Client {
         self.shared.passive
     }
 
-    fn start(transport: Transport, config: ClientConfig, passive: bool) -> Result<Client, LinkError> {
+    fn start(
+        transport: Transport,
+        config: ClientConfig,
+        passive: bool,
+        layouts: &[(u8, ChannelConfig)],
+    ) -> Result<Client, LinkError> {
         let (tel_tx, tel_rx) = bounded(config.telemetry_capacity.max(1));
         let (ev_tx, ev_rx) = unbounded();
         let shared = Arc::new(Shared {
@@ -371,6 +382,7 @@ impl Client {
             hello: Mutex::new(None),
             command_taps: Mutex::new(Vec::new()),
             passive,
+            known_layouts: layouts.to_vec(),
         });
         let s = shared.clone();
         let thread = std::thread::Builder::new()
@@ -565,6 +577,9 @@ fn link_thread(
 ) {
     let mut dec = Decoder::new();
     let mut layouts = LayoutTracker::new();
+    for &(config_id, config) in &s.known_layouts {
+        layouts.observe(0, &DeviceMsg::Event(Event::ChannelConfig { config_id, config }));
+    }
     let mut last_rx = Instant::now();
     let mut last_hb = Instant::now();
     let mut window_start = Instant::now();

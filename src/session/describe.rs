@@ -81,6 +81,19 @@ pub fn channel_json(config_id: u8, c: &ChannelConfig) -> Value {
     })
 }
 
+/// A channel configuration back from [`channel_json`]; `None` if the value is not one.
+pub fn channel_from_json(v: &Value) -> Option<(u8, ChannelConfig)> {
+    let id = u8::try_from(v.get("config_id")?.as_u64()?).ok()?;
+    let divider = u16::try_from(v.get("divider")?.as_u64()?).ok()?;
+    let signals = v
+        .get("signals")?
+        .as_array()?
+        .iter()
+        .map(|s| SignalId::from_name(s.as_str()?))
+        .collect::<Option<Vec<_>>>()?;
+    Some((id, ChannelConfig::new(divider, &signals).ok()?))
+}
+
 fn signal_name(s: &SignalId) -> String {
     s.to_string()
 }
@@ -177,6 +190,15 @@ mod tests {
         };
         assert_eq!(hello_from_json(&hello_json(&h)), Some(h));
         assert_eq!(hello_from_json(&json!({"kind": "robot"})), None);
+    }
+
+    #[test]
+    fn channel_round_trips_through_json() {
+        let c = ChannelConfig::new(4, &[SignalId(3), SignalId(33), SignalId(65)]).unwrap();
+        let v = channel_json(7, &c);
+        assert_eq!(v["rate_hz"], 250.0);
+        assert_eq!(v["signals"][1], "elevation.gyro_rate");
+        assert_eq!(channel_from_json(&v), Some((7, c)));
     }
 
     #[test]

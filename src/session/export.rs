@@ -23,7 +23,7 @@ pub struct Decoded {
 
 /// Decodes every recovered chunk of a session.
 pub fn decode(reader: &SessionReader) -> Decoded {
-    let mut d = StreamDecoder::new();
+    let mut d = StreamDecoder::with_layouts(&reader.manifest.known_layouts());
     let mut samples = Vec::new();
     for (_, bytes) in reader.chunks() {
         d.feed(bytes, |s| samples.push(*s));

@@ -27,9 +27,13 @@ pub struct Manifest {
     pub signal_catalogue: serde_json::Value,
     /// All device parameters at the start of the session.
     pub parameters_at_start: serde_json::Value,
-    /// Test-channel configuration at the start.
+    /// Test-channel configuration at the start (as the recorder configured it).
     #[serde(default)]
     pub test_channel: serde_json::Value,
+    /// The layout in force when recording began, before the recorder re-announced one: it
+    /// unpacks telemetry that arrived between the start and the recorder's Config ACK.
+    #[serde(default)]
+    pub layout_at_start: serde_json::Value,
     /// User notes, in order.
     #[serde(default)]
     pub notes: Vec<Note>,
@@ -43,6 +47,13 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// Layouts known at the start of the recording (for decoders of its bytes).
+    pub fn known_layouts(&self) -> Vec<(u8, crate::link::ChannelConfig)> {
+        crate::session::describe::channel_from_json(&self.layout_at_start)
+            .into_iter()
+            .collect()
+    }
+
     /// A manifest for a new session created now.
     pub fn new(
         name: &str,
@@ -60,6 +71,7 @@ impl Manifest {
             signal_catalogue,
             parameters_at_start,
             test_channel: serde_json::Value::Null,
+            layout_at_start: serde_json::Value::Null,
             notes: Vec::new(),
             commands: Vec::new(),
             summary: None,

@@ -90,14 +90,21 @@ impl Recorder {
             catalogue_json(),
             serde_json::Value::Null,
         );
-        let writer = SessionWriter::create(&options.dir, manifest)?;
+        let mut writer = SessionWriter::create(&options.dir, manifest)?;
         let raw = client.raw_tap();
         let commands = client.command_tap();
+        // Read after tapping: any telemetry in the recording before the recorder's own Config
+        // ACK follows this layout or one announced later in the stream.
+        let (id0, layout0) = client.channel_config();
+        if !layout0.is_off() {
+            writer.update_manifest(|m| m.layout_at_start = channel_json(id0, &layout0))?;
+        }
         let (control, control_rx) = unbounded();
         let status = Arc::new(Mutex::new(RecorderStatus {
             running: true,
             ..Default::default()
         }));
+        let writer_layouts = writer.manifest().known_layouts();
         let worker = Worker {
             writer,
             raw,
@@ -105,7 +112,7 @@ impl Recorder {
             control: control_rx,
             client: client.clone(),
             status: status.clone(),
-            decoder: StreamDecoder::new(),
+            decoder: StreamDecoder::with_layouts(&writer_layouts),
             logged: 0,
         };
         let thread = std::thread::Builder::new()

@@ -53,7 +53,8 @@ impl Replay {
             reader.chunks().map(|(t, b)| (t, b.to_vec())).collect();
         let leading_fragment = skip_fragment(&mut chunks) as u64;
         let (host, device) = in_process_pair();
-        let client = Client::passive(host, hello, ClientConfig::default())
+        let layouts = reader.manifest.known_layouts();
+        let client = Client::passive(host, hello, &layouts, ClientConfig::default())
             .map_err(|e| anyhow!("starting the replay client: {e}"))?;
         let stop = Arc::new(AtomicBool::new(false));
         let s = stop.clone();

@@ -60,6 +60,16 @@ impl StreamDecoder {
         Self::default()
     }
 
+    /// A decoder that already knows `layouts` (see [`crate::session::Manifest::known_layouts`]).
+    pub fn with_layouts(layouts: &[(u8, crate::link::ChannelConfig)]) -> Self {
+        let mut d = Self::new();
+        for &(config_id, config) in layouts {
+            let ev = DeviceMsg::Event(crate::link::Event::ChannelConfig { config_id, config });
+            d.layouts.observe(0, &ev);
+        }
+        d
+    }
+
     /// Feeds recorded bytes; calls `on_sample` for every telemetry frame unpacked.
     pub fn feed(&mut self, bytes: &[u8], mut on_sample: impl FnMut(&TelemetrySample)) {
         self.stats.bytes += bytes.len() as u64;

@@ -1,0 +1,158 @@
+//! `record` and `export` refuse bad input with a non-zero exit and one stderr line naming the
+//! argument, and never overwrite anything.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_gimbal-bench");
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(BIN).args(args).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Asserts a refusal: non-zero exit, nothing on stdout, one stderr line containing `needles`.
+fn refused(args: &[&str], needles: &[&str]) -> String {
+    let (code, out, err) = run(args);
+    assert_ne!(code, 0, "{args:?} succeeded: {out}");
+    assert!(out.is_empty(), "{args:?} printed {out}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{args:?}: {err}");
+    for n in needles {
+        assert!(lines[0].contains(n), "{args:?}: `{}` lacks `{n}`", lines[0]);
+    }
+    lines[0].to_string()
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn record_refuses_bad_arguments_before_creating_anything() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("s");
+    let o = p(&out);
+    refused(
+        &["record", "--port", "/dev/does-not-exist-7", "--duration", "1", "--out", o],
+        &["--port", "/dev/does-not-exist-7", "does not exist"],
+    );
+    refused(
+        &["record", "--sim", "--baud", "12345", "--duration", "1", "--out", o],
+        &["--baud", "12345", "allowed one of"],
+    );
+    for d in ["0", "-1", "nan", "inf"] {
+        refused(
+            &["record", "--sim", &format!("--duration={d}"), "--out", o],
+            &["--duration"],
+        );
+    }
+    refused(
+        &["record", "--sim", "--signals", "traverse.gyro_rate,traverse.bogus", "--duration", "1", "--out", o],
+        &["--signals", "traverse.bogus"],
+    );
+    refused(
+        &["record", "--sim", "--signals", "traverse.gyro_rate,traverse.gyro_rate", "--duration", "1", "--out", o],
+        &["--signals", "at most once"],
+    );
+    let all: Vec<&str> = gimbal_bench::link::SIGNALS.iter().map(|s| s.name).collect();
+    refused(
+        &["record", "--sim", "--signals", &all.join(","), "--duration", "1", "--out", o],
+        &["--signals", "over budget", "111 bytes per frame", "92 bytes per 1 ms frame"],
+    );
+    refused(&["record", "--duration", "1", "--out", o], &["required"]);
+    assert!(!out.exists(), "a refused record created {o}");
+
+    // An existing session is never touched.
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("session.json"), "precious").unwrap();
+    refused(
+        &["record", "--sim", "--duration", "1", "--out", o],
+        &["--out", "exists already"],
+    );
+    assert_eq!(std::fs::read_to_string(out.join("session.json")).unwrap(), "precious");
+
+    // A folder that cannot be created (its parent is a file).
+    let file = tmp.path().join("plain-file");
+    std::fs::write(&file, "x").unwrap();
+    let bad = file.join("s");
+    refused(
+        &["record", "--sim", "--duration", "1", "--out", p(&bad)],
+        &["--out", "cannot create"],
+    );
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+}
+
+#[test]
+fn record_refuses_a_busy_port() {
+    let mut device = Command::new(BIN)
+        .args(["device", "--pty"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(device.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    let path = line.trim().strip_prefix("pty: ").unwrap().to_string();
+    let holder = gimbal_bench::link::serial::open(&path, 921_600).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("busy");
+    refused(
+        &["record", "--port", &path, "--duration", "1", "--out", p(&out)],
+        &["--port", &path, "busy"],
+    );
+    assert!(!out.exists());
+    drop(holder);
+    let _ = device.kill();
+    let _ = device.wait();
+}
+
+#[test]
+fn export_refuses_a_missing_session_and_never_overwrites_a_csv() {
+    let tmp = tempfile::tempdir().unwrap();
+    refused(
+        &["export", "--session", p(&tmp.path().join("nope")), "--csv", "x.csv"],
+        &["--session", "no such directory"],
+    );
+    let s = tmp.path().join("short");
+    let (code, out, err) = run(&["record", "--sim", "--duration", "0.3", "--out", p(&s)]);
+    assert_eq!(code, 0, "{err}");
+    let rec: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    refused(&["export", "--session", p(&s)], &["required"]);
+    let csv = tmp.path().join("t.csv");
+    std::fs::write(&csv, "keep me").unwrap();
+    refused(
+        &["export", "--session", p(&s), "--csv", p(&csv)],
+        &["--csv", "exists", "--force"],
+    );
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "keep me");
+    let unwritable = tmp.path().join("plain").join("t.csv");
+    std::fs::write(tmp.path().join("plain"), "x").unwrap();
+    refused(
+        &["export", "--session", p(&s), "--csv", p(&unwritable)],
+        &["--csv", "cannot create"],
+    );
+    let (code, out, err) = run(&["export", "--session", p(&s), "--csv", p(&csv), "--force"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["rows"], rec["frames"]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count() as u64, rec["frames"].as_u64().unwrap() + 1);
+    assert!(text.starts_with("time [s],traverse.speed_demand [rad/s],traverse.gyro_rate [rad/s],"));
+    // --json: the manifest with the recovery report and the decoded totals.
+    let (code, out, _) = run(&["export", "--session", p(&s), "--json"]);
+    assert_eq!(code, 0);
+    let m: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(m["summary"]["frames"], rec["frames"]);
+    assert_eq!(m["recovery"]["closed_cleanly"], true);
+    assert_eq!(m["decoded"]["telemetry"], rec["frames"]);
+    assert_eq!(m["signal_catalogue"].as_array().unwrap().len(), 32);
+}

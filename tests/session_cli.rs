@@ -38,11 +38,28 @@ fn record_refuses_bad_arguments_before_creating_anything() {
     let out = tmp.path().join("s");
     let o = p(&out);
     refused(
-        &["record", "--port", "/dev/does-not-exist-7", "--duration", "1", "--out", o],
+        &[
+            "record",
+            "--port",
+            "/dev/does-not-exist-7",
+            "--duration",
+            "1",
+            "--out",
+            o,
+        ],
         &["--port", "/dev/does-not-exist-7", "does not exist"],
     );
     refused(
-        &["record", "--sim", "--baud", "12345", "--duration", "1", "--out", o],
+        &[
+            "record",
+            "--sim",
+            "--baud",
+            "12345",
+            "--duration",
+            "1",
+            "--out",
+            o,
+        ],
         &["--baud", "12345", "allowed one of"],
     );
     for d in ["0", "-1", "nan", "inf"] {
@@ -52,17 +69,49 @@ fn record_refuses_bad_arguments_before_creating_anything() {
         );
     }
     refused(
-        &["record", "--sim", "--signals", "traverse.gyro_rate,traverse.bogus", "--duration", "1", "--out", o],
+        &[
+            "record",
+            "--sim",
+            "--signals",
+            "traverse.gyro_rate,traverse.bogus",
+            "--duration",
+            "1",
+            "--out",
+            o,
+        ],
         &["--signals", "traverse.bogus"],
     );
     refused(
-        &["record", "--sim", "--signals", "traverse.gyro_rate,traverse.gyro_rate", "--duration", "1", "--out", o],
+        &[
+            "record",
+            "--sim",
+            "--signals",
+            "traverse.gyro_rate,traverse.gyro_rate",
+            "--duration",
+            "1",
+            "--out",
+            o,
+        ],
         &["--signals", "at most once"],
     );
     let all: Vec<&str> = gimbal_bench::link::SIGNALS.iter().map(|s| s.name).collect();
     refused(
-        &["record", "--sim", "--signals", &all.join(","), "--duration", "1", "--out", o],
-        &["--signals", "over budget", "111 bytes per frame", "92 bytes per 1 ms frame"],
+        &[
+            "record",
+            "--sim",
+            "--signals",
+            &all.join(","),
+            "--duration",
+            "1",
+            "--out",
+            o,
+        ],
+        &[
+            "--signals",
+            "over budget",
+            "111 bytes per frame",
+            "92 bytes per 1 ms frame",
+        ],
     );
     refused(&["record", "--duration", "1", "--out", o], &["required"]);
     assert!(!out.exists(), "a refused record created {o}");
@@ -74,7 +123,10 @@ fn record_refuses_bad_arguments_before_creating_anything() {
         &["record", "--sim", "--duration", "1", "--out", o],
         &["--out", "exists already"],
     );
-    assert_eq!(std::fs::read_to_string(out.join("session.json")).unwrap(), "precious");
+    assert_eq!(
+        std::fs::read_to_string(out.join("session.json")).unwrap(),
+        "precious"
+    );
 
     // A folder that cannot be created (its parent is a file).
     let file = tmp.path().join("plain-file");
@@ -106,7 +158,15 @@ fn record_refuses_a_busy_port() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("busy");
     refused(
-        &["record", "--port", &path, "--duration", "1", "--out", p(&out)],
+        &[
+            "record",
+            "--port",
+            &path,
+            "--duration",
+            "1",
+            "--out",
+            p(&out),
+        ],
         &["--port", &path, "busy"],
     );
     assert!(!out.exists());
@@ -119,7 +179,13 @@ fn record_refuses_a_busy_port() {
 fn export_refuses_a_missing_session_and_never_overwrites_a_csv() {
     let tmp = tempfile::tempdir().unwrap();
     refused(
-        &["export", "--session", p(&tmp.path().join("nope")), "--csv", "x.csv"],
+        &[
+            "export",
+            "--session",
+            p(&tmp.path().join("nope")),
+            "--csv",
+            "x.csv",
+        ],
         &["--session", "no such directory"],
     );
     let s = tmp.path().join("short");
@@ -145,7 +211,10 @@ fn export_refuses_a_missing_session_and_never_overwrites_a_csv() {
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["rows"], rec["frames"]);
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert_eq!(text.lines().count() as u64, rec["frames"].as_u64().unwrap() + 1);
+    assert_eq!(
+        text.lines().count() as u64,
+        rec["frames"].as_u64().unwrap() + 1
+    );
     assert!(text.starts_with("time [s],traverse.speed_demand [rad/s],traverse.gyro_rate [rad/s],"));
     // --json: the manifest with the recovery report and the decoded totals.
     let (code, out, _) = run(&["export", "--session", p(&s), "--json"]);

@@ -138,7 +138,13 @@ fn a_recorder_killed_with_sigkill_loses_at_most_the_last_100_ms() {
     let d = decode(&r);
     let s = d.stats;
     assert_eq!(
-        (s.crc_errors, s.framing_errors, s.lost, s.unknown_layout, s.malformed),
+        (
+            s.crc_errors,
+            s.framing_errors,
+            s.lost,
+            s.unknown_layout,
+            s.malformed
+        ),
         (0, 0, 0, 0, 0),
         "{s:?}"
     );

@@ -10,7 +10,8 @@ use gimbal_bench::sim::device::SimDevice;
 
 fn sim() -> (Client, ServerHandle<SimDevice>) {
     let (host, dev) = in_process_pair();
-    let server = DeviceServer::new(SimDevice::new(3).unwrap(), dev, ServerConfig::default()).spawn();
+    let server =
+        DeviceServer::new(SimDevice::new(3).unwrap(), dev, ServerConfig::default()).spawn();
     let client = Client::connect(host, ClientConfig::default()).unwrap();
     (client, server)
 }
@@ -113,7 +114,12 @@ fn watchdog_trips_when_the_heartbeat_stops_and_the_recording_shows_it() {
         .expect("a frame with the watchdog bit");
     assert!(d.samples[..first_off].iter().any(|s| mode(s) == 2.0));
     for s in &d.samples[first_off..] {
-        assert_eq!(mode(s), 0.0, "axis re-enabled by itself at {} µs", s.time_us);
+        assert_eq!(
+            mode(s),
+            0.0,
+            "axis re-enabled by itself at {} µs",
+            s.time_us
+        );
     }
     // The frame of the trip still carries the torque applied during that tick (the device
     // trips after its loop ran); from the next millisecond on the torque is zero.
@@ -253,8 +259,10 @@ fn export_and_replay_through_the_client_yield_the_same_samples() {
     .unwrap();
     std::thread::sleep(Duration::from_millis(400));
     // A second configuration mid-session: export gets the union of columns.
-    c.configure_channel(ChannelConfig::new(2, &ids(&["traverse.gyro_rate", "elevation.mode"])).unwrap())
-        .unwrap();
+    c.configure_channel(
+        ChannelConfig::new(2, &ids(&["traverse.gyro_rate", "elevation.mode"])).unwrap(),
+    )
+    .unwrap();
     std::thread::sleep(Duration::from_millis(200));
     rec.note("second layout");
     let m = rec.stop().unwrap();
@@ -287,14 +295,15 @@ fn export_and_replay_through_the_client_yield_the_same_samples() {
         replay.client().call(Command::Heartbeat),
         Err(LinkError::Protocol(_))
     ));
-    let replayed: Vec<TelemetrySample> = replay
-        .client()
-        .telemetry()
-        .iter()
-        .collect();
+    let replayed: Vec<TelemetrySample> = replay.client().telemetry().iter().collect();
     assert_eq!(replayed.len(), table.len());
     assert_eq!(replayed, decoded.samples);
-    let col = |id: SignalId| header.iter().position(|h| h.starts_with(&format!("{id} "))).unwrap();
+    let col = |id: SignalId| {
+        header
+            .iter()
+            .position(|h| h.starts_with(&format!("{id} ")))
+            .unwrap()
+    };
     for (s, row) in replayed.iter().zip(&table) {
         assert_eq!(row[0], Some(s.time_us as f64 / 1e6));
         for &id in s.config.signals() {

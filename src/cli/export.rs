@@ -51,7 +51,12 @@ pub fn run(args: Args) -> Result<()> {
             .create_new(!args.force)
             .truncate(args.force)
             .open(path)
-            .map_err(|e| anyhow!("invalid --csv = {}: cannot create the file: {e}", path.display()))?;
+            .map_err(|e| {
+                anyhow!(
+                    "invalid --csv = {}: cannot create the file: {e}",
+                    path.display()
+                )
+            })?;
         let mut out = BufWriter::new(file);
         rows = Some(
             write_csv(&decoded.samples, &mut out)

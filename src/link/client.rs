@@ -578,7 +578,10 @@ fn link_thread(
     let mut dec = Decoder::new();
     let mut layouts = LayoutTracker::new();
     for &(config_id, config) in &s.known_layouts {
-        layouts.observe(0, &DeviceMsg::Event(Event::ChannelConfig { config_id, config }));
+        layouts.observe(
+            0,
+            &DeviceMsg::Event(Event::ChannelConfig { config_id, config }),
+        );
     }
     let mut last_rx = Instant::now();
     let mut last_hb = Instant::now();

@@ -8,8 +8,8 @@
 use serde_json::{Value, json};
 
 use crate::link::{
-    Capabilities, ChannelConfig, Command, DeviceKind, Generator, Hello, LinkError, PARAMS,
-    ParamId, Reply, SIGNALS, ShortStr, SignalId,
+    Capabilities, ChannelConfig, Command, DeviceKind, Generator, Hello, LinkError, PARAMS, ParamId,
+    Reply, SIGNALS, ShortStr, SignalId,
 };
 
 /// The hello as stored in a manifest.

@@ -350,3 +350,32 @@ fn replay_at_recorded_time_takes_the_recorded_time() {
     assert!(took >= span / 2, "replayed {span:?} at speed 2 in {took:?}");
     assert!(Replay::start(&r, ReplayPacing::RecordedTime { speed: 0.0 }).is_err());
 }
+
+#[test]
+fn the_recorder_stops_and_closes_cleanly_when_the_device_is_lost() {
+    let (c, server) = sim();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("lost");
+    let rec = Recorder::start(
+        &c,
+        RecorderOptions {
+            dir: dir.clone(),
+            channel: Some(ChannelConfig::new(1, &ids(&["traverse.gyro_rate"])).unwrap()),
+            duration: Some(Duration::from_secs(30)),
+        },
+    )
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let pulled = Instant::now();
+    drop(server.stop()); // the device and its end of the link are gone
+    let m = rec.wait().unwrap();
+    let waited = pulled.elapsed();
+    let s = m.summary.unwrap();
+    assert_eq!(s.stop_reason, "device lost");
+    assert!(waited < Duration::from_secs(2), "noticed after {waited:?}");
+    assert_eq!((s.lost, s.crc_errors), (0, 0));
+    let r = SessionReader::open(&dir).unwrap();
+    assert!(r.recovery.closed_cleanly && r.recovery.is_clean());
+    assert_eq!(decode(&r).samples.len() as u64, s.frames);
+    assert!(s.frames >= 250, "{}", s.frames);
+}

@@ -129,3 +129,71 @@ fn skip_fragment(chunks: &mut [(u64, Vec<u8>)]) -> usize {
     }
     skip
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::{
+        ChannelConfig, DeviceMsg, Encoder, Event, Hello, MAX_ENCODED, SignalId, StatusFlags,
+        TelemetryView, encode_device,
+    };
+    use crate::session::{Manifest, SessionWriter};
+
+    /// A layout event and `n` telemetry frames of one gyro rate, as a device sends them.
+    fn stream(n: u32) -> Vec<u8> {
+        let mut enc = Encoder::new();
+        let mut out = [0u8; MAX_ENCODED];
+        let config = ChannelConfig::new(1, &[SignalId(1)]).unwrap();
+        let mut all = Vec::new();
+        let ev = DeviceMsg::Event(Event::ChannelConfig {
+            config_id: 1,
+            config,
+        });
+        let k = encode_device(&mut enc, &ev, &mut out).unwrap();
+        all.extend_from_slice(&out[..k]);
+        for i in 0..n {
+            let data = (i as i32).to_le_bytes();
+            let view = TelemetryView {
+                config_id: 1,
+                time_us: i * 1000,
+                status: StatusFlags(0),
+                data: &data,
+            };
+            let k = encode_device(&mut enc, &DeviceMsg::Telemetry(view), &mut out).unwrap();
+            all.extend_from_slice(&out[..k]);
+        }
+        all
+    }
+
+    #[test]
+    fn a_recording_that_begins_mid_frame_replays_without_a_crc_error() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("mid");
+        let hello = crate::session::describe::hello_json(&Hello {
+            protocol_version: 1,
+            kind: crate::link::DeviceKind::Simulated,
+            firmware: crate::link::ShortStr::new("test"),
+            capabilities: crate::link::Capabilities(0),
+        });
+        let m = Manifest::new("mid", hello, serde_json::json!([]), serde_json::json!({}));
+        let mut w = SessionWriter::create(&dir, m).unwrap();
+        let bytes = stream(50);
+        // Ten bytes into the first frame (the layout event), split over three chunks.
+        w.append_at(0, &bytes[10..12]).unwrap();
+        w.tick_at(25_000).unwrap();
+        w.append_at(30_000, &bytes[12..200]).unwrap();
+        w.tick_at(55_000).unwrap();
+        w.append_at(60_000, &bytes[200..]).unwrap();
+        w.close(Default::default()).unwrap();
+        let r = SessionReader::open(&dir).unwrap();
+        assert_eq!(r.chunk_count(), 3);
+        let replay = Replay::start(&r, ReplayPacing::AsFastAsPossible).unwrap();
+        let first_len = bytes.iter().position(|&b| b == 0).unwrap() + 1;
+        assert_eq!(replay.leading_fragment, (first_len - 10) as u64);
+        let n = replay.client().telemetry().iter().count();
+        let h = replay.client().health();
+        assert_eq!((h.rx.crc_errors, h.rx.framing_errors), (0, 0));
+        // The layout was in the lost fragment: the 50 frames cannot be unpacked, and say so.
+        assert_eq!((n, h.telemetry_unknown_layout, h.rx.frames), (0, 50, 50));
+    }
+}

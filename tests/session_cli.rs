@@ -113,7 +113,10 @@ fn record_refuses_bad_arguments_before_creating_anything() {
             "92 bytes per 1 ms frame",
         ],
     );
-    refused(&["record", "--duration", "1", "--out", o], &["required"]);
+    refused(
+        &["record", "--duration", "1", "--out", o],
+        &["required", "--port", "--sim"],
+    );
     assert!(!out.exists(), "a refused record created {o}");
 
     // An existing session is never touched.
@@ -192,7 +195,10 @@ fn export_refuses_a_missing_session_and_never_overwrites_a_csv() {
     let (code, out, err) = run(&["record", "--sim", "--duration", "0.3", "--out", p(&s)]);
     assert_eq!(code, 0, "{err}");
     let rec: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    refused(&["export", "--session", p(&s)], &["required"]);
+    refused(
+        &["export", "--session", p(&s)],
+        &["required", "--csv", "--json"],
+    );
     let csv = tmp.path().join("t.csv");
     std::fs::write(&csv, "keep me").unwrap();
     refused(

@@ -83,10 +83,18 @@ pub fn exit_on_clap_error(e: clap::Error) -> ! {
         }
         _ => {
             let text = e.render().to_string();
-            let line = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("error: invalid arguments");
+            let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+            let mut line = lines
+                .next()
+                .unwrap_or("error: invalid arguments")
+                .to_string();
+            // "…not provided:" is followed by the arguments it means: keep them on the line.
+            if line.ends_with(':')
+                && let Some(next) = lines.next()
+            {
+                line.push(' ');
+                line.push_str(next.trim());
+            }
             eprintln!("{line}");
             std::process::exit(2);
         }

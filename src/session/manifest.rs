@@ -16,6 +16,10 @@ pub struct Manifest {
     pub name: String,
     /// Creation time, RFC 3339 UTC.
     pub created: String,
+    /// The session's host-time origin as Unix time in µs: every `host_time_us` in the session
+    /// counts from here (set by [`crate::session::SessionWriter::create`]).
+    #[serde(default)]
+    pub started_unix_us: u64,
     pub tool_version: String,
     /// The device's hello as received.
     pub hello: serde_json::Value,
@@ -23,9 +27,13 @@ pub struct Manifest {
     pub signal_catalogue: serde_json::Value,
     /// All device parameters at the start of the session.
     pub parameters_at_start: serde_json::Value,
-    /// Test-channel configuration at the start.
+    /// Test-channel configuration at the start (as the recorder configured it).
     #[serde(default)]
     pub test_channel: serde_json::Value,
+    /// The layout in force when recording began, before the recorder re-announced one: it
+    /// unpacks telemetry that arrived between the start and the recorder's Config ACK.
+    #[serde(default)]
+    pub layout_at_start: serde_json::Value,
     /// User notes, in order.
     #[serde(default)]
     pub notes: Vec<Note>,
@@ -39,6 +47,13 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// Layouts known at the start of the recording (for decoders of its bytes).
+    pub fn known_layouts(&self) -> Vec<(u8, crate::link::ChannelConfig)> {
+        crate::session::describe::channel_from_json(&self.layout_at_start)
+            .into_iter()
+            .collect()
+    }
+
     /// A manifest for a new session created now.
     pub fn new(
         name: &str,
@@ -50,11 +65,13 @@ impl Manifest {
             format: SESSION_FORMAT,
             name: name.to_string(),
             created: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+            started_unix_us: 0,
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
             hello,
             signal_catalogue,
             parameters_at_start,
             test_channel: serde_json::Value::Null,
+            layout_at_start: serde_json::Value::Null,
             notes: Vec::new(),
             commands: Vec::new(),
             summary: None,
@@ -81,12 +98,33 @@ pub struct CommandLogEntry {
     pub round_trip_us: Option<u64>,
 }
 
-/// Totals written at a clean close.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Totals written at a clean close. The frame counts come from decoding the recorded bytes
+/// (the same decoder as the live link), so they describe exactly what the session holds.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Summary {
+    /// Telemetry frames recorded (CRC good).
     pub frames: u64,
+    /// Frames missing by sequence-number gaps (all message types share the counter).
     pub lost: u64,
     pub crc_errors: u64,
+    /// Host time from the session's start to the close, s.
     pub duration_s: f64,
+    /// Bytes recorded.
     pub bytes: u64,
+    /// All frames recorded (telemetry, ACK/NACK, events).
+    #[serde(default)]
+    pub messages: u64,
+    /// Delimited blocks that were not frames (bad COBS, wrong length).
+    #[serde(default)]
+    pub framing_errors: u64,
+    /// Telemetry frames whose layout the recording does not announce (0 when the recorder
+    /// put the layout in, as it always does).
+    #[serde(default)]
+    pub unknown_layout: u64,
+    /// Bytes before the first frame boundary (a recording that began mid-frame).
+    #[serde(default)]
+    pub leading_fragment: u64,
+    /// Why recording stopped: "requested", "duration", "device lost".
+    #[serde(default)]
+    pub stop_reason: String,
 }

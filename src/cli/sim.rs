@@ -128,8 +128,15 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let mut model = match &args.model {
-        Some(path) => AxisModel::load(path)
-            .map_err(|e| anyhow::anyhow!("model file {}: {e}", path.display()))?,
+        // Parse errors already name the file; validation errors name the field only.
+        Some(path) => AxisModel::load(path).map_err(|e| {
+            let msg = e.to_string();
+            if msg.contains(&path.display().to_string()) {
+                anyhow::anyhow!(msg)
+            } else {
+                anyhow::anyhow!("model file {}: {msg}", path.display())
+            }
+        })?,
         None => AxisModel::default_for(axis),
     };
     if model.axis != axis {

@@ -476,12 +476,19 @@ impl AxisServo {
             .torque_limit
             .apply(if estop { 0.0 } else { torque_request });
         let torque = if estop { 0.0 } else { torque };
-        self.saturated_prev = saturated;
+        // The controller's output is already limited to the torque limit, so the torque
+        // saturation proper shows as the controller's unsaturated request beyond it (the
+        // clamp above alone would never report it in the speed-loop modes).
+        // (Not `terms().saturated`: that includes the flag fed in, which would latch.)
+        let terms = self.controller.terms();
+        let controller_saturated = matches!(self.mode, Mode::Speed | Mode::Position | Mode::Track)
+            && terms.output != terms.unsaturated;
+        self.saturated_prev = saturated || controller_saturated;
         self.plant.step(torque);
         self.t += TS;
 
         s.torque_command = torque;
-        s.saturated = saturated || self.controller.terms().saturated;
+        s.saturated = self.saturated_prev;
         s.torque_feedback = self.plant.torque_feedback_nm();
         s.true_rate = self.plant.true_rate_rad_s();
         s.true_angle = self.plant.true_angle_rad();

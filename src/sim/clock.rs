@@ -59,12 +59,9 @@ impl Clock {
 
     /// Simulated seconds per wall second since the clock started.
     pub fn real_time_factor(&self) -> f64 {
-        let wall = self.start.elapsed().as_secs_f64();
-        if wall > 0.0 {
-            self.simulated_s() / wall
-        } else {
-            f64::INFINITY
-        }
+        // Floored at 1 ns so the factor stays finite (JSON has no infinity).
+        let wall = self.start.elapsed().as_secs_f64().max(1e-9);
+        self.simulated_s() / wall
     }
 
     /// The pacing.

@@ -3,7 +3,8 @@
 
 use std::time::{Duration, Instant};
 
-use gimbal_bench::link::message::{Axis as WireAxis, Command, Event, Mode as WireMode};
+use gimbal_bench::link::message::{Command, Event, Mode as WireMode};
+use gimbal_bench::link::signals::Axis as WireAxis;
 use gimbal_bench::link::{Client, ClientConfig, DeviceServer, Pacing, ServerConfig, in_process_pair};
 use gimbal_bench::plant::Axis;
 use gimbal_bench::sim::Mode;

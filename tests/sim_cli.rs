@@ -96,7 +96,14 @@ fn json_keys_per_scenario_and_the_csv_header() {
         ),
         (
             "stewart",
-            &["--scenario", "stewart", "--stewart", "pitch", "--duration", "1"],
+            &[
+                "--scenario",
+                "stewart",
+                "--stewart",
+                "pitch",
+                "--duration",
+                "1",
+            ],
             "stabilization_mrad",
         ),
         (
@@ -110,7 +117,10 @@ fn json_keys_per_scenario_and_the_csv_header() {
         let mut all = vec!["--axis", "elevation"];
         all.extend_from_slice(args);
         let (v, csv) = run_json(dir.path(), name, &all);
-        assert!(v["real_time_factor"].as_f64().is_some_and(|x| x > 0.0), "{name}: {v}");
+        assert!(
+            v["real_time_factor"].as_f64().is_some_and(|x| x > 0.0),
+            "{name}: {v}"
+        );
         for k in keys {
             assert_eq!(v.get(k).is_some(), k == key, "{name}: key {k} in {v}");
         }
@@ -122,14 +132,19 @@ fn json_keys_per_scenario_and_the_csv_header() {
                 assert!(p["mag_db"].as_f64().is_some() && p["phase_deg"].as_f64().is_some());
             }
         } else if key != "step" {
-            assert!(v[key].as_f64().is_some_and(|x| x > 0.0 && x.is_finite()), "{v}");
+            assert!(
+                v[key].as_f64().is_some_and(|x| x > 0.0 && x.is_finite()),
+                "{v}"
+            );
         }
         let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
         assert_eq!(header.len(), 17, "{name}: {header:?}");
         assert_eq!(header[0], "time [s]");
         assert!(header.contains(&"gyro_rate [deg/s]") && header.contains(&"torque_command [Nm]"));
         for h in &header {
-            let (n, u) = h.split_once(" [").unwrap_or_else(|| panic!("no unit in '{h}'"));
+            let (n, u) = h
+                .split_once(" [")
+                .unwrap_or_else(|| panic!("no unit in '{h}'"));
             assert!(!n.is_empty() && u.ends_with(']') && u.len() > 1, "'{h}'");
         }
         for line in csv.lines().skip(1).take(5) {
@@ -175,11 +190,25 @@ fn bad_input_exits_non_zero_with_one_line() {
             "kp",
         ),
         (
-            &["--axis", "traverse", "--scenario", "step", "--duration", "-1"],
+            &[
+                "--axis",
+                "traverse",
+                "--scenario",
+                "step",
+                "--duration",
+                "-1",
+            ],
             "duration",
         ),
         (
-            &["--axis", "elevation", "--scenario", "step", "--model", &model_s],
+            &[
+                "--axis",
+                "elevation",
+                "--scenario",
+                "step",
+                "--model",
+                &model_s,
+            ],
             "inertia_kg_m2",
         ),
     ];

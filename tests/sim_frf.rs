@@ -11,8 +11,8 @@
 
 use std::f64::consts::PI;
 
-use gimbal_bench::analysis::{FrfPoint, estimate_frf};
 use gimbal_bench::analysis::sweep::SweepPlan;
+use gimbal_bench::analysis::{FrfPoint, estimate_frf};
 use gimbal_bench::control::FopidParams;
 use gimbal_bench::plant::{Axis, AxisModel};
 use gimbal_bench::sim::generator::SweepLoop;
@@ -44,7 +44,10 @@ fn sweep(model: &AxisModel, plan: SweepPlan) -> (Vec<FrfPoint>, Vec<[f64; 17]>) 
         seed: 7,
     })
     .unwrap();
-    (result.frf.expect("a sweep scenario reports its FRF"), result.rows)
+    (
+        result.frf.expect("a sweep scenario reports its FRF"),
+        result.rows,
+    )
 }
 
 fn plan(start: f64, end: f64, step: f64, cycles: u32, settle: u32, amplitude: f64) -> SweepPlan {
@@ -87,13 +90,22 @@ fn open_loop_unit_frf_is_the_sampled_plant_response() {
                 "{axis} {:6.1} Hz: {:+8.3} dB {:+9.3}°  error {e_db:.2e} dB {e_deg:.2e}°  (one more tick: {e_deg_delayed:.2}°)",
                 p.f_hz, p.mag_db, p.phase_deg
             );
-            assert!(p.coherence > 0.999, "{axis} {} Hz coherence {}", p.f_hz, p.coherence);
+            assert!(
+                p.coherence > 0.999,
+                "{axis} {} Hz coherence {}",
+                p.f_hz,
+                p.coherence
+            );
             assert!(
                 e_db < 0.1 && e_deg < 1.0,
                 "{axis} {} Hz: {e_db} dB, {e_deg}°",
                 p.f_hz
             );
-            assert!(e_deg_delayed > 1.5, "{axis} {} Hz: timing ambiguous", p.f_hz);
+            assert!(
+                e_deg_delayed > 1.5,
+                "{axis} {} Hz: timing ambiguous",
+                p.f_hz
+            );
             worst = (worst.0.max(e_db), worst.1.max(e_deg));
         }
     }

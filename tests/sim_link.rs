@@ -5,7 +5,9 @@ use std::time::{Duration, Instant};
 
 use gimbal_bench::link::message::{Command, Event, Mode as WireMode};
 use gimbal_bench::link::signals::Axis as WireAxis;
-use gimbal_bench::link::{Client, ClientConfig, DeviceServer, Pacing, ServerConfig, in_process_pair};
+use gimbal_bench::link::{
+    Client, ClientConfig, DeviceServer, Pacing, ServerConfig, in_process_pair,
+};
 use gimbal_bench::plant::Axis;
 use gimbal_bench::sim::Mode;
 use gimbal_bench::sim::device::SimDevice;

@@ -58,7 +58,10 @@ fn clamping_anti_windup_reduces_the_overshoot_of_a_saturating_step() {
 fn elevation_end_stops_hold_a_full_torque_command() {
     let mut cfg = UnitConfig::thesis_defaults(1).unwrap();
     let model = AxisModel::default_for(Axis::Elevation);
-    assert!(model.end_stops.enabled, "the shipped elevation model has end-stops");
+    assert!(
+        model.end_stops.enabled,
+        "the shipped elevation model has end-stops"
+    );
     cfg.elevation = model.clone();
     let mut unit = ServoUnit::new(cfg).unwrap();
     let es = model.end_stops;

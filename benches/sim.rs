@@ -1,27 +1,96 @@
 //! Speed of the simulated servo unit: one iteration is one simulated second (1000 firmware
-//! ticks), so simulated seconds per wall second = 1 / (time per iteration), and criterion's
-//! element throughput (ticks/s) divided by 1000 is the real-time factor.
+//! ticks). Each case runs twice:
+//! - `sim/…` on criterion's wall clock: throughput in ticks/s; divided by 1000 it is the
+//!   real-time factor;
+//! - `sim_cpu/…` on the benchmark thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`), which a loaded
+//!   shared machine does not inflate; its "throughput" line is the real-time factor directly.
 //!
+//! Cases:
 //! - `traverse_cascade`: one traverse axis, speed loop closed with the table 6.1 PI^λ (Muir
 //!   N = 5), the default model (4 plant substeps per tick, gyro noise, bias and quantization,
 //!   encoder quantization on), a 2 Hz sine speed demand.
 //! - `unit_both_axes`: the whole unit (both axes in speed mode) under the table 7.6 base motion.
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use gimbal_bench::plant::{Axis, AxisModel, BaseMotion};
 use gimbal_bench::sim::axis::TrackInput;
 use gimbal_bench::sim::generator::Generator;
 use gimbal_bench::sim::{AxisServo, LoopSettings, Mode, ServoUnit, UnitConfig};
-use std::hint::black_box;
 
-fn bench(c: &mut Criterion) {
-    let mut g = c.benchmark_group("sim");
-    g.throughput(Throughput::Elements(1000));
+/// CPU time of the calling thread, ns.
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant the kernel knows.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
 
+/// Criterion measurement: the benchmark thread's CPU time.
+struct CpuTime;
+
+/// Prints CPU time in µs, and a throughput of `Elements(1000)` (ticks of one simulated
+/// second) as the real-time factor.
+struct CpuFormatter;
+
+impl ValueFormatter for CpuFormatter {
+    fn scale_values(&self, _typical_ns: f64, values: &mut [f64]) -> &'static str {
+        values.iter_mut().for_each(|v| *v *= 1e-3);
+        "µs CPU"
+    }
+
+    fn scale_throughputs(&self, _typical: f64, t: &Throughput, values: &mut [f64]) -> &'static str {
+        let elems = match *t {
+            Throughput::Elements(e) | Throughput::ElementsAndBytes { elements: e, .. } => e as f64,
+            _ => 1000.0,
+        };
+        // ticks per CPU second / 1000 ticks per simulated second.
+        values
+            .iter_mut()
+            .for_each(|v| *v = elems * 1e9 / *v / 1000.0);
+        "x real time (CPU)"
+    }
+
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for CpuTime {
+    type Intermediate = u64;
+    type Value = u64;
+
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(i)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &CpuFormatter
+    }
+}
+
+fn traverse_axis() -> AxisServo {
     let cfg = UnitConfig::thesis_defaults(1).unwrap();
     let mut axis = AxisServo::new(
         &AxisModel::default_for(Axis::Traverse),
-        cfg.traverse_controller.clone(),
+        cfg.traverse_controller,
         LoopSettings::default(),
         1,
     )
@@ -32,6 +101,20 @@ fn bench(c: &mut Criterion) {
         freq_hz: 2.0,
     }))
     .unwrap();
+    axis
+}
+
+fn whole_unit() -> ServoUnit {
+    let mut unit = ServoUnit::new(UnitConfig::thesis_defaults(1).unwrap()).unwrap();
+    unit.set_base_motion(&BaseMotion::table_7_6()).unwrap();
+    unit.set_mode(Axis::Traverse, Mode::Speed).unwrap();
+    unit.set_mode(Axis::Elevation, Mode::Speed).unwrap();
+    unit
+}
+
+fn cases<M: Measurement>(g: &mut BenchmarkGroup<'_, M>) {
+    g.throughput(Throughput::Elements(1000));
+    let mut axis = traverse_axis();
     g.bench_function("traverse_cascade", |b| {
         b.iter(|| {
             let mut acc = 0.0;
@@ -42,11 +125,7 @@ fn bench(c: &mut Criterion) {
             black_box(acc)
         })
     });
-
-    let mut unit = ServoUnit::new(cfg).unwrap();
-    unit.set_base_motion(&BaseMotion::table_7_6()).unwrap();
-    unit.set_mode(Axis::Traverse, Mode::Speed).unwrap();
-    unit.set_mode(Axis::Elevation, Mode::Speed).unwrap();
+    let mut unit = whole_unit();
     g.bench_function("unit_both_axes", |b| {
         b.iter(|| {
             for _ in 0..1000 {
@@ -55,8 +134,24 @@ fn bench(c: &mut Criterion) {
             black_box(unit.axis(Axis::Traverse).signals().gyro_rate)
         })
     });
+}
+
+fn wall(c: &mut Criterion) {
+    let mut g = c.benchmark_group("sim");
+    cases(&mut g);
     g.finish();
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+fn cpu(c: &mut Criterion<CpuTime>) {
+    let mut g = c.benchmark_group("sim_cpu");
+    cases(&mut g);
+    g.finish();
+}
+
+criterion_group!(benches, wall);
+criterion_group! {
+    name = cpu_benches;
+    config = Criterion::default().with_measurement(CpuTime);
+    targets = cpu
+}
+criterion_main!(benches, cpu_benches);

@@ -164,7 +164,11 @@ fn bad_input_exits_non_zero_with_one_line() {
     let model_s = model_path.to_str().unwrap().to_owned();
     let out = dir.path().join("x.csv");
     let out_s = out.to_str().unwrap().to_owned();
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &["--axis", "traverse", "--scenario", "stewart", "--step", "5"],
+            "--step",
+        ),
         (&["--axis", "azimuth", "--scenario", "step"], "azimuth"),
         (&["--axis", "traverse", "--scenario", "spin"], "spin"),
         (

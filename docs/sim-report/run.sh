@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates every figure of docs/sim-report.md. Usage: run.sh PATH/TO/gimbal-bench OUTDIR
+# Regenerates the figures of docs/sim-report.md (each run's JSON next to its CSV in OUTDIR).
+# Usage: docs/sim-report/run.sh PATH/TO/gimbal-bench OUTDIR
 set -euo pipefail
 B=$1; O=$2; mkdir -p "$O"
 T61F='fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5'

@@ -1,7 +1,18 @@
 #!/usr/bin/env bash
 # Sensitivity runs of docs/sim-report.md: the same experiments with one model switch changed.
+# Usage (from the repository root): docs/sim-report/sensitivity.sh PATH/TO/gimbal-bench OUTDIR
 set -euo pipefail
-B=$1; O=$2; M=$3; mkdir -p "$O"
+B=$1; O=$2; M=$O/models; mkdir -p "$O" "$M"
+# Model variants of the shipped assets: cable coupling off; friction on.
+python3 - "$M" <<'PY'
+import json, sys
+for ax in ("traverse", "elevation"):
+    m = json.load(open(f"assets/models/{ax}.json"))
+    a = json.loads(json.dumps(m)); a["base_coupling"]["enabled"] = False
+    json.dump(a, open(f"{sys.argv[1]}/{ax}_nocable.json", "w"), indent=1)
+    b = json.loads(json.dumps(m)); b["friction"]["enabled"] = True
+    json.dump(b, open(f"{sys.argv[1]}/{ax}_friction.json", "w"), indent=1)
+PY
 T61F='fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5'
 T74F='fopid:kp=0.11,ki=50,lambda=-0.9,method=muir,order=5'
 T74I='pi:kp=0.12,ki=5'

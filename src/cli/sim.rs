@@ -160,6 +160,28 @@ pub fn run(args: Args) -> Result<()> {
             Axis::Elevation => defaults.elevation_controller,
         },
     };
+    // An option of another scenario would be silently ignored: refuse it instead.
+    for (option, given, scenarios) in [
+        ("step", args.step.is_some(), &["step"][..]),
+        ("sweep", args.sweep.is_some(), &["sweep"][..]),
+        (
+            "disturbance",
+            args.disturbance.is_some(),
+            &["disturbance"][..],
+        ),
+        ("stewart", args.stewart.is_some(), &["stewart", "track"][..]),
+        ("track", args.track.is_some(), &["track"][..]),
+    ] {
+        let known = ["step", "sweep", "disturbance", "stewart", "track"];
+        let scenario = args.scenario.as_str();
+        if given && known.contains(&scenario) && !scenarios.contains(&scenario) {
+            bail!(
+                "invalid --{option} with --scenario {}: allowed only with --scenario {}",
+                args.scenario,
+                scenarios.join(" or ")
+            );
+        }
+    }
     let deg = std::f64::consts::PI / 180.0;
     let scenario =
         match args.scenario.as_str() {

@@ -134,6 +134,10 @@ fn same_seed_gives_bit_identical_rows_and_another_seed_differs() {
     };
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(scenario::to_csv(&a), scenario::to_csv(&b));
+    // The streaming writer (the CLI's) gives the same text.
+    let mut streamed = Vec::new();
+    scenario::write_csv(&a, &mut streamed).unwrap();
+    assert_eq!(String::from_utf8(streamed).unwrap(), scenario::to_csv(&a));
     // Another seed: other gyro noise, so the gyro column (2) differs on most rows.
     let differ = a
         .rows

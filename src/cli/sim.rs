@@ -290,8 +290,7 @@ pub fn run(args: Args) -> Result<()> {
         duration_s: args.duration,
         seed: args.seed,
     })?;
-    let csv = scenario::to_csv(&result);
-    write_new(&args.out, csv.as_bytes(), args.force)?;
+    write_new(&args.out, &result, args.force)?;
     if args.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {
@@ -305,8 +304,8 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Writes a file that must not exist yet (unless `force`).
-fn write_new(path: &std::path::Path, bytes: &[u8], force: bool) -> Result<()> {
+/// Writes the CSV to a file that must not exist yet (unless `force`).
+fn write_new(path: &std::path::Path, result: &scenario::ScenarioResult, force: bool) -> Result<()> {
     use std::io::Write;
     let mut opts = std::fs::OpenOptions::new();
     opts.write(true);
@@ -315,10 +314,12 @@ fn write_new(path: &std::path::Path, bytes: &[u8], force: bool) -> Result<()> {
     } else {
         opts.create_new(true);
     }
-    let mut f = opts
+    let f = opts
         .open(path)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    f.write_all(bytes)
+    let mut w = std::io::BufWriter::new(f);
+    scenario::write_csv(result, &mut w)
+        .and_then(|_| w.flush())
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

@@ -140,14 +140,22 @@ fn row(t: f64, s: &AxisSignals) -> [f64; 17] {
     ]
 }
 
+/// Longest run [`run`] accepts, s.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
 /// Runs a scenario as fast as possible.
 pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
     let duration = match config.duration_s {
         Some(d) => check_positive("duration", d)?,
         None => config.scenario.default_duration()?,
     };
-    if duration > 24.0 * 3600.0 {
-        return Err(Error::param("duration", duration, "at most 86400 s"));
+    // Every tick is recorded (17 values, 136 bytes): an hour is about 0.5 GB of rows.
+    if duration > MAX_DURATION_S {
+        return Err(Error::param(
+            "duration",
+            duration,
+            format!("at most {MAX_DURATION_S} s (every 1 ms tick is recorded)"),
+        ));
     }
     let mut unit_cfg = UnitConfig::thesis_defaults(config.seed)?;
     match config.axis {
@@ -259,18 +267,25 @@ pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
 
 /// The CSV text of a result: a header of `name [unit]`, then one row per tick.
 pub fn to_csv(result: &ScenarioResult) -> String {
-    let mut s = String::with_capacity(result.rows.len() * 160);
+    let mut out = Vec::with_capacity(result.rows.len() * 280);
+    // Writing into a Vec cannot fail, and the text is ASCII.
+    let _ = write_csv(result, &mut out);
+    String::from_utf8(out).unwrap_or_default()
+}
+
+/// Writes the CSV of a result (as [`to_csv`]) to `w`, row by row, without building the text
+/// in memory.
+pub fn write_csv<W: std::io::Write>(result: &ScenarioResult, w: &mut W) -> std::io::Result<()> {
     let header: Vec<String> = COLUMNS.iter().map(|(n, u)| format!("{n} [{u}]")).collect();
-    s.push_str(&header.join(","));
-    s.push('\n');
+    writeln!(w, "{}", header.join(","))?;
     for r in &result.rows {
         for (i, v) in r.iter().enumerate() {
             if i > 0 {
-                s.push(',');
+                w.write_all(b",")?;
             }
-            s.push_str(&format!("{v:.9e}"));
+            write!(w, "{v:.9e}")?;
         }
-        s.push('\n');
+        w.write_all(b"\n")?;
     }
-    s
+    Ok(())
 }

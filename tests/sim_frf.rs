@@ -166,3 +166,64 @@ fn saw_tooth_phase_with_a_0_999_ms_gyro_and_none_with_1_000_ms() {
         "{up} upward, {down} downward jumps"
     );
 }
+
+#[test]
+fn closed_speed_loop_sweep_matches_the_sampled_loop_formula() {
+    // Speed loop closed with the table 6.1 FOC; the sweep (0.02 rad/s, small enough that the
+    // 50 rad/s² acceleration limiter stays inactive up to 130 Hz: 0.02·2π·130 = 16 rad/s²) adds
+    // to the speed demand. With y = G u (G the sampled plant, age 0) and u = C (r − y),
+    // demand → gyro is T = G C / (1 + G C), C the discrete controller's own response.
+    let model = clean_model(Axis::Traverse);
+    let params = FopidParams::default();
+    let controller = gimbal_bench::control::Fopid::new(params.clone(), 1e-3).unwrap();
+    let p = plan(10.0, 130.0, 40.0, 60, 40, 0.02);
+    let schedule = p.schedule(1e-3).unwrap();
+    let result = scenario::run(&ScenarioConfig {
+        axis: Axis::Traverse,
+        model: model.clone(),
+        controller: params,
+        scenario: Scenario::Sweep {
+            plan: p,
+            sweep_loop: SweepLoop::ClosedSpeed,
+        },
+        duration_s: None,
+        seed: 7,
+    })
+    .unwrap();
+    let demand: Vec<f64> = result.rows.iter().map(|r| r[1]).collect();
+    let gyro: Vec<f64> = result.rows.iter().map(|r| r[2]).collect();
+    let closed = estimate_frf(&schedule, &demand, &gyro).unwrap();
+    // The scenario's own FRF is torque command → gyro: the plant, measured in closed loop.
+    let plant = result.frf.unwrap();
+    assert_eq!((closed.len(), plant.len()), (4, 4));
+    for (c, g) in closed.iter().zip(&plant) {
+        let w = 2.0 * PI * c.f_hz;
+        let gs = model.sampled_frequency_response(w, 1e-3, 0.0, 4000);
+        let cz = controller.freq_response(w);
+        let t = gs * cz / (1.0 + gs * cz);
+        let (e_db, e_deg) = (
+            (db(c.response()) - db(t)).abs(),
+            (c.response() / t).arg().to_degrees().abs(),
+        );
+        let (p_db, p_deg) = (
+            (db(g.response()) - db(gs)).abs(),
+            (g.response() / gs).arg().to_degrees().abs(),
+        );
+        println!(
+            "{:5.1} Hz: |T| {:+7.3} dB ∠T {:+8.2}°, error {e_db:.2e} dB {e_deg:.2e}°; plant in closed loop error {p_db:.2e} dB {p_deg:.2e}°",
+            c.f_hz,
+            db(t),
+            t.arg().to_degrees()
+        );
+        assert!(
+            e_db < 0.1 && e_deg < 1.0,
+            "{} Hz closed loop: {e_db} dB {e_deg}°",
+            c.f_hz
+        );
+        assert!(
+            p_db < 0.1 && p_deg < 1.0,
+            "{} Hz plant: {p_db} dB {p_deg}°",
+            c.f_hz
+        );
+    }
+}

@@ -128,8 +128,15 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let mut model = match &args.model {
-        Some(path) => AxisModel::load(path)
-            .map_err(|e| anyhow::anyhow!("model file {}: {e}", path.display()))?,
+        // Parse errors already name the file; validation errors name the field only.
+        Some(path) => AxisModel::load(path).map_err(|e| {
+            let msg = e.to_string();
+            if msg.contains(&path.display().to_string()) {
+                anyhow::anyhow!(msg)
+            } else {
+                anyhow::anyhow!("model file {}: {msg}", path.display())
+            }
+        })?,
         None => AxisModel::default_for(axis),
     };
     if model.axis != axis {
@@ -153,6 +160,28 @@ pub fn run(args: Args) -> Result<()> {
             Axis::Elevation => defaults.elevation_controller,
         },
     };
+    // An option of another scenario would be silently ignored: refuse it instead.
+    for (option, given, scenarios) in [
+        ("step", args.step.is_some(), &["step"][..]),
+        ("sweep", args.sweep.is_some(), &["sweep"][..]),
+        (
+            "disturbance",
+            args.disturbance.is_some(),
+            &["disturbance"][..],
+        ),
+        ("stewart", args.stewart.is_some(), &["stewart", "track"][..]),
+        ("track", args.track.is_some(), &["track"][..]),
+    ] {
+        let known = ["step", "sweep", "disturbance", "stewart", "track"];
+        let scenario = args.scenario.as_str();
+        if given && known.contains(&scenario) && !scenarios.contains(&scenario) {
+            bail!(
+                "invalid --{option} with --scenario {}: allowed only with --scenario {}",
+                args.scenario,
+                scenarios.join(" or ")
+            );
+        }
+    }
     let deg = std::f64::consts::PI / 180.0;
     let scenario =
         match args.scenario.as_str() {
@@ -261,8 +290,7 @@ pub fn run(args: Args) -> Result<()> {
         duration_s: args.duration,
         seed: args.seed,
     })?;
-    let csv = scenario::to_csv(&result);
-    write_new(&args.out, csv.as_bytes(), args.force)?;
+    write_new(&args.out, &result, args.force)?;
     if args.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {
@@ -276,8 +304,8 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Writes a file that must not exist yet (unless `force`).
-fn write_new(path: &std::path::Path, bytes: &[u8], force: bool) -> Result<()> {
+/// Writes the CSV to a file that must not exist yet (unless `force`).
+fn write_new(path: &std::path::Path, result: &scenario::ScenarioResult, force: bool) -> Result<()> {
     use std::io::Write;
     let mut opts = std::fs::OpenOptions::new();
     opts.write(true);
@@ -286,10 +314,12 @@ fn write_new(path: &std::path::Path, bytes: &[u8], force: bool) -> Result<()> {
     } else {
         opts.create_new(true);
     }
-    let mut f = opts
+    let f = opts
         .open(path)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    f.write_all(bytes)
+    let mut w = std::io::BufWriter::new(f);
+    scenario::write_csv(result, &mut w)
+        .and_then(|_| w.flush())
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

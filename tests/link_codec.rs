@@ -305,8 +305,11 @@ proptest! {
         let mut damaged = vec![false; sent.len()];
         for (i, f) in sent.iter().enumerate() {
             let mut f = f.clone();
-            // First and last frames stay clean so the loss count is defined at both ends.
-            for &(_, what, pos, byte) in damage.iter().filter(|d| d.0 == i && i != 0 && i != sent.len() - 1) {
+            // The first frame and the last two stay clean so the loss count is defined at both
+            // ends: damage to frame i can also take frame i+1 (a flipped delimiter merges the
+            // two), and a loss at the very end is invisible to any sequence-number scheme until
+            // a later frame arrives.
+            for &(_, what, pos, byte) in damage.iter().filter(|d| d.0 == i && i != 0 && i + 2 < sent.len()) {
                 let p = pos as usize % f.len();
                 damaged[i] = true;
                 match what {

@@ -20,5 +20,6 @@ pub mod lti;
 pub mod plant;
 pub mod session;
 pub mod sim;
+pub mod store;
 
 pub use error::{Error, Result};

@@ -1,0 +1,218 @@
+//! One signal's samples in a bounded ring, with a min/max pyramid over aligned blocks so that
+//! the minimum and maximum of any index range cost a few dozen reads instead of a scan.
+//!
+//! Samples are addressed by their absolute frame index `n` (0, 1, 2, … since the store was
+//! created); the ring keeps the last `capacity` of them. Missing samples are NaN and every
+//! aggregate skips them.
+
+/// Block sizes of the pyramid levels above the raw samples. Each is 16 times the previous one,
+/// so any range decomposes into at most 15 pieces per level on each side.
+pub const LEVEL_BLOCKS: [usize; 3] = [16, 256, 4096];
+/// Ratio between consecutive levels.
+const FANOUT: usize = 16;
+
+/// Running minimum and maximum; empty is `(+inf, -inf)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MinMax {
+    /// Smallest value seen (`+inf` if none).
+    pub min: f32,
+    /// Largest value seen (`-inf` if none).
+    pub max: f32,
+}
+
+impl MinMax {
+    /// No values.
+    pub const EMPTY: MinMax = MinMax { min: f32::INFINITY, max: f32::NEG_INFINITY };
+
+    /// True when no finite value was folded in.
+    pub fn is_empty(&self) -> bool {
+        self.min > self.max
+    }
+
+    /// Folds one value in (NaN is skipped: `f32::min` returns the other operand).
+    #[inline]
+    pub fn add(&mut self, v: f32) {
+        self.min = self.min.min(v);
+        self.max = self.max.max(v);
+    }
+
+    /// Folds another aggregate in.
+    #[inline]
+    pub fn merge(&mut self, o: MinMax) {
+        self.min = self.min.min(o.min);
+        self.max = self.max.max(o.max);
+    }
+}
+
+/// One pyramid level: the min/max of each aligned block of `block` samples.
+#[derive(Debug, Clone)]
+struct Level {
+    block: usize,
+    min: Vec<f32>,
+    max: Vec<f32>,
+}
+
+/// A bounded series of `f32` samples with a min/max pyramid.
+#[derive(Debug, Clone)]
+pub struct Series {
+    values: Vec<f32>,
+    levels: Vec<Level>,
+}
+
+impl Series {
+    /// An empty series for a ring of `capacity` samples (a multiple of the largest block).
+    pub fn new(capacity: usize) -> Self {
+        debug_assert!(capacity % LEVEL_BLOCKS[LEVEL_BLOCKS.len() - 1] == 0);
+        let levels = LEVEL_BLOCKS
+            .iter()
+            .map(|&b| Level {
+                block: b,
+                min: vec![f32::INFINITY; capacity / b],
+                max: vec![f32::NEG_INFINITY; capacity / b],
+            })
+            .collect();
+        Series { values: vec![f32::NAN; capacity], levels }
+    }
+
+    /// Bytes held by this series (values and pyramid).
+    pub fn memory_bytes(&self) -> usize {
+        let levels: usize = self.levels.iter().map(|l| (l.min.len() + l.max.len()) * 4).sum();
+        self.values.len() * 4 + levels
+    }
+
+    /// Writes sample `n` (absolute index). Indices must be written in increasing order without
+    /// gaps (the store writes NaN for frames that lack this signal).
+    #[inline]
+    pub fn write(&mut self, n: u64, v: f32) {
+        let cap = self.values.len();
+        self.values[(n % cap as u64) as usize] = v;
+        for l in &mut self.levels {
+            let j = (n / l.block as u64) as usize % l.min.len();
+            if n % l.block as u64 == 0 {
+                l.min[j] = f32::INFINITY;
+                l.max[j] = f32::NEG_INFINITY;
+            }
+            l.min[j] = l.min[j].min(v);
+            l.max[j] = l.max[j].max(v);
+        }
+    }
+
+    /// Sample `n`; the caller guarantees it is still in the ring.
+    #[inline]
+    pub fn get(&self, n: u64) -> f32 {
+        self.values[(n % self.values.len() as u64) as usize]
+    }
+
+    /// Min/max of samples `[a, b)` (absolute indices, all still in the ring). Blocks only
+    /// partly inside `[a, b)` are never used whole: their ends come from the finer levels.
+    pub fn min_max(&self, a: u64, b: u64) -> MinMax {
+        let mut acc = MinMax::EMPTY;
+        if a >= b {
+            return acc;
+        }
+        self.range_level(0, a, b, &mut acc);
+        acc
+    }
+
+    /// Adds `[a, b)` using level `lvl` (0 = raw samples) and the finer ones at the ragged ends.
+    fn range_level(&self, lvl: usize, a: u64, b: u64, acc: &mut MinMax) {
+        // Block size of the level above `lvl`; ranges shorter than two of its blocks are done here.
+        let block = if lvl == 0 { 1 } else { self.levels[lvl - 1].block as u64 };
+        let up = block * FANOUT as u64;
+        if lvl < self.levels.len() {
+            let a_up = a.div_ceil(up) * up;
+            let b_up = b / up * up;
+            if a_up < b_up {
+                self.scan(lvl, a, a_up, acc);
+                self.range_level(lvl + 1, a_up, b_up, acc);
+                self.scan(lvl, b_up, b, acc);
+                return;
+            }
+        }
+        self.scan(lvl, a, b, acc);
+    }
+
+    /// Folds the level-`lvl` entries covering `[a, b)`; both ends are multiples of its block.
+    fn scan(&self, lvl: usize, a: u64, b: u64, acc: &mut MinMax) {
+        if a >= b {
+            return;
+        }
+        if lvl == 0 {
+            let (s1, s2) = ring_slices(&self.values, a, b);
+            for &v in s1.iter().chain(s2) {
+                acc.add(v);
+            }
+        } else {
+            let l = &self.levels[lvl - 1];
+            let bs = l.block as u64;
+            let (m1, m2) = ring_slices(&l.min, a / bs, b / bs);
+            let (x1, x2) = ring_slices(&l.max, a / bs, b / bs);
+            for &v in m1.iter().chain(m2) {
+                acc.min = acc.min.min(v);
+            }
+            for &v in x1.iter().chain(x2) {
+                acc.max = acc.max.max(v);
+            }
+        }
+    }
+}
+
+/// The ring entries `[a, b)` (absolute indices, `b - a <= buf.len()`) as at most two slices.
+#[inline]
+pub fn ring_slices<T>(buf: &[T], a: u64, b: u64) -> (&[T], &[T]) {
+    let cap = buf.len() as u64;
+    if cap == 0 || a >= b {
+        return (&[], &[]);
+    }
+    let len = (b - a).min(cap) as usize;
+    let start = (a % cap) as usize;
+    let first = len.min(buf.len() - start);
+    (&buf[start..start + first], &buf[..len - first])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn brute(s: &Series, a: u64, b: u64) -> MinMax {
+        let mut m = MinMax::EMPTY;
+        for n in a..b {
+            m.add(s.get(n));
+        }
+        m
+    }
+
+    #[test]
+    fn pyramid_matches_scan_across_wrap() {
+        let cap = 4096 * 2;
+        let mut s = Series::new(cap);
+        // 2.6 ring lengths of a deterministic, non-monotonic sequence with NaN holes.
+        let total = (cap as u64) * 26 / 10;
+        for n in 0..total {
+            let v = if n % 97 == 13 { f32::NAN } else { ((n as f32) * 0.37).sin() * (n % 1000) as f32 };
+            s.write(n, v);
+        }
+        let oldest = total - cap as u64;
+        for &(a, b) in &[(oldest, total), (oldest + 5, total - 3), (total - 17, total), (oldest + 4095, oldest + 4097)] {
+            assert_eq!(s.min_max(a, b), brute(&s, a, b), "range {a}..{b}");
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn any_range_matches_brute_force(vals in proptest::collection::vec(-1e3f32..1e3, 9000..20000),
+                                         a in 0usize..8192, len in 0usize..8192) {
+            let cap = 8192;
+            let mut s = Series::new(cap);
+            for (n, &v) in vals.iter().enumerate() {
+                s.write(n as u64, v);
+            }
+            let total = vals.len() as u64;
+            let oldest = total - cap as u64;
+            let a = oldest + a as u64;
+            let b = (a + len as u64).min(total);
+            prop_assert_eq!(s.min_max(a, b), brute(&s, a, b));
+        }
+    }
+}

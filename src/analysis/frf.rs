@@ -42,10 +42,7 @@ pub struct FrfPoint {
 impl FrfPoint {
     /// The response as a complex number `|H| e^{i φ}`.
     pub fn response(&self) -> Complex64 {
-        Complex64::from_polar(
-            10f64.powf(self.mag_db / 20.0),
-            self.phase_deg.to_radians(),
-        )
+        Complex64::from_polar(10f64.powf(self.mag_db / 20.0), self.phase_deg.to_radians())
     }
 }
 
@@ -305,8 +302,18 @@ mod tests {
     #[test]
     fn too_short_or_bad_frequency_is_an_error() {
         let y = vec![0.0; 10];
-        assert!(fit_sine(5.0, 1e-3, &y).unwrap_err().to_string().contains("period"));
-        assert!(fit_sine(600.0, 1e-3, &y).unwrap_err().to_string().contains("Nyquist"));
+        assert!(
+            fit_sine(5.0, 1e-3, &y)
+                .unwrap_err()
+                .to_string()
+                .contains("period")
+        );
+        assert!(
+            fit_sine(600.0, 1e-3, &y)
+                .unwrap_err()
+                .to_string()
+                .contains("Nyquist")
+        );
         let zero = vec![0.0; 1000];
         assert!(sine_response(5.0, 1e-3, &zero, &zero).is_err());
     }

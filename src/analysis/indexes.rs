@@ -19,11 +19,10 @@
 //! the "first rising triangular part" is left out. If e never crosses, `t₀` is the record's start,
 //! so a response that never reaches the command is not rewarded with a small cost.
 
-use crate::analysis::signal::{
-    check_finite, check_len, check_same_len, check_time, derivative, finite_or_err,
-    uniform_times,
-};
 use crate::analysis::signal::check_sample_period;
+use crate::analysis::signal::{
+    check_finite, check_len, check_same_len, check_time, derivative, finite_or_err, uniform_times,
+};
 use crate::error::Result;
 
 /// One of the thesis's cost functions, for choosing the optimiser's cost.
@@ -237,7 +236,12 @@ mod tests {
         let e: Vec<f64> = t.iter().map(|&x| (-x).exp() * (3.0 * x).cos()).collect();
         let all = performance_indexes(&t, &e).unwrap();
         for idx in PerformanceIndex::ALL {
-            assert_eq!(idx.evaluate(&t, &e).unwrap(), all.get(idx), "{}", idx.label());
+            assert_eq!(
+                idx.evaluate(&t, &e).unwrap(),
+                all.get(idx),
+                "{}",
+                idx.label()
+            );
         }
     }
 }

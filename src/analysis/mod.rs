@@ -18,8 +18,12 @@ pub mod signal;
 pub mod step;
 pub mod sweep;
 
-pub use accuracy::{StabilizationAccuracy, TrackingAccuracy, stabilization_accuracy, tracking_accuracy};
+pub use accuracy::{
+    StabilizationAccuracy, TrackingAccuracy, stabilization_accuracy, tracking_accuracy,
+};
 pub use frf::{FrfPoint, SineFit, estimate_frf, fit_sine, sine_response, unwrap_phase_deg};
-pub use indexes::{PerformanceIndex, PerformanceIndexes, performance_indexes, performance_indexes_uniform};
+pub use indexes::{
+    PerformanceIndex, PerformanceIndexes, performance_indexes, performance_indexes_uniform,
+};
 pub use step::{StepMetrics, StepOptions, step_metrics, step_metrics_with};
 pub use sweep::{SweepGenerator, SweepPlan, SweepSample, SweepSchedule, SweepStep};

@@ -114,7 +114,9 @@ pub fn step_metrics_with(
         return Err(Error::param(
             "step_time",
             step_time,
-            format!("a finite time with at least 3 samples at or after it (record ends at {last_t})"),
+            format!(
+                "a finite time with at least 3 samples at or after it (record ends at {last_t})"
+            ),
         ));
     }
     let y0 = match opts.initial_value {
@@ -147,13 +149,13 @@ pub fn step_metrics_with(
         first_crossing(tp, &x, opts.rise_high, i_lo).map(|(t_hi, _)| t_hi - t_lo)
     });
 
-    let (i_peak, x_peak) = x
-        .iter()
-        .copied()
-        .enumerate()
-        .fold((0, f64::NEG_INFINITY), |(ib, xb), (i, v)| {
-            if v > xb { (i, v) } else { (ib, xb) }
-        });
+    let (i_peak, x_peak) =
+        x.iter()
+            .copied()
+            .enumerate()
+            .fold((0, f64::NEG_INFINITY), |(ib, xb), (i, v)| {
+                if v > xb { (i, v) } else { (ib, xb) }
+            });
     let peak_value = y0 + x_peak * delta;
     let peak_time = rel(tp[i_peak]);
     let overshoot_pct = (100.0 * (x_peak - 1.0)).max(0.0);
@@ -206,11 +208,19 @@ fn check_options(o: &StepOptions) -> Result<()> {
     }
     check_range("settling_band", o.settling_band, 0.0, 1.0)?;
     if o.settling_band <= 0.0 {
-        return Err(Error::param("settling_band", o.settling_band, "a share in (0, 1]"));
+        return Err(Error::param(
+            "settling_band",
+            o.settling_band,
+            "a share in (0, 1]",
+        ));
     }
     check_range("final_window", o.final_window, 0.0, 1.0)?;
     if o.final_window <= 0.0 {
-        return Err(Error::param("final_window", o.final_window, "a share in (0, 1]"));
+        return Err(Error::param(
+            "final_window",
+            o.final_window,
+            "a share in (0, 1]",
+        ));
     }
     Ok(())
 }
@@ -250,7 +260,10 @@ mod tests {
     fn ramp_then_hold_has_exact_interpolated_levels() {
         // y rises linearly from 0 at t = 1 to 2 at t = 2, then holds: Δ = 2.
         let t: Vec<f64> = (0..=400).map(|k| k as f64 * 0.01).collect();
-        let y: Vec<f64> = t.iter().map(|&ti| (2.0 * (ti - 1.0)).clamp(0.0, 2.0)).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&ti| (2.0 * (ti - 1.0)).clamp(0.0, 2.0))
+            .collect();
         let m = step_metrics(&t, &y, 2.0, 1.0).unwrap();
         assert!((m.rise_time_s.unwrap() - 0.8).abs() < 1e-9, "{m:?}");
         assert!((m.delay_time_s.unwrap() - 0.5).abs() < 1e-9, "{m:?}");
@@ -276,7 +289,11 @@ mod tests {
         assert!(step_metrics(&t, &y, 0.0, 0.0).is_err()); // no step
         assert!(step_metrics(&t, &y, 1.0, 2.5).is_err()); // too few samples after
         assert!(step_metrics(&t, &y[..3], 1.0, 0.0).is_err());
-        let opts = StepOptions { rise_low: 0.9, rise_high: 0.1, ..Default::default() };
+        let opts = StepOptions {
+            rise_low: 0.9,
+            rise_high: 0.1,
+            ..Default::default()
+        };
         assert!(step_metrics_with(&t, &y, 1.0, 0.0, &opts).is_err());
     }
 }

@@ -107,7 +107,10 @@ impl SweepPlan {
             return Err(Error::param(
                 "end_hz",
                 self.end_hz,
-                format!("below the Nyquist frequency {nyquist} Hz of the {} Hz rate", 1.0 / ts),
+                format!(
+                    "below the Nyquist frequency {nyquist} Hz of the {} Hz rate",
+                    1.0 / ts
+                ),
             ));
         }
         check_positive("step_hz", self.step_hz)?;
@@ -402,13 +405,56 @@ mod tests {
     fn validation_messages_name_the_parameter() {
         let base = SweepPlan::traverse();
         let cases: [(SweepPlan, &str); 7] = [
-            (SweepPlan { end_hz: 4.0, ..base.clone() }, "end_hz"),
-            (SweepPlan { end_hz: 500.0, ..base.clone() }, "Nyquist"),
-            (SweepPlan { step_hz: 0.0, ..base.clone() }, "step_hz"),
-            (SweepPlan { step_hz: 1e-6, ..base.clone() }, "step_hz"),
-            (SweepPlan { cycles: 0, settle_cycles: 0, ..base.clone() }, "cycles"),
-            (SweepPlan { settle_cycles: 25, ..base.clone() }, "settle_cycles"),
-            (SweepPlan { amplitude: f64::NAN, ..base.clone() }, "amplitude"),
+            (
+                SweepPlan {
+                    end_hz: 4.0,
+                    ..base.clone()
+                },
+                "end_hz",
+            ),
+            (
+                SweepPlan {
+                    end_hz: 500.0,
+                    ..base.clone()
+                },
+                "Nyquist",
+            ),
+            (
+                SweepPlan {
+                    step_hz: 0.0,
+                    ..base.clone()
+                },
+                "step_hz",
+            ),
+            (
+                SweepPlan {
+                    step_hz: 1e-6,
+                    ..base.clone()
+                },
+                "step_hz",
+            ),
+            (
+                SweepPlan {
+                    cycles: 0,
+                    settle_cycles: 0,
+                    ..base.clone()
+                },
+                "cycles",
+            ),
+            (
+                SweepPlan {
+                    settle_cycles: 25,
+                    ..base.clone()
+                },
+                "settle_cycles",
+            ),
+            (
+                SweepPlan {
+                    amplitude: f64::NAN,
+                    ..base.clone()
+                },
+                "amplitude",
+            ),
         ];
         for (plan, word) in cases {
             let msg = plan.validate().unwrap_err().to_string();

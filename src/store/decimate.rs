@@ -29,7 +29,12 @@ impl Columns {
     /// gives no frames).
     pub fn new(store: &TelemetryStore, t0: f64, t1: f64, n: usize) -> Columns {
         let n = n.max(1);
-        let mut c = Columns { t0, dt: 0.0, bounds: Vec::with_capacity(n + 1), raw: false };
+        let mut c = Columns {
+            t0,
+            dt: 0.0,
+            bounds: Vec::with_capacity(n + 1),
+            raw: false,
+        };
         if !(t1 > t0) || store.is_empty() {
             c.bounds.extend([store.end_index(), store.end_index()]);
             c.raw = true;
@@ -45,9 +50,10 @@ impl Columns {
             return c;
         }
         c.bounds.push(first);
+        let mut prev = first;
         for k in 1..n {
-            let b = store.index_at_or_after(t0 + k as f64 * c.dt).max(first);
-            c.bounds.push(b);
+            prev = store.search_from(prev, t0 + k as f64 * c.dt);
+            c.bounds.push(prev);
         }
         c.bounds.push(last);
         c
@@ -65,13 +71,18 @@ impl Columns {
 /// Appends the decimated points of `key` over `cols` to `out` (cleared first).
 pub fn decimate_into(store: &TelemetryStore, key: SignalKey, cols: &Columns, out: &mut PlotPoints) {
     out.clear();
-    let Some(series) = store.series(key) else { return };
-    let (Some(&a), Some(&b)) = (cols.bounds.first(), cols.bounds.last()) else { return };
+    let Some(series) = store.series(key) else {
+        return;
+    };
+    let (Some(&a), Some(&b)) = (cols.bounds.first(), cols.bounds.last()) else {
+        return;
+    };
+    let lap = store.lap();
     if cols.raw {
         for n in a..b {
-            let v = series.get(n);
+            let v = series.get(n, lap);
             if !v.is_nan() {
-                out.push([store.time_at(n), v as f64]);
+                out.push([store.time_at_lap(n, lap), v as f64]);
             }
         }
         return;
@@ -81,7 +92,7 @@ pub fn decimate_into(store: &TelemetryStore, key: SignalKey, cols: &Columns, out
         if lo >= hi {
             continue;
         }
-        let mm = series.min_max(lo, hi);
+        let mm = series.min_max(lo, hi, lap);
         if mm.is_empty() {
             continue;
         }
@@ -91,8 +102,12 @@ pub fn decimate_into(store: &TelemetryStore, key: SignalKey, cols: &Columns, out
             continue;
         }
         // Rising column: the minimum most likely came first.
-        let rising = series.get(hi - 1) >= series.get(lo);
-        let (p, q) = if rising { (mm.min, mm.max) } else { (mm.max, mm.min) };
+        let rising = series.get(hi - 1, lap) >= series.get(lo, lap);
+        let (p, q) = if rising {
+            (mm.min, mm.max)
+        } else {
+            (mm.max, mm.min)
+        };
         out.push([t_mid, p as f64]);
         out.push([t_mid, q as f64]);
     }
@@ -113,7 +128,8 @@ mod tests {
         let mut s = TelemetryStore::new(n as usize);
         for i in 0..n {
             let t = i as f64 * 1e-3;
-            s.push_frame(t, [(1u8, (t * 7.0).sin() + 0.1 * ((i * 7919) % 13) as f64)]).unwrap();
+            s.push_frame(t, [(1u8, (t * 7.0).sin() + 0.1 * ((i * 7919) % 13) as f64)])
+                .unwrap();
         }
         s
     }
@@ -141,10 +157,17 @@ mod tests {
                 }
             }
             let tm = t0 + (k as f64 + 0.5) * dt;
-            let col: Vec<f64> = pts.iter().filter(|p| (p[0] - tm).abs() < 1e-9).map(|p| p[1]).collect();
+            let col: Vec<f64> = pts
+                .iter()
+                .filter(|p| (p[0] - tm).abs() < 1e-9)
+                .map(|p| p[1])
+                .collect();
             let got_min = col.iter().cloned().fold(f64::INFINITY, f64::min);
             let got_max = col.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            assert!((got_min - mn).abs() < 1e-6 && (got_max - mx).abs() < 1e-6, "column {k}");
+            assert!(
+                (got_min - mn).abs() < 1e-6 && (got_max - mx).abs() < 1e-6,
+                "column {k}"
+            );
         }
     }
 

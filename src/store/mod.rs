@@ -20,7 +20,7 @@ pub mod view;
 pub use clock::DeviceClock;
 pub use decimate::{Columns, PlotPoints};
 pub use series::MinMax;
-pub use step::{StepCapture, StepCaptureSpec, StepRecord};
+pub use step::{CaptureState, StepCapture, StepCaptureSpec, StepRecord};
 pub use view::ViewWindow;
 
 use series::{LEVEL_BLOCKS, Series};
@@ -133,7 +133,12 @@ impl TelemetryStore {
 
     /// Bytes held by the rings (fixed for a given set of signals).
     pub fn memory_bytes(&self) -> usize {
-        self.times.len() * 8 + self.series.values().map(Series::memory_bytes).sum::<usize>()
+        self.times.len() * 8
+            + self
+                .series
+                .values()
+                .map(Series::memory_bytes)
+                .sum::<usize>()
     }
 
     /// Forgets every frame and signal (a new session).
@@ -169,17 +174,21 @@ impl TelemetryStore {
             && time_s <= newest
         {
             self.rejected += 1;
-            return Err(PushError::NotIncreasing { time_s, newest_s: newest });
+            return Err(PushError::NotIncreasing {
+                time_s,
+                newest_s: newest,
+            });
         }
         let n = self.next;
-        self.times[(n % self.capacity as u64) as usize] = time_s;
+        let lap = n / self.capacity as u64 * self.capacity as u64;
+        self.times[(n - lap) as usize] = time_s;
         // Write the frame's samples, remembering which series got one.
         let mut written: u128 = 0;
         let mut extra: Vec<SignalKey> = Vec::new();
         for (key, v) in samples {
             let cap = self.capacity;
             let s = self.series.entry(key).or_insert_with(|| Series::new(cap));
-            s.write(n, v as f32);
+            s.write(n, lap, v as f32);
             if key < 128 {
                 written |= 1 << key;
             } else {
@@ -187,9 +196,13 @@ impl TelemetryStore {
             }
         }
         for (&key, s) in self.series.iter_mut() {
-            let done = if key < 128 { written & (1 << key) != 0 } else { extra.contains(&key) };
+            let done = if key < 128 {
+                written & (1 << key) != 0
+            } else {
+                extra.contains(&key)
+            };
             if !done {
-                s.write(n, f32::NAN);
+                s.write(n, lap, f32::NAN);
             }
         }
         self.next += 1;
@@ -207,10 +220,22 @@ impl TelemetryStore {
         self.next
     }
 
+    /// The largest multiple of the capacity not above the newest index: lets ring slots be
+    /// found without a division (see [`series::ring_pos`]).
+    #[inline]
+    pub(crate) fn lap(&self) -> u64 {
+        self.next.saturating_sub(1) / self.capacity as u64 * self.capacity as u64
+    }
+
     /// Time of frame `n` (absolute index, must be held).
     #[inline]
     pub fn time_at(&self, n: u64) -> f64 {
-        self.times[(n % self.capacity as u64) as usize]
+        self.times[series::ring_pos(n, self.lap(), self.capacity)]
+    }
+
+    #[inline]
+    pub(crate) fn time_at_lap(&self, n: u64, lap: u64) -> f64 {
+        self.times[series::ring_pos(n, lap, self.capacity)]
     }
 
     /// Value of `key` at frame `n` (NaN when absent or `n` not held).
@@ -218,7 +243,10 @@ impl TelemetryStore {
         if n < self.first_index() || n >= self.next {
             return f64::NAN;
         }
-        self.series.get(&key).map_or(f64::NAN, |s| s.get(n) as f64)
+        let lap = self.lap();
+        self.series
+            .get(&key)
+            .map_or(f64::NAN, |s| s.get(n, lap) as f64)
     }
 
     /// Time of the oldest held frame.
@@ -233,16 +261,37 @@ impl TelemetryStore {
 
     /// First held index whose time is `>= t` (binary search; times increase).
     pub fn index_at_or_after(&self, t: f64) -> u64 {
-        let (mut lo, mut hi) = (self.first_index(), self.next);
-        while lo < hi {
+        self.search_from(self.first_index(), t)
+    }
+
+    /// First index `>= from` whose time is `>= t`: gallops forward from `from` then bisects,
+    /// so successive searches for increasing times (plot columns) stay within a few cache
+    /// lines instead of probing the whole ring.
+    pub fn search_from(&self, from: u64, t: f64) -> u64 {
+        let lap = self.lap();
+        let mut lo = from.max(self.first_index());
+        let end = self.next;
+        if lo >= end || self.time_at_lap(lo, lap) >= t {
+            return lo.min(end);
+        }
+        // time(lo) < t: find hi with time(hi) >= t (or end).
+        let mut step = 1u64;
+        let mut hi = lo + 1;
+        while hi < end && self.time_at_lap(hi, lap) < t {
+            lo = hi;
+            step *= 2;
+            hi = (lo + step).min(end);
+        }
+        // Invariant: time(lo) < t, and hi == end or time(hi) >= t.
+        while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
-            if self.time_at(mid) < t {
-                lo = mid + 1;
+            if self.time_at_lap(mid, lap) < t {
+                lo = mid;
             } else {
                 hi = mid;
             }
         }
-        lo
+        hi
     }
 
     /// The held sample of `key` nearest to time `t` (cursor readout): (time, value), skipping
@@ -258,7 +307,7 @@ impl TelemetryStore {
             .into_iter()
             .flatten()
             .filter(|&n| n >= self.first_index() && n < self.next)
-            .map(|n| (self.time_at(n), s.get(n) as f64))
+            .map(|n| (self.time_at(n), s.get(n, self.lap()) as f64))
             .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
     }
 
@@ -266,19 +315,24 @@ impl TelemetryStore {
     pub fn min_max(&self, key: SignalKey, a: u64, b: u64) -> MinMax {
         let a = a.max(self.first_index());
         let b = b.min(self.next);
-        self.series.get(&key).map_or(MinMax::EMPTY, |s| s.min_max(a, b))
+        self.series
+            .get(&key)
+            .map_or(MinMax::EMPTY, |s| s.min_max(a, b, self.lap()))
     }
 
     /// Copies `key`'s samples with `t0 <= t <= t1` into `(t, v)` vectors (NaN kept), for
     /// analyses of a captured window.
     pub fn window(&self, key: SignalKey, t0: f64, t1: f64) -> (Vec<f64>, Vec<f64>) {
         let (mut t, mut v) = (Vec::new(), Vec::new());
-        let Some(s) = self.series.get(&key) else { return (t, v) };
+        let Some(s) = self.series.get(&key) else {
+            return (t, v);
+        };
         let a = self.index_at_or_after(t0);
+        let lap = self.lap();
         let mut n = a;
-        while n < self.next && self.time_at(n) <= t1 {
-            t.push(self.time_at(n));
-            v.push(s.get(n) as f64);
+        while n < self.next && self.time_at_lap(n, lap) <= t1 {
+            t.push(self.time_at_lap(n, lap));
+            v.push(s.get(n, lap) as f64);
             n += 1;
         }
         (t, v)
@@ -302,7 +356,8 @@ mod tests {
         let bytes = s.memory_bytes();
         assert_eq!(bytes, bytes_for(8192, 2));
         for n in 1..6 * 8192u64 {
-            s.push_frame(n as f64 * 1e-3, [(1u8, n as f64), (2, -(n as f64))]).unwrap();
+            s.push_frame(n as f64 * 1e-3, [(1u8, n as f64), (2, -(n as f64))])
+                .unwrap();
             if n % 4096 == 0 {
                 assert_eq!(s.memory_bytes(), bytes);
             }
@@ -311,7 +366,10 @@ mod tests {
         let last = 6 * 8192 - 1;
         assert_eq!(s.value_at(1, last), last as f64);
         assert_eq!(s.value_at(2, last - 8191), -((last - 8191) as f64));
-        assert!(s.value_at(1, last - 8192).is_nan(), "overwritten frame must be gone");
+        assert!(
+            s.value_at(1, last - 8192).is_nan(),
+            "overwritten frame must be gone"
+        );
         assert!((s.oldest_time().unwrap() - (last - 8191) as f64 * 1e-3).abs() < 1e-12);
     }
 
@@ -321,7 +379,10 @@ mod tests {
         let cap = round_capacity(DEFAULT_CAPACITY);
         assert_eq!(cap, 602_112);
         assert_eq!(bytes_for(DEFAULT_CAPACITY, 0), 4_816_896);
-        assert_eq!(bytes_for(DEFAULT_CAPACITY, 1) - bytes_for(DEFAULT_CAPACITY, 0), 2_729_496);
+        assert_eq!(
+            bytes_for(DEFAULT_CAPACITY, 1) - bytes_for(DEFAULT_CAPACITY, 0),
+            2_729_496
+        );
         // Eight signals for an hour (3.6 M frames) hold the same 26.7 MB as after 10 minutes.
         assert_eq!(bytes_for(DEFAULT_CAPACITY, 8), 26_652_864);
     }
@@ -337,9 +398,19 @@ mod tests {
         assert!(s.value_at(1, 2).is_nan());
         let mm = s.min_max(1, 0, 3);
         assert_eq!((mm.min, mm.max), (1.0, 2.0));
-        assert!(matches!(s.push_frame(0.003, [(1u8, 0.0)]), Err(PushError::NotIncreasing { .. })));
-        assert_eq!(s.push_frame(f64::NAN, [(1u8, 0.0)]), Err(PushError::BadTime));
+        assert!(matches!(
+            s.push_frame(0.003, [(1u8, 0.0)]),
+            Err(PushError::NotIncreasing { .. })
+        ));
+        assert_eq!(
+            s.push_frame(f64::NAN, [(1u8, 0.0)]),
+            Err(PushError::BadTime)
+        );
         assert_eq!(s.rejected(), 2);
         assert_eq!(s.sample_near(40, 0.0021), Some((0.002, 5.0)));
+        assert_eq!(s.search_from(0, 0.0025), 2);
+        assert_eq!(s.search_from(2, 0.0015), 2, "never before `from`");
+        assert_eq!(s.search_from(0, 1.0), 3);
+        assert_eq!(s.index_at_or_after(0.0), 0);
     }
 }

@@ -22,7 +22,10 @@ pub struct MinMax {
 
 impl MinMax {
     /// No values.
-    pub const EMPTY: MinMax = MinMax { min: f32::INFINITY, max: f32::NEG_INFINITY };
+    pub const EMPTY: MinMax = MinMax {
+        min: f32::INFINITY,
+        max: f32::NEG_INFINITY,
+    };
 
     /// True when no finite value was folded in.
     pub fn is_empty(&self) -> bool {
@@ -71,24 +74,33 @@ impl Series {
                 max: vec![f32::NEG_INFINITY; capacity / b],
             })
             .collect();
-        Series { values: vec![f32::NAN; capacity], levels }
+        Series {
+            values: vec![f32::NAN; capacity],
+            levels,
+        }
     }
 
     /// Bytes held by this series (values and pyramid).
     pub fn memory_bytes(&self) -> usize {
-        let levels: usize = self.levels.iter().map(|l| (l.min.len() + l.max.len()) * 4).sum();
+        let levels: usize = self
+            .levels
+            .iter()
+            .map(|l| (l.min.len() + l.max.len()) * 4)
+            .sum();
         self.values.len() * 4 + levels
     }
 
-    /// Writes sample `n` (absolute index). Indices must be written in increasing order without
-    /// gaps (the store writes NaN for frames that lack this signal).
+    /// Writes sample `n` (absolute index); `lap` is `n` rounded down to a multiple of the ring
+    /// length. Indices must be written in increasing order without gaps (the store writes NaN
+    /// for frames that lack this signal).
     #[inline]
-    pub fn write(&mut self, n: u64, v: f32) {
-        let cap = self.values.len();
-        self.values[(n % cap as u64) as usize] = v;
+    pub fn write(&mut self, n: u64, lap: u64, v: f32) {
+        let pos = ring_pos(n, lap, self.values.len());
+        self.values[pos] = v;
         for l in &mut self.levels {
-            let j = (n / l.block as u64) as usize % l.min.len();
-            if n % l.block as u64 == 0 {
+            let sh = l.block.trailing_zeros();
+            let j = ring_pos(n >> sh, lap >> sh, l.min.len());
+            if n & (l.block as u64 - 1) == 0 {
                 l.min[j] = f32::INFINITY;
                 l.max[j] = f32::NEG_INFINITY;
             }
@@ -97,56 +109,64 @@ impl Series {
         }
     }
 
-    /// Sample `n`; the caller guarantees it is still in the ring.
+    /// Sample `n`; the caller guarantees it is still in the ring and passes the store's
+    /// [`lap`](crate::store::TelemetryStore) base (so that no division is needed).
     #[inline]
-    pub fn get(&self, n: u64) -> f32 {
-        self.values[(n % self.values.len() as u64) as usize]
+    pub fn get(&self, n: u64, lap: u64) -> f32 {
+        self.values[ring_pos(n, lap, self.values.len())]
     }
 
-    /// Min/max of samples `[a, b)` (absolute indices, all still in the ring). Blocks only
-    /// partly inside `[a, b)` are never used whole: their ends come from the finer levels.
-    pub fn min_max(&self, a: u64, b: u64) -> MinMax {
+    /// Min/max of samples `[a, b)` (absolute indices, all still in the ring; `lap` as for
+    /// [`get`](Self::get)). Blocks only partly inside `[a, b)` are never used whole: their
+    /// ends come from the finer levels.
+    pub fn min_max(&self, a: u64, b: u64, lap: u64) -> MinMax {
         let mut acc = MinMax::EMPTY;
         if a >= b {
             return acc;
         }
-        self.range_level(0, a, b, &mut acc);
+        self.range_level(0, a, b, lap, &mut acc);
         acc
     }
 
     /// Adds `[a, b)` using level `lvl` (0 = raw samples) and the finer ones at the ragged ends.
-    fn range_level(&self, lvl: usize, a: u64, b: u64, acc: &mut MinMax) {
+    fn range_level(&self, lvl: usize, a: u64, b: u64, lap: u64, acc: &mut MinMax) {
         // Block size of the level above `lvl`; ranges shorter than two of its blocks are done here.
-        let block = if lvl == 0 { 1 } else { self.levels[lvl - 1].block as u64 };
+        let block = if lvl == 0 {
+            1
+        } else {
+            self.levels[lvl - 1].block as u64
+        };
         let up = block * FANOUT as u64;
         if lvl < self.levels.len() {
             let a_up = a.div_ceil(up) * up;
             let b_up = b / up * up;
             if a_up < b_up {
-                self.scan(lvl, a, a_up, acc);
-                self.range_level(lvl + 1, a_up, b_up, acc);
-                self.scan(lvl, b_up, b, acc);
+                self.scan(lvl, a, a_up, lap, acc);
+                self.range_level(lvl + 1, a_up, b_up, lap, acc);
+                self.scan(lvl, b_up, b, lap, acc);
                 return;
             }
         }
-        self.scan(lvl, a, b, acc);
+        self.scan(lvl, a, b, lap, acc);
     }
 
     /// Folds the level-`lvl` entries covering `[a, b)`; both ends are multiples of its block.
-    fn scan(&self, lvl: usize, a: u64, b: u64, acc: &mut MinMax) {
+    fn scan(&self, lvl: usize, a: u64, b: u64, lap: u64, acc: &mut MinMax) {
         if a >= b {
             return;
         }
         if lvl == 0 {
-            let (s1, s2) = ring_slices(&self.values, a, b);
+            let (s1, s2) = ring_slices(&self.values, a, b, lap);
             for &v in s1.iter().chain(s2) {
                 acc.add(v);
             }
         } else {
             let l = &self.levels[lvl - 1];
-            let bs = l.block as u64;
-            let (m1, m2) = ring_slices(&l.min, a / bs, b / bs);
-            let (x1, x2) = ring_slices(&l.max, a / bs, b / bs);
+            // Block sizes are powers of two: shifts, not divisions.
+            let sh = l.block.trailing_zeros();
+            let (ja, jb, jl) = (a >> sh, b >> sh, lap >> sh);
+            let (m1, m2) = ring_slices(&l.min, ja, jb, jl);
+            let (x1, x2) = ring_slices(&l.max, ja, jb, jl);
             for &v in m1.iter().chain(m2) {
                 acc.min = acc.min.min(v);
             }
@@ -157,16 +177,29 @@ impl Series {
     }
 }
 
-/// The ring entries `[a, b)` (absolute indices, `b - a <= buf.len()`) as at most two slices.
+/// Ring slot of absolute index `n`, given `lap`: the largest multiple of the ring length not
+/// above the newest index. Every held index is in `[lap - len, lap + len)`, so one comparison
+/// replaces a division.
 #[inline]
-pub fn ring_slices<T>(buf: &[T], a: u64, b: u64) -> (&[T], &[T]) {
-    let cap = buf.len() as u64;
+pub fn ring_pos(n: u64, lap: u64, len: usize) -> usize {
+    if n >= lap {
+        (n - lap) as usize
+    } else {
+        (n + len as u64 - lap) as usize
+    }
+}
+
+/// The ring entries `[a, b)` (absolute indices, `b - a <= buf.len()`, `lap` as for
+/// [`ring_pos`]) as at most two slices.
+#[inline]
+pub fn ring_slices<T>(buf: &[T], a: u64, b: u64, lap: u64) -> (&[T], &[T]) {
+    let cap = buf.len();
     if cap == 0 || a >= b {
         return (&[], &[]);
     }
-    let len = (b - a).min(cap) as usize;
-    let start = (a % cap) as usize;
-    let first = len.min(buf.len() - start);
+    let len = ((b - a) as usize).min(cap);
+    let start = ring_pos(a, lap, cap).min(cap - 1);
+    let first = len.min(cap - start);
     (&buf[start..start + first], &buf[..len - first])
 }
 
@@ -175,10 +208,14 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn brute(s: &Series, a: u64, b: u64) -> MinMax {
+    fn lap(next: u64, cap: usize) -> u64 {
+        next.saturating_sub(1) / cap as u64 * cap as u64
+    }
+
+    fn brute(s: &Series, a: u64, b: u64, lap: u64) -> MinMax {
         let mut m = MinMax::EMPTY;
         for n in a..b {
-            m.add(s.get(n));
+            m.add(s.get(n, lap));
         }
         m
     }
@@ -190,12 +227,24 @@ mod tests {
         // 2.6 ring lengths of a deterministic, non-monotonic sequence with NaN holes.
         let total = (cap as u64) * 26 / 10;
         for n in 0..total {
-            let v = if n % 97 == 13 { f32::NAN } else { ((n as f32) * 0.37).sin() * (n % 1000) as f32 };
-            s.write(n, v);
+            let v = if n % 97 == 13 {
+                f32::NAN
+            } else {
+                ((n as f32) * 0.37).sin() * (n % 1000) as f32
+            };
+            s.write(n, n / cap as u64 * cap as u64, v);
         }
         let oldest = total - cap as u64;
-        for &(a, b) in &[(oldest, total), (oldest + 5, total - 3), (total - 17, total), (oldest + 4095, oldest + 4097)] {
-            assert_eq!(s.min_max(a, b), brute(&s, a, b), "range {a}..{b}");
+        for &(a, b) in &[
+            (oldest, total),
+            (oldest + 5, total - 3),
+            (total - 17, total),
+            (oldest + 4095, oldest + 4097),
+        ] {
+            let l = lap(total, cap);
+            assert_eq!(s.min_max(a, b, l), brute(&s, a, b, l), "range {a}..{b}");
+            // The ring slot arithmetic agrees with the modulo it replaces.
+            assert_eq!(ring_pos(a, l, cap), (a % cap as u64) as usize);
         }
     }
 
@@ -206,13 +255,14 @@ mod tests {
             let cap = 8192;
             let mut s = Series::new(cap);
             for (n, &v) in vals.iter().enumerate() {
-                s.write(n as u64, v);
+                s.write(n as u64, n as u64 / cap as u64 * cap as u64, v);
             }
             let total = vals.len() as u64;
             let oldest = total - cap as u64;
             let a = oldest + a as u64;
             let b = (a + len as u64).min(total);
-            prop_assert_eq!(s.min_max(a, b), brute(&s, a, b));
+            let l = lap(total, cap);
+            prop_assert_eq!(s.min_max(a, b, l), brute(&s, a, b, l));
         }
     }
 }

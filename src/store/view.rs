@@ -20,14 +20,21 @@ pub struct ViewWindow {
 
 impl Default for ViewWindow {
     fn default() -> Self {
-        ViewWindow { span_s: 10.0, offset_s: 0.0, paused_at: None }
+        ViewWindow {
+            span_s: 10.0,
+            offset_s: 0.0,
+            paused_at: None,
+        }
     }
 }
 
 impl ViewWindow {
     /// A live window of `span_s` seconds (1 … 600).
     pub fn new(span_s: f64) -> Result<Self> {
-        Ok(ViewWindow { span_s: check_range("window span (s)", span_s, MIN_SPAN_S, MAX_SPAN_S)?, ..Default::default() })
+        Ok(ViewWindow {
+            span_s: check_range("window span (s)", span_s, MIN_SPAN_S, MAX_SPAN_S)?,
+            ..Default::default()
+        })
     }
 
     /// The span, s.
@@ -94,7 +101,11 @@ mod tests {
         let mut v = ViewWindow::new(10.0).unwrap();
         assert_eq!(v.range(0.0, 100.0), (90.0, 100.0));
         v.pause(100.0);
-        assert_eq!(v.range(0.0, 120.0), (90.0, 100.0), "paused view must not move");
+        assert_eq!(
+            v.range(0.0, 120.0),
+            (90.0, 100.0),
+            "paused view must not move"
+        );
         v.scroll(30.0, 120.0);
         assert_eq!(v.range(0.0, 120.0), (60.0, 70.0));
         // Scrolling past the oldest held sample stops at the oldest full window.
@@ -103,7 +114,12 @@ mod tests {
         assert_eq!(v.offset_s(), 85.0);
         v.resume();
         assert_eq!(v.range(5.0, 130.0), (120.0, 130.0));
-        assert!(ViewWindow::new(0.5).unwrap_err().to_string().contains("window span"));
+        assert!(
+            ViewWindow::new(0.5)
+                .unwrap_err()
+                .to_string()
+                .contains("window span")
+        );
         assert!(v.set_span(601.0).is_err());
     }
 }

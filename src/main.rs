@@ -1,20 +1,40 @@
 //! The `gimbal-bench` binary: with no subcommand it opens the live console on the built-in
 //! simulator (feature `gui`; without it, prints help); otherwise it runs the CLI subcommand.
 
+#[cfg(not(feature = "gui"))]
 use clap::CommandFactory;
 use gimbal_bench::cli;
 
 fn main() {
-    let parsed = cli::parse_or_exit();
-    match parsed.command {
+    let mut parsed = cli::parse_or_exit();
+    match parsed.command.take() {
         Some(command) => {
             if let Err(e) = cli::run(command) {
                 cli::exit_on_error(e);
             }
         }
-        None => {
-            let _ = cli::Cli::command().print_help();
-            println!();
-        }
+        None => run_console(&parsed),
     }
+}
+
+/// No subcommand: the live console (feature `gui`) on the simulator, a port or a session.
+#[cfg(feature = "gui")]
+fn run_console(parsed: &cli::Cli) {
+    use gimbal_bench::gui::{BackendChoice, LaunchOptions};
+    let backend = match (&parsed.port, &parsed.session) {
+        (Some(port), _) => Some(BackendChoice::Serial { port: port.clone(), baud: parsed.baud }),
+        (None, Some(path)) => Some(BackendChoice::Session { path: path.clone() }),
+        (None, None) => Some(BackendChoice::Simulator),
+    };
+    let options = LaunchOptions { backend, autoconnect: true, ..Default::default() };
+    if let Err(e) = gimbal_bench::gui::run(options) {
+        cli::exit_on_error(e);
+    }
+}
+
+/// No subcommand and no GUI in this build: print the help.
+#[cfg(not(feature = "gui"))]
+fn run_console(_parsed: &cli::Cli) {
+    let _ = cli::Cli::command().print_help();
+    println!();
 }

@@ -15,6 +15,15 @@ use clap::{Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// Console only: connect to this serial port instead of the built-in simulator.
+    #[arg(long, global = false)]
+    pub port: Option<String>,
+    /// Console only: baud rate of `--port` (8N1).
+    #[arg(long, default_value_t = 921_600)]
+    pub baud: u32,
+    /// Console only: replay this recorded session instead of connecting to a device.
+    #[arg(long, conflicts_with = "port")]
+    pub session: Option<std::path::PathBuf>,
 }
 
 /// The subcommands. Each variant's arguments live in the module of the same name.

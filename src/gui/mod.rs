@@ -1,2 +1,40 @@
 //! The live bench console (feature `gui`): an eframe/egui thin client over the link's client
 //! API.
+//!
+//! Data: device → link (client thread: decoder, telemetry channel) → [`app::BenchApp::tick`]
+//! drains it into the [`crate::store::TelemetryStore`] → the views. Commands: a view calls
+//! [`app::BenchApp::send`] → client → device → ACK/NACK → the view shows the acknowledged value.
+//! See `docs/gui.md` for the window and its keys.
+
+use eframe::egui;
+
+pub mod app;
+pub mod backend;
+pub mod channel_panel;
+pub mod commands;
+pub mod connection_bar;
+pub mod controller;
+pub mod log;
+pub mod plots;
+pub mod step_view;
+pub mod sweep_panel;
+
+pub use app::BenchApp;
+pub use backend::{BackendChoice, LaunchOptions, SimFactory, builtin_simulator};
+
+/// Opens the console window and runs it until closed.
+pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
+    let native = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("gimbal-bench — live console")
+            .with_inner_size([1600.0, 950.0])
+            .with_min_inner_size([1000.0, 650.0]),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "gimbal-bench",
+        native,
+        Box::new(move |cc| Ok(Box::new(BenchApp::new(options, cc.storage)))),
+    )
+    .map_err(|e| anyhow::anyhow!("the console window failed: {e}"))
+}

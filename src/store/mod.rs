@@ -9,15 +9,12 @@
 //!   about two points per column however long the window is.
 //! - [`view`]: the visible window (1 s … 10 min), pause and scroll-back.
 //! - [`step`]: capture of a step response after a step the user commanded, with its metrics.
-//! - [`clock`]: unwrapping of the device's 32-bit microsecond clock.
 
-pub mod clock;
 pub mod decimate;
 pub mod series;
 pub mod step;
 pub mod view;
 
-pub use clock::DeviceClock;
 pub use decimate::{Columns, PlotPoints};
 pub use series::MinMax;
 pub use step::{CaptureState, StepCapture, StepCaptureSpec, StepRecord};

@@ -1,0 +1,632 @@
+//! The console's state and its frame loop: `logic` drains telemetry, events and command
+//! answers (also while the window is hidden); `ui` lays out the panels. Every command goes
+//! through [`BenchApp::send`], which submits it to the link's client and tracks its answer.
+
+use eframe::egui;
+
+use super::backend::{BackendChoice, Connection, LaunchOptions, SimFactory, builtin_simulator, connect_async};
+use super::channel_panel::ChannelUi;
+use super::commands::AxisCommandUi;
+use super::controller::ControllerUi;
+use super::log::{Log, LogKind};
+use super::plots::PlotsUi;
+use super::step_view::StepViewUi;
+use super::sweep_panel::{FrfResult, SweepUi};
+use crate::link::{
+    Axis, AxisSignal, ChannelConfig, Command, Event, GlobalSignal, LinkError, Mode, ParamId, Reply,
+    SignalId, StatusFlags, Ticket,
+};
+use crate::store::{CaptureState, StepCapture, TelemetryStore};
+use crossbeam_channel::Receiver;
+use std::time::{Duration, Instant};
+
+/// Longest time `logic` spends draining telemetry per frame.
+const DRAIN_BUDGET: Duration = Duration::from_millis(8);
+/// Most telemetry frames drained per frame (the client buffers 8192).
+const DRAIN_MAX: usize = 20_000;
+/// Key of the persisted settings.
+const SETTINGS_KEY: &str = "gimbal-bench-console";
+
+/// Why a command was sent: what to update when its answer arrives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Purpose {
+    Plain,
+    Params,
+    Param(ParamId),
+    Mode(Axis, Mode),
+    Demand(Axis),
+    Channel,
+    Sweep(Axis),
+    EStop(bool),
+    Stabilization(bool),
+}
+
+struct Pending {
+    ticket: Ticket,
+    what: String,
+    purpose: Purpose,
+}
+
+/// Connection state.
+pub enum Link {
+    Disconnected,
+    Connecting(Receiver<Result<Connection, String>>, BackendChoice),
+    Connected(Connection),
+}
+
+/// Which tab the central area shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum CentralTab {
+    Plots,
+    Steps,
+    Bode,
+}
+
+/// Which tab the side panel shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum SideTab {
+    Commands,
+    Controller,
+    Sweep,
+    Channel,
+}
+
+/// Settings kept between runs (eframe storage).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Settings {
+    pub backend: BackendChoice,
+    pub side_tab: SideTab,
+    pub central_tab: CentralTab,
+    pub axis: usize,
+    pub plots: super::plots::PlotSettings,
+    pub channel_signals: Vec<u8>,
+    pub channel_divider: u16,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            backend: BackendChoice::Simulator,
+            side_tab: SideTab::Commands,
+            central_tab: CentralTab::Plots,
+            axis: 0,
+            plots: Default::default(),
+            channel_signals: default_channel().iter().map(|s| s.0).collect(),
+            channel_divider: 1,
+        }
+    }
+}
+
+/// The test channel the console asks for on connecting: what the standard plots need.
+pub fn default_channel() -> Vec<SignalId> {
+    let mut v = Vec::new();
+    for axis in Axis::ALL {
+        for k in [
+            AxisSignal::SpeedDemand,
+            AxisSignal::GyroRate,
+            AxisSignal::SpeedError,
+            AxisSignal::TorqueCommand,
+            AxisSignal::TorqueFeedback,
+            AxisSignal::EncoderPosition,
+            AxisSignal::PositionDemand,
+        ] {
+            v.push(SignalId::axis(axis, k));
+        }
+    }
+    v.push(SignalId::global(GlobalSignal::SweepFrequency));
+    v
+}
+
+/// The live console.
+pub struct BenchApp {
+    pub settings: Settings,
+    pub link: Link,
+    simulator: Option<SimFactory>,
+    ephemeral: bool,
+    pub store: TelemetryStore,
+    pub log: Log,
+    pending: Vec<Pending>,
+    pub status: StatusFlags,
+    pub estop_engaged: bool,
+    pub stabilization: bool,
+    pub lost: bool,
+    pub commands: [AxisCommandUi; 2],
+    pub controller: [ControllerUi; 2],
+    pub sweep: [SweepUi; 2],
+    pub channel: ChannelUi,
+    pub plots: PlotsUi,
+    pub steps: StepViewUi,
+    pub capture: Option<StepCapture>,
+    pub frf: Option<FrfResult>,
+    frf_job: Option<Receiver<Result<FrfResult, String>>>,
+    /// Serial ports found at the last refresh.
+    pub ports: Vec<String>,
+    pub port_text: String,
+    pub baud: u32,
+    pub session_text: String,
+    /// Telemetry frames stored since connecting.
+    pub frames: u64,
+    /// Frame time of the last `logic` pass (for the drain statistics).
+    pub last_drain: usize,
+}
+
+impl BenchApp {
+    /// A console; connects at once when `options.autoconnect`.
+    pub fn new(options: LaunchOptions, storage: Option<&dyn eframe::Storage>) -> Self {
+        let settings: Settings = if options.ephemeral {
+            Settings::default()
+        } else {
+            storage.and_then(|s| eframe::get_value(s, SETTINGS_KEY)).unwrap_or_default()
+        };
+        let mut app = BenchApp {
+            channel: ChannelUi::new(&settings.channel_signals, settings.channel_divider),
+            plots: PlotsUi::new(settings.plots.clone()),
+            settings,
+            link: Link::Disconnected,
+            simulator: options.simulator.clone().or_else(builtin_simulator),
+            ephemeral: options.ephemeral,
+            store: TelemetryStore::default(),
+            log: Log::default(),
+            pending: Vec::new(),
+            status: StatusFlags::default(),
+            estop_engaged: false,
+            stabilization: false,
+            lost: false,
+            commands: [AxisCommandUi::new(Axis::Traverse), AxisCommandUi::new(Axis::Elevation)],
+            controller: [ControllerUi::new(Axis::Traverse), ControllerUi::new(Axis::Elevation)],
+            sweep: [SweepUi::new(Axis::Traverse), SweepUi::new(Axis::Elevation)],
+            steps: StepViewUi::default(),
+            capture: None,
+            frf: None,
+            frf_job: None,
+            ports: Vec::new(),
+            port_text: String::new(),
+            baud: crate::link::DEFAULT_BAUD,
+            session_text: String::new(),
+            frames: 0,
+            last_drain: 0,
+        };
+        if let Some(b) = options.backend {
+            app.settings.backend = b;
+        }
+        match &app.settings.backend {
+            BackendChoice::Serial { port, baud } => {
+                app.port_text = port.clone();
+                app.baud = *baud;
+            }
+            BackendChoice::Session { path } => app.session_text = path.display().to_string(),
+            BackendChoice::Simulator => {}
+        }
+        if options.autoconnect {
+            app.connect();
+        }
+        app
+    }
+
+    /// The connection, when connected.
+    pub fn connection(&self) -> Option<&Connection> {
+        match &self.link {
+            Link::Connected(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// True when a device is connected and answering.
+    pub fn is_connected(&self) -> bool {
+        self.connection().is_some() && !self.lost
+    }
+
+    /// Starts connecting to the chosen backend (in the background).
+    pub fn connect(&mut self) {
+        self.disconnect();
+        let choice = self.settings.backend.clone();
+        self.log.push(LogKind::Info, format!("connecting to {}", choice.describe()));
+        self.link = Link::Connecting(connect_async(choice.clone(), self.simulator.clone()), choice);
+    }
+
+    /// Closes the connection (keeps the data).
+    pub fn disconnect(&mut self) {
+        if let Link::Connected(c) = std::mem::replace(&mut self.link, Link::Disconnected) {
+            c.close();
+            self.log.push(LogKind::Info, "disconnected");
+        }
+        self.pending.clear();
+        self.lost = false;
+    }
+
+    /// Submits a command to the device and tracks its answer; refused when not connected.
+    pub fn send(&mut self, cmd: Command, purpose: Purpose) -> bool {
+        let what = describe(&cmd);
+        let Link::Connected(c) = &self.link else {
+            self.log.push(LogKind::Error, format!("not connected: {what} not sent"));
+            return false;
+        };
+        let ticket = c.client.submit(cmd);
+        self.log.push(LogKind::Sent, what.clone());
+        self.pending.push(Pending { ticket, what, purpose });
+        true
+    }
+
+    /// Engages the emergency stop: sets every torque to zero on the device.
+    pub fn estop(&mut self) {
+        self.send(Command::EStop { engage: true }, Purpose::EStop(true));
+    }
+
+    /// Per-frame work that must run even while the window is hidden.
+    pub fn tick(&mut self) {
+        self.poll_connecting();
+        self.drain_telemetry();
+        self.drain_events();
+        self.poll_pending();
+        self.poll_capture();
+        self.poll_frf();
+        if let Link::Connected(c) = &self.link {
+            let alive = c.client.is_connected();
+            if !alive && !self.lost {
+                self.log.push(LogKind::Error, "device lost: no data from the device (link shows disconnected)");
+            } else if alive && self.lost {
+                self.log.push(LogKind::Info, "device answering again");
+            }
+            self.lost = !alive;
+        }
+    }
+
+    fn poll_connecting(&mut self) {
+        let Link::Connecting(rx, choice) = &self.link else { return };
+        let Ok(result) = rx.try_recv() else { return };
+        let choice = choice.clone();
+        match result {
+            Ok(c) => {
+                self.log.push(
+                    LogKind::Info,
+                    format!(
+                        "connected to {} ({}): {:?} firmware \"{}\", protocol {}",
+                        choice.describe(),
+                        c.description,
+                        c.hello.kind,
+                        c.hello.firmware,
+                        c.hello.protocol_version
+                    ),
+                );
+                self.link = Link::Connected(c);
+                self.store.clear();
+                self.frames = 0;
+                self.estop_engaged = false;
+                self.send(Command::GetAllParams, Purpose::Params);
+                self.send_channel_config();
+            }
+            Err(e) => {
+                self.log.push(LogKind::Error, format!("cannot connect to {}: {e}", choice.describe()));
+                self.link = Link::Disconnected;
+            }
+        }
+    }
+
+    /// Sends the test channel selection if it fits the line budget.
+    pub fn send_channel_config(&mut self) {
+        match self.channel.config(self.baud_now()) {
+            Ok(cfg) => {
+                self.send(Command::ConfigureChannel(cfg), Purpose::Channel);
+            }
+            Err(e) => self.log.push(LogKind::Error, format!("test channel not sent: {e}")),
+        }
+    }
+
+    /// The line rate of the connection (or the chosen one).
+    pub fn baud_now(&self) -> u32 {
+        self.connection().map_or(self.baud, |c| c.baud)
+    }
+
+    fn drain_telemetry(&mut self) {
+        let Link::Connected(c) = &self.link else { return };
+        let rx = c.client.telemetry();
+        let start = Instant::now();
+        let mut n = 0;
+        while n < DRAIN_MAX && start.elapsed() < DRAIN_BUDGET {
+            let Ok(s) = rx.try_recv() else { break };
+            n += 1;
+            let t = s.time_us as f64 * 1e-6;
+            let cfg: ChannelConfig = s.config;
+            let ok = self
+                .store
+                .push_frame(t, cfg.signals().iter().zip(s.values()).map(|(id, v)| (id.0, *v)))
+                .is_ok();
+            if ok {
+                self.frames += 1;
+            }
+            self.status = s.status;
+            for (i, sw) in self.sweep.iter_mut().enumerate() {
+                let axis = Axis::ALL[i];
+                if sw.running && sw.record_start_s.is_none() && s.status.axis_has(axis, StatusFlags::SWEEP_ACTIVE) {
+                    sw.record_start_s = Some(t);
+                }
+            }
+        }
+        self.last_drain = n;
+        self.estop_engaged = self.status.has(StatusFlags::ESTOP) || (self.estop_engaged && n == 0);
+        self.stabilization = self.status.has(StatusFlags::STABILIZATION);
+    }
+
+    fn drain_events(&mut self) {
+        let Link::Connected(c) = &self.link else { return };
+        let events: Vec<Event> = c.client.events().try_iter().collect();
+        for e in events {
+            match e {
+                Event::SweepProgress { axis, index, total, frequency_hz } => {
+                    let sw = &mut self.sweep[axis as usize];
+                    sw.progress = Some((index, total, frequency_hz));
+                    sw.running = true;
+                }
+                Event::SweepDone { axis, completed } => {
+                    self.log.push(
+                        if completed { LogKind::Info } else { LogKind::Nack },
+                        format!("sweep on {axis} {}", if completed { "completed" } else { "aborted" }),
+                    );
+                    let sw = &mut self.sweep[axis as usize];
+                    sw.running = false;
+                    if completed {
+                        match sw.start_frf(&self.store) {
+                            Ok(job) => self.frf_job = Some(job),
+                            Err(e) => self.log.push(LogKind::Error, format!("FRF of the {axis} sweep: {e}")),
+                        }
+                    }
+                    sw.record_start_s = None;
+                }
+                Event::Watchdog { tripped } => self.log.push(
+                    if tripped { LogKind::Error } else { LogKind::Info },
+                    if tripped {
+                        "device watchdog tripped: host silent, torques set to zero".to_string()
+                    } else {
+                        "device watchdog cleared".to_string()
+                    },
+                ),
+                Event::EStop { engaged } => {
+                    self.estop_engaged = engaged;
+                    self.log.push(
+                        if engaged { LogKind::Error } else { LogKind::Info },
+                        format!("E-STOP {}", if engaged { "engaged on the device" } else { "released" }),
+                    );
+                }
+                Event::ChannelConfig { config_id, config } => {
+                    self.channel.applied = Some((config_id, config));
+                }
+            }
+        }
+    }
+
+    fn poll_pending(&mut self) {
+        let mut done = Vec::new();
+        self.pending.retain(|p| match p.ticket.try_get() {
+            Some(r) => {
+                done.push((p.what.clone(), p.purpose, r));
+                false
+            }
+            None => true,
+        });
+        for (what, purpose, r) in done {
+            match r {
+                Ok(reply) => {
+                    self.log.push(LogKind::Ack, format!("{what}{}", reply_text(&reply)));
+                    self.on_ack(purpose, reply);
+                }
+                Err(e) => {
+                    let kind = if matches!(e, LinkError::Nack { .. }) { LogKind::Nack } else { LogKind::Error };
+                    self.log.push(kind, format!("{what}: {e}"));
+                    self.on_refused(purpose, &e);
+                }
+            }
+        }
+    }
+
+    fn on_ack(&mut self, purpose: Purpose, reply: Reply) {
+        match (purpose, reply) {
+            (Purpose::Params, Reply::Params(list)) => {
+                for (id, v) in list {
+                    if let Some(axis) = id.axis_of() {
+                        self.controller[axis as usize].acknowledged(id, v, true);
+                        self.commands[axis as usize].param_known(id, v);
+                    }
+                }
+            }
+            (Purpose::Param(_), Reply::Param(id, v)) => {
+                if let Some(axis) = id.axis_of() {
+                    self.controller[axis as usize].acknowledged(id, v, false);
+                    self.commands[axis as usize].param_known(id, v);
+                }
+            }
+            (Purpose::Mode(axis, mode), _) => self.commands[axis as usize].acked_mode = Some(mode),
+            (Purpose::Demand(axis), Reply::Value(v)) => self.commands[axis as usize].acked_demand = Some(v),
+            (Purpose::Channel, Reply::Config { config_id, config }) => {
+                self.channel.applied = Some((config_id, config));
+            }
+            (Purpose::Sweep(axis), _) => {
+                let sw = &mut self.sweep[axis as usize];
+                sw.running = true;
+            }
+            (Purpose::EStop(on), _) => self.estop_engaged = on,
+            (Purpose::Stabilization(on), _) => self.stabilization = on,
+            _ => {}
+        }
+    }
+
+    fn on_refused(&mut self, purpose: Purpose, e: &LinkError) {
+        let reason = match e {
+            LinkError::Nack { reason, .. } => reason.clone(),
+            other => other.to_string(),
+        };
+        match purpose {
+            Purpose::Param(id) => {
+                if let Some(axis) = id.axis_of() {
+                    self.controller[axis as usize].refused(id, reason);
+                }
+            }
+            Purpose::Sweep(axis) => {
+                let sw = &mut self.sweep[axis as usize];
+                sw.running = false;
+                sw.error = Some(reason);
+            }
+            Purpose::Demand(axis) | Purpose::Mode(axis, _) => self.commands[axis as usize].error = Some(reason),
+            Purpose::Channel => self.channel.error = Some(reason),
+            _ => {}
+        }
+    }
+
+    /// Arms a step-response capture after a speed step was sent.
+    pub fn arm_capture(&mut self, spec: crate::store::StepCaptureSpec) {
+        self.capture = Some(StepCapture::arm(spec, &self.store));
+    }
+
+    fn poll_capture(&mut self) {
+        let Some(cap) = &mut self.capture else { return };
+        match cap.poll(&self.store).clone() {
+            CaptureState::Done(rec) => {
+                self.log.push(LogKind::Info, format!("step response captured: {}", rec.label));
+                self.steps.captures.push(*rec);
+                self.capture = None;
+            }
+            CaptureState::Failed(why) => {
+                self.log.push(LogKind::Error, format!("step capture: {why}"));
+                self.capture = None;
+            }
+            _ => {}
+        }
+    }
+
+    fn poll_frf(&mut self) {
+        let Some(job) = &self.frf_job else { return };
+        let Ok(r) = job.try_recv() else { return };
+        self.frf_job = None;
+        match r {
+            Ok(f) => {
+                self.log.push(LogKind::Info, format!("FRF of the {} sweep: {} frequencies", f.axis, f.points.len()));
+                self.frf = Some(f);
+                self.settings.central_tab = CentralTab::Bode;
+            }
+            Err(e) => self.log.push(LogKind::Error, format!("FRF: {e}")),
+        }
+    }
+
+    /// Commands still waiting for their answer.
+    pub fn pending_count(&self) -> usize {
+        self.pending.len()
+    }
+
+    fn ui_impl(&mut self, ui: &mut egui::Ui) {
+        if ui.ctx().input(|i| i.key_pressed(egui::Key::Escape)) && self.connection().is_some() {
+            self.log.push(LogKind::Error, "E-STOP by key (Escape)");
+            self.estop();
+        }
+        egui::Panel::top("connection_bar").show(ui, |ui| super::connection_bar::show(self, ui));
+        egui::Panel::bottom("log").resizable(true).default_size(150.0).show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.strong("Log");
+                ui.weak("every command with its ACK/NACK, and every error");
+            });
+            self.log.show(ui);
+        });
+        egui::Panel::left("side").resizable(true).default_size(400.0).min_size(340.0).show(ui, |ui| {
+            ui.horizontal(|ui| {
+                for (tab, name) in [
+                    (SideTab::Commands, "Commands"),
+                    (SideTab::Controller, "Controller"),
+                    (SideTab::Sweep, "Sweep"),
+                    (SideTab::Channel, "Test channel"),
+                ] {
+                    ui.selectable_value(&mut self.settings.side_tab, tab, name);
+                }
+            });
+            if self.settings.side_tab != SideTab::Channel {
+                ui.horizontal(|ui| {
+                    ui.label("Axis:");
+                    ui.selectable_value(&mut self.settings.axis, 0, "Traverse");
+                    ui.selectable_value(&mut self.settings.axis, 1, "Elevation");
+                });
+            }
+            ui.separator();
+            egui::ScrollArea::vertical().auto_shrink([false, false]).show(ui, |ui| match self.settings.side_tab {
+                SideTab::Commands => super::commands::show(self, ui),
+                SideTab::Controller => super::controller::show(self, ui),
+                SideTab::Sweep => super::sweep_panel::show(self, ui),
+                SideTab::Channel => super::channel_panel::show(self, ui),
+            });
+        });
+        egui::CentralPanel::default().show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Plots, "Live plots");
+                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Steps, "Step response");
+                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Bode, "Bode (sweep FRF)");
+            });
+            ui.separator();
+            match self.settings.central_tab {
+                CentralTab::Plots => super::plots::show(self, ui),
+                CentralTab::Steps => super::step_view::show(self, ui),
+                CentralTab::Bode => super::sweep_panel::show_bode(self, ui),
+            }
+        });
+    }
+}
+
+impl eframe::App for BenchApp {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        self.tick();
+        // Keep draining while a device streams, even with no input events (rerun's pattern).
+        if !matches!(self.link, Link::Disconnected) || self.frf_job.is_some() {
+            ctx.request_repaint_after(Duration::from_millis(16));
+        }
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.ui_impl(ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.ephemeral {
+            return;
+        }
+        self.settings.plots = self.plots.settings.clone();
+        let (sig, div) = self.channel.selection();
+        self.settings.channel_signals = sig;
+        self.settings.channel_divider = div;
+        eframe::set_value(storage, SETTINGS_KEY, &self.settings);
+    }
+
+    fn on_exit(&mut self) {
+        self.disconnect();
+    }
+}
+
+/// A command in words for the log.
+pub fn describe(cmd: &Command) -> String {
+    match cmd {
+        Command::SetMode { axis, mode } => format!("set {axis} mode {mode:?}"),
+        Command::SetDemand { axis, value } => format!("set {axis} demand {value}"),
+        Command::SetGenerator { axis, generator } => format!("set {axis} generator {generator:?}"),
+        Command::SetParam { id, value } => format!("set {id} = {value}"),
+        Command::GetParam { id } => format!("get {id}"),
+        Command::GetAllParams => "get all parameters".into(),
+        Command::StartSweep(s) => format!(
+            "start sweep on {}: {}–{} Hz step {} Hz, {} cycles, {} ({:?})",
+            s.axis, s.start_hz, s.end_hz, s.step_hz, s.cycles, s.amplitude, s.loop_kind
+        ),
+        Command::AbortSweep { axis } => format!("abort sweep on {axis}"),
+        Command::ConfigureChannel(c) => {
+            format!("configure test channel: {} signals, divider {}", c.signals().len(), c.divider)
+        }
+        Command::EStop { engage } => (if *engage { "E-STOP engage" } else { "E-STOP release" }).into(),
+        Command::Stabilization { on } => format!("stabilization {}", if *on { "on" } else { "off" }),
+        other => format!("{other:?}"),
+    }
+}
+
+fn reply_text(r: &Reply) -> String {
+    match r {
+        Reply::None => String::new(),
+        Reply::Value(v) => format!(" → applied {v}"),
+        Reply::Param(id, v) => format!(" → device holds {id} = {v}"),
+        Reply::Hello(h) => format!(" → {:?} \"{}\"", h.kind, h.firmware),
+        Reply::Params(v) => format!(" → {} parameters", v.len()),
+        Reply::Config { config_id, config } => {
+            format!(" → configuration {config_id} in force ({} signals)", config.signals().len())
+        }
+    }
+}

@@ -1,0 +1,171 @@
+//! Where the console's device is: the built-in simulator (in-process transport), a serial
+//! port, or a recorded session. Connecting runs on its own thread so the window never waits
+//! for a device; the result arrives on a channel that the app polls each frame.
+
+use crate::link::{
+    Client, ClientConfig, Command, DEFAULT_BAUD, DeviceBackend, DeviceServer, Event, Hello,
+    LinkError, Nack, ParamId, ServerConfig, ServerHandle, SignalId, StatusFlags, Transport,
+    in_process_pair,
+};
+use crossbeam_channel::{Receiver, bounded};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Makes a fresh simulated servo unit (one per connection).
+pub type SimFactory = Arc<dyn Fn() -> Box<dyn DeviceBackend> + Send + Sync>;
+
+/// The built-in simulator of this build, if any.
+///
+/// TODO(lead): return `Some(Arc::new(|| Box::new(<the sim's DeviceBackend>)))` once `crate::sim`
+/// provides a `DeviceBackend` for its servo unit (branch not merged into `gui` yet). Until then
+/// the console offers the serial port and says the simulator is missing; the tests inject the
+/// link's test device through [`LaunchOptions::simulator`].
+pub fn builtin_simulator() -> Option<SimFactory> {
+    None
+}
+
+/// Which device to talk to.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum BackendChoice {
+    /// The simulated gimbal inside this process.
+    Simulator,
+    /// A serial port (RS422 adapter) at a baud rate, 8N1.
+    Serial { port: String, baud: u32 },
+    /// A recorded session directory to replay.
+    Session { path: PathBuf },
+}
+
+impl Default for BackendChoice {
+    fn default() -> Self {
+        BackendChoice::Simulator
+    }
+}
+
+impl BackendChoice {
+    /// Short description for the connection bar and the log.
+    pub fn describe(&self) -> String {
+        match self {
+            BackendChoice::Simulator => "built-in simulator".into(),
+            BackendChoice::Serial { port, baud } => format!("serial {port} @ {baud} 8N1"),
+            BackendChoice::Session { path } => format!("session {}", path.display()),
+        }
+    }
+}
+
+/// How the console starts.
+#[derive(Clone, Default)]
+pub struct LaunchOptions {
+    /// Device to connect to at start (`None`: the last one used, or the simulator).
+    pub backend: Option<BackendChoice>,
+    /// Connect at start.
+    pub autoconnect: bool,
+    /// The simulator to use for [`BackendChoice::Simulator`] (default: [`builtin_simulator`]).
+    pub simulator: Option<SimFactory>,
+    /// Do not read or write persisted settings (tests).
+    pub ephemeral: bool,
+}
+
+/// Adapter so a boxed backend can run in a [`DeviceServer`].
+pub struct DynBackend(pub Box<dyn DeviceBackend>);
+
+impl DeviceBackend for DynBackend {
+    fn hello(&self) -> Hello {
+        self.0.hello()
+    }
+    fn handle(&mut self, cmd: &Command) -> Result<Option<f64>, Nack> {
+        self.0.handle(cmd)
+    }
+    fn get_param(&self, id: ParamId) -> Option<f64> {
+        self.0.get_param(id)
+    }
+    fn set_param(&mut self, id: ParamId, value: f64) -> Result<f64, Nack> {
+        self.0.set_param(id, value)
+    }
+    fn tick(&mut self) {
+        self.0.tick()
+    }
+    fn signal(&self, id: SignalId) -> f64 {
+        self.0.signal(id)
+    }
+    fn supports_signal(&self, id: SignalId) -> bool {
+        self.0.supports_signal(id)
+    }
+    fn status(&self) -> StatusFlags {
+        self.0.status()
+    }
+    fn poll_event(&mut self) -> Option<Event> {
+        self.0.poll_event()
+    }
+    fn watchdog_tripped(&mut self) {
+        self.0.watchdog_tripped()
+    }
+}
+
+/// A live connection: the client, and the in-process device server when simulating.
+pub struct Connection {
+    pub client: Client,
+    pub hello: Hello,
+    pub description: String,
+    /// Keeps the simulator's server thread alive; dropped (stopped) on disconnect.
+    server: Option<ServerHandle<DynBackend>>,
+    /// Line rate, for the test channel budget.
+    pub baud: u32,
+}
+
+impl Connection {
+    /// Closes the link and stops the simulator, if any.
+    pub fn close(mut self) {
+        self.client.close();
+        if let Some(s) = self.server.take() {
+            let _ = s.stop();
+        }
+    }
+}
+
+/// Starts connecting on a background thread; the receiver yields the connection or the
+/// reason it failed, in words.
+pub fn connect_async(
+    choice: BackendChoice,
+    simulator: Option<SimFactory>,
+) -> Receiver<Result<Connection, String>> {
+    let (tx, rx) = bounded(1);
+    let spawned = std::thread::Builder::new().name("connect".into()).spawn(move || {
+        let _ = tx.send(connect(&choice, simulator));
+    });
+    if let Err(e) = spawned {
+        let (tx2, rx2) = bounded(1);
+        let _ = tx2.send(Err(format!("cannot start the connect thread: {e}")));
+        return rx2;
+    }
+    rx
+}
+
+/// Connects now (blocking; call from a background thread).
+pub fn connect(choice: &BackendChoice, simulator: Option<SimFactory>) -> Result<Connection, String> {
+    let (transport, server, baud): (Transport, Option<ServerHandle<DynBackend>>, u32) = match choice {
+        BackendChoice::Simulator => {
+            let make = simulator.ok_or_else(|| {
+                "the built-in simulator is not part of this build yet; choose a serial port".to_string()
+            })?;
+            let (host, device) = in_process_pair();
+            let server = DeviceServer::new(DynBackend(make()), device, ServerConfig::default()).spawn();
+            (host, Some(server), DEFAULT_BAUD)
+        }
+        BackendChoice::Serial { port, baud } => {
+            let t = crate::link::serial::open(port, *baud).map_err(|e| e.to_string())?;
+            (t, None, *baud)
+        }
+        BackendChoice::Session { path } => {
+            // TODO(lead): replay through `crate::session` once it is merged into `gui`.
+            return Err(format!(
+                "replaying {} is not available in this build (session reader not merged yet)",
+                path.display()
+            ));
+        }
+    };
+    let description = transport.description.clone();
+    let config = ClientConfig { baud, ..ClientConfig::default() };
+    let client = Client::connect(transport, config).map_err(|e: LinkError| e.to_string())?;
+    let hello = client.hello();
+    Ok(Connection { client, hello, description, server, baud })
+}

@@ -1,0 +1,121 @@
+//! The test channel: which signals the 1 kHz channel carries and its rate divider, with a
+//! live bar of bytes per frame against the line's budget (computed by the link's
+//! `frame_budget`). A selection over budget cannot be sent.
+
+use eframe::egui;
+
+use super::app::BenchApp;
+use crate::link::{Budget, ChannelConfig, SIGNALS, SignalId, frame_budget};
+use egui::{Color32, RichText};
+use std::collections::BTreeSet;
+
+/// The test channel panel.
+#[derive(Debug, Clone)]
+pub struct ChannelUi {
+    pub selected: BTreeSet<u8>,
+    pub divider: u16,
+    /// The configuration the device acknowledged, with its id.
+    pub applied: Option<(u8, ChannelConfig)>,
+    pub error: Option<String>,
+}
+
+impl ChannelUi {
+    /// A panel with a selection (unknown ids dropped) and a divider (≥ 1).
+    pub fn new(signals: &[u8], divider: u16) -> Self {
+        let selected = signals.iter().copied().filter(|&s| SignalId(s).info().is_some()).collect();
+        ChannelUi { selected, divider: divider.max(1), applied: None, error: None }
+    }
+
+    /// The selection as (ids, divider), for the settings.
+    pub fn selection(&self) -> (Vec<u8>, u16) {
+        (self.selected.iter().copied().collect(), self.divider)
+    }
+
+    /// The selection as a configuration and its budget at `baud`.
+    pub fn budget(&self, baud: u32) -> Result<(ChannelConfig, Budget), String> {
+        let ids: Vec<SignalId> = self.selected.iter().map(|&s| SignalId(s)).collect();
+        let cfg = ChannelConfig::new(self.divider, &ids).map_err(|e| e.to_string())?;
+        Ok((cfg, frame_budget(&cfg, baud)))
+    }
+
+    /// The configuration to send, or why it cannot be sent (over budget, invalid).
+    pub fn config(&self, baud: u32) -> Result<ChannelConfig, String> {
+        let (cfg, b) = self.budget(baud)?;
+        b.check(&cfg)?;
+        Ok(cfg)
+    }
+}
+
+/// Draws the panel.
+pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
+    ui.heading("Test channel");
+    let baud = app.baud_now();
+    ui.horizontal(|ui| {
+        ui.label("rate divider (frame every n ms):");
+        ui.add(egui::DragValue::new(&mut app.channel.divider).range(1..=1000));
+    });
+    match app.channel.budget(baud) {
+        Ok((cfg, b)) => {
+            let usable = b.capacity_per_frame.saturating_sub(b.reserve_per_frame).max(1);
+            let used = b.bytes_per_frame;
+            let frac = used as f32 / usable as f32;
+            let color = if b.fits { Color32::from_rgb(70, 150, 90) } else { Color32::from_rgb(200, 60, 50) };
+            ui.add(
+                egui::ProgressBar::new(frac.min(1.0))
+                    .fill(color)
+                    .text(format!(
+                        "{used} of {usable} bytes per {} ms frame ({} signals; {} B reserved for replies; {baud} baud)",
+                        cfg.divider,
+                        cfg.signals().len(),
+                        b.reserve_per_frame
+                    )),
+            );
+            if let Err(e) = b.check(&cfg) {
+                ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
+            }
+            ui.horizontal(|ui| {
+                let can = b.fits && app.connection().is_some();
+                if ui.add_enabled(can, egui::Button::new("Send to device")).clicked() {
+                    app.channel.error = None;
+                    app.send_channel_config();
+                }
+                if ui.button("Standard set").clicked() {
+                    app.channel.selected = super::app::default_channel().iter().map(|s| s.0).collect();
+                }
+            });
+        }
+        Err(e) => {
+            ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
+        }
+    }
+    if let Some(e) = &app.channel.error {
+        ui.colored_label(Color32::from_rgb(230, 150, 60), format!("device refused: {e}"));
+    }
+    match &app.channel.applied {
+        Some((id, c)) => ui.label(format!("in force: configuration {id}, {} signals, divider {}", c.signals().len(), c.divider)),
+        None => ui.weak("in force: nothing acknowledged yet"),
+    };
+    ui.separator();
+    let sim = app.connection().is_some_and(|c| c.hello.kind == crate::link::DeviceKind::Simulated);
+    for group in ["traverse.", "elevation.", ""] {
+        let title = match group {
+            "traverse." => "Traverse",
+            "elevation." => "Elevation",
+            _ => "Global",
+        };
+        egui::CollapsingHeader::new(title).default_open(group != "elevation.").show(ui, |ui| {
+            for s in SIGNALS.iter().filter(|s| if group.is_empty() { !s.name.contains('.') } else { s.name.starts_with(group) }) {
+                let mut on = app.channel.selected.contains(&s.id.0);
+                let label = format!("{} ({}, {} B){}", s.name.trim_start_matches(group), s.unit, s.wire.size(), if s.sim_only { " — simulator only" } else { "" });
+                let enabled = !s.sim_only || sim || app.connection().is_none();
+                if ui.add_enabled(enabled, egui::Checkbox::new(&mut on, label)).on_hover_text(s.description).changed() {
+                    if on {
+                        app.channel.selected.insert(s.id.0);
+                    } else {
+                        app.channel.selected.remove(&s.id.0);
+                    }
+                }
+            }
+        });
+    }
+}

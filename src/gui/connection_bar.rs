@@ -1,0 +1,142 @@
+//! The connection bar: backend choice (simulator, serial port, session), connect and
+//! disconnect, the device's hello, link health, stabilization, and the E-STOP (always
+//! visible; key Escape).
+
+use eframe::egui;
+
+use super::app::{BenchApp, Link, Purpose};
+use super::backend::BackendChoice;
+use crate::link::Command;
+use crate::link::channel::STANDARD_BAUDS as STANDARD_BAUDS_REF;
+use egui::{Color32, RichText};
+
+/// Draws the bar.
+pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
+    ui.add_space(2.0);
+    ui.horizontal(|ui| {
+        let estop = egui::Button::new(RichText::new("  E-STOP  (Esc)  ").strong().size(18.0).color(Color32::WHITE))
+            .fill(Color32::from_rgb(200, 30, 30));
+        if ui.add_enabled(app.connection().is_some(), estop).on_hover_text("Zero torque on every axis now (key: Escape)").clicked() {
+            app.estop();
+        }
+        if app.estop_engaged {
+            ui.label(RichText::new("E-STOP ENGAGED").strong().color(Color32::from_rgb(240, 70, 70)));
+            if ui.button("Release E-STOP").clicked() {
+                app.send(Command::EStop { engage: false }, Purpose::EStop(false));
+            }
+        }
+        ui.separator();
+        backend_choice(app, ui);
+        ui.separator();
+        match &app.link {
+            Link::Disconnected => {
+                if ui.button("Connect").clicked() {
+                    apply_choice(app);
+                    app.connect();
+                }
+                ui.label(RichText::new("disconnected").color(Color32::GRAY));
+            }
+            Link::Connecting(..) => {
+                ui.spinner();
+                ui.label("connecting…");
+            }
+            Link::Connected(_) => {
+                if ui.button("Disconnect").clicked() {
+                    app.disconnect();
+                }
+            }
+        }
+    });
+    ui.horizontal(|ui| {
+        let Some(c) = app.connection() else {
+            ui.weak("no device");
+            return;
+        };
+        let h = c.client.health();
+        let hello = c.hello;
+        if app.lost {
+            ui.label(RichText::new("DISCONNECTED — device silent").strong().color(Color32::from_rgb(240, 70, 70)));
+        } else {
+            ui.label(RichText::new("● connected").color(Color32::from_rgb(90, 200, 110)));
+        }
+        ui.label(format!("{:?} · {} · protocol {}", hello.kind, hello.firmware, hello.protocol_version))
+            .on_hover_text(c.description.clone());
+        ui.separator();
+        ui.monospace(format!(
+            "{:6.0} frames/s  lost {}  CRC errors {}  RTT {:.1} ms (mean {:.1}, max {:.1})",
+            h.frames_per_s,
+            h.rx.lost_frames,
+            h.rx.crc_errors,
+            h.rtt_last_s * 1e3,
+            h.rtt_mean_s * 1e3,
+            h.rtt_max_s * 1e3
+        ));
+        ui.separator();
+        let mut stab = app.stabilization;
+        if ui.checkbox(&mut stab, "Stabilization").changed() {
+            app.send(Command::Stabilization { on: stab }, Purpose::Stabilization(stab));
+        }
+        ui.separator();
+        // TODO(lead): recording needs `crate::session` (not merged into `gui`); the raw tap
+        // of the client is where the recorder attaches.
+        ui.add_enabled(false, egui::Button::new("● Record")).on_disabled_hover_text(
+            "Recording needs the session module, not merged into this build yet",
+        );
+    });
+    ui.add_space(2.0);
+}
+
+fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
+    let idle = matches!(app.link, Link::Disconnected);
+    ui.add_enabled_ui(idle, |ui| {
+        let mut kind = match app.settings.backend {
+            BackendChoice::Simulator => 0,
+            BackendChoice::Serial { .. } => 1,
+            BackendChoice::Session { .. } => 2,
+        };
+        ui.label("Device:");
+        ui.selectable_value(&mut kind, 0, "Simulator");
+        ui.selectable_value(&mut kind, 1, "Serial");
+        ui.selectable_value(&mut kind, 2, "Session");
+        match kind {
+            1 => {
+                egui::ComboBox::from_id_salt("port")
+                    .selected_text(if app.port_text.is_empty() { "choose port" } else { app.port_text.as_str() })
+                    .show_ui(ui, |ui| {
+                        for p in app.ports.clone() {
+                            ui.selectable_value(&mut app.port_text, p.clone(), p);
+                        }
+                    });
+                if ui.button("⟳").on_hover_text("Refresh the list of serial ports").clicked() {
+                    match crate::link::serial::list_ports() {
+                        Ok(p) => app.ports = p,
+                        Err(e) => app.log.push(super::log::LogKind::Error, e.to_string()),
+                    }
+                }
+                ui.add(egui::TextEdit::singleline(&mut app.port_text).desired_width(110.0).hint_text("/dev/ttyUSB0"));
+                egui::ComboBox::from_id_salt("baud").selected_text(format!("{} baud", app.baud)).show_ui(ui, |ui| {
+                    for &b in STANDARD_BAUDS_REF {
+                        ui.selectable_value(&mut app.baud, b, b.to_string());
+                    }
+                });
+            }
+            2 => {
+                ui.add(egui::TextEdit::singleline(&mut app.session_text).desired_width(220.0).hint_text("session directory"));
+            }
+            _ => {}
+        }
+        let choice = match kind {
+            1 => BackendChoice::Serial { port: app.port_text.clone(), baud: app.baud },
+            2 => BackendChoice::Session { path: app.session_text.clone().into() },
+            _ => BackendChoice::Simulator,
+        };
+        app.settings.backend = choice;
+    });
+}
+
+fn apply_choice(app: &mut BenchApp) {
+    if let BackendChoice::Serial { port, baud } = &mut app.settings.backend {
+        *port = app.port_text.clone();
+        *baud = app.baud;
+    }
+}

@@ -34,7 +34,10 @@ fn harness() -> Harness<'static, BenchApp> {
 fn step_until(h: &mut Harness<'static, BenchApp>, what: &str, cond: impl Fn(&BenchApp) -> bool) {
     let start = Instant::now();
     while !cond(h.state()) {
-        assert!(start.elapsed() < Duration::from_secs(10), "timed out waiting for: {what}");
+        if start.elapsed() > Duration::from_secs(10) {
+            let log: Vec<String> = h.state().log.entries().map(|e| format!("{:?} {}", e.kind, e.text)).collect();
+            panic!("timed out waiting for: {what}; log:\n{}", log.join("\n"));
+        }
         h.step();
         std::thread::sleep(Duration::from_millis(5));
     }

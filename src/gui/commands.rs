@@ -156,7 +156,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.label(unit);
         let jog: Option<f64> = c.jog_text.trim().parse().ok().filter(|v: &f64| v.is_finite() && *v > 0.0);
         let base = c.acked_demand.unwrap_or(0.0);
-        for (label, sign) in [("◀ −", -1.0), ("+ ▶", 1.0)] {
+        for (label, sign) in [("− jog", -1.0), ("+ jog", 1.0)] {
             if ui.add_enabled(jog.is_some(), egui::Button::new(label)).clicked()
                 && let Some(j) = jog
             {
@@ -245,7 +245,7 @@ pub fn send_demand_now(app: &mut BenchApp, axis: Axis, v: f64) {
     if app.commands[i].mode == Mode::Speed {
         let before = app.commands[i].acked_demand.unwrap_or(0.0);
         if (v - before).abs() > 1e-9 {
-            arm_speed_capture(app, axis, v, format!("{axis} speed step {before} → {v} rad/s"));
+            arm_speed_capture(app, axis, v, format!("{axis} speed step {before} to {v} rad/s"));
         }
     }
     app.send(Command::SetDemand { axis, value: v }, Purpose::Demand(axis));

@@ -57,7 +57,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         if app.lost {
             ui.label(RichText::new("DISCONNECTED — device silent").strong().color(Color32::from_rgb(240, 70, 70)));
         } else {
-            ui.label(RichText::new("● connected").color(Color32::from_rgb(90, 200, 110)));
+            ui.label(RichText::new("connected").color(Color32::from_rgb(90, 200, 110)));
         }
         ui.label(format!("{:?} · {} · protocol {}", hello.kind, hello.firmware, hello.protocol_version))
             .on_hover_text(c.description.clone());
@@ -79,7 +79,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.separator();
         // TODO(lead): recording needs `crate::session` (not merged into `gui`); the raw tap
         // of the client is where the recorder attaches.
-        ui.add_enabled(false, egui::Button::new("● Record")).on_disabled_hover_text(
+        ui.add_enabled(false, egui::Button::new("Record")).on_disabled_hover_text(
             "Recording needs the session module, not merged into this build yet",
         );
     });
@@ -100,25 +100,33 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.selectable_value(&mut kind, 2, "Session");
         match kind {
             1 => {
+                let l = ui.label("port");
                 egui::ComboBox::from_id_salt("port")
                     .selected_text(if app.port_text.is_empty() { "choose port" } else { app.port_text.as_str() })
                     .show_ui(ui, |ui| {
                         for p in app.ports.clone() {
                             ui.selectable_value(&mut app.port_text, p.clone(), p);
                         }
-                    });
-                if ui.button("⟳").on_hover_text("Refresh the list of serial ports").clicked() {
+                    })
+                    .response
+                    .labelled_by(l.id);
+                if ui.button("Refresh").on_hover_text("Refresh the list of serial ports").clicked() {
                     match crate::link::serial::list_ports() {
                         Ok(p) => app.ports = p,
                         Err(e) => app.log.push(super::log::LogKind::Error, e.to_string()),
                     }
                 }
                 ui.add(egui::TextEdit::singleline(&mut app.port_text).desired_width(110.0).hint_text("/dev/ttyUSB0"));
-                egui::ComboBox::from_id_salt("baud").selected_text(format!("{} baud", app.baud)).show_ui(ui, |ui| {
-                    for &b in STANDARD_BAUDS_REF {
-                        ui.selectable_value(&mut app.baud, b, b.to_string());
-                    }
-                });
+                let l = ui.label("baud");
+                egui::ComboBox::from_id_salt("baud")
+                    .selected_text(format!("{}", app.baud))
+                    .show_ui(ui, |ui| {
+                        for &b in STANDARD_BAUDS_REF {
+                            ui.selectable_value(&mut app.baud, b, b.to_string());
+                        }
+                    })
+                    .response
+                    .labelled_by(l.id);
             }
             2 => {
                 ui.add(egui::TextEdit::singleline(&mut app.session_text).desired_width(220.0).hint_text("session directory"));

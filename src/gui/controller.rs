@@ -178,7 +178,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                                 to_send.push(id);
                             }
                         }
-                    });
+                    })
+                    .response
+                    .labelled_by(l.id);
                 }
                 _ => {
                     let r = ui.add(egui::TextEdit::singleline(&mut f.text).desired_width(90.0)).labelled_by(l.id);

@@ -112,7 +112,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.selectable_value(&mut p.settings.axes, 1, "Elevation");
         ui.selectable_value(&mut p.settings.axes, 2, "Both");
         ui.separator();
-        ui.label("Window:");
+        let l = ui.label("Window:");
         egui::ComboBox::from_id_salt("span").selected_text(span_text(p.settings.span_s)).show_ui(ui, |ui| {
             for s in SPANS {
                 if ui.selectable_label(p.settings.span_s == s, span_text(s)).clicked() {
@@ -120,28 +120,31 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                     let _ = p.view.set_span(s);
                 }
             }
-        });
+        })
+        .response
+        .labelled_by(l.id);
         ui.separator();
         let now = newest.unwrap_or(0.0);
         if p.view.is_paused() {
-            if ui.button("▶ Live").clicked() {
+            if ui.button("Live").clicked() {
                 p.view.resume();
             }
-        } else if ui.button("⏸ Pause").clicked() {
+        } else if ui.button("Pause").clicked() {
             p.view.pause(now);
         }
         let step = p.view.span_s() / 2.0;
-        if ui.button("◀◀").on_hover_text("scroll back half a window").clicked() {
+        if ui.button("<< Back").on_hover_text("scroll back half a window").clicked() {
             p.view.scroll(step, now);
         }
-        if ui.add_enabled(p.view.offset_s() > 0.0, egui::Button::new("▶▶")).on_hover_text("scroll forward").clicked() {
+        if ui.add_enabled(p.view.offset_s() > 0.0, egui::Button::new("Forward >>")).on_hover_text("scroll forward").clicked() {
             p.view.scroll(-step, now);
         }
         if p.view.is_paused() {
             ui.label(format!("paused, {:.1} s before the newest sample", p.view.offset_s()));
         }
         ui.separator();
-        egui::ComboBox::from_id_salt("add_signal").selected_text("Add signal…").show_ui(ui, |ui| {
+        let l = ui.label("Plot also:");
+        egui::ComboBox::from_id_salt("add_signal").selected_text("add signal…").show_ui(ui, |ui| {
             for s in SIGNALS {
                 if ui.selectable_label(p.settings.extra.contains(&s.id.0), s.name).clicked() {
                     if let Some(k) = p.settings.extra.iter().position(|&e| e == s.id.0) {
@@ -151,7 +154,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                     }
                 }
             }
-        });
+        })
+        .response
+        .labelled_by(l.id);
     });
     let (Some(oldest), Some(newest)) = (oldest, newest) else {
         ui.weak("No telemetry yet. Connect to a device; the plots scroll as data arrive.");

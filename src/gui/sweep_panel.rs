@@ -108,7 +108,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     let i = app.settings.axis.min(1);
     let axis = Axis::ALL[i];
     ui.heading(format!("Frequency sweep — {axis}"));
-    ui.label("Stepped sine into the open torque input; FRF torque command → gyro rate.");
+    ui.label("Stepped sine into the open torque input; FRF from torque command to gyro rate.");
     let sw = &mut app.sweep[i];
     egui::Grid::new(("sweep", i)).num_columns(2).show(ui, |ui| {
         for (label, text) in [
@@ -185,7 +185,7 @@ pub fn show_bode(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.weak("No FRF yet: run a sweep (side panel, Sweep); it opens here when it completes.");
         return;
     };
-    ui.label(format!("FRF of the {} sweep: torque command → gyro rate, {} frequencies", frf.axis, frf.points.len()));
+    ui.label(format!("FRF of the {} sweep: torque command to gyro rate, {} frequencies", frf.axis, frf.points.len()));
     let mag: Vec<[f64; 2]> = frf.points.iter().map(|p| [p.f_hz.log10(), p.mag_db]).collect();
     let ph: Vec<[f64; 2]> = frf.points.iter().map(|p| [p.f_hz.log10(), p.phase_deg]).collect();
     let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| format!("{:.3}", 10f64.powf(m.value));
@@ -205,5 +205,5 @@ pub fn show_bode(app: &mut BenchApp, ui: &mut egui::Ui) {
         .x_axis_label("frequency (Hz, log)")
         .y_axis_label("phase (deg)")
         .x_axis_formatter(fmt)
-        .show(ui, |p| p.line(Line::new("∠G", ph)));
+        .show(ui, |p| p.line(Line::new("phase of G", ph)));
 }

@@ -140,10 +140,13 @@ impl StepCapture {
     }
 
     fn finish(&self, store: &TelemetryStore, step: f64) -> Result<StepRecord, String> {
-        let (t0, t1) = (step - self.spec.pre_s, step + self.spec.duration_s);
-        if store.oldest_time().is_none_or(|o| o > t0) {
-            return Err("the captured window is no longer in the store".into());
+        // The pre-step part is shortened when the store starts later (a step right after
+        // connecting); the step itself must still be held.
+        let oldest = store.oldest_time().unwrap_or(f64::INFINITY);
+        if oldest > step {
+            return Err("the captured step is no longer in the store".into());
         }
+        let (t0, t1) = ((step - self.spec.pre_s).max(oldest), step + self.spec.duration_s);
         let (tt, d) = store.window(self.spec.demand, t0, t1);
         let (tr, y) = store.window(self.spec.response, t0, t1);
         if tt != tr {

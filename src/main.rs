@@ -22,11 +22,18 @@ fn main() {
 fn run_console(parsed: &cli::Cli) {
     use gimbal_bench::gui::{BackendChoice, LaunchOptions};
     let backend = match (&parsed.port, &parsed.session) {
-        (Some(port), _) => Some(BackendChoice::Serial { port: port.clone(), baud: parsed.baud }),
+        (Some(port), _) => Some(BackendChoice::Serial {
+            port: port.clone(),
+            baud: parsed.baud,
+        }),
         (None, Some(path)) => Some(BackendChoice::Session { path: path.clone() }),
         (None, None) => Some(BackendChoice::Simulator),
     };
-    let options = LaunchOptions { backend, autoconnect: true, ..Default::default() };
+    let options = LaunchOptions {
+        backend,
+        autoconnect: true,
+        ..Default::default()
+    };
     if let Err(e) = gimbal_bench::gui::run(options) {
         cli::exit_on_error(e);
     }

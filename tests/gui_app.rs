@@ -35,7 +35,12 @@ fn step_until(h: &mut Harness<'static, BenchApp>, what: &str, cond: impl Fn(&Ben
     let start = Instant::now();
     while !cond(h.state()) {
         if start.elapsed() > Duration::from_secs(10) {
-            let log: Vec<String> = h.state().log.entries().map(|e| format!("{:?} {}", e.kind, e.text)).collect();
+            let log: Vec<String> = h
+                .state()
+                .log
+                .entries()
+                .map(|e| format!("{:?} {}", e.kind, e.text))
+                .collect();
             panic!("timed out waiting for: {what}; log:\n{}", log.join("\n"));
         }
         h.step();
@@ -44,7 +49,9 @@ fn step_until(h: &mut Harness<'static, BenchApp>, what: &str, cond: impl Fn(&Ben
 }
 
 fn connected(h: &mut Harness<'static, BenchApp>) {
-    step_until(h, "connection and channel config", |a| a.is_connected() && a.channel.applied.is_some());
+    step_until(h, "connection and channel config", |a| {
+        a.is_connected() && a.channel.applied.is_some()
+    });
     step_until(h, "telemetry", |a| a.store.len() > 50);
 }
 
@@ -69,7 +76,9 @@ fn speed_mode_demand_reaches_the_plot_data() {
     h.state_mut().commands[0].demand_text = "0.2".into();
     h.step();
     h.get_by_label("Send demand").click();
-    step_until(&mut h, "demand acknowledged", |a| a.commands[0].acked_demand == Some(0.2));
+    step_until(&mut h, "demand acknowledged", |a| {
+        a.commands[0].acked_demand == Some(0.2)
+    });
     // The gyro rate in the store rises toward 0.2 rad/s, and the plot draws it.
     let gyro = signal(Axis::Traverse, AxisSignal::GyroRate);
     step_until(&mut h, "gyro rate near the demand", |a| {
@@ -79,13 +88,26 @@ fn speed_mode_demand_reaches_the_plot_data() {
         })
     });
     h.step();
-    let drawn = h.state().plots.last_points.iter().find(|(n, _)| n == "traverse.gyro_rate").map(|p| p.1);
-    assert!(drawn.is_some_and(|n| n > 10), "plot points of the gyro rate: {drawn:?}");
+    let drawn = h
+        .state()
+        .plots
+        .last_points
+        .iter()
+        .find(|(n, _)| n == "traverse.gyro_rate")
+        .map(|p| p.1);
+    assert!(
+        drawn.is_some_and(|n| n > 10),
+        "plot points of the gyro rate: {drawn:?}"
+    );
     // The speed step was captured with its metrics.
     step_until(&mut h, "step capture", |a| !a.steps.captures.is_empty());
     let rec = &h.state().steps.captures[0];
     let m = rec.metrics.as_ref().expect("metrics");
-    assert!(m.rise_time_s.is_some_and(|r| r > 0.0 && r < 0.5), "rise {:?}", m.rise_time_s);
+    assert!(
+        m.rise_time_s.is_some_and(|r| r > 0.0 && r < 0.5),
+        "rise {:?}",
+        m.rise_time_s
+    );
 }
 
 #[test]
@@ -93,14 +115,27 @@ fn kp_change_shows_the_acknowledged_value() {
     let mut h = harness();
     connected(&mut h);
     let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
-    step_until(&mut h, "params read", |a| a.controller[0].fields[&kp.0].acked == Some(0.6395));
+    step_until(&mut h, "params read", |a| {
+        a.controller[0].fields[&kp.0].acked == Some(0.6395)
+    });
     h.state_mut().settings.side_tab = SideTab::Controller;
     h.step();
-    h.state_mut().controller[0].fields.get_mut(&kp.0).unwrap().text = "0.5".into();
+    h.state_mut().controller[0]
+        .fields
+        .get_mut(&kp.0)
+        .unwrap()
+        .text = "0.5".into();
     h.step();
     h.get_by_label("Apply all").click();
-    step_until(&mut h, "kp ack", |a| a.controller[0].fields[&kp.0].acked == Some(0.5));
-    assert!(h.state().log.entries().any(|e| e.kind == LogKind::Ack && e.text.contains("traverse.kp = 0.5")));
+    step_until(&mut h, "kp ack", |a| {
+        a.controller[0].fields[&kp.0].acked == Some(0.5)
+    });
+    assert!(
+        h.state()
+            .log
+            .entries()
+            .any(|e| e.kind == LogKind::Ack && e.text.contains("traverse.kp = 0.5"))
+    );
     h.step();
     h.get_by_label("device: 0.5");
 }
@@ -113,12 +148,24 @@ fn invalid_lambda_is_refused_and_not_sent() {
     h.state_mut().settings.side_tab = SideTab::Controller;
     h.step();
     let lambda = ParamId::axis(Axis::Traverse, AxisParam::Lambda);
-    let sent_before = h.state().log.entries().filter(|e| e.kind == LogKind::Sent).count();
+    let sent_before = h
+        .state()
+        .log
+        .entries()
+        .filter(|e| e.kind == LogKind::Sent)
+        .count();
     for (text, msg) in [
-        ("0.5", "invalid traverse.lambda = 0.5: allowed a finite number in [-1, 0] -"),
+        (
+            "0.5",
+            "invalid traverse.lambda = 0.5: allowed a finite number in [-1, 0] -",
+        ),
         ("abc", "invalid traverse.lambda = \"abc\": not a number"),
     ] {
-        h.state_mut().controller[0].fields.get_mut(&lambda.0).unwrap().text = text.into();
+        h.state_mut().controller[0]
+            .fields
+            .get_mut(&lambda.0)
+            .unwrap()
+            .text = text.into();
         h.step();
         h.get_by_label(msg);
         assert!(gimbal_bench::gui::controller::apply_field(h.state_mut(), lambda, text).is_err());
@@ -126,7 +173,12 @@ fn invalid_lambda_is_refused_and_not_sent() {
         h.get_by_label("Apply all").click();
         h.step();
     }
-    let sent_after = h.state().log.entries().filter(|e| e.kind == LogKind::Sent).count();
+    let sent_after = h
+        .state()
+        .log
+        .entries()
+        .filter(|e| e.kind == LogKind::Sent)
+        .count();
     assert_eq!(sent_before, sent_after, "an invalid λ must never be sent");
 }
 
@@ -138,12 +190,19 @@ fn sweep_starts_reports_progress_and_aborts() {
     h.state_mut().settings.axis = 1;
     h.step();
     h.get_by_label("Start sweep").click();
-    step_until(&mut h, "sweep progress", |a| a.sweep[1].progress.is_some_and(|p| p.0 >= 1));
+    step_until(&mut h, "sweep progress", |a| {
+        a.sweep[1].progress.is_some_and(|p| p.0 >= 1)
+    });
     let (_, total, _) = h.state().sweep[1].progress.unwrap();
     assert_eq!(total, 761, "10–200 Hz in 0.25 Hz steps");
     h.get_by_label("Abort sweep").click();
     step_until(&mut h, "sweep aborted", |a| !a.sweep[1].running);
-    assert!(h.state().log.entries().any(|e| e.text.contains("sweep on elevation aborted")));
+    assert!(
+        h.state()
+            .log
+            .entries()
+            .any(|e| e.text.contains("sweep on elevation aborted"))
+    );
 }
 
 #[test]
@@ -153,13 +212,21 @@ fn estop_sets_torque_command_to_zero() {
     h.state_mut().settings.side_tab = SideTab::Commands;
     h.step();
     h.get_by_label("Torque").click();
-    step_until(&mut h, "torque mode", |a| a.commands[0].acked_mode == Some(gimbal_bench::link::Mode::Torque));
+    step_until(&mut h, "torque mode", |a| {
+        a.commands[0].acked_mode == Some(gimbal_bench::link::Mode::Torque)
+    });
     h.state_mut().commands[0].demand_text = "1.5".into();
     h.step();
     h.get_by_label("Send demand").click();
     let tq = signal(Axis::Traverse, AxisSignal::TorqueCommand);
-    let latest = |a: &BenchApp| a.store.newest_time().map(|t| a.store.value_at(tq, a.store.index_at_or_after(t)));
-    step_until(&mut h, "torque applied", |a| latest(a).is_some_and(|v| (v - 1.5).abs() < 1e-3));
+    let latest = |a: &BenchApp| {
+        a.store
+            .newest_time()
+            .map(|t| a.store.value_at(tq, a.store.index_at_or_after(t)))
+    };
+    step_until(&mut h, "torque applied", |a| {
+        latest(a).is_some_and(|v| (v - 1.5).abs() < 1e-3)
+    });
     // The key binding: Escape engages the E-STOP.
     h.key_press(eframe::egui::Key::Escape);
     step_until(&mut h, "e-stop engaged", |a| a.estop_engaged);

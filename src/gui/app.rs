@@ -4,7 +4,9 @@
 
 use eframe::egui;
 
-use super::backend::{BackendChoice, Connection, LaunchOptions, SimFactory, builtin_simulator, connect_async};
+use super::backend::{
+    BackendChoice, Connection, LaunchOptions, SimFactory, builtin_simulator, connect_async,
+};
 use super::channel_panel::ChannelUi;
 use super::commands::AxisCommandUi;
 use super::controller::ControllerUi;
@@ -156,7 +158,9 @@ impl BenchApp {
         let settings: Settings = if options.ephemeral {
             Settings::default()
         } else {
-            storage.and_then(|s| eframe::get_value(s, SETTINGS_KEY)).unwrap_or_default()
+            storage
+                .and_then(|s| eframe::get_value(s, SETTINGS_KEY))
+                .unwrap_or_default()
         };
         let mut app = BenchApp {
             channel: ChannelUi::new(&settings.channel_signals, settings.channel_divider),
@@ -172,8 +176,14 @@ impl BenchApp {
             estop_engaged: false,
             stabilization: false,
             lost: false,
-            commands: [AxisCommandUi::new(Axis::Traverse), AxisCommandUi::new(Axis::Elevation)],
-            controller: [ControllerUi::new(Axis::Traverse), ControllerUi::new(Axis::Elevation)],
+            commands: [
+                AxisCommandUi::new(Axis::Traverse),
+                AxisCommandUi::new(Axis::Elevation),
+            ],
+            controller: [
+                ControllerUi::new(Axis::Traverse),
+                ControllerUi::new(Axis::Elevation),
+            ],
             sweep: [SweepUi::new(Axis::Traverse), SweepUi::new(Axis::Elevation)],
             steps: StepViewUi::default(),
             capture: None,
@@ -220,8 +230,14 @@ impl BenchApp {
     pub fn connect(&mut self) {
         self.disconnect();
         let choice = self.settings.backend.clone();
-        self.log.push(LogKind::Info, format!("connecting to {}", choice.describe()));
-        self.link = Link::Connecting(connect_async(choice.clone(), self.simulator.clone()), choice);
+        self.log.push(
+            LogKind::Info,
+            format!("connecting to {}", choice.describe()),
+        );
+        self.link = Link::Connecting(
+            connect_async(choice.clone(), self.simulator.clone()),
+            choice,
+        );
     }
 
     /// Closes the connection (keeps the data).
@@ -238,12 +254,17 @@ impl BenchApp {
     pub fn send(&mut self, cmd: Command, purpose: Purpose) -> bool {
         let what = describe(&cmd);
         let Link::Connected(c) = &self.link else {
-            self.log.push(LogKind::Error, format!("not connected: {what} not sent"));
+            self.log
+                .push(LogKind::Error, format!("not connected: {what} not sent"));
             return false;
         };
         let ticket = c.client.submit(cmd);
         self.log.push(LogKind::Sent, what.clone());
-        self.pending.push(Pending { ticket, what, purpose });
+        self.pending.push(Pending {
+            ticket,
+            what,
+            purpose,
+        });
         true
     }
 
@@ -263,7 +284,10 @@ impl BenchApp {
         if let Link::Connected(c) = &self.link {
             let alive = c.client.is_connected();
             if !alive && !self.lost {
-                self.log.push(LogKind::Error, "device lost: no data from the device (link shows disconnected)");
+                self.log.push(
+                    LogKind::Error,
+                    "device lost: no data from the device (link shows disconnected)",
+                );
             } else if alive && self.lost {
                 self.log.push(LogKind::Info, "device answering again");
             }
@@ -272,7 +296,9 @@ impl BenchApp {
     }
 
     fn poll_connecting(&mut self) {
-        let Link::Connecting(rx, choice) = &self.link else { return };
+        let Link::Connecting(rx, choice) = &self.link else {
+            return;
+        };
         let Ok(result) = rx.try_recv() else { return };
         let choice = choice.clone();
         match result {
@@ -296,7 +322,10 @@ impl BenchApp {
                 self.send_channel_config();
             }
             Err(e) => {
-                self.log.push(LogKind::Error, format!("cannot connect to {}: {e}", choice.describe()));
+                self.log.push(
+                    LogKind::Error,
+                    format!("cannot connect to {}: {e}", choice.describe()),
+                );
                 self.link = Link::Disconnected;
             }
         }
@@ -308,7 +337,9 @@ impl BenchApp {
             Ok(cfg) => {
                 self.send(Command::ConfigureChannel(cfg), Purpose::Channel);
             }
-            Err(e) => self.log.push(LogKind::Error, format!("test channel not sent: {e}")),
+            Err(e) => self
+                .log
+                .push(LogKind::Error, format!("test channel not sent: {e}")),
         }
     }
 
@@ -318,7 +349,9 @@ impl BenchApp {
     }
 
     fn drain_telemetry(&mut self) {
-        let Link::Connected(c) = &self.link else { return };
+        let Link::Connected(c) = &self.link else {
+            return;
+        };
         let rx = c.client.telemetry();
         let start = Instant::now();
         let mut n = 0;
@@ -329,7 +362,13 @@ impl BenchApp {
             let cfg: ChannelConfig = s.config;
             let ok = self
                 .store
-                .push_frame(t, cfg.signals().iter().zip(s.values()).map(|(id, v)| (id.0, *v)))
+                .push_frame(
+                    t,
+                    cfg.signals()
+                        .iter()
+                        .zip(s.values())
+                        .map(|(id, v)| (id.0, *v)),
+                )
                 .is_ok();
             if ok {
                 self.frames += 1;
@@ -337,7 +376,10 @@ impl BenchApp {
             self.status = s.status;
             for (i, sw) in self.sweep.iter_mut().enumerate() {
                 let axis = Axis::ALL[i];
-                if sw.running && sw.record_start_s.is_none() && s.status.axis_has(axis, StatusFlags::SWEEP_ACTIVE) {
+                if sw.running
+                    && sw.record_start_s.is_none()
+                    && s.status.axis_has(axis, StatusFlags::SWEEP_ACTIVE)
+                {
                     sw.record_start_s = Some(t);
                 }
             }
@@ -348,32 +390,52 @@ impl BenchApp {
     }
 
     fn drain_events(&mut self) {
-        let Link::Connected(c) = &self.link else { return };
+        let Link::Connected(c) = &self.link else {
+            return;
+        };
         let events: Vec<Event> = c.client.events().try_iter().collect();
         for e in events {
             match e {
-                Event::SweepProgress { axis, index, total, frequency_hz } => {
+                Event::SweepProgress {
+                    axis,
+                    index,
+                    total,
+                    frequency_hz,
+                } => {
                     let sw = &mut self.sweep[axis as usize];
                     sw.progress = Some((index, total, frequency_hz));
                     sw.running = true;
                 }
                 Event::SweepDone { axis, completed } => {
                     self.log.push(
-                        if completed { LogKind::Info } else { LogKind::Nack },
-                        format!("sweep on {axis} {}", if completed { "completed" } else { "aborted" }),
+                        if completed {
+                            LogKind::Info
+                        } else {
+                            LogKind::Nack
+                        },
+                        format!(
+                            "sweep on {axis} {}",
+                            if completed { "completed" } else { "aborted" }
+                        ),
                     );
                     let sw = &mut self.sweep[axis as usize];
                     sw.running = false;
                     if completed {
                         match sw.start_frf(&self.store) {
                             Ok(job) => self.frf_job = Some(job),
-                            Err(e) => self.log.push(LogKind::Error, format!("FRF of the {axis} sweep: {e}")),
+                            Err(e) => self
+                                .log
+                                .push(LogKind::Error, format!("FRF of the {axis} sweep: {e}")),
                         }
                     }
                     sw.record_start_s = None;
                 }
                 Event::Watchdog { tripped } => self.log.push(
-                    if tripped { LogKind::Error } else { LogKind::Info },
+                    if tripped {
+                        LogKind::Error
+                    } else {
+                        LogKind::Info
+                    },
                     if tripped {
                         "device watchdog tripped: host silent, torques set to zero".to_string()
                     } else {
@@ -383,8 +445,19 @@ impl BenchApp {
                 Event::EStop { engaged } => {
                     self.estop_engaged = engaged;
                     self.log.push(
-                        if engaged { LogKind::Error } else { LogKind::Info },
-                        format!("E-STOP {}", if engaged { "engaged on the device" } else { "released" }),
+                        if engaged {
+                            LogKind::Error
+                        } else {
+                            LogKind::Info
+                        },
+                        format!(
+                            "E-STOP {}",
+                            if engaged {
+                                "engaged on the device"
+                            } else {
+                                "released"
+                            }
+                        ),
                     );
                 }
                 Event::ChannelConfig { config_id, config } => {
@@ -406,11 +479,16 @@ impl BenchApp {
         for (what, purpose, r) in done {
             match r {
                 Ok(reply) => {
-                    self.log.push(LogKind::Ack, format!("{what}{}", reply_text(&reply)));
+                    self.log
+                        .push(LogKind::Ack, format!("{what}{}", reply_text(&reply)));
                     self.on_ack(purpose, reply);
                 }
                 Err(e) => {
-                    let kind = if matches!(e, LinkError::Nack { .. }) { LogKind::Nack } else { LogKind::Error };
+                    let kind = if matches!(e, LinkError::Nack { .. }) {
+                        LogKind::Nack
+                    } else {
+                        LogKind::Error
+                    };
                     self.log.push(kind, format!("{what}: {e}"));
                     self.on_refused(purpose, &e);
                 }
@@ -435,7 +513,9 @@ impl BenchApp {
                 }
             }
             (Purpose::Mode(axis, mode), _) => self.commands[axis as usize].acked_mode = Some(mode),
-            (Purpose::Demand(axis), Reply::Value(v)) => self.commands[axis as usize].acked_demand = Some(v),
+            (Purpose::Demand(axis), Reply::Value(v)) => {
+                self.commands[axis as usize].acked_demand = Some(v)
+            }
             (Purpose::Channel, Reply::Config { config_id, config }) => {
                 self.channel.applied = Some((config_id, config));
             }
@@ -465,7 +545,9 @@ impl BenchApp {
                 sw.running = false;
                 sw.error = Some(reason);
             }
-            Purpose::Demand(axis) | Purpose::Mode(axis, _) => self.commands[axis as usize].error = Some(reason),
+            Purpose::Demand(axis) | Purpose::Mode(axis, _) => {
+                self.commands[axis as usize].error = Some(reason)
+            }
             Purpose::Channel => self.channel.error = Some(reason),
             _ => {}
         }
@@ -480,12 +562,16 @@ impl BenchApp {
         let Some(cap) = &mut self.capture else { return };
         match cap.poll(&self.store).clone() {
             CaptureState::Done(rec) => {
-                self.log.push(LogKind::Info, format!("step response captured: {}", rec.label));
+                self.log.push(
+                    LogKind::Info,
+                    format!("step response captured: {}", rec.label),
+                );
                 self.steps.captures.push(*rec);
                 self.capture = None;
             }
             CaptureState::Failed(why) => {
-                self.log.push(LogKind::Error, format!("step capture: {why}"));
+                self.log
+                    .push(LogKind::Error, format!("step capture: {why}"));
                 self.capture = None;
             }
             _ => {}
@@ -498,7 +584,14 @@ impl BenchApp {
         self.frf_job = None;
         match r {
             Ok(f) => {
-                self.log.push(LogKind::Info, format!("FRF of the {} sweep: {} frequencies", f.axis, f.points.len()));
+                self.log.push(
+                    LogKind::Info,
+                    format!(
+                        "FRF of the {} sweep: {} frequencies",
+                        f.axis,
+                        f.points.len()
+                    ),
+                );
                 self.frf = Some(f);
                 self.settings.central_tab = CentralTab::Bode;
             }
@@ -517,44 +610,65 @@ impl BenchApp {
             self.estop();
         }
         egui::Panel::top("connection_bar").show(ui, |ui| super::connection_bar::show(self, ui));
-        egui::Panel::bottom("log").resizable(true).default_size(150.0).show(ui, |ui| {
-            ui.horizontal(|ui| {
-                ui.strong("Log");
-                ui.weak("every command with its ACK/NACK, and every error");
-            });
-            self.log.show(ui);
-        });
-        egui::Panel::left("side").resizable(true).default_size(400.0).min_size(340.0).show(ui, |ui| {
-            ui.horizontal(|ui| {
-                for (tab, name) in [
-                    (SideTab::Commands, "Commands"),
-                    (SideTab::Controller, "Controller"),
-                    (SideTab::Sweep, "Sweep"),
-                    (SideTab::Channel, "Test channel"),
-                ] {
-                    ui.selectable_value(&mut self.settings.side_tab, tab, name);
-                }
-            });
-            if self.settings.side_tab != SideTab::Channel {
+        egui::Panel::bottom("log")
+            .resizable(true)
+            .default_size(150.0)
+            .show(ui, |ui| {
                 ui.horizontal(|ui| {
-                    ui.label("Axis:");
-                    ui.selectable_value(&mut self.settings.axis, 0, "Traverse");
-                    ui.selectable_value(&mut self.settings.axis, 1, "Elevation");
+                    ui.strong("Log");
+                    ui.weak("every command with its ACK/NACK, and every error");
                 });
-            }
-            ui.separator();
-            egui::ScrollArea::vertical().auto_shrink([false, false]).show(ui, |ui| match self.settings.side_tab {
-                SideTab::Commands => super::commands::show(self, ui),
-                SideTab::Controller => super::controller::show(self, ui),
-                SideTab::Sweep => super::sweep_panel::show(self, ui),
-                SideTab::Channel => super::channel_panel::show(self, ui),
+                self.log.show(ui);
             });
-        });
+        egui::Panel::left("side")
+            .resizable(true)
+            .default_size(400.0)
+            .min_size(340.0)
+            .show(ui, |ui| {
+                ui.horizontal(|ui| {
+                    for (tab, name) in [
+                        (SideTab::Commands, "Commands"),
+                        (SideTab::Controller, "Controller"),
+                        (SideTab::Sweep, "Sweep"),
+                        (SideTab::Channel, "Test channel"),
+                    ] {
+                        ui.selectable_value(&mut self.settings.side_tab, tab, name);
+                    }
+                });
+                if self.settings.side_tab != SideTab::Channel {
+                    ui.horizontal(|ui| {
+                        ui.label("Axis:");
+                        ui.selectable_value(&mut self.settings.axis, 0, "Traverse");
+                        ui.selectable_value(&mut self.settings.axis, 1, "Elevation");
+                    });
+                }
+                ui.separator();
+                egui::ScrollArea::vertical()
+                    .auto_shrink([false, false])
+                    .show(ui, |ui| match self.settings.side_tab {
+                        SideTab::Commands => super::commands::show(self, ui),
+                        SideTab::Controller => super::controller::show(self, ui),
+                        SideTab::Sweep => super::sweep_panel::show(self, ui),
+                        SideTab::Channel => super::channel_panel::show(self, ui),
+                    });
+            });
         egui::CentralPanel::default().show(ui, |ui| {
             ui.horizontal(|ui| {
-                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Plots, "Live plots");
-                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Steps, "Step response");
-                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Bode, "Bode (sweep FRF)");
+                ui.selectable_value(
+                    &mut self.settings.central_tab,
+                    CentralTab::Plots,
+                    "Live plots",
+                );
+                ui.selectable_value(
+                    &mut self.settings.central_tab,
+                    CentralTab::Steps,
+                    "Step response",
+                );
+                ui.selectable_value(
+                    &mut self.settings.central_tab,
+                    CentralTab::Bode,
+                    "Bode (sweep FRF)",
+                );
             });
             ui.separator();
             match self.settings.central_tab {
@@ -610,10 +724,21 @@ pub fn describe(cmd: &Command) -> String {
         ),
         Command::AbortSweep { axis } => format!("abort sweep on {axis}"),
         Command::ConfigureChannel(c) => {
-            format!("configure test channel: {} signals, divider {}", c.signals().len(), c.divider)
+            format!(
+                "configure test channel: {} signals, divider {}",
+                c.signals().len(),
+                c.divider
+            )
         }
-        Command::EStop { engage } => (if *engage { "E-STOP engage" } else { "E-STOP release" }).into(),
-        Command::Stabilization { on } => format!("stabilization {}", if *on { "on" } else { "off" }),
+        Command::EStop { engage } => (if *engage {
+            "E-STOP engage"
+        } else {
+            "E-STOP release"
+        })
+        .into(),
+        Command::Stabilization { on } => {
+            format!("stabilization {}", if *on { "on" } else { "off" })
+        }
         other => format!("{other:?}"),
     }
 }
@@ -626,7 +751,10 @@ fn reply_text(r: &Reply) -> String {
         Reply::Hello(h) => format!(" → {:?} \"{}\"", h.kind, h.firmware),
         Reply::Params(v) => format!(" → {} parameters", v.len()),
         Reply::Config { config_id, config } => {
-            format!(" → configuration {config_id} in force ({} signals)", config.signals().len())
+            format!(
+                " → configuration {config_id} in force ({} signals)",
+                config.signals().len()
+            )
         }
     }
 }

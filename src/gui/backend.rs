@@ -129,9 +129,11 @@ pub fn connect_async(
     simulator: Option<SimFactory>,
 ) -> Receiver<Result<Connection, String>> {
     let (tx, rx) = bounded(1);
-    let spawned = std::thread::Builder::new().name("connect".into()).spawn(move || {
-        let _ = tx.send(connect(&choice, simulator));
-    });
+    let spawned = std::thread::Builder::new()
+        .name("connect".into())
+        .spawn(move || {
+            let _ = tx.send(connect(&choice, simulator));
+        });
     if let Err(e) = spawned {
         let (tx2, rx2) = bounded(1);
         let _ = tx2.send(Err(format!("cannot start the connect thread: {e}")));
@@ -141,14 +143,20 @@ pub fn connect_async(
 }
 
 /// Connects now (blocking; call from a background thread).
-pub fn connect(choice: &BackendChoice, simulator: Option<SimFactory>) -> Result<Connection, String> {
-    let (transport, server, baud): (Transport, Option<ServerHandle<DynBackend>>, u32) = match choice {
+pub fn connect(
+    choice: &BackendChoice,
+    simulator: Option<SimFactory>,
+) -> Result<Connection, String> {
+    let (transport, server, baud): (Transport, Option<ServerHandle<DynBackend>>, u32) = match choice
+    {
         BackendChoice::Simulator => {
             let make = simulator.ok_or_else(|| {
-                "the built-in simulator is not part of this build yet; choose a serial port".to_string()
+                "the built-in simulator is not part of this build yet; choose a serial port"
+                    .to_string()
             })?;
             let (host, device) = in_process_pair();
-            let server = DeviceServer::new(DynBackend(make()), device, ServerConfig::default()).spawn();
+            let server =
+                DeviceServer::new(DynBackend(make()), device, ServerConfig::default()).spawn();
             (host, Some(server), DEFAULT_BAUD)
         }
         BackendChoice::Serial { port, baud } => {
@@ -164,8 +172,17 @@ pub fn connect(choice: &BackendChoice, simulator: Option<SimFactory>) -> Result<
         }
     };
     let description = transport.description.clone();
-    let config = ClientConfig { baud, ..ClientConfig::default() };
+    let config = ClientConfig {
+        baud,
+        ..ClientConfig::default()
+    };
     let client = Client::connect(transport, config).map_err(|e: LinkError| e.to_string())?;
     let hello = client.hello();
-    Ok(Connection { client, hello, description, server, baud })
+    Ok(Connection {
+        client,
+        hello,
+        description,
+        server,
+        baud,
+    })
 }

@@ -22,8 +22,17 @@ pub struct ChannelUi {
 impl ChannelUi {
     /// A panel with a selection (unknown ids dropped) and a divider (≥ 1).
     pub fn new(signals: &[u8], divider: u16) -> Self {
-        let selected = signals.iter().copied().filter(|&s| SignalId(s).info().is_some()).collect();
-        ChannelUi { selected, divider: divider.max(1), applied: None, error: None }
+        let selected = signals
+            .iter()
+            .copied()
+            .filter(|&s| SignalId(s).info().is_some())
+            .collect();
+        ChannelUi {
+            selected,
+            divider: divider.max(1),
+            applied: None,
+            error: None,
+        }
     }
 
     /// The selection as (ids, divider), for the settings.
@@ -56,31 +65,46 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     });
     match app.channel.budget(baud) {
         Ok((cfg, b)) => {
-            let usable = b.capacity_per_frame.saturating_sub(b.reserve_per_frame).max(1);
+            let usable = b
+                .capacity_per_frame
+                .saturating_sub(b.reserve_per_frame)
+                .max(1);
             let used = b.bytes_per_frame;
             let frac = used as f32 / usable as f32;
-            let color = if b.fits { Color32::from_rgb(70, 150, 90) } else { Color32::from_rgb(200, 60, 50) };
+            let color = if b.fits {
+                Color32::from_rgb(70, 150, 90)
+            } else {
+                Color32::from_rgb(200, 60, 50)
+            };
             ui.add(
                 egui::ProgressBar::new(frac.min(1.0))
                     .fill(color)
                     .text(format!(
-                        "{used} of {usable} bytes per {} ms frame ({} signals; {} B reserved for replies; {baud} baud)",
-                        cfg.divider,
-                        cfg.signals().len(),
-                        b.reserve_per_frame
+                        "{used} / {usable} bytes per {} ms frame",
+                        cfg.divider
                     )),
             );
+            ui.weak(format!(
+                "{} signals, worst case with framing; the line carries {} B per frame at {baud} baud, {} B of them reserved for replies",
+                cfg.signals().len(),
+                b.capacity_per_frame,
+                b.reserve_per_frame
+            ));
             if let Err(e) = b.check(&cfg) {
                 ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
             }
             ui.horizontal(|ui| {
                 let can = b.fits && app.connection().is_some();
-                if ui.add_enabled(can, egui::Button::new("Send to device")).clicked() {
+                if ui
+                    .add_enabled(can, egui::Button::new("Send to device"))
+                    .clicked()
+                {
                     app.channel.error = None;
                     app.send_channel_config();
                 }
                 if ui.button("Standard set").clicked() {
-                    app.channel.selected = super::app::default_channel().iter().map(|s| s.0).collect();
+                    app.channel.selected =
+                        super::app::default_channel().iter().map(|s| s.0).collect();
                 }
             });
         }
@@ -89,33 +113,64 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         }
     }
     if let Some(e) = &app.channel.error {
-        ui.colored_label(Color32::from_rgb(230, 150, 60), format!("device refused: {e}"));
+        ui.colored_label(
+            Color32::from_rgb(230, 150, 60),
+            format!("device refused: {e}"),
+        );
     }
     match &app.channel.applied {
-        Some((id, c)) => ui.label(format!("in force: configuration {id}, {} signals, divider {}", c.signals().len(), c.divider)),
+        Some((id, c)) => ui.label(format!(
+            "in force: configuration {id}, {} signals, divider {}",
+            c.signals().len(),
+            c.divider
+        )),
         None => ui.weak("in force: nothing acknowledged yet"),
     };
     ui.separator();
-    let sim = app.connection().is_some_and(|c| c.hello.kind == crate::link::DeviceKind::Simulated);
+    let sim = app
+        .connection()
+        .is_some_and(|c| c.hello.kind == crate::link::DeviceKind::Simulated);
     for group in ["traverse.", "elevation.", ""] {
         let title = match group {
             "traverse." => "Traverse",
             "elevation." => "Elevation",
             _ => "Global",
         };
-        egui::CollapsingHeader::new(title).default_open(group != "elevation.").show(ui, |ui| {
-            for s in SIGNALS.iter().filter(|s| if group.is_empty() { !s.name.contains('.') } else { s.name.starts_with(group) }) {
-                let mut on = app.channel.selected.contains(&s.id.0);
-                let label = format!("{} ({}, {} B){}", s.name.trim_start_matches(group), s.unit, s.wire.size(), if s.sim_only { " — simulator only" } else { "" });
-                let enabled = !s.sim_only || sim || app.connection().is_none();
-                if ui.add_enabled(enabled, egui::Checkbox::new(&mut on, label)).on_hover_text(s.description).changed() {
-                    if on {
-                        app.channel.selected.insert(s.id.0);
+        egui::CollapsingHeader::new(title)
+            .default_open(group != "elevation.")
+            .show(ui, |ui| {
+                for s in SIGNALS.iter().filter(|s| {
+                    if group.is_empty() {
+                        !s.name.contains('.')
                     } else {
-                        app.channel.selected.remove(&s.id.0);
+                        s.name.starts_with(group)
+                    }
+                }) {
+                    let mut on = app.channel.selected.contains(&s.id.0);
+                    let label = format!(
+                        "{} ({}, {} B){}",
+                        s.name.trim_start_matches(group),
+                        s.unit,
+                        s.wire.size(),
+                        if s.sim_only {
+                            " — simulator only"
+                        } else {
+                            ""
+                        }
+                    );
+                    let enabled = !s.sim_only || sim || app.connection().is_none();
+                    if ui
+                        .add_enabled(enabled, egui::Checkbox::new(&mut on, label))
+                        .on_hover_text(s.description)
+                        .changed()
+                    {
+                        if on {
+                            app.channel.selected.insert(s.id.0);
+                        } else {
+                            app.channel.selected.remove(&s.id.0);
+                        }
                     }
                 }
-            }
-        });
+            });
     }
 }

@@ -76,8 +76,16 @@ impl AxisCommandUi {
     pub fn demand_range(&self, mode: Mode) -> Option<(&'static str, f64, f64)> {
         // A limit of 0 means the device has none set: the table's range applies.
         let table_max = |k: AxisParam| ParamId::axis(self.axis, k).info().map_or(0.0, |i| i.max);
-        let tl = if self.torque_limit > 0.0 { self.torque_limit } else { table_max(AxisParam::TorqueLimit) };
-        let sl = if self.speed_limit > 0.0 { self.speed_limit } else { table_max(AxisParam::SpeedLimit) };
+        let tl = if self.torque_limit > 0.0 {
+            self.torque_limit
+        } else {
+            table_max(AxisParam::TorqueLimit)
+        };
+        let sl = if self.speed_limit > 0.0 {
+            self.speed_limit
+        } else {
+            table_max(AxisParam::SpeedLimit)
+        };
         match mode {
             Mode::Torque => Some(("Nm", -tl, tl)),
             Mode::Speed => Some(("rad/s", -sl, sl)),
@@ -91,8 +99,12 @@ impl AxisCommandUi {
         let Some((unit, lo, hi)) = self.demand_range(self.mode) else {
             return Err(format!("no demand in {:?} mode", self.mode));
         };
-        let v: f64 = text.trim().parse().map_err(|_| format!("demand \"{text}\" is not a number"))?;
-        crate::error::check_range(&format!("{} demand ({unit})", self.axis), v, lo, hi).map_err(|e| e.to_string())
+        let v: f64 = text
+            .trim()
+            .parse()
+            .map_err(|_| format!("demand \"{text}\" is not a number"))?;
+        crate::error::check_range(&format!("{} demand ({unit})", self.axis), v, lo, hi)
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -121,7 +133,10 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     let c = &app.commands[i];
     ui.label(format!(
         "device mode: {}",
-        c.acked_mode.map_or("not acknowledged yet".into(), |m| format!("{m:?} (acknowledged)"))
+        c.acked_mode
+            .map_or("not acknowledged yet".into(), |m| format!(
+                "{m:?} (acknowledged)"
+            ))
     ));
     ui.separator();
     let Some((unit, lo, hi)) = c.demand_range(c.mode) else {
@@ -129,7 +144,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         show_error(app, i, ui);
         return;
     };
-    ui.label(format!("Demand ({unit}), allowed [{lo}, {hi}] (device limits):"));
+    ui.label(format!(
+        "Demand ({unit}), allowed [{lo}, {hi}] (device limits):"
+    ));
     let mut send_demand = None;
     ui.horizontal(|ui| {
         let c = &mut app.commands[i];
@@ -154,10 +171,17 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         let c = &mut app.commands[i];
         ui.add(egui::TextEdit::singleline(&mut c.jog_text).desired_width(60.0));
         ui.label(unit);
-        let jog: Option<f64> = c.jog_text.trim().parse().ok().filter(|v: &f64| v.is_finite() && *v > 0.0);
+        let jog: Option<f64> = c
+            .jog_text
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite() && *v > 0.0);
         let base = c.acked_demand.unwrap_or(0.0);
         for (label, sign) in [("− jog", -1.0), ("+ jog", 1.0)] {
-            if ui.add_enabled(jog.is_some(), egui::Button::new(label)).clicked()
+            if ui
+                .add_enabled(jog.is_some(), egui::Button::new(label))
+                .clicked()
                 && let Some(j) = jog
             {
                 let v = (base + sign * j).clamp(lo, hi);
@@ -181,8 +205,14 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         });
         let (la, lb) = match c.gen_kind {
             GenKind::Step => (format!("amplitude ({unit})"), None),
-            GenKind::Ramp => (format!("slope ({unit}/s)"), Some(format!("target ({unit})"))),
-            GenKind::Sine => (format!("amplitude ({unit})"), Some("frequency (Hz)".to_string())),
+            GenKind::Ramp => (
+                format!("slope ({unit}/s)"),
+                Some(format!("target ({unit})")),
+            ),
+            GenKind::Sine => (
+                format!("amplitude ({unit})"),
+                Some("frequency (Hz)".to_string()),
+            ),
         };
         egui::Grid::new(("gen", i)).num_columns(2).show(ui, |ui| {
             ui.label(la);
@@ -199,15 +229,28 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         let gen_ok = match (c.gen_kind, &a, &b) {
             (GenKind::Step, Ok(a), _) => a.is_finite() && a.abs() <= (hi - lo).abs(),
             (GenKind::Ramp, Ok(s), Ok(t)) => s.is_finite() && *s != 0.0 && *t >= lo && *t <= hi,
-            (GenKind::Sine, Ok(a), Ok(f)) => a.is_finite() && a.abs() <= (hi - lo).abs() && *f > 0.0 && *f < 500.0,
+            (GenKind::Sine, Ok(a), Ok(f)) => {
+                a.is_finite() && a.abs() <= (hi - lo).abs() && *f > 0.0 && *f < 500.0
+            }
             _ => false,
         };
         ui.horizontal(|ui| {
-            if ui.add_enabled(gen_ok, egui::Button::new("Start generator")).clicked() {
+            if ui
+                .add_enabled(gen_ok, egui::Button::new("Start generator"))
+                .clicked()
+            {
                 let g = match c.gen_kind {
-                    GenKind::Step => Generator::Step { amplitude: *a.as_ref().unwrap_or(&0.0) },
-                    GenKind::Ramp => Generator::Ramp { slope: *a.as_ref().unwrap_or(&0.0), target: *b.as_ref().unwrap_or(&0.0) },
-                    GenKind::Sine => Generator::Sine { amplitude: *a.as_ref().unwrap_or(&0.0), frequency_hz: *b.as_ref().unwrap_or(&1.0) },
+                    GenKind::Step => Generator::Step {
+                        amplitude: *a.as_ref().unwrap_or(&0.0),
+                    },
+                    GenKind::Ramp => Generator::Ramp {
+                        slope: *a.as_ref().unwrap_or(&0.0),
+                        target: *b.as_ref().unwrap_or(&0.0),
+                    },
+                    GenKind::Sine => Generator::Sine {
+                        amplitude: *a.as_ref().unwrap_or(&0.0),
+                        frequency_hz: *b.as_ref().unwrap_or(&1.0),
+                    },
                 };
                 send_gen = Some(g);
             }
@@ -225,7 +268,12 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     if let Some(g) = send_gen {
         if let (Generator::Step { amplitude }, Mode::Speed) = (g, app.commands[i].mode) {
             let base = app.commands[i].acked_demand.unwrap_or(0.0);
-            arm_speed_capture(app, axis, base + amplitude, format!("{axis} step generator {amplitude:+} rad/s"));
+            arm_speed_capture(
+                app,
+                axis,
+                base + amplitude,
+                format!("{axis} step generator {amplitude:+} rad/s"),
+            );
         }
         app.send(Command::SetGenerator { axis, generator: g }, Purpose::Plain);
     }
@@ -234,7 +282,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
 
 fn show_error(app: &BenchApp, i: usize, ui: &mut egui::Ui) {
     if let Some(e) = &app.commands[i].error {
-        ui.label(RichText::new(format!("device refused: {e}")).color(Color32::from_rgb(230, 120, 60)));
+        ui.label(
+            RichText::new(format!("device refused: {e}")).color(Color32::from_rgb(230, 120, 60)),
+        );
     }
 }
 
@@ -245,14 +295,21 @@ pub fn send_demand_now(app: &mut BenchApp, axis: Axis, v: f64) {
     if app.commands[i].mode == Mode::Speed {
         let before = app.commands[i].acked_demand.unwrap_or(0.0);
         if (v - before).abs() > 1e-9 {
-            arm_speed_capture(app, axis, v, format!("{axis} speed step {before} to {v} rad/s"));
+            arm_speed_capture(
+                app,
+                axis,
+                v,
+                format!("{axis} speed step {before} to {v} rad/s"),
+            );
         }
     }
     app.send(Command::SetDemand { axis, value: v }, Purpose::Demand(axis));
 }
 
 fn arm_speed_capture(app: &mut BenchApp, axis: Axis, reference: f64, label: String) {
-    let Some(now) = app.store.newest_time() else { return };
+    let Some(now) = app.store.newest_time() else {
+        return;
+    };
     let spec = StepCaptureSpec {
         label,
         demand: SignalId::axis(axis, AxisSignal::SpeedDemand).0,

@@ -14,13 +14,26 @@ use egui::{Color32, RichText};
 pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     ui.add_space(2.0);
     ui.horizontal(|ui| {
-        let estop = egui::Button::new(RichText::new("  E-STOP  (Esc)  ").strong().size(18.0).color(Color32::WHITE))
-            .fill(Color32::from_rgb(200, 30, 30));
-        if ui.add_enabled(app.connection().is_some(), estop).on_hover_text("Zero torque on every axis now (key: Escape)").clicked() {
+        let estop = egui::Button::new(
+            RichText::new("  E-STOP  (Esc)  ")
+                .strong()
+                .size(18.0)
+                .color(Color32::WHITE),
+        )
+        .fill(Color32::from_rgb(200, 30, 30));
+        if ui
+            .add_enabled(app.connection().is_some(), estop)
+            .on_hover_text("Zero torque on every axis now (key: Escape)")
+            .clicked()
+        {
             app.estop();
         }
         if app.estop_engaged {
-            ui.label(RichText::new("E-STOP ENGAGED").strong().color(Color32::from_rgb(240, 70, 70)));
+            ui.label(
+                RichText::new("E-STOP ENGAGED")
+                    .strong()
+                    .color(Color32::from_rgb(240, 70, 70)),
+            );
             if ui.button("Release E-STOP").clicked() {
                 app.send(Command::EStop { engage: false }, Purpose::EStop(false));
             }
@@ -55,12 +68,19 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         let h = c.client.health();
         let hello = c.hello;
         if app.lost {
-            ui.label(RichText::new("DISCONNECTED — device silent").strong().color(Color32::from_rgb(240, 70, 70)));
+            ui.label(
+                RichText::new("DISCONNECTED — device silent")
+                    .strong()
+                    .color(Color32::from_rgb(240, 70, 70)),
+            );
         } else {
             ui.label(RichText::new("connected").color(Color32::from_rgb(90, 200, 110)));
         }
-        ui.label(format!("{:?} · {} · protocol {}", hello.kind, hello.firmware, hello.protocol_version))
-            .on_hover_text(c.description.clone());
+        ui.label(format!(
+            "{:?} · {} · protocol {}",
+            hello.kind, hello.firmware, hello.protocol_version
+        ))
+        .on_hover_text(c.description.clone());
         ui.separator();
         ui.monospace(format!(
             "{:6.0} frames/s  lost {}  CRC errors {}  RTT {:.1} ms (mean {:.1}, max {:.1})",
@@ -74,14 +94,18 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.separator();
         let mut stab = app.stabilization;
         if ui.checkbox(&mut stab, "Stabilization").changed() {
-            app.send(Command::Stabilization { on: stab }, Purpose::Stabilization(stab));
+            app.send(
+                Command::Stabilization { on: stab },
+                Purpose::Stabilization(stab),
+            );
         }
         ui.separator();
         // TODO(lead): recording needs `crate::session` (not merged into `gui`); the raw tap
         // of the client is where the recorder attaches.
-        ui.add_enabled(false, egui::Button::new("Record")).on_disabled_hover_text(
-            "Recording needs the session module, not merged into this build yet",
-        );
+        ui.add_enabled(false, egui::Button::new("Record"))
+            .on_disabled_hover_text(
+                "Recording needs the session module, not merged into this build yet",
+            );
     });
     ui.add_space(2.0);
 }
@@ -102,7 +126,11 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
             1 => {
                 let l = ui.label("port");
                 egui::ComboBox::from_id_salt("port")
-                    .selected_text(if app.port_text.is_empty() { "choose port" } else { app.port_text.as_str() })
+                    .selected_text(if app.port_text.is_empty() {
+                        "choose port"
+                    } else {
+                        app.port_text.as_str()
+                    })
                     .show_ui(ui, |ui| {
                         for p in app.ports.clone() {
                             ui.selectable_value(&mut app.port_text, p.clone(), p);
@@ -110,13 +138,21 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
                     })
                     .response
                     .labelled_by(l.id);
-                if ui.button("Refresh").on_hover_text("Refresh the list of serial ports").clicked() {
+                if ui
+                    .button("Refresh")
+                    .on_hover_text("Refresh the list of serial ports")
+                    .clicked()
+                {
                     match crate::link::serial::list_ports() {
                         Ok(p) => app.ports = p,
                         Err(e) => app.log.push(super::log::LogKind::Error, e.to_string()),
                     }
                 }
-                ui.add(egui::TextEdit::singleline(&mut app.port_text).desired_width(110.0).hint_text("/dev/ttyUSB0"));
+                ui.add(
+                    egui::TextEdit::singleline(&mut app.port_text)
+                        .desired_width(110.0)
+                        .hint_text("/dev/ttyUSB0"),
+                );
                 let l = ui.label("baud");
                 egui::ComboBox::from_id_salt("baud")
                     .selected_text(format!("{}", app.baud))
@@ -129,13 +165,22 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
                     .labelled_by(l.id);
             }
             2 => {
-                ui.add(egui::TextEdit::singleline(&mut app.session_text).desired_width(220.0).hint_text("session directory"));
+                ui.add(
+                    egui::TextEdit::singleline(&mut app.session_text)
+                        .desired_width(220.0)
+                        .hint_text("session directory"),
+                );
             }
             _ => {}
         }
         let choice = match kind {
-            1 => BackendChoice::Serial { port: app.port_text.clone(), baud: app.baud },
-            2 => BackendChoice::Session { path: app.session_text.clone().into() },
+            1 => BackendChoice::Serial {
+                port: app.port_text.clone(),
+                baud: app.baud,
+            },
+            2 => BackendChoice::Session {
+                path: app.session_text.clone().into(),
+            },
             _ => BackendChoice::Simulator,
         };
         app.settings.backend = choice;

@@ -66,8 +66,16 @@ pub fn check_field(id: ParamId, text: &str) -> Result<f64, String> {
 impl ControllerUi {
     /// An empty panel (filled from the device's parameters on connecting).
     pub fn new(axis: Axis) -> Self {
-        let fields = FIELDS.iter().map(|&k| (ParamId::axis(axis, k).0, ParamField::default())).collect();
-        ControllerUi { axis, fields, last_preset: None, dialog: None }
+        let fields = FIELDS
+            .iter()
+            .map(|&k| (ParamId::axis(axis, k).0, ParamField::default()))
+            .collect();
+        ControllerUi {
+            axis,
+            fields,
+            last_preset: None,
+            dialog: None,
+        }
     }
 
     /// The device holds `v` for `id`; `fill` also replaces the typed text.
@@ -90,7 +98,9 @@ impl ControllerUi {
 
     /// The field of one parameter.
     pub fn field_mut(&mut self, k: AxisParam) -> &mut ParamField {
-        self.fields.entry(ParamId::axis(self.axis, k).0).or_default()
+        self.fields
+            .entry(ParamId::axis(self.axis, k).0)
+            .or_default()
     }
 
     /// The preset: parameter name → typed value (only valid ones).
@@ -112,10 +122,12 @@ impl ControllerUi {
         for (name, v) in preset {
             let full = format!("{}.{name}", self.axis);
             match ParamId::from_name(&full) {
-                Some(id) if self.fields.contains_key(&id.0) => match check_field(id, &v.to_string()) {
-                    Ok(v) => self.fields.entry(id.0).or_default().text = format!("{v}"),
-                    Err(e) => bad.push(e),
-                },
+                Some(id) if self.fields.contains_key(&id.0) => {
+                    match check_field(id, &v.to_string()) {
+                        Ok(v) => self.fields.entry(id.0).or_default().text = format!("{v}"),
+                        Err(e) => bad.push(e),
+                    }
+                }
                 _ => bad.push(format!("{full}: not a controller parameter")),
             }
         }
@@ -142,93 +154,133 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     ui.heading(format!("Speed controller — {axis}"));
     ui.label("Tuning form  C(s) = Kp [1 + Ki s^λ] + Kd s^μ");
     ui.label(
-        RichText::new("λ, μ are exponents of s: λ = −0.9 is s^−0.9, a fractional integral of order 0.9")
-            .italics(),
+        RichText::new(
+            "λ, μ are exponents of s: λ = −0.9 is s^−0.9, a fractional integral of order 0.9",
+        )
+        .italics(),
     );
     ui.add_space(4.0);
     let mut to_send: Vec<ParamId> = Vec::new();
-    egui::Grid::new(("ctl", i)).num_columns(3).striped(true).spacing([8.0, 6.0]).show(ui, |ui| {
-        for k in FIELDS {
-            let id = ParamId::axis(axis, k);
-            let Some(info) = id.info() else { continue };
-            let label = match k {
-                AxisParam::ControllerStructure => "structure".to_string(),
-                AxisParam::Kp => "Kp".into(),
-                AxisParam::Ki => "Ki".into(),
-                AxisParam::Kd => "Kd".into(),
-                AxisParam::Lambda => "λ (exponent of s)".into(),
-                AxisParam::Mu => "μ (exponent of s)".into(),
-                AxisParam::Realization => "realization".into(),
-                AxisParam::ApproximationOrder => "order".into(),
-                AxisParam::OraLowHz => "ORA band low (Hz)".into(),
-                AxisParam::OraHighHz => "ORA band high (Hz)".into(),
-                _ => info.name.to_string(),
-            };
-            let l = ui.label(label).on_hover_text(format!("{} — {} [{}, {}] {}", info.name, info.description, info.min, info.max, info.unit));
-            let f = app.controller[i].fields.entry(id.0).or_default();
-            match info.kind {
-                ParamKind::Enum(names) => {
-                    let cur = f.text.trim().parse::<f64>().ok().map(|v| v as usize);
-                    let shown = cur.and_then(|c| names.get(c)).copied().unwrap_or("?");
-                    let names_: &[&str] = if k == AxisParam::ControllerStructure { CONTROLLER_STRUCTURES } else if k == AxisParam::Realization { REALIZATIONS } else { names };
-                    egui::ComboBox::from_id_salt(("enum", id.0)).selected_text(shown).show_ui(ui, |ui| {
-                        for (n, name) in names_.iter().enumerate() {
-                            if ui.selectable_label(cur == Some(n), *name).clicked() {
-                                f.text = n.to_string();
-                                to_send.push(id);
-                            }
-                        }
-                    })
-                    .response
-                    .labelled_by(l.id);
-                }
-                _ => {
-                    let r = ui.add(egui::TextEdit::singleline(&mut f.text).desired_width(90.0)).labelled_by(l.id);
-                    if r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter)) {
-                        to_send.push(id);
-                    }
-                }
-            }
-            ui.horizontal(|ui| {
-                let f = &app.controller[i].fields[&id.0];
-                match f.acked {
-                    Some(v) => {
-                        let typed = check_field(id, &f.text).ok();
-                        let same = typed.is_some_and(|t| (t - v).abs() <= 1e-12 * v.abs().max(1.0));
-                        let shown = match info.kind {
-                            ParamKind::Enum(n) => n.get(v as usize).copied().unwrap_or("?").to_string(),
-                            _ => format!("{v}"),
+    egui::Grid::new(("ctl", i))
+        .num_columns(3)
+        .striped(true)
+        .spacing([8.0, 6.0])
+        .show(ui, |ui| {
+            for k in FIELDS {
+                let id = ParamId::axis(axis, k);
+                let Some(info) = id.info() else { continue };
+                let label = match k {
+                    AxisParam::ControllerStructure => "structure".to_string(),
+                    AxisParam::Kp => "Kp".into(),
+                    AxisParam::Ki => "Ki".into(),
+                    AxisParam::Kd => "Kd".into(),
+                    AxisParam::Lambda => "λ (exponent of s)".into(),
+                    AxisParam::Mu => "μ (exponent of s)".into(),
+                    AxisParam::Realization => "realization".into(),
+                    AxisParam::ApproximationOrder => "order".into(),
+                    AxisParam::OraLowHz => "ORA band low (Hz)".into(),
+                    AxisParam::OraHighHz => "ORA band high (Hz)".into(),
+                    _ => info.name.to_string(),
+                };
+                let l = ui.label(label).on_hover_text(format!(
+                    "{} — {} [{}, {}] {}",
+                    info.name, info.description, info.min, info.max, info.unit
+                ));
+                let f = app.controller[i].fields.entry(id.0).or_default();
+                match info.kind {
+                    ParamKind::Enum(names) => {
+                        let cur = f.text.trim().parse::<f64>().ok().map(|v| v as usize);
+                        let shown = cur.and_then(|c| names.get(c)).copied().unwrap_or("?");
+                        let names_: &[&str] = if k == AxisParam::ControllerStructure {
+                            CONTROLLER_STRUCTURES
+                        } else if k == AxisParam::Realization {
+                            REALIZATIONS
+                        } else {
+                            names
                         };
-                        ui.label(RichText::new(format!("device: {shown}")).color(if same { Color32::from_rgb(90, 190, 110) } else { Color32::from_rgb(200, 170, 60) }));
+                        egui::ComboBox::from_id_salt(("enum", id.0))
+                            .selected_text(shown)
+                            .show_ui(ui, |ui| {
+                                for (n, name) in names_.iter().enumerate() {
+                                    if ui.selectable_label(cur == Some(n), *name).clicked() {
+                                        f.text = n.to_string();
+                                        to_send.push(id);
+                                    }
+                                }
+                            })
+                            .response
+                            .labelled_by(l.id);
                     }
-                    None => {
-                        ui.weak("device: —");
+                    _ => {
+                        let r = ui
+                            .add(egui::TextEdit::singleline(&mut f.text).desired_width(90.0))
+                            .labelled_by(l.id);
+                        if r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter)) {
+                            to_send.push(id);
+                        }
                     }
                 }
-            });
-            ui.end_row();
-            let f = &app.controller[i].fields[&id.0];
-            if let Err(e) = check_field(id, &f.text) {
-                if !f.text.is_empty() {
+                ui.horizontal(|ui| {
+                    let f = &app.controller[i].fields[&id.0];
+                    match f.acked {
+                        Some(v) => {
+                            let typed = check_field(id, &f.text).ok();
+                            let same =
+                                typed.is_some_and(|t| (t - v).abs() <= 1e-12 * v.abs().max(1.0));
+                            let shown = match info.kind {
+                                ParamKind::Enum(n) => {
+                                    n.get(v as usize).copied().unwrap_or("?").to_string()
+                                }
+                                _ => format!("{v}"),
+                            };
+                            ui.label(RichText::new(format!("device: {shown}")).color(if same {
+                                Color32::from_rgb(90, 190, 110)
+                            } else {
+                                Color32::from_rgb(200, 170, 60)
+                            }));
+                        }
+                        None => {
+                            ui.weak("device: —");
+                        }
+                    }
+                });
+                ui.end_row();
+                let f = &app.controller[i].fields[&id.0];
+                if let Err(e) = check_field(id, &f.text) {
+                    if !f.text.is_empty() {
+                        ui.label("");
+                        ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
+                        ui.end_row();
+                    }
+                }
+                if let Some(n) = &f.nack {
                     ui.label("");
-                    ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
+                    ui.label(
+                        RichText::new(format!("NACK: {n}")).color(Color32::from_rgb(230, 150, 60)),
+                    );
                     ui.end_row();
                 }
             }
-            if let Some(n) = &f.nack {
-                ui.label("");
-                ui.label(RichText::new(format!("NACK: {n}")).color(Color32::from_rgb(230, 150, 60)));
-                ui.end_row();
-            }
-        }
-    });
+        });
     ui.add_space(6.0);
     // TODO(lead): closed-loop check on the axis's model (stable?, phase/gain margins, Ms) with
     // green/amber/red and a confirmation for red, once the `lti` margins library is merged.
-    ui.label(RichText::new("Closed-loop check: not available in this build (margins library not merged)").weak());
+    ui.label(
+        RichText::new(
+            "Closed-loop check: not available in this build (margins library not merged)",
+        )
+        .weak(),
+    );
     ui.horizontal(|ui| {
-        let all_ok = app.controller[i].fields.iter().all(|(&id, f)| check_field(ParamId(id), &f.text).is_ok());
-        if ui.add_enabled(all_ok, egui::Button::new("Apply all")).on_disabled_hover_text("fix the refused fields first").clicked() {
+        let all_ok = app.controller[i]
+            .fields
+            .iter()
+            .all(|(&id, f)| check_field(ParamId(id), &f.text).is_ok());
+        if ui
+            .add_enabled(all_ok, egui::Button::new("Apply all"))
+            .on_disabled_hover_text("fix the refused fields first")
+            .clicked()
+        {
             for k in FIELDS {
                 to_send.push(ParamId::axis(axis, k));
             }
@@ -236,7 +288,10 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         if ui.button("Save preset…").clicked() {
             let (tx, rx) = crossbeam_channel::bounded(1);
             std::thread::spawn(move || {
-                let p = rfd::FileDialog::new().add_filter("JSON", &["json"]).set_file_name("controller.json").save_file();
+                let p = rfd::FileDialog::new()
+                    .add_filter("JSON", &["json"])
+                    .set_file_name("controller.json")
+                    .save_file();
                 let _ = tx.send(DialogResult::Save(p));
             });
             app.controller[i].dialog = Some(rx);
@@ -244,7 +299,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         if ui.button("Load preset…").clicked() {
             let (tx, rx) = crossbeam_channel::bounded(1);
             std::thread::spawn(move || {
-                let p = rfd::FileDialog::new().add_filter("JSON", &["json"]).pick_file();
+                let p = rfd::FileDialog::new()
+                    .add_filter("JSON", &["json"])
+                    .pick_file();
                 let _ = tx.send(DialogResult::Load(p));
             });
             app.controller[i].dialog = Some(rx);
@@ -252,7 +309,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     });
     ui.weak("Enter in a field applies it; loaded presets are applied with \"Apply all\".");
     for id in to_send {
-        let text = app.controller[i].fields.get(&id.0).map(|f| f.text.clone()).unwrap_or_default();
+        let text = app.controller[i]
+            .fields
+            .get(&id.0)
+            .map(|f| f.text.clone())
+            .unwrap_or_default();
         if let Err(e) = apply_field(app, id, &text) {
             app.log.push(LogKind::Error, format!("not sent: {e}"));
         }
@@ -261,7 +322,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
 }
 
 fn poll_dialog(app: &mut BenchApp, i: usize) {
-    let Some(rx) = &app.controller[i].dialog else { return };
+    let Some(rx) = &app.controller[i].dialog else {
+        return;
+    };
     let Ok(r) = rx.try_recv() else { return };
     app.controller[i].dialog = None;
     match r {
@@ -271,23 +334,36 @@ fn poll_dialog(app: &mut BenchApp, i: usize) {
                 .map_err(|e| e.to_string())
                 .and_then(|s| std::fs::write(&p, s).map_err(|e| e.to_string()));
             match res {
-                Ok(()) => app.log.push(LogKind::Info, format!("preset saved to {}", p.display())),
-                Err(e) => app.log.push(LogKind::Error, format!("saving preset {}: {e}", p.display())),
+                Ok(()) => app
+                    .log
+                    .push(LogKind::Info, format!("preset saved to {}", p.display())),
+                Err(e) => app.log.push(
+                    LogKind::Error,
+                    format!("saving preset {}: {e}", p.display()),
+                ),
             }
         }
         DialogResult::Load(Some(p)) => {
             let res = std::fs::read_to_string(&p)
                 .map_err(|e| e.to_string())
-                .and_then(|s| serde_json::from_str::<BTreeMap<String, f64>>(&s).map_err(|e| e.to_string()));
+                .and_then(|s| {
+                    serde_json::from_str::<BTreeMap<String, f64>>(&s).map_err(|e| e.to_string())
+                });
             match res {
                 Ok(preset) => {
                     let bad = app.controller[i].load_preset(&preset);
-                    app.log.push(LogKind::Info, format!("preset loaded from {} (not applied yet)", p.display()));
+                    app.log.push(
+                        LogKind::Info,
+                        format!("preset loaded from {} (not applied yet)", p.display()),
+                    );
                     for b in bad {
                         app.log.push(LogKind::Error, format!("preset: {b}"));
                     }
                 }
-                Err(e) => app.log.push(LogKind::Error, format!("loading preset {}: {e}", p.display())),
+                Err(e) => app.log.push(
+                    LogKind::Error,
+                    format!("loading preset {}: {e}", p.display()),
+                ),
             }
         }
         _ => {}

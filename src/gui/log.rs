@@ -37,7 +37,10 @@ pub struct Log {
 
 impl Default for Log {
     fn default() -> Self {
-        Log { start: Instant::now(), entries: VecDeque::new() }
+        Log {
+            start: Instant::now(),
+            entries: VecDeque::new(),
+        }
     }
 }
 
@@ -47,7 +50,11 @@ impl Log {
         if self.entries.len() == MAX_ENTRIES {
             self.entries.pop_front();
         }
-        self.entries.push_back(LogEntry { t_s: self.start.elapsed().as_secs_f64(), kind, text: text.into() });
+        self.entries.push_back(LogEntry {
+            t_s: self.start.elapsed().as_secs_f64(),
+            kind,
+            text: text.into(),
+        });
     }
 
     /// All lines, oldest first.
@@ -62,19 +69,24 @@ impl Log {
 
     /// Shows the log in a scroll area that follows the newest line.
     pub fn show(&self, ui: &mut egui::Ui) {
-        egui::ScrollArea::vertical().stick_to_bottom(true).auto_shrink([false, false]).show(ui, |ui| {
-            for e in &self.entries {
-                let (tag, color) = match e.kind {
-                    LogKind::Info => ("info ", ui.visuals().text_color()),
-                    LogKind::Sent => ("sent ", egui::Color32::from_rgb(120, 160, 220)),
-                    LogKind::Ack => ("ACK  ", egui::Color32::from_rgb(90, 190, 110)),
-                    LogKind::Nack => ("NACK ", egui::Color32::from_rgb(230, 150, 60)),
-                    LogKind::Error => ("error", egui::Color32::from_rgb(235, 80, 80)),
-                };
-                ui.label(
-                    egui::RichText::new(format!("{:9.3} s  {tag}  {}", e.t_s, e.text)).monospace().color(color),
-                );
-            }
-        });
+        egui::ScrollArea::vertical()
+            .stick_to_bottom(true)
+            .auto_shrink([false, false])
+            .show(ui, |ui| {
+                for e in &self.entries {
+                    let (tag, color) = match e.kind {
+                        LogKind::Info => ("info ", ui.visuals().text_color()),
+                        LogKind::Sent => ("sent ", egui::Color32::from_rgb(120, 160, 220)),
+                        LogKind::Ack => ("ACK  ", egui::Color32::from_rgb(90, 190, 110)),
+                        LogKind::Nack => ("NACK ", egui::Color32::from_rgb(230, 150, 60)),
+                        LogKind::Error => ("error", egui::Color32::from_rgb(235, 80, 80)),
+                    };
+                    ui.label(
+                        egui::RichText::new(format!("{:9.3} s  {tag}  {}", e.t_s, e.text))
+                            .monospace()
+                            .color(color),
+                    );
+                }
+            });
     }
 }

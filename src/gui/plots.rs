@@ -27,7 +27,11 @@ pub struct PlotSettings {
 
 impl Default for PlotSettings {
     fn default() -> Self {
-        PlotSettings { axes: 0, span_s: 10.0, extra: Vec::new() }
+        PlotSettings {
+            axes: 0,
+            span_s: 10.0,
+            extra: Vec::new(),
+        }
     }
 }
 
@@ -45,7 +49,12 @@ impl PlotsUi {
     pub fn new(settings: PlotSettings) -> Self {
         let mut view = ViewWindow::default();
         let _ = view.set_span(settings.span_s);
-        PlotsUi { settings, view, last_points: Vec::new(), buf: Vec::new() }
+        PlotsUi {
+            settings,
+            view,
+            last_points: Vec::new(),
+            buf: Vec::new(),
+        }
     }
 }
 
@@ -68,9 +77,21 @@ const PALETTE: [Color32; 8] = [
 
 fn plot_specs(axes: &[Axis], extra: &[u8]) -> Vec<(String, String, Vec<Trace>)> {
     let groups: [(&str, &str, &[AxisSignal]); 4] = [
-        ("speed", "rad/s", &[AxisSignal::SpeedDemand, AxisSignal::GyroRate]),
-        ("torque", "Nm", &[AxisSignal::TorqueCommand, AxisSignal::TorqueFeedback]),
-        ("position", "rad", &[AxisSignal::PositionDemand, AxisSignal::EncoderPosition]),
+        (
+            "speed",
+            "rad/s",
+            &[AxisSignal::SpeedDemand, AxisSignal::GyroRate],
+        ),
+        (
+            "torque",
+            "Nm",
+            &[AxisSignal::TorqueCommand, AxisSignal::TorqueFeedback],
+        ),
+        (
+            "position",
+            "rad",
+            &[AxisSignal::PositionDemand, AxisSignal::EncoderPosition],
+        ),
         ("speed error", "rad/s", &[AxisSignal::SpeedError]),
     ];
     let mut out = Vec::new();
@@ -79,7 +100,11 @@ fn plot_specs(axes: &[Axis], extra: &[u8]) -> Vec<(String, String, Vec<Trace>)> 
         for (ai, &a) in axes.iter().enumerate() {
             for (k, &s) in sigs.iter().enumerate() {
                 let id = SignalId::axis(a, s);
-                traces.push(Trace { id, name: id.to_string(), color: PALETTE[(ai * 2 + k) % PALETTE.len()] });
+                traces.push(Trace {
+                    id,
+                    name: id.to_string(),
+                    color: PALETTE[(ai * 2 + k) % PALETTE.len()],
+                });
             }
         }
         out.push((title.to_string(), unit.to_string(), traces));
@@ -90,10 +115,17 @@ fn plot_specs(axes: &[Axis], extra: &[u8]) -> Vec<(String, String, Vec<Trace>)> 
             .enumerate()
             .filter_map(|(k, &e)| {
                 let info = SignalId(e).info()?;
-                Some(Trace { id: info.id, name: format!("{} ({})", info.name, info.unit), color: PALETTE[(k + 4) % PALETTE.len()] })
+                Some(Trace {
+                    id: info.id,
+                    name: format!("{} ({})", info.name, info.unit),
+                    color: PALETTE[(k + 4) % PALETTE.len()],
+                })
             })
             .collect();
-        let units: Vec<&str> = extra.iter().filter_map(|&e| SignalId(e).info().map(|i| i.unit)).collect();
+        let units: Vec<&str> = extra
+            .iter()
+            .filter_map(|&e| SignalId(e).info().map(|i| i.unit))
+            .collect();
         let mut u = units.clone();
         u.dedup();
         out.push(("added signals".into(), u.join(", "), traces));
@@ -113,16 +145,21 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.selectable_value(&mut p.settings.axes, 2, "Both");
         ui.separator();
         let l = ui.label("Window:");
-        egui::ComboBox::from_id_salt("span").selected_text(span_text(p.settings.span_s)).show_ui(ui, |ui| {
-            for s in SPANS {
-                if ui.selectable_label(p.settings.span_s == s, span_text(s)).clicked() {
-                    p.settings.span_s = s;
-                    let _ = p.view.set_span(s);
+        egui::ComboBox::from_id_salt("span")
+            .selected_text(span_text(p.settings.span_s))
+            .show_ui(ui, |ui| {
+                for s in SPANS {
+                    if ui
+                        .selectable_label(p.settings.span_s == s, span_text(s))
+                        .clicked()
+                    {
+                        p.settings.span_s = s;
+                        let _ = p.view.set_span(s);
+                    }
                 }
-            }
-        })
-        .response
-        .labelled_by(l.id);
+            })
+            .response
+            .labelled_by(l.id);
         ui.separator();
         let now = newest.unwrap_or(0.0);
         if p.view.is_paused() {
@@ -133,30 +170,46 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             p.view.pause(now);
         }
         let step = p.view.span_s() / 2.0;
-        if ui.button("<< Back").on_hover_text("scroll back half a window").clicked() {
+        if ui
+            .button("<< Back")
+            .on_hover_text("scroll back half a window")
+            .clicked()
+        {
             p.view.scroll(step, now);
         }
-        if ui.add_enabled(p.view.offset_s() > 0.0, egui::Button::new("Forward >>")).on_hover_text("scroll forward").clicked() {
+        if ui
+            .add_enabled(p.view.offset_s() > 0.0, egui::Button::new("Forward >>"))
+            .on_hover_text("scroll forward")
+            .clicked()
+        {
             p.view.scroll(-step, now);
         }
         if p.view.is_paused() {
-            ui.label(format!("paused, {:.1} s before the newest sample", p.view.offset_s()));
+            ui.label(format!(
+                "paused, {:.1} s before the newest sample",
+                p.view.offset_s()
+            ));
         }
         ui.separator();
         let l = ui.label("Plot also:");
-        egui::ComboBox::from_id_salt("add_signal").selected_text("add signal…").show_ui(ui, |ui| {
-            for s in SIGNALS {
-                if ui.selectable_label(p.settings.extra.contains(&s.id.0), s.name).clicked() {
-                    if let Some(k) = p.settings.extra.iter().position(|&e| e == s.id.0) {
-                        p.settings.extra.remove(k);
-                    } else {
-                        p.settings.extra.push(s.id.0);
+        egui::ComboBox::from_id_salt("add_signal")
+            .selected_text("add signal…")
+            .show_ui(ui, |ui| {
+                for s in SIGNALS {
+                    if ui
+                        .selectable_label(p.settings.extra.contains(&s.id.0), s.name)
+                        .clicked()
+                    {
+                        if let Some(k) = p.settings.extra.iter().position(|&e| e == s.id.0) {
+                            p.settings.extra.remove(k);
+                        } else {
+                            p.settings.extra.push(s.id.0);
+                        }
                     }
                 }
-            }
-        })
-        .response
-        .labelled_by(l.id);
+            })
+            .response
+            .labelled_by(l.id);
     });
     let (Some(oldest), Some(newest)) = (oldest, newest) else {
         ui.weak("No telemetry yet. Connect to a device; the plots scroll as data arrive.");
@@ -171,7 +224,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     let specs = plot_specs(&axes, &app.plots.settings.extra);
     let width_px = ui.available_width().max(100.0) as usize;
     let cols = Columns::new(&app.store, t0, t1, width_px);
-    let readout_h = 18.0;
+    let readout_h = 44.0;
     let h = ((ui.available_height() - readout_h) / specs.len() as f32 - 4.0).max(80.0);
     let group = egui::Id::unique("live_time");
     let mut hover_t = None;
@@ -181,7 +234,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         let mut lines = Vec::new();
         for tr in traces {
             decimate_into(&app.store, tr.id.0, &cols, &mut app.plots.buf);
-            app.plots.last_points.push((tr.name.clone(), app.plots.buf.len()));
+            app.plots
+                .last_points
+                .push((tr.name.clone(), app.plots.buf.len()));
             lines.push(Line::new(tr.name.clone(), app.plots.buf.clone()).color(tr.color));
         }
         let last = k + 1 == n;
@@ -215,7 +270,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             ui.monospace(format!("cursor t = {t:.3} s:"));
             for (_, _, traces) in &specs {
                 for tr in traces {
-                    if let Some((_, v)) = app.store.sample_near(tr.id.0, t).filter(|(_, v)| !v.is_nan()) {
+                    if let Some((_, v)) = app
+                        .store
+                        .sample_near(tr.id.0, t)
+                        .filter(|(_, v)| !v.is_nan())
+                    {
                         let unit = tr.id.info().map_or("", |i| i.unit);
                         ui.monospace(format!("{} = {v:.5} {unit}", tr.name));
                     }
@@ -234,5 +293,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
 }
 
 fn span_text(s: f64) -> String {
-    if s >= 60.0 { format!("{} min", s / 60.0) } else { format!("{s} s") }
+    if s >= 60.0 {
+        format!("{} min", s / 60.0)
+    } else {
+        format!("{s} s")
+    }
 }

@@ -16,7 +16,10 @@ pub struct StepViewUi {
 
 impl Default for StepViewUi {
     fn default() -> Self {
-        StepViewUi { captures: Vec::new(), duration_s: 1.0 }
+        StepViewUi {
+            captures: Vec::new(),
+            duration_s: 1.0,
+        }
     }
 }
 
@@ -28,7 +31,12 @@ fn opt(v: Option<f64>, scale: f64, unit: &str) -> String {
 pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
         ui.label("capture length after the step:");
-        ui.add(egui::DragValue::new(&mut app.steps.duration_s).range(0.1..=10.0).suffix(" s").speed(0.05));
+        ui.add(
+            egui::DragValue::new(&mut app.steps.duration_s)
+                .range(0.1..=10.0)
+                .suffix(" s")
+                .speed(0.05),
+        );
         if app.capture.is_some() {
             ui.spinner();
             ui.label("capturing…");
@@ -42,42 +50,64 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.weak("No captures yet.");
         return;
     }
-    egui::Grid::new("step_metrics").striped(true).num_columns(7).show(ui, |ui| {
-        for h in ["capture", "rise 10–90 %", "overshoot", "settling 2 %", "steady-state error", "ITSE", ""] {
-            ui.strong(h);
-        }
-        ui.end_row();
-        for c in &app.steps.captures {
-            ui.label(&c.label);
-            match &c.metrics {
-                Ok(m) => {
-                    ui.label(opt(m.rise_time_s, 1e3, "ms"));
-                    ui.label(format!("{:.1} %", m.overshoot_pct));
-                    ui.label(opt(m.settling_time_s, 1e3, "ms"));
-                    ui.label(m.steady_state_error.map_or("not settled".into(), |e| format!("{e:.4} rad/s")));
-                }
-                Err(e) => {
-                    ui.label(e);
-                    ui.label("");
-                    ui.label("");
-                    ui.label("");
-                }
+    egui::Grid::new("step_metrics")
+        .striped(true)
+        .num_columns(7)
+        .show(ui, |ui| {
+            for h in [
+                "capture",
+                "rise 10–90 %",
+                "overshoot",
+                "settling 2 %",
+                "steady-state error",
+                "ITSE",
+                "",
+            ] {
+                ui.strong(h);
             }
-            ui.label(c.indexes.as_ref().map_or_else(|e| e.clone(), |i| format!("{:.3e}", i.itse)));
-            ui.label("");
             ui.end_row();
-        }
-    });
+            for c in &app.steps.captures {
+                ui.label(&c.label);
+                match &c.metrics {
+                    Ok(m) => {
+                        ui.label(opt(m.rise_time_s, 1e3, "ms"));
+                        ui.label(format!("{:.1} %", m.overshoot_pct));
+                        ui.label(opt(m.settling_time_s, 1e3, "ms"));
+                        ui.label(
+                            m.steady_state_error
+                                .map_or("not settled".into(), |e| format!("{e:.4} rad/s")),
+                        );
+                    }
+                    Err(e) => {
+                        ui.label(e);
+                        ui.label("");
+                        ui.label("");
+                        ui.label("");
+                    }
+                }
+                ui.label(
+                    c.indexes
+                        .as_ref()
+                        .map_or_else(|e| e.clone(), |i| format!("{:.3e}", i.itse)),
+                );
+                ui.label("");
+                ui.end_row();
+            }
+        });
     Plot::new("steps")
         .legend(Legend::default())
         .x_axis_label("time from the step (s)")
         .y_axis_label("gyro rate (rad/s)")
         .show(ui, |p| {
             for c in &app.steps.captures {
-                let pts: Vec<[f64; 2]> = c.t.iter().zip(&c.response).map(|(&t, &y)| [t, y]).collect();
+                let pts: Vec<[f64; 2]> =
+                    c.t.iter().zip(&c.response).map(|(&t, &y)| [t, y]).collect();
                 p.line(Line::new(c.label.clone(), pts));
                 let d: Vec<[f64; 2]> = c.t.iter().zip(&c.demand).map(|(&t, &y)| [t, y]).collect();
-                p.line(Line::new(format!("{} (demand)", c.label), d).style(egui_plot::LineStyle::dashed_dense()));
+                p.line(
+                    Line::new(format!("{} (demand)", c.label), d)
+                        .style(egui_plot::LineStyle::dashed_dense()),
+                );
             }
         });
 }

@@ -60,11 +60,15 @@ impl SweepUi {
     /// The plan typed, checked (the error names the field and what is allowed).
     pub fn plan(&self) -> Result<SweepPlan, String> {
         let num = |name: &str, s: &str| -> Result<f64, String> {
-            s.trim().parse::<f64>().map_err(|_| format!("invalid {name} = \"{}\": not a number", s.trim()))
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("invalid {name} = \"{}\": not a number", s.trim()))
         };
         let cycles = num("cycles", &self.cycles)?;
         if cycles.fract() != 0.0 || !(1.0..=65535.0).contains(&cycles) {
-            return Err(format!("invalid cycles = {cycles}: allowed an integer in [1, 65535]"));
+            return Err(format!(
+                "invalid cycles = {cycles}: allowed an integer in [1, 65535]"
+            ));
         }
         let mut plan = match self.axis {
             Axis::Traverse => SweepPlan::traverse(),
@@ -81,9 +85,14 @@ impl SweepUi {
     }
 
     /// Starts the FRF estimation of the completed sweep on a background thread.
-    pub fn start_frf(&self, store: &TelemetryStore) -> Result<Receiver<Result<FrfResult, String>>, String> {
+    pub fn start_frf(
+        &self,
+        store: &TelemetryStore,
+    ) -> Result<Receiver<Result<FrfResult, String>>, String> {
         let plan = self.plan()?;
-        let t0 = self.record_start_s.ok_or("no telemetry frame showed the sweep running")?;
+        let t0 = self
+            .record_start_s
+            .ok_or("no telemetry frame showed the sweep running")?;
         let schedule = plan.schedule(1e-3).map_err(|e| e.to_string())?;
         let t1 = t0 + schedule.duration_s();
         let u_key = SignalId::axis(self.axis, AxisSignal::TorqueCommand).0;
@@ -96,7 +105,9 @@ impl SweepUi {
         let axis = self.axis;
         let (tx, rx) = crossbeam_channel::bounded(1);
         std::thread::spawn(move || {
-            let r = estimate_frf(&schedule, &u, &y).map(|points| FrfResult { axis, points }).map_err(|e| e.to_string());
+            let r = estimate_frf(&schedule, &u, &y)
+                .map(|points| FrfResult { axis, points })
+                .map_err(|e| e.to_string());
             let _ = tx.send(r);
         });
         Ok(rx)
@@ -119,7 +130,8 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             ("amplitude (Nm)", &mut sw.amplitude),
         ] {
             let l = ui.label(label);
-            ui.add(egui::TextEdit::singleline(text).desired_width(80.0)).labelled_by(l.id);
+            ui.add(egui::TextEdit::singleline(text).desired_width(80.0))
+                .labelled_by(l.id);
             ui.end_row();
         }
     });
@@ -127,7 +139,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     match &plan {
         Ok(p) => match p.duration_s() {
             Ok(d) => {
-                ui.label(format!("estimated duration: {:.0} s ({:.1} min)", d, d / 60.0));
+                ui.label(format!(
+                    "estimated duration: {:.0} s ({:.1} min)",
+                    d,
+                    d / 60.0
+                ));
             }
             Err(e) => {
                 ui.colored_label(Color32::from_rgb(235, 90, 80), e.to_string());
@@ -141,7 +157,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     let mut start = None;
     let mut abort = false;
     ui.horizontal(|ui| {
-        if ui.add_enabled(plan.is_ok() && !running, egui::Button::new("Start sweep")).clicked()
+        if ui
+            .add_enabled(plan.is_ok() && !running, egui::Button::new("Start sweep"))
+            .clicked()
             && let Ok(p) = &plan
         {
             start = Some(SweepSpec {
@@ -154,17 +172,30 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 loop_kind: SweepLoop::OpenTorque,
             });
         }
-        if ui.add_enabled(running, egui::Button::new("Abort sweep")).clicked() {
+        if ui
+            .add_enabled(running, egui::Button::new("Abort sweep"))
+            .clicked()
+        {
             abort = true;
         }
     });
     let sw = &app.sweep[i];
     if let Some((k, n, f)) = sw.progress {
-        let frac = if n > 0 { (k as f32 + if running { 0.0 } else { 1.0 }) / n as f32 } else { 0.0 };
-        ui.add(egui::ProgressBar::new(frac.clamp(0.0, 1.0)).text(format!("step {} of {n}, {f:.2} Hz", k as u32 + 1)));
+        let frac = if n > 0 {
+            (k as f32 + if running { 0.0 } else { 1.0 }) / n as f32
+        } else {
+            0.0
+        };
+        ui.add(
+            egui::ProgressBar::new(frac.clamp(0.0, 1.0))
+                .text(format!("step {} of {n}, {f:.2} Hz", k as u32 + 1)),
+        );
     }
     if let Some(e) = &sw.error {
-        ui.colored_label(Color32::from_rgb(230, 150, 60), format!("device refused: {e}"));
+        ui.colored_label(
+            Color32::from_rgb(230, 150, 60),
+            format!("device refused: {e}"),
+        );
     }
     if let Some(s) = start {
         let sw = &mut app.sweep[i];
@@ -185,10 +216,24 @@ pub fn show_bode(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.weak("No FRF yet: run a sweep (side panel, Sweep); it opens here when it completes.");
         return;
     };
-    ui.label(format!("FRF of the {} sweep: torque command to gyro rate, {} frequencies", frf.axis, frf.points.len()));
-    let mag: Vec<[f64; 2]> = frf.points.iter().map(|p| [p.f_hz.log10(), p.mag_db]).collect();
-    let ph: Vec<[f64; 2]> = frf.points.iter().map(|p| [p.f_hz.log10(), p.phase_deg]).collect();
-    let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| format!("{:.3}", 10f64.powf(m.value));
+    ui.label(format!(
+        "FRF of the {} sweep: torque command to gyro rate, {} frequencies",
+        frf.axis,
+        frf.points.len()
+    ));
+    let mag: Vec<[f64; 2]> = frf
+        .points
+        .iter()
+        .map(|p| [p.f_hz.log10(), p.mag_db])
+        .collect();
+    let ph: Vec<[f64; 2]> = frf
+        .points
+        .iter()
+        .map(|p| [p.f_hz.log10(), p.phase_deg])
+        .collect();
+    let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| {
+        format!("{:.3}", 10f64.powf(m.value))
+    };
     let h = (ui.available_height() / 2.0 - 8.0).max(120.0);
     let group = egui::Id::unique("bode_x");
     Plot::new("bode_mag")

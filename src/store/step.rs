@@ -146,7 +146,10 @@ impl StepCapture {
         if oldest > step {
             return Err("the captured step is no longer in the store".into());
         }
-        let (t0, t1) = ((step - self.spec.pre_s).max(oldest), step + self.spec.duration_s);
+        let (t0, t1) = (
+            (step - self.spec.pre_s).max(oldest),
+            step + self.spec.duration_s,
+        );
         let (tt, d) = store.window(self.spec.demand, t0, t1);
         let (tr, y) = store.window(self.spec.response, t0, t1);
         if tt != tr {

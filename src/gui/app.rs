@@ -604,6 +604,13 @@ impl BenchApp {
         self.pending.len()
     }
 
+    /// One whole frame without eframe: [`tick`](Self::tick) then the window's contents into
+    /// `ui` (what eframe's `logic` + `ui` do; used by the egui_kittest tests).
+    pub fn frame(&mut self, ui: &mut egui::Ui) {
+        self.tick();
+        self.ui_impl(ui);
+    }
+
     fn ui_impl(&mut self, ui: &mut egui::Ui) {
         if ui.ctx().input(|i| i.key_pressed(egui::Key::Escape)) && self.connection().is_some() {
             self.log.push(LogKind::Error, "E-STOP by key (Escape)");

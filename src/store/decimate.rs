@@ -35,7 +35,7 @@ impl Columns {
             bounds: Vec::with_capacity(n + 1),
             raw: false,
         };
-        if !(t1 > t0) || store.is_empty() {
+        if t1.is_nan() || t0.is_nan() || t1 <= t0 || store.is_empty() {
             c.bounds.extend([store.end_index(), store.end_index()]);
             c.raw = true;
             return c;

@@ -65,7 +65,7 @@ pub struct Series {
 impl Series {
     /// An empty series for a ring of `capacity` samples (a multiple of the largest block).
     pub fn new(capacity: usize) -> Self {
-        debug_assert!(capacity % LEVEL_BLOCKS[LEVEL_BLOCKS.len() - 1] == 0);
+        debug_assert!(capacity.is_multiple_of(LEVEL_BLOCKS[LEVEL_BLOCKS.len() - 1]));
         let levels = LEVEL_BLOCKS
             .iter()
             .map(|&b| Level {

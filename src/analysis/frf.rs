@@ -176,7 +176,7 @@ fn check_frequency(f_hz: f64, ts: f64) -> Result<()> {
 
 /// `Y / U` of two fits as an FRF point with the principal phase in (−180°, 180°].
 fn ratio(f_hz: f64, u: &SineFit, y: &SineFit) -> Result<FrfPoint> {
-    if !(u.amplitude > 0.0) {
+    if u.amplitude.is_nan() || u.amplitude <= 0.0 {
         return Err(Error::numerical(
             "frequency response",
             format!("the input has no component at {f_hz} Hz"),

@@ -126,7 +126,7 @@ pub fn step_metrics_with(
         None => 0.0,
     };
     let delta = reference - y0;
-    if !(delta.abs() > 1e-300) || !delta.is_finite() {
+    if !delta.is_finite() || delta.abs() <= 1e-300 {
         return Err(Error::param(
             "reference",
             reference,

@@ -15,14 +15,33 @@
 //! The thesis does not state a settling allowance; `settle_cycles = 5` (of the 25 cycles) is
 //! gimbal-bench's default, enough for the closed torque loop (200–300 Hz bandwidth) and the
 //! bi-quad resonances to settle at the frequencies swept.
+//!
+//! # Example: driving a 1 kHz simulation and reading the FRF back
+//! ```
+//! use gimbal_bench::analysis::{SweepPlan, estimate_frf};
+//! let schedule = SweepPlan::elevation().schedule(1e-3)?;
+//! // The generator yields one torque sample per 1 ms tick, O(1) each.
+//! let torque: Vec<f64> = schedule.generator().map(|s| s.value).collect();
+//! // Stand-in plant: the rate is the torque delayed by 4 samples, halved.
+//! let rate: Vec<f64> = (0..torque.len()).map(|k| if k >= 4 { 0.5 * torque[k - 4] } else { 0.0 }).collect();
+//! let frf = estimate_frf(&schedule, &torque, &rate)?;
+//! assert_eq!(frf.len(), 761); // 10–200 Hz in 0.25 Hz steps
+//! assert!((frf[0].mag_db - 20.0 * 0.5f64.log10()).abs() < 1e-9);
+//! assert!((frf[0].phase_deg + 360.0 * 10.0 * 4e-3).abs() < 1e-6); // −14.4° at 10 Hz
+//! # Ok::<(), gimbal_bench::Error>(())
+//! ```
 
 use crate::error::{Error, Result, check_positive};
+use std::borrow::Cow;
 
 /// Sample period of the servo unit's loops and of the test channel (1 kHz), in seconds.
 pub const SERVO_SAMPLE_PERIOD_S: f64 = 1e-3;
 
 /// Largest number of frequency steps a plan may have (guards against a tiny `step_hz`).
 pub const MAX_SWEEP_STEPS: usize = 100_000;
+
+/// Largest number of samples a sweep may have (2^40: about 35 years at 1 kHz; guards overflow).
+pub const MAX_SWEEP_SAMPLES: u64 = 1 << 40;
 
 /// Tolerance (in steps or in samples) that keeps exact grid values from being lost to rounding.
 const GRID_TOL: f64 = 1e-9;
@@ -165,7 +184,16 @@ impl SweepPlan {
                 n_samples: n,
                 settle_samples: settle,
             });
-            start += n;
+            start = start
+                .checked_add(n)
+                .filter(|&e| e <= MAX_SWEEP_SAMPLES)
+                .ok_or_else(|| {
+                    Error::param(
+                        "sweep length",
+                        format!("over {MAX_SWEEP_SAMPLES} samples"),
+                        "at most that many (lower cycles or raise start_hz)",
+                    )
+                })?;
         }
         Ok(SweepSchedule {
             plan: self.clone(),
@@ -185,6 +213,7 @@ impl SweepPlan {
 }
 
 /// Samples covering at least `cycles` periods of `f_hz` at `ts` (tolerant of rounding).
+/// Saturates at `u64::MAX` for absurd inputs, which the schedule's length check then rejects.
 fn samples_for(cycles: u32, f_hz: f64, ts: f64) -> u64 {
     (cycles as f64 / (f_hz * ts) - GRID_TOL).ceil().max(0.0) as u64
 }
@@ -272,7 +301,16 @@ impl SweepSchedule {
     /// A generator yielding every sample of the sweep in order with O(1) work per sample.
     pub fn generator(&self) -> SweepGenerator<'_> {
         SweepGenerator {
-            schedule: self,
+            schedule: Cow::Borrowed(self),
+            step: 0,
+            j: 0,
+        }
+    }
+
+    /// The same generator owning its schedule, for a simulator that keeps it across ticks.
+    pub fn into_generator(self) -> SweepGenerator<'static> {
+        SweepGenerator {
+            schedule: Cow::Owned(self),
             step: 0,
             j: 0,
         }
@@ -297,11 +335,28 @@ pub struct SweepSample {
 }
 
 /// Iterator over the samples of a [`SweepSchedule`], one per call, O(1) each; ends with the sweep.
+/// Borrows its schedule ([`SweepSchedule::generator`]) or owns it
+/// ([`SweepSchedule::into_generator`]).
 #[derive(Debug, Clone)]
 pub struct SweepGenerator<'a> {
-    schedule: &'a SweepSchedule,
+    schedule: Cow<'a, SweepSchedule>,
     step: usize,
     j: u64,
+}
+
+impl SweepGenerator<'_> {
+    /// The schedule being followed.
+    pub fn schedule(&self) -> &SweepSchedule {
+        &self.schedule
+    }
+
+    /// Index (in the whole sweep) of the sample the next call will return.
+    pub fn position(&self) -> u64 {
+        self.schedule
+            .steps
+            .get(self.step)
+            .map_or(self.schedule.total_samples, |s| s.start_sample + self.j)
+    }
 }
 
 impl Iterator for SweepGenerator<'_> {
@@ -387,6 +442,12 @@ mod tests {
         }
         assert_eq!(n, s.total_samples());
         assert!(s.value_at_sample(n).is_none());
+        // The owning generator yields the same samples and tracks its position.
+        let mut owned = s.clone().into_generator();
+        let first: Vec<_> = owned.by_ref().take(100).collect();
+        assert_eq!(owned.position(), 100);
+        assert_eq!(first, s.generator().take(100).collect::<Vec<_>>());
+        assert_eq!(owned.count() as u64, n - 100);
         assert!(s.value_at(-1.0).is_none() && s.value_at(f64::NAN).is_none());
         // Each step starts at zero phase, then follows the sine of its own frequency.
         for st in s.steps() {

@@ -27,7 +27,10 @@ fn harness() -> Harness<'static, BenchApp> {
     };
     Harness::builder()
         .with_size(eframe::egui::vec2(1600.0, 950.0))
-        .build_ui_state(|ui, app: &mut BenchApp| app.frame(ui), BenchApp::new(options, None))
+        .build_ui_state(
+            |ui, app: &mut BenchApp| app.frame(ui),
+            BenchApp::new(options, None),
+        )
 }
 
 /// Steps the live app (`run()` would never settle while plots repaint) until `cond` holds.

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 fn harness() -> Harness<'static, BenchApp> {
-    let sim: SimFactory = Arc::new(|| Box::new(TestDevice::new(DeviceKind::Simulated)));
+    let sim: SimFactory = Arc::new(|| Ok(Box::new(TestDevice::new(DeviceKind::Simulated))));
     let options = LaunchOptions {
         backend: Some(BackendChoice::Simulator),
         autoconnect: true,

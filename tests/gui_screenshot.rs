@@ -98,7 +98,7 @@ fn main() {
         println!("gui_screenshot: skipped (set GUI_SHOT=1 and a DISPLAY to open the window)");
         return;
     }
-    let sim: SimFactory = Arc::new(|| Box::new(TestDevice::new(DeviceKind::Simulated)));
+    let sim: SimFactory = Arc::new(|| Ok(Box::new(TestDevice::new(DeviceKind::Simulated))));
     let options = LaunchOptions {
         backend: Some(BackendChoice::Simulator),
         autoconnect: true,

@@ -5,6 +5,14 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod approx;
+pub mod device;
+pub mod export;
+pub mod fracdiff;
+pub mod mlf;
+pub mod record;
+pub mod sim;
+
 /// Parsed command line.
 #[derive(Debug, Parser)]
 #[command(
@@ -28,11 +36,34 @@ pub struct Cli {
 
 /// The subcommands. Each variant's arguments live in the module of the same name.
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Run a headless scenario on the simulated servo unit (step, sweep, disturbance, stewart, track).
+    Sim(sim::Args),
+    /// Serve the simulated servo unit on a pseudo-terminal (prints `pty: /dev/pts/N`).
+    Device(device::Args),
+    /// Approximate s^α by one method and print it (zpk, tf, sos, Bode) as JSON.
+    Approx(approx::ApproxArgs),
+    /// Fractional differintegral (GL, RL or Caputo) of samples read from stdin.
+    Fracdiff(fracdiff::FracdiffArgs),
+    /// Mittag-Leffler function E_{α,β}(z) of real or complex arguments.
+    Mlf(mlf::MlfArgs),
+    /// Record a session (every received byte, commands, parameters) from a port or the simulator.
+    Record(record::Args),
+    /// Export a recorded session's telemetry as CSV, or its manifest as JSON.
+    Export(export::Args),
+}
 
 /// Runs a parsed subcommand.
 pub fn run(command: Command) -> anyhow::Result<()> {
-    match command {}
+    match command {
+        Command::Sim(a) => sim::run(a),
+        Command::Device(a) => device::run(a),
+        Command::Approx(args) => approx::run(&args),
+        Command::Fracdiff(args) => fracdiff::run(args),
+        Command::Mlf(args) => mlf::run(args),
+        Command::Record(a) => record::run(a),
+        Command::Export(a) => export::run(a),
+    }
 }
 
 /// Parses the process arguments; on a usage error prints one line and exits with status 2.
@@ -60,11 +91,20 @@ pub fn exit_on_clap_error(e: clap::Error) -> ! {
             );
         }
         _ => {
+            // One line: clap's first line, joined with the next when it ends in ':' (e.g.
+            // "required arguments were not provided:" followed by their names).
             let text = e.render().to_string();
-            let line = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("error: invalid arguments");
+            let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+            let mut line = lines
+                .next()
+                .unwrap_or("error: invalid arguments")
+                .to_string();
+            if line.ends_with(':')
+                && let Some(next) = lines.next()
+            {
+                line.push(' ');
+                line.push_str(next);
+            }
             eprintln!("{line}");
             std::process::exit(2);
         }

@@ -11,17 +11,21 @@ use crossbeam_channel::{Receiver, bounded};
 use std::path::PathBuf;
 use std::sync::Arc;
 
-/// Makes a fresh simulated servo unit (one per connection).
-pub type SimFactory = Arc<dyn Fn() -> Box<dyn DeviceBackend> + Send + Sync>;
+/// Makes a fresh simulated servo unit (one per connection), or says why it cannot.
+pub type SimFactory = Arc<dyn Fn() -> Result<Box<dyn DeviceBackend>, String> + Send + Sync>;
 
-/// The built-in simulator of this build, if any.
-///
-/// TODO(lead): return `Some(Arc::new(|| Box::new(<the sim's DeviceBackend>)))` once `crate::sim`
-/// provides a `DeviceBackend` for its servo unit (branch not merged into `gui` yet). Until then
-/// the console offers the serial port and says the simulator is missing; the tests inject the
-/// link's test device through [`LaunchOptions::simulator`].
+/// The built-in simulator: the thesis's gimbal ([`crate::sim::device::SimDevice`]) with a
+/// fresh seed per connection. Tests may inject another device through
+/// [`LaunchOptions::simulator`].
 pub fn builtin_simulator() -> Option<SimFactory> {
-    None
+    Some(Arc::new(|| {
+        let seed = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |d| d.as_nanos() as u64);
+        crate::sim::device::SimDevice::new(seed)
+            .map(|d| Box::new(d) as Box<dyn DeviceBackend>)
+            .map_err(|e| format!("building the simulated gimbal: {e}"))
+    }))
 }
 
 /// Which device to talk to.
@@ -108,6 +112,8 @@ pub struct Connection {
     pub description: String,
     /// Keeps the simulator's server thread alive; dropped (stopped) on disconnect.
     server: Option<ServerHandle<DynBackend>>,
+    /// Keeps a session replay running; dropped (stopped) on disconnect.
+    replay: Option<crate::session::replay::Replay>,
     /// Line rate, for the test channel budget.
     pub baud: u32,
 }
@@ -119,6 +125,7 @@ impl Connection {
         if let Some(s) = self.server.take() {
             let _ = s.stop();
         }
+        drop(self.replay.take());
     }
 }
 
@@ -164,11 +171,22 @@ pub fn connect(
             (t, None, *baud)
         }
         BackendChoice::Session { path } => {
-            // TODO(lead): replay through `crate::session` once it is merged into `gui`.
-            return Err(format!(
-                "replaying {} is not available in this build (session reader not merged yet)",
-                path.display()
-            ));
+            // A replay is a passive client fed from the recording at its recorded pace.
+            use crate::session::reader::SessionReader;
+            use crate::session::replay::{Replay, ReplayPacing};
+            let reader = SessionReader::open(path).map_err(|e| format!("{e:#}"))?;
+            let replay = Replay::start(&reader, ReplayPacing::RecordedTime { speed: 1.0 })
+                .map_err(|e| format!("{e:#}"))?;
+            let client = replay.client().clone();
+            let hello = client.hello();
+            return Ok(Connection {
+                client,
+                hello,
+                description: format!("replay of {}", path.display()),
+                server: None,
+                replay: Some(replay),
+                baud: DEFAULT_BAUD,
+            });
         }
     };
     let description = transport.description.clone();

@@ -29,7 +29,9 @@ pub use message::{
     TelemetryView, encode_command, encode_device, parse_command, parse_device,
 };
 pub use params::{AxisParam, PARAMS, ParamId, ParamInfo, ParamKind};
-pub use signals::{Axis, AxisSignal, GlobalSignal, SIGNALS, SignalId, SignalInfo, WireType};
+pub use signals::{
+    Axis, AxisSignal, GlobalSignal, SIGNALS, SignalId, SignalInfo, SignalRef, WireType,
+};
 
 pub mod client;
 pub mod error;
@@ -39,6 +41,7 @@ pub mod serial;
 pub mod server;
 pub mod transport;
 
+pub use client::CommandRecord;
 pub use client::{Client, ClientConfig, LayoutTracker, LinkHealth, Reply, TelemetrySample, Ticket};
 pub use error::LinkError;
 pub use server::{DeviceBackend, DeviceServer, Pacing, ServerConfig, ServerHandle, ServerStats};

@@ -7,7 +7,8 @@
 //! - Continuous: `(b0 s² + b1 s + b2) / (a0 s² + a1 s + a2)`; a first-order section is
 //!   `[0, b1, b2, 0, a1, a2]`.
 //!
-//! The overall gain is folded into the first row.
+//! The overall gain is folded into the first row. [`crate::lti::SosFilter`] runs a discrete
+//! cascade.
 
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -27,14 +28,33 @@ impl Sos {
     /// Realizes a zpk as sections: complex pairs stay together, real poles are paired with
     /// their neighbours, and each section takes the zeros nearest its poles.
     pub fn from_zpk(h: &Zpk) -> Sos {
+        // Each section takes the zeros nearest its poles, in the grouping's order (which sets
+        // the conditioning of the state space). If that strands a conjugate pair of zeros on
+        // the lone real pole of an odd count, the lone pole chooses first instead (it can only
+        // take a real zero).
         let pole_groups = group_roots(&h.poles);
-        let mut zeros: Vec<Complex64> = h.zeros.clone();
-        let mut sections = Vec::new();
-        for poles in &pole_groups {
-            let want = poles.len().min(zeros.len());
-            let picked = take_nearest(&mut zeros, poles, want);
-            sections.push(section_row(&picked, poles, h.domain));
+        let assign = |lone_first: bool| {
+            let mut order: Vec<usize> = (0..pole_groups.len()).collect();
+            if lone_first {
+                order.sort_by_key(|&i| pole_groups[i].len());
+            }
+            let mut zeros: Vec<Complex64> = h.zeros.clone();
+            let mut picked_for = vec![Vec::new(); pole_groups.len()];
+            for &i in &order {
+                let want = pole_groups[i].len().min(zeros.len());
+                picked_for[i] = take_nearest(&mut zeros, &pole_groups[i], want);
+            }
+            (picked_for, zeros)
+        };
+        let (mut picked_for, mut zeros) = assign(false);
+        if !zeros.is_empty() && h.zeros.len() <= h.poles.len() {
+            (picked_for, zeros) = assign(true);
         }
+        let mut sections: Vec<[f64; 6]> = pole_groups
+            .iter()
+            .zip(&picked_for)
+            .map(|(poles, picked)| section_row(picked, poles, h.domain))
+            .collect();
         // Zeros left over (an improper system): zero-only sections.
         for zs in group_roots(&zeros) {
             sections.push(section_row(&zs, &[], h.domain));
@@ -218,75 +238,10 @@ fn cancel_origin(zeros: &mut Vec<Complex64>, poles: &mut Vec<Complex64>) {
     }
 }
 
-/// A running discrete SOS cascade in transposed direct form II: O(sections) work per sample,
-/// no allocation after construction.
-#[derive(Debug, Clone)]
-pub struct SosFilter {
-    sections: Vec<[f64; 5]>,
-    state: Vec<[f64; 2]>,
-}
-
-impl SosFilter {
-    /// Prepares a filter for a discrete cascade (rows normalized to a0 = 1).
-    pub fn new(sos: &Sos) -> Result<Self> {
-        if sos.domain.ts().is_none() {
-            return Err(Error::param(
-                "sos domain",
-                "continuous",
-                "a discrete system (discretize it first)",
-            ));
-        }
-        let mut sections = Vec::with_capacity(sos.sections.len());
-        for r in &sos.sections {
-            if r[3] == 0.0 || !r.iter().all(|c| c.is_finite()) {
-                return Err(Error::param(
-                    "sos row",
-                    format!("{r:?}"),
-                    "finite coefficients with a0 ≠ 0",
-                ));
-            }
-            let a0 = r[3];
-            sections.push([r[0] / a0, r[1] / a0, r[2] / a0, r[4] / a0, r[5] / a0]);
-        }
-        let n = sections.len();
-        Ok(Self {
-            sections,
-            state: vec![[0.0; 2]; n],
-        })
-    }
-
-    /// Processes one sample.
-    #[inline]
-    pub fn process(&mut self, x: f64) -> f64 {
-        let mut v = x;
-        for (c, s) in self.sections.iter().zip(self.state.iter_mut()) {
-            let y = c[0] * v + s[0];
-            s[0] = c[1] * v - c[3] * y + s[1];
-            s[1] = c[2] * v - c[4] * y;
-            v = y;
-        }
-        v
-    }
-
-    /// Clears the state (all past inputs zero).
-    pub fn reset(&mut self) {
-        self.state.iter_mut().for_each(|s| *s = [0.0; 2]);
-    }
-
-    /// Number of sections.
-    pub fn len(&self) -> usize {
-        self.sections.len()
-    }
-
-    /// Whether the cascade is empty (a unit gain).
-    pub fn is_empty(&self) -> bool {
-        self.sections.is_empty()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lti::SosFilter;
 
     fn c(re: f64, im: f64) -> Complex64 {
         Complex64::new(re, im)
@@ -326,6 +281,35 @@ mod tests {
             assert_eq!(back.zeros.len(), h.zeros.len());
             assert!((back.freq_response(3.0) - h.freq_response(3.0)).norm() < 1e-10);
         }
+    }
+
+    #[test]
+    fn odd_pole_count_keeps_every_section_proper() {
+        // Five poles at the origin (an FIR), the real zero nearest them: every
+        // section must stay causal (a0 = 1), none zero-only.
+        let zeros = vec![
+            c(0.5, 0.5),
+            c(0.5, -0.5),
+            c(-0.6, 0.4),
+            c(-0.6, -0.4),
+            c(0.1, 0.0),
+        ];
+        let h = Zpk::new(
+            zeros,
+            vec![c(0.0, 0.0); 5],
+            2.0,
+            Domain::Discrete { ts: 1e-3 },
+        )
+        .unwrap();
+        let sos = h.to_sos();
+        assert_eq!(sos.len(), 3);
+        assert!(
+            sos.sections.iter().all(|r| r[3] == 1.0),
+            "{:?}",
+            sos.sections
+        );
+        assert!(SosFilter::new(&sos).is_ok());
+        assert!((sos.freq_response(100.0) - h.freq_response(100.0)).norm() < 1e-12);
     }
 
     #[test]

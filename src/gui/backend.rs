@@ -163,7 +163,7 @@ pub fn connect(
             })?;
             let (host, device) = in_process_pair();
             let server =
-                DeviceServer::new(DynBackend(make()), device, ServerConfig::default()).spawn();
+                DeviceServer::new(DynBackend(make()?), device, ServerConfig::default()).spawn();
             (host, Some(server), DEFAULT_BAUD)
         }
         BackendChoice::Serial { port, baud } => {
@@ -201,6 +201,7 @@ pub fn connect(
         hello,
         description,
         server,
+        replay: None,
         baud,
     })
 }

@@ -1,24 +1,21 @@
-//! The console driven through egui_kittest on an in-process device: the link's test device
-//! (`tests/link_support`) behind the real device server and client, until the simulator is
-//! wired in. Every check goes through the window (clicks, typed text) and the device's answers.
+//! The console driven through egui_kittest on the built-in simulator (`sim::device::SimDevice`)
+//! behind the real device server and client, in process. Every check goes through the window
+//! (clicks, typed text) and the device's answers.
 
 #![cfg(feature = "gui")]
-
-#[path = "link_support/mod.rs"]
-mod link_support;
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use gimbal_bench::gui::app::{BenchApp, SideTab};
 use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, SimFactory};
 use gimbal_bench::gui::log::LogKind;
-use gimbal_bench::link::{Axis, AxisParam, AxisSignal, DeviceKind, ParamId, SignalId};
-use link_support::TestDevice;
+use gimbal_bench::link::{Axis, AxisParam, AxisSignal, ParamId, SignalId};
+use gimbal_bench::sim::device::SimDevice;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 fn harness() -> Harness<'static, BenchApp> {
-    let sim: SimFactory = Arc::new(|| Ok(Box::new(TestDevice::new(DeviceKind::Simulated))));
+    let sim: SimFactory = Arc::new(|| Ok(Box::new(SimDevice::new(1).map_err(|e| e.to_string())?)));
     let options = LaunchOptions {
         backend: Some(BackendChoice::Simulator),
         autoconnect: true,
@@ -235,4 +232,57 @@ fn estop_sets_torque_command_to_zero() {
     step_until(&mut h, "e-stop engaged", |a| a.estop_engaged);
     step_until(&mut h, "torque zero", |a| latest(a) == Some(0.0));
     h.get_by_label("E-STOP ENGAGED");
+}
+
+#[test]
+fn an_unstable_change_waits_for_confirmation() {
+    let mut h = harness();
+    connected(&mut h);
+    let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
+    step_until(&mut h, "params read", |a| {
+        a.controller[0].fields[&kp.0].acked == Some(0.6395)
+    });
+    h.state_mut().settings.side_tab = SideTab::Controller;
+    h.step();
+    h.get_by_label("Closed loop on the model: GREEN");
+    // Ten times Kp: the check simulates the loop on the traverse model and finds it unstable.
+    h.state_mut().controller[0]
+        .fields
+        .get_mut(&kp.0)
+        .unwrap()
+        .text = "6.395".into();
+    h.step();
+    h.step();
+    h.get_by_label("Closed loop on the model: RED");
+    h.get_by_label("Apply all").click();
+    h.step();
+    h.step();
+    assert!(
+        h.state().controller[0].pending_red.is_some(),
+        "a red change must be held back"
+    );
+    h.get_by_label("Apply anyway?");
+    h.get_by_label("Cancel").click();
+    h.step();
+    h.step();
+    assert!(h.state().controller[0].pending_red.is_none());
+    // Nothing was sent: the device still holds the old Kp.
+    for _ in 0..20 {
+        h.step();
+    }
+    assert_eq!(h.state().controller[0].fields[&kp.0].acked, Some(0.6395));
+    assert!(
+        !h.state()
+            .log
+            .entries()
+            .any(|e| e.text.contains("traverse.kp = 6.395"))
+    );
+    // Confirmed, it is sent and acknowledged.
+    h.get_by_label("Apply all").click();
+    h.step();
+    h.step();
+    h.get_by_label("Apply anyway").click();
+    step_until(&mut h, "kp ack", |a| {
+        a.controller[0].fields[&kp.0].acked == Some(6.395)
+    });
 }

@@ -150,6 +150,10 @@ pub struct BenchApp {
     pub frames: u64,
     /// Frame time of the last `logic` pass (for the drain statistics).
     pub last_drain: usize,
+    /// The recording in progress (raw bytes of the link, through `session::Recorder`).
+    pub recorder: Option<crate::session::Recorder>,
+    /// Name of the next session folder under `sessions/`.
+    pub record_name: String,
 }
 
 impl BenchApp {
@@ -193,6 +197,8 @@ impl BenchApp {
             port_text: String::new(),
             baud: crate::link::DEFAULT_BAUD,
             session_text: String::new(),
+            recorder: None,
+            record_name: String::new(),
             frames: 0,
             last_drain: 0,
         };
@@ -242,6 +248,7 @@ impl BenchApp {
 
     /// Closes the connection (keeps the data).
     pub fn disconnect(&mut self) {
+        self.stop_recording();
         if let Link::Connected(c) = std::mem::replace(&mut self.link, Link::Disconnected) {
             c.close();
             self.log.push(LogKind::Info, "disconnected");
@@ -293,6 +300,77 @@ impl BenchApp {
             }
             self.lost = !alive;
         }
+        // A recorder stops by itself when the device goes away: close it cleanly and say so.
+        if self.recorder.as_ref().is_some_and(|r| !r.is_running()) {
+            self.stop_recording();
+        }
+    }
+
+    /// Starts recording the link into `sessions/<record_name>` (a new folder; an existing one
+    /// is refused, never overwritten). Reconnecting and recording again starts a new session.
+    pub fn start_recording(&mut self) {
+        if self.recorder.is_some() {
+            return;
+        }
+        let Link::Connected(c) = &self.link else {
+            self.log
+                .push(LogKind::Error, "not connected: nothing to record");
+            return;
+        };
+        let name = self.record_name.trim().to_string();
+        if name.is_empty() || name.contains('/') || name.contains("..") {
+            self.log.push(
+                LogKind::Error,
+                format!(
+                    "invalid session name \"{name}\": allowed a plain folder name, e.g. bench-1"
+                ),
+            );
+            return;
+        }
+        let dir = std::path::PathBuf::from("sessions").join(&name);
+        let options = crate::session::RecorderOptions {
+            dir: dir.clone(),
+            channel: None,
+            duration: None,
+        };
+        match crate::session::Recorder::start(&c.client, options) {
+            Ok(r) => {
+                self.log
+                    .push(LogKind::Info, format!("recording to {}", dir.display()));
+                self.recorder = Some(r);
+            }
+            Err(e) => self
+                .log
+                .push(LogKind::Error, format!("cannot record: {e:#}")),
+        }
+    }
+
+    /// Stops the recording (if any) and closes its session cleanly.
+    pub fn stop_recording(&mut self) {
+        let Some(r) = self.recorder.take() else {
+            return;
+        };
+        let dir = r.dir().to_path_buf();
+        match r.stop() {
+            Ok(m) => {
+                let s = m.summary.as_ref();
+                self.log.push(
+                    LogKind::Info,
+                    format!(
+                        "recording closed: {} ({} frames, {} lost, {} CRC errors)",
+                        dir.display(),
+                        s.map_or(0, |s| s.frames),
+                        s.map_or(0, |s| s.lost),
+                        s.map_or(0, |s| s.crc_errors)
+                    ),
+                );
+            }
+            Err(e) => self.log.push(
+                LogKind::Error,
+                format!("closing recording {}: {e:#}", dir.display()),
+            ),
+        }
+        self.record_name.clear();
     }
 
     fn poll_connecting(&mut self) {

@@ -100,12 +100,25 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             );
         }
         ui.separator();
-        // TODO(lead): recording needs `crate::session` (not merged into `gui`); the raw tap
-        // of the client is where the recorder attaches.
-        ui.add_enabled(false, egui::Button::new("Record"))
-            .on_disabled_hover_text(
-                "Recording needs the session module, not merged into this build yet",
-            );
+        if app.recorder.is_some() {
+            let status = app.recorder.as_ref().map(|r| r.status());
+            let dir = app.recorder.as_ref().map(|r| r.dir().display().to_string()).unwrap_or_default();
+            if ui.button(RichText::new("Stop recording").color(Color32::from_rgb(235, 90, 80))).clicked() {
+                app.stop_recording();
+            }
+            if let Some(st) = status {
+                ui.label(format!("REC {dir} · {} frames", st.stream.telemetry));
+            }
+        } else {
+            if app.record_name.is_empty() {
+                app.record_name = format!("bench-{}", humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string().replace(':', "-"));
+            }
+            ui.label("session");
+            ui.add(egui::TextEdit::singleline(&mut app.record_name).desired_width(170.0));
+            if ui.add_enabled(app.connection().is_some(), egui::Button::new("Record")).on_hover_text("Records every byte received, the parameters and the command log into sessions/<name> (crash-safe)").clicked() {
+                app.start_recording();
+            }
+        }
     });
     ui.add_space(2.0);
 }

@@ -7,8 +7,11 @@ use eframe::egui;
 
 use super::app::{BenchApp, Purpose};
 use super::log::LogKind;
+use crate::control::FopidParams;
 use crate::link::params::{CONTROLLER_STRUCTURES, REALIZATIONS};
 use crate::link::{Axis, AxisParam, Command, ParamId, ParamKind};
+use crate::sim::device::with_controller_param;
+use crate::sim::loop_check::{LoopCheck, Verdict, check_speed_loop};
 use egui::{Color32, RichText};
 use std::collections::BTreeMap;
 
@@ -45,6 +48,10 @@ pub struct ControllerUi {
     /// Sets the user confirmed although the loop check was red.
     pub last_preset: Option<std::path::PathBuf>,
     dialog: Option<crossbeam_channel::Receiver<DialogResult>>,
+    /// The closed-loop check of the typed values, and the texts it was computed for.
+    check: Option<(Vec<String>, Result<LoopCheck, String>)>,
+    /// Changes held back because the check was red, until the user confirms or cancels.
+    pub pending_red: Option<Vec<ParamId>>,
 }
 
 enum DialogResult {
@@ -75,7 +82,46 @@ impl ControllerUi {
             fields,
             last_preset: None,
             dialog: None,
+            check: None,
+            pending_red: None,
         }
+    }
+
+    /// The controller the typed values describe, built exactly as the device builds it.
+    pub fn candidate(&self) -> Result<FopidParams, String> {
+        let mut p = FopidParams::default();
+        for k in FIELDS {
+            let id = ParamId::axis(self.axis, k);
+            let text = self
+                .fields
+                .get(&id.0)
+                .map(|f| f.text.as_str())
+                .unwrap_or("");
+            let v = check_field(id, text)?;
+            p = with_controller_param(&p, k, v).map_err(|n| n.reason.to_string())?;
+        }
+        p.validate().map_err(|e| e.to_string())?;
+        Ok(p)
+    }
+
+    /// The closed-loop check of the typed values on the axis's model (recomputed only when a
+    /// typed value changes).
+    pub fn loop_check(&mut self) -> Result<LoopCheck, String> {
+        let texts: Vec<String> = self.fields.values().map(|f| f.text.clone()).collect();
+        if self.check.as_ref().is_none_or(|(t, _)| *t != texts) {
+            let axis = match self.axis {
+                Axis::Traverse => crate::plant::Axis::Traverse,
+                Axis::Elevation => crate::plant::Axis::Elevation,
+            };
+            let model = crate::plant::AxisModel::default_for(axis);
+            let result = self
+                .candidate()
+                .and_then(|p| check_speed_loop(&model, &p).map_err(|e| e.to_string()));
+            self.check = Some((texts, result));
+        }
+        self.check
+            .as_ref()
+            .map_or_else(|| Err("not computed".to_string()), |(_, r)| r.clone())
     }
 
     /// The device holds `v` for `id`; `fill` also replaces the typed text.
@@ -263,14 +309,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             }
         });
     ui.add_space(6.0);
-    // TODO(lead): closed-loop check on the axis's model (stable?, phase/gain margins, Ms) with
-    // green/amber/red and a confirmation for red, once the `lti` margins library is merged.
-    ui.label(
-        RichText::new(
-            "Closed-loop check: not available in this build (margins library not merged)",
-        )
-        .weak(),
-    );
+    let verdict = show_loop_check(app, ui, i);
     ui.horizontal(|ui| {
         let all_ok = app.controller[i]
             .fields
@@ -308,6 +347,50 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         }
     });
     ui.weak("Enter in a field applies it; loaded presets are applied with \"Apply all\".");
+    // A change the check finds unstable waits for an explicit confirmation.
+    if !to_send.is_empty() && verdict == Some(Verdict::Red) {
+        app.controller[i].pending_red = Some(to_send);
+        to_send = Vec::new();
+    }
+    if let Some(held) = app.controller[i].pending_red.clone() {
+        let mut decided = None;
+        egui::Window::new("Unstable closed loop")
+            .collapsible(false)
+            .resizable(false)
+            .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
+            .show(ui.ctx(), |ui| {
+                ui.label(format!(
+                    "The speed loop of the {axis} axis is unstable on its model with these values."
+                ));
+                ui.label("Apply them to the device anyway?");
+                ui.horizontal(|ui| {
+                    if ui.button("Apply anyway").clicked() {
+                        decided = Some(true);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        decided = Some(false);
+                    }
+                });
+            });
+        match decided {
+            Some(true) => {
+                app.log.push(
+                    LogKind::Info,
+                    format!("{axis}: applying values the loop check found unstable (confirmed)"),
+                );
+                app.controller[i].pending_red = None;
+                to_send = held;
+            }
+            Some(false) => {
+                app.log.push(
+                    LogKind::Info,
+                    format!("{axis}: unstable values not sent (cancelled)"),
+                );
+                app.controller[i].pending_red = None;
+            }
+            None => {}
+        }
+    }
     for id in to_send {
         let text = app.controller[i]
             .fields
@@ -319,6 +402,38 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         }
     }
     poll_dialog(app, i);
+}
+
+/// Draws the closed-loop check of the typed values; returns its verdict (None when the values
+/// do not form a valid controller).
+fn show_loop_check(app: &mut BenchApp, ui: &mut egui::Ui, i: usize) -> Option<Verdict> {
+    match app.controller[i].loop_check() {
+        Ok(c) => {
+            let (color, word) = match c.verdict {
+                Verdict::Green => (Color32::from_rgb(90, 190, 110), "GREEN"),
+                Verdict::Amber => (Color32::from_rgb(220, 170, 50), "AMBER"),
+                Verdict::Red => (Color32::from_rgb(235, 90, 80), "RED"),
+            };
+            ui.horizontal_wrapped(|ui| {
+                ui.label(RichText::new(format!("Closed loop on the model: {word}")).color(color).strong());
+                ui.label(format!(
+                    "{} · GM {:.1} dB at {:.1} Hz · PM {:.1}° at {:.1} Hz · Ms {:.2}",
+                    if c.stable { "stable" } else { "UNSTABLE" },
+                    c.gain_margin_db,
+                    c.gain_margin_hz,
+                    c.phase_margin_deg,
+                    c.crossover_hz,
+                    c.ms
+                ))
+                .on_hover_text("Stability from a simulated speed step on the axis model; margins and Ms from the realized discrete controller times the plant's sampled-data response. Green: GM >= 6 dB, PM >= 40°, Ms <= 2.");
+            });
+            Some(c.verdict)
+        }
+        Err(e) => {
+            ui.label(RichText::new(format!("Closed-loop check: {e}")).weak());
+            None
+        }
+    }
 }
 
 fn poll_dialog(app: &mut BenchApp, i: usize) {

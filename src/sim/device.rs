@@ -132,70 +132,7 @@ impl SimDevice {
         kind: AxisParam,
         value: f64,
     ) -> Result<f64, Nack> {
-        let mut p = self.unit.axis(axis).controller().params().clone();
-        match kind {
-            AxisParam::ControllerStructure => {
-                p.structure = match value as u32 {
-                    0 => Structure::Pi,
-                    1 => Structure::PiLambda,
-                    2 => Structure::Pid,
-                    _ => Structure::PiLambdaDmu,
-                };
-                if !p.structure.free_lambda() {
-                    p.lambda = -1.0;
-                }
-                if !p.structure.has_derivative() {
-                    p.kd = 0.0;
-                } else if !p.structure.free_mu() {
-                    p.mu = 1.0;
-                }
-            }
-            AxisParam::Kp => p.kp = value,
-            AxisParam::Ki => p.ki = value,
-            AxisParam::Kd => p.kd = value,
-            AxisParam::Lambda => p.lambda = value,
-            AxisParam::Mu => p.mu = value,
-            AxisParam::Realization => {
-                let (m, r) = realization(value)
-                    .ok_or_else(|| refuse(NackCode::OutOfRange, "unknown realization"))?;
-                for t in [&mut p.integral, &mut p.derivative] {
-                    t.method = m;
-                    t.rule = r;
-                }
-            }
-            AxisParam::ApproximationOrder => {
-                p.integral.order = value as usize;
-                p.derivative.order = value as usize;
-            }
-            AxisParam::OraLowHz | AxisParam::OraHighHz => {
-                let (lo, hi) = p.integral.band.unwrap_or((0.01 * HZ, 500.0 * HZ));
-                let band = if kind == AxisParam::OraLowHz {
-                    (value * HZ, hi)
-                } else {
-                    (lo, value * HZ)
-                };
-                if band.0 >= band.1 {
-                    return Err(refuse(
-                        NackCode::Conflict,
-                        format!(
-                            "ORA band low {} Hz must be below high {} Hz",
-                            band.0 / HZ,
-                            band.1 / HZ
-                        ),
-                    ));
-                }
-                p.integral.band = Some(band);
-                p.derivative.band = Some(band);
-            }
-            AxisParam::AntiWindup => {
-                p.anti_windup = if value != 0.0 {
-                    AntiWindup::Clamp
-                } else {
-                    AntiWindup::None
-                }
-            }
-            _ => return Err(refuse(NackCode::UnknownParam, "not a controller parameter")),
-        }
+        let p = with_controller_param(self.unit.axis(axis).controller().params(), kind, value)?;
         self.unit
             .set_controller(axis, p)
             .map_err(|e| refuse(NackCode::OutOfRange, e))?;
@@ -236,6 +173,81 @@ impl SimDevice {
             .set_torque_disturbance(axis, &sines)
             .map_err(|e| refuse(NackCode::OutOfRange, e))
     }
+}
+
+/// The controller parameters with one protocol parameter changed (not yet validated as a
+/// whole: [`FopidParams::validate`] does that). The GUI's closed-loop check builds its
+/// candidate controller with this too, so it checks exactly what the device would run.
+pub fn with_controller_param(
+    current: &FopidParams,
+    kind: AxisParam,
+    value: f64,
+) -> Result<FopidParams, Nack> {
+    let mut p = current.clone();
+    match kind {
+        AxisParam::ControllerStructure => {
+            p.structure = match value as u32 {
+                0 => Structure::Pi,
+                1 => Structure::PiLambda,
+                2 => Structure::Pid,
+                _ => Structure::PiLambdaDmu,
+            };
+            if !p.structure.free_lambda() {
+                p.lambda = -1.0;
+            }
+            if !p.structure.has_derivative() {
+                p.kd = 0.0;
+            } else if !p.structure.free_mu() {
+                p.mu = 1.0;
+            }
+        }
+        AxisParam::Kp => p.kp = value,
+        AxisParam::Ki => p.ki = value,
+        AxisParam::Kd => p.kd = value,
+        AxisParam::Lambda => p.lambda = value,
+        AxisParam::Mu => p.mu = value,
+        AxisParam::Realization => {
+            let (m, r) = realization(value)
+                .ok_or_else(|| refuse(NackCode::OutOfRange, "unknown realization"))?;
+            for t in [&mut p.integral, &mut p.derivative] {
+                t.method = m;
+                t.rule = r;
+            }
+        }
+        AxisParam::ApproximationOrder => {
+            p.integral.order = value as usize;
+            p.derivative.order = value as usize;
+        }
+        AxisParam::OraLowHz | AxisParam::OraHighHz => {
+            let (lo, hi) = p.integral.band.unwrap_or((0.01 * HZ, 500.0 * HZ));
+            let band = if kind == AxisParam::OraLowHz {
+                (value * HZ, hi)
+            } else {
+                (lo, value * HZ)
+            };
+            if band.0 >= band.1 {
+                return Err(refuse(
+                    NackCode::Conflict,
+                    format!(
+                        "ORA band low {} Hz must be below high {} Hz",
+                        band.0 / HZ,
+                        band.1 / HZ
+                    ),
+                ));
+            }
+            p.integral.band = Some(band);
+            p.derivative.band = Some(band);
+        }
+        AxisParam::AntiWindup => {
+            p.anti_windup = if value != 0.0 {
+                AntiWindup::Clamp
+            } else {
+                AntiWindup::None
+            }
+        }
+        _ => return Err(refuse(NackCode::UnknownParam, "not a controller parameter")),
+    }
+    Ok(p)
 }
 
 impl DeviceBackend for SimDevice {
@@ -424,7 +436,11 @@ impl DeviceBackend for SimDevice {
         let p = ax.controller().params();
         let s = ax.settings();
         let m = &ax.plant().model().actuator;
-        let band = p.integral.band.unwrap_or((0.01 * HZ, 500.0 * HZ));
+        // The default band is given in Hz, so it reads back exactly.
+        let band_hz = p
+            .integral
+            .band
+            .map_or((0.01, 500.0), |(lo, hi)| (lo / HZ, hi / HZ));
         Some(match kind {
             AxisParam::ControllerStructure => structure_index(p.structure),
             AxisParam::Kp => p.kp,
@@ -434,8 +450,8 @@ impl DeviceBackend for SimDevice {
             AxisParam::Mu => p.mu,
             AxisParam::Realization => realization_index(p.integral.method, p.integral.rule),
             AxisParam::ApproximationOrder => p.integral.order as f64,
-            AxisParam::OraLowHz => band.0 / HZ,
-            AxisParam::OraHighHz => band.1 / HZ,
+            AxisParam::OraLowHz => band_hz.0,
+            AxisParam::OraHighHz => band_hz.1,
             AxisParam::TorqueLimit => s.torque_limit.unwrap_or(m.torque_limit_nm),
             AxisParam::SpeedLimit => s.speed_limit.unwrap_or(m.speed_limit_rad_s),
             AxisParam::AccelLimit => s.accel_limit.unwrap_or(m.accel_limit_rad_s2),

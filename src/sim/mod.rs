@@ -12,6 +12,7 @@ pub mod axis;
 pub mod clock;
 pub mod device;
 pub mod generator;
+pub mod loop_check;
 pub mod scenario;
 pub mod tracker;
 pub mod trajectory;

@@ -261,7 +261,7 @@ fn an_unstable_change_waits_for_confirmation() {
         h.state().controller[0].pending_red.is_some(),
         "a red change must be held back"
     );
-    h.get_by_label("Apply anyway?");
+    h.get_by_label("Apply them to the device anyway?");
     h.get_by_label("Cancel").click();
     h.step();
     h.step();

@@ -29,20 +29,15 @@ pub fn builtin_simulator() -> Option<SimFactory> {
 }
 
 /// Which device to talk to.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum BackendChoice {
     /// The simulated gimbal inside this process.
+    #[default]
     Simulator,
     /// A serial port (RS422 adapter) at a baud rate, 8N1.
     Serial { port: String, baud: u32 },
     /// A recorded session directory to replay.
     Session { path: PathBuf },
-}
-
-impl Default for BackendChoice {
-    fn default() -> Self {
-        BackendChoice::Simulator
-    }
 }
 
 impl BackendChoice {

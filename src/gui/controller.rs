@@ -292,12 +292,12 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 });
                 ui.end_row();
                 let f = &app.controller[i].fields[&id.0];
-                if let Err(e) = check_field(id, &f.text) {
-                    if !f.text.is_empty() {
-                        ui.label("");
-                        ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
-                        ui.end_row();
-                    }
+                if let Err(e) = check_field(id, &f.text)
+                    && !f.text.is_empty()
+                {
+                    ui.label("");
+                    ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
+                    ui.end_row();
                 }
                 if let Some(n) = &f.nack {
                     ui.label("");

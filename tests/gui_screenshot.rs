@@ -1,19 +1,16 @@
-//! Opens the real console window (eframe, wgpu) on the link's in-process test device, drives
+//! Opens the real console window (eframe, wgpu) on the built-in simulator, in process, drives
 //! it through a short scripted session (speed mode, a speed step, a sine), then closes it.
 //! Runs only with `GUI_SHOT=1`: it needs a display. `docs/gui.md` shows how to run it under Xvfb and
 //! shoot the screenshots of `docs/screenshots/` while it runs
 //! (`GUI_SHOT_TAB=controller|channel|sweep|steps` picks what the window shows).
-
-#[path = "link_support/mod.rs"]
-mod link_support;
 
 use eframe::egui;
 use gimbal_bench::gui::app::{BenchApp, CentralTab, SideTab};
 use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, SimFactory};
 use gimbal_bench::gui::commands::send_demand_now;
 use gimbal_bench::gui::controller::apply_field;
-use gimbal_bench::link::{Axis, AxisParam, Command, DeviceKind, Generator, Mode, ParamId};
-use link_support::TestDevice;
+use gimbal_bench::link::{Axis, AxisParam, Command, Generator, Mode, ParamId};
+use gimbal_bench::sim::device::SimDevice;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -98,7 +95,7 @@ fn main() {
         println!("gui_screenshot: skipped (set GUI_SHOT=1 and a DISPLAY to open the window)");
         return;
     }
-    let sim: SimFactory = Arc::new(|| Ok(Box::new(TestDevice::new(DeviceKind::Simulated))));
+    let sim: SimFactory = Arc::new(|| Ok(Box::new(SimDevice::new(1).map_err(|e| e.to_string())?)));
     let options = LaunchOptions {
         backend: Some(BackendChoice::Simulator),
         autoconnect: true,

@@ -27,6 +27,19 @@ pub fn mul(a: &[f64], b: &[f64]) -> Vec<f64> {
     out
 }
 
+/// Sum of two polynomials (descending powers, so they are aligned at the constant term).
+pub fn add(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let n = a.len().max(b.len());
+    let mut out = vec![0.0; n];
+    for (k, x) in a.iter().rev().enumerate() {
+        out[n - 1 - k] += x;
+    }
+    for (k, x) in b.iter().rev().enumerate() {
+        out[n - 1 - k] += x;
+    }
+    out
+}
+
 /// Monic polynomial with the given roots (descending powers). Complex roots are expected in
 /// conjugate pairs; the imaginary residue of the expansion is dropped.
 pub fn from_roots(roots: &[Complex64]) -> Vec<f64> {

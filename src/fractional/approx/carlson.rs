@@ -16,6 +16,7 @@
 use num_complex::Complex64;
 
 use crate::error::{Error, Result};
+use crate::lti::poly::add;
 use crate::lti::{Domain, Zpk, poly};
 
 /// Highest degree Carlson's iteration may reach (root finding stays accurate below it).
@@ -91,19 +92,6 @@ fn pow(p: &[f64], k: usize) -> Vec<f64> {
 
 fn scale(p: &[f64], c: f64) -> Vec<f64> {
     p.iter().map(|x| x * c).collect()
-}
-
-/// Sum of two descending polynomials (right-aligned).
-fn add(a: &[f64], b: &[f64]) -> Vec<f64> {
-    let n = a.len().max(b.len());
-    let mut out = vec![0.0; n];
-    for (k, x) in a.iter().rev().enumerate() {
-        out[n - 1 - k] += x;
-    }
-    for (k, x) in b.iter().rev().enumerate() {
-        out[n - 1 - k] += x;
-    }
-    out
 }
 
 #[cfg(test)]

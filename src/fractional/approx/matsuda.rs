@@ -10,6 +10,7 @@
 use num_complex::Complex64;
 
 use crate::error::{Error, Result};
+use crate::lti::poly::add;
 use crate::lti::{Domain, Zpk, poly};
 
 /// Matsuda's approximation of `s^beta`, |β| ≤ 1, of degree `n` over `n` (continuous).
@@ -78,18 +79,6 @@ pub fn matsuda(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
     let gain =
         lead(&p) / lead(&q) * wc.powi(poles.len() as i32 - zeros.len() as i32) * wc.powf(beta);
     Zpk::new(zeros, poles, gain, Domain::Continuous)
-}
-
-fn add(a: &[f64], b: &[f64]) -> Vec<f64> {
-    let n = a.len().max(b.len());
-    let mut out = vec![0.0; n];
-    for (k, x) in a.iter().rev().enumerate() {
-        out[n - 1 - k] += x;
-    }
-    for (k, x) in b.iter().rev().enumerate() {
-        out[n - 1 - k] += x;
-    }
-    out
 }
 
 #[cfg(test)]

@@ -34,14 +34,7 @@ pub fn carlson(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
             "for carlson, an integer plus or minus 1/q (q = 1, 2, 3, …): e.g. ±0.5, ±1/3, 1.25",
         ));
     }
-    crate::error::check_positive("wb", wb)?;
-    if !(wh.is_finite() && wh > wb) {
-        return Err(Error::param(
-            "wh",
-            wh,
-            format!("a frequency above wb = {wb} rad/s"),
-        ));
-    }
+    super::check_band(wb, wh)?;
     let q = q as usize;
     let wc = (wb * wh).sqrt();
     // Degree after n iterations.

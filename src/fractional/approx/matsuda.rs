@@ -22,14 +22,7 @@ pub fn matsuda(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
             "a number in [-1, 1]",
         ));
     }
-    crate::error::check_positive("wb", wb)?;
-    if !(wh.is_finite() && wh > wb) {
-        return Err(Error::param(
-            "wh",
-            wh,
-            format!("a frequency above wb = {wb} rad/s"),
-        ));
-    }
+    super::check_band(wb, wh)?;
     if beta.abs() == 1.0 {
         // s^±1 is rational: the interpolating fraction terminates and is exact.
         let origin = vec![Complex64::new(0.0, 0.0)];

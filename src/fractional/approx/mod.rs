@@ -396,6 +396,19 @@ pub fn response_error(h: &Zpk, alpha: f64, w: f64) -> (f64, f64) {
     (20.0 * r.norm().log10(), r.arg().to_degrees())
 }
 
+/// Checks a band [ωb, ωh] in rad/s: ωb > 0 and ωh above it.
+pub(crate) fn check_band(wb: f64, wh: f64) -> Result<()> {
+    crate::error::check_positive("wb", wb)?;
+    if !(wh.is_finite() && wh > wb) {
+        return Err(Error::param(
+            "wh",
+            wh,
+            format!("a frequency above wb = {wb} rad/s"),
+        ));
+    }
+    Ok(())
+}
+
 fn require_ts(method: Method, ts: Option<f64>) -> Result<f64> {
     ts.ok_or_else(|| {
         Error::param(

@@ -6,7 +6,7 @@
 //! memory of L seconds).
 //!
 //! Schemes and their accuracy for smooth signals, at fixed t > 0 as dt → 0 (measured in
-//! `tests/differint.rs`):
+//! `tests/integration/differint.rs`):
 //! - **Grünwald–Letnikov**: h^-q Σ_k w_k f_{n-k} with w_0 = 1, w_k = w_{k-1}(1 − (q+1)/k);
 //!   first order, O(dt). It approximates the Riemann–Liouville operator, and is causal
 //!   ([`GlDifferintegrator`] is the same sum, one sample at a time).

@@ -167,7 +167,7 @@ fn check_ml_params(alpha: f64, beta: f64) -> Result<()> {
 /// which is more accurate than the contour integral for large α.
 ///
 /// Accuracy: ≤ 3e-14 relative against closed forms, erfcx, the series and the recurrence
-/// E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z) (`tests/special_functions.rs`). A one-off comparison with
+/// E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z) (`tests/integration/special_functions.rs`). A one-off comparison with
 /// the series summed in 60-digit arithmetic (mpmath) on a grid of α ∈ [0.1, 5],
 /// β ∈ {−0.7, 0.5, 1, 1.3, 2}, |z| ≤ 40 gave at most 1e-12, at points where the result is
 /// about 100 times smaller than its largest series term, and ≤ 1e-13 elsewhere. As for every
@@ -207,7 +207,7 @@ pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Com
 }
 
 /// True where `mittagleffler` 0.3.0 takes its closed form for E_{3,1}, which lacks the factor
-/// 1/3 (it returns 3·E_3(z); `tests/special_functions.rs` checks the series). Same test
+/// 1/3 (it returns 3·E_3(z); `tests/integration/special_functions.rs` checks the series). Same test
 /// (|α − 3| < ε, |β − 1| < ε) as the crate's.
 fn is_crate_e3_case(alpha: f64, beta: f64) -> bool {
     (alpha - 3.0).abs() < f64::EPSILON && (beta - 1.0).abs() < f64::EPSILON

@@ -19,7 +19,7 @@ use gimbal_bench::sim::generator::SweepLoop;
 use gimbal_bench::sim::scenario::{self, Scenario, ScenarioConfig};
 use num_complex::Complex64;
 
-/// The linear model without sensor errors; the cable coupling off, as in tests/plant_frf.rs, so
+/// The linear model without sensor errors; the cable coupling off, as in tests/integration/plant_frf.rs, so
 /// the 1/(Js) integrator is pure (its start-up offset a constant the estimator's offset term
 /// absorbs).
 fn clean_model(axis: Axis) -> AxisModel {

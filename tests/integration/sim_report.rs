@@ -4,7 +4,7 @@
 //! second (the engagement transient of a disturbance switched on at t = 0 removed).
 //!
 //! About 100 s of simulated time, so it is ignored by default; run it with
-//! `cargo test --release --no-default-features --test sim_report -- --ignored --nocapture`.
+//! `cargo test --release --no-default-features --test integration sim_report:: -- --ignored --nocapture`.
 
 use gimbal_bench::analysis::stabilization_accuracy;
 use gimbal_bench::control::spec::parse_controller;

@@ -2,10 +2,8 @@
 //! test device — hello, parameters (ACK value, NACK reasons), closed-loop physics seen in
 //! telemetry, sweeps, retries with de-duplication over a faulty line, budget refusal, watchdog.
 
-mod link_support;
-
+use crate::link_support::TestDevice;
 use gimbal_bench::link::*;
-use link_support::TestDevice;
 use std::time::{Duration, Instant};
 
 fn start(kind: DeviceKind, pacing: Pacing) -> (Client, ServerHandle<TestDevice>) {

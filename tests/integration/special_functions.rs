@@ -1,5 +1,5 @@
 //! Gamma, Beta and Mittag-Leffler against closed forms and functional identities, with the
-//! measured relative errors printed (`cargo test --test special_functions -- --nocapture`).
+//! measured relative errors printed (`cargo test --test integration special_functions:: -- --nocapture`).
 
 use std::f64::consts::PI;
 

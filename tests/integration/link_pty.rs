@@ -1,10 +1,8 @@
 //! End-to-end over a real pseudo-terminal: the device server on the pty master, the client on
 //! the slave path through the serial-port transport, exactly as a host talks to hardware.
 
-mod link_support;
-
+use crate::link_support::TestDevice;
 use gimbal_bench::link::*;
-use link_support::TestDevice;
 use std::time::{Duration, Instant};
 
 fn serve() -> (String, ServerHandle<TestDevice>) {

@@ -1,0 +1,41 @@
+//! All integration tests in one binary: each module below was once its own test target. One
+//! binary links the library once instead of once per file, which keeps a clean `cargo test`
+//! within the disk and the two cores of a CI machine. Run one part with a name filter, e.g.
+//! `cargo test --test integration sim_report::`.
+
+mod link_support;
+
+mod analysis_accuracy;
+mod analysis_frf;
+mod analysis_indexes;
+mod analysis_props;
+mod analysis_step;
+mod approx_properties;
+mod approx_published;
+mod cli_approx;
+mod cli_fractional;
+mod controller;
+mod differint;
+mod gui_app;
+mod link_codec;
+mod link_doc;
+mod link_inproc;
+mod link_pty;
+mod lti_connect;
+mod lti_margins;
+mod lti_matignon;
+mod lti_response;
+mod plant_frf;
+mod plant_model;
+mod plant_nonlinear;
+mod plant_sensors;
+mod session_cli;
+mod session_e2e;
+mod session_library;
+mod sim_cli;
+mod sim_frf;
+mod sim_link;
+mod sim_loops;
+mod sim_report;
+mod sim_stabilization;
+mod special_functions;

@@ -1,7 +1,7 @@
 //! Link benchmarks: streaming decoder throughput (criterion, MB/s) and command round trip
 //! over a real pseudo-terminal (own loop; prints median and p99).
 
-#[path = "../tests/link_support/mod.rs"]
+#[path = "../tests/integration/link_support/mod.rs"]
 mod link_support;
 
 use criterion::{Criterion, Throughput};

@@ -9,6 +9,7 @@
 //! integral of order 0.9). See `docs/conventions.md`.
 
 pub mod analysis;
+pub mod axis;
 pub mod cli;
 pub mod control;
 pub mod error;

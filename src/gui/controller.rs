@@ -16,18 +16,7 @@ use egui::{Color32, RichText};
 use std::collections::BTreeMap;
 
 /// The parameters the panel edits, in display order.
-pub const FIELDS: [AxisParam; 10] = [
-    AxisParam::ControllerStructure,
-    AxisParam::Kp,
-    AxisParam::Ki,
-    AxisParam::Kd,
-    AxisParam::Lambda,
-    AxisParam::Mu,
-    AxisParam::Realization,
-    AxisParam::ApproximationOrder,
-    AxisParam::OraLowHz,
-    AxisParam::OraHighHz,
-];
+pub const FIELDS: [AxisParam; 10] = AxisParam::CONTROLLER;
 
 /// One edited parameter.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -109,11 +98,7 @@ impl ControllerUi {
     pub fn loop_check(&mut self) -> Result<LoopCheck, String> {
         let texts: Vec<String> = self.fields.values().map(|f| f.text.clone()).collect();
         if self.check.as_ref().is_none_or(|(t, _)| *t != texts) {
-            let axis = match self.axis {
-                Axis::Traverse => crate::plant::Axis::Traverse,
-                Axis::Elevation => crate::plant::Axis::Elevation,
-            };
-            let model = crate::plant::AxisModel::default_for(axis);
+            let model = crate::plant::AxisModel::default_for(self.axis);
             let result = self
                 .candidate()
                 .and_then(|p| check_speed_loop(&model, &p).map_err(|e| e.to_string()));

@@ -61,6 +61,18 @@ impl AxisParam {
         AxisParam::PositionFeedback,
     ];
 
+    /// The speed controller's parameters (structure, gains, orders, realization and its band):
+    /// the first ten of `ALL`, in id order.
+    pub const CONTROLLER: [AxisParam; 10] = {
+        let mut c = [AxisParam::ControllerStructure; 10];
+        let mut i = 0;
+        while i < c.len() {
+            c[i] = AxisParam::ALL[i];
+            i += 1;
+        }
+        c
+    };
+
     /// The per-axis parameter an id names (`None` for an id outside the table).
     pub fn from_id(id: ParamId) -> Option<AxisParam> {
         id.axis_of()?;

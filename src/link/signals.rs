@@ -7,42 +7,7 @@
 
 use std::fmt;
 
-/// The two independent axes of the gimbal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Axis {
-    /// Yaw (azimuth) axis.
-    Traverse = 0,
-    /// Pitch axis, carrying the two-axis gyroscope.
-    Elevation = 1,
-}
-
-impl Axis {
-    /// Both axes, in wire order.
-    pub const ALL: [Axis; 2] = [Axis::Traverse, Axis::Elevation];
-
-    /// The axis for a wire byte (0 traverse, 1 elevation).
-    pub fn from_u8(v: u8) -> Option<Axis> {
-        match v {
-            0 => Some(Axis::Traverse),
-            1 => Some(Axis::Elevation),
-            _ => None,
-        }
-    }
-
-    /// The name used in signal and parameter names ("traverse", "elevation").
-    pub fn name(self) -> &'static str {
-        match self {
-            Axis::Traverse => "traverse",
-            Axis::Elevation => "elevation",
-        }
-    }
-}
-
-impl fmt::Display for Axis {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
+pub use crate::axis::Axis;
 
 /// How one signal sample is laid out on the wire (little-endian).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

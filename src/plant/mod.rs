@@ -7,7 +7,6 @@
 //! - [`AxisPlant`]: the time-domain plant stepped by the 1 kHz firmware, with its readers.
 //! - [`BaseMotion`], [`Sine`]: base motion and torque disturbances.
 
-mod axis;
 mod axis_plant;
 pub mod discretize;
 mod disturbance;
@@ -16,7 +15,7 @@ pub mod nonlinear;
 mod response;
 pub mod sensors;
 
-pub use axis::Axis;
+pub use crate::axis::Axis;
 pub use axis_plant::{AxisPlant, PlantConfig};
 pub use disturbance::{BaseMotion, Sine, SineBank};
 pub use model::{

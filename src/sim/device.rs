@@ -22,7 +22,7 @@ use crate::link::message::{
 };
 use crate::link::params::{AxisParam, ParamId};
 use crate::link::server::DeviceBackend;
-use crate::link::signals::{Axis as WireAxis, AxisSignal, GlobalSignal, SignalId, SignalRef};
+use crate::link::signals::{AxisSignal, GlobalSignal, SignalId, SignalRef};
 use crate::plant::{Axis, BaseMotion, Sine};
 use crate::sim::axis::{LoopSettings, Mode};
 use crate::sim::generator::{Generator, SweepLoop};
@@ -36,20 +36,6 @@ pub struct SimDevice {
     disturbances: [[Option<Sine>; 4]; 2],
     events: VecDeque<Event>,
     base_motion: BaseMotion,
-}
-
-fn axis_of(a: WireAxis) -> Axis {
-    match a {
-        WireAxis::Traverse => Axis::Traverse,
-        WireAxis::Elevation => Axis::Elevation,
-    }
-}
-
-fn wire_axis(a: Axis) -> WireAxis {
-    match a {
-        Axis::Traverse => WireAxis::Traverse,
-        Axis::Elevation => WireAxis::Elevation,
-    }
 }
 
 fn mode_of(m: WireMode) -> Mode {
@@ -271,7 +257,7 @@ impl DeviceBackend for SimDevice {
     fn handle(&mut self, cmd: &Command) -> Result<Option<f64>, Nack> {
         match *cmd {
             Command::SetMode { axis, mode } => {
-                let (axis, mode) = (axis_of(axis), mode_of(mode));
+                let mode = mode_of(mode);
                 if mode == Mode::Track
                     && self.unit.axis(Axis::Traverse).mode() != Mode::Track
                     && self.unit.axis(Axis::Elevation).mode() != Mode::Track
@@ -292,7 +278,7 @@ impl DeviceBackend for SimDevice {
             }
             Command::SetDemand { axis, value } => {
                 self.unit
-                    .set_demand(axis_of(axis), value)
+                    .set_demand(axis, value)
                     .map_err(|e| refuse(NackCode::OutOfRange, e))?;
                 Ok(Some(value))
             }
@@ -312,7 +298,6 @@ impl DeviceBackend for SimDevice {
                         freq_hz: frequency_hz,
                     }),
                 };
-                let axis = axis_of(axis);
                 if g.is_some() && self.unit.axis(axis).mode() == Mode::Off {
                     return Err(refuse(
                         NackCode::NotAllowed,
@@ -325,7 +310,7 @@ impl DeviceBackend for SimDevice {
                 Ok(None)
             }
             Command::StartSweep(s) => {
-                let axis = axis_of(s.axis);
+                let axis = s.axis;
                 if self.unit.axis(axis).sweep_active() {
                     return Err(refuse(
                         NackCode::Busy,
@@ -373,7 +358,7 @@ impl DeviceBackend for SimDevice {
                 Ok(Some(d))
             }
             Command::AbortSweep { axis } => {
-                self.unit.abort_sweep(axis_of(axis));
+                self.unit.abort_sweep(axis);
                 Ok(None)
             }
             Command::EStop { engage } => {
@@ -390,7 +375,7 @@ impl DeviceBackend for SimDevice {
                 Ok(None)
             }
             Command::SetDisturbance(d) => {
-                let axis = axis_of(d.axis);
+                let axis = d.axis;
                 let slot = self.disturbances[axis as usize]
                     .get_mut(d.slot as usize)
                     .ok_or_else(|| {
@@ -430,9 +415,9 @@ impl DeviceBackend for SimDevice {
     }
 
     fn get_param(&self, id: ParamId) -> Option<f64> {
-        let wire = id.axis_of()?;
+        let axis = id.axis_of()?;
         let kind = AxisParam::from_id(id)?;
-        let ax = self.unit.axis(axis_of(wire));
+        let ax = self.unit.axis(axis);
         let p = ax.controller().params();
         let s = ax.settings();
         let m = &ax.plant().model().actuator;
@@ -477,12 +462,11 @@ impl DeviceBackend for SimDevice {
     }
 
     fn set_param(&mut self, id: ParamId, value: f64) -> Result<f64, Nack> {
-        let wire = id
+        let axis = id
             .axis_of()
             .ok_or_else(|| refuse(NackCode::UnknownParam, format!("{id} has no axis")))?;
         let kind = AxisParam::from_id(id)
             .ok_or_else(|| refuse(NackCode::UnknownParam, format!("unknown parameter {id}")))?;
-        let axis = axis_of(wire);
         match kind {
             AxisParam::TorqueLimit
             | AxisParam::SpeedLimit
@@ -504,17 +488,17 @@ impl DeviceBackend for SimDevice {
         for e in self.unit.drain_events() {
             let ev = match e {
                 UnitEvent::SweepProgress { axis, progress } => Event::SweepProgress {
-                    axis: wire_axis(axis),
+                    axis,
                     index: progress.step_index.min(u16::MAX as usize) as u16,
                     total: progress.steps.min(u16::MAX as usize) as u16,
                     frequency_hz: progress.f_hz as f32,
                 },
                 UnitEvent::SweepDone { axis } => Event::SweepDone {
-                    axis: wire_axis(axis),
+                    axis,
                     completed: true,
                 },
                 UnitEvent::SweepAborted { axis } => Event::SweepDone {
-                    axis: wire_axis(axis),
+                    axis,
                     completed: false,
                 },
             };
@@ -526,7 +510,7 @@ impl DeviceBackend for SimDevice {
     }
 
     fn signal(&self, id: SignalId) -> f64 {
-        let (wire, which) = match id.split() {
+        let (axis, which) = match id.split() {
             Some(SignalRef::Axis(a, s)) => (a, s),
             Some(SignalRef::Global(GlobalSignal::SweepFrequency)) => {
                 return Axis::ALL
@@ -545,7 +529,7 @@ impl DeviceBackend for SimDevice {
             }
             None => return 0.0,
         };
-        let ax = self.unit.axis(axis_of(wire));
+        let ax = self.unit.axis(axis);
         let s = ax.signals();
         match which {
             AxisSignal::SpeedDemand => s.speed_demand,
@@ -570,16 +554,15 @@ impl DeviceBackend for SimDevice {
         let st = self.unit.status();
         let mut bits = 0;
         for a in Axis::ALL {
-            let w = wire_axis(a);
             let i = a as usize;
             if st.saturated[i] {
-                bits |= StatusFlags::axis(w, StatusFlags::TORQUE_SATURATED);
+                bits |= StatusFlags::axis(a, StatusFlags::TORQUE_SATURATED);
             }
             if st.modes[i] != Mode::Off {
-                bits |= StatusFlags::axis(w, StatusFlags::AXIS_ENABLED);
+                bits |= StatusFlags::axis(a, StatusFlags::AXIS_ENABLED);
             }
             if st.sweep_active[i] {
-                bits |= StatusFlags::axis(w, StatusFlags::SWEEP_ACTIVE);
+                bits |= StatusFlags::axis(a, StatusFlags::SWEEP_ACTIVE);
             }
         }
         if st.estop {

@@ -254,8 +254,13 @@ proptest! {
         for f in [1.0 - 1e-5, 1.0 - 1e-7, 1.0 + 1e-7, 1.0 + 1e-5] {
             prop_assert!(s_at(m.wsm * f) <= got * (1.0 + 1e-14), "not a maximum at w·{f}");
         }
-        // And the dense grid's own estimate is close (its spacing is 4.6e-5 relative).
-        prop_assert!(got <= ms * (1.0 + 1e-5), "Ms {got} vs brute {ms}");
+        // And the dense grid's own estimate is as close as its spacing allows: some grid point
+        // lies within half a spacing of the reported peak, so on a peak that falls off to both
+        // sides the grid's best sample is at least the lower of |S| half a spacing either side.
+        // (A fixed relative bound fails near instability, where the peak is as sharp as Ms.)
+        let half = 0.5 * ((1e5f64).ln() - (1e-3f64).ln()) / (400_000.0 - 1.0);
+        let floor = s_at(m.wsm * (-half).exp()).min(s_at(m.wsm * half.exp()));
+        prop_assert!(ms >= floor * (1.0 - 1e-12), "brute Ms {ms} below {floor} (Ms {got})");
         // The closure route gives the same figures as the Zpk route.
         let f = FnResponse::new(|w: f64| l.freq_response(w));
         let mf = stability_margins(&f, &GridOptions::default()).unwrap();

@@ -26,7 +26,10 @@ fn run_console(parsed: &cli::Cli) {
             port: port.clone(),
             baud: parsed.baud,
         }),
-        (None, Some(path)) => Some(BackendChoice::Session { path: path.clone() }),
+        (None, Some(path)) => Some(BackendChoice::Session {
+            path: path.clone(),
+            from_s: parsed.from,
+        }),
         (None, None) => Some(BackendChoice::Simulator),
     };
     let options = LaunchOptions {

@@ -32,6 +32,25 @@ pub struct Cli {
     /// Console only: replay this recorded session instead of connecting to a device.
     #[arg(long, conflicts_with = "port")]
     pub session: Option<std::path::PathBuf>,
+    /// Console only: start the replay of `--session` this many seconds into the recording.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        requires = "session",
+        value_name = "SECONDS",
+        value_parser = parse_seconds,
+        allow_hyphen_values = true
+    )]
+    pub from: f64,
+}
+
+/// A time into a recording: a finite number of seconds ≥ 0 (its upper bound, the recording's
+/// length, is checked when the session is opened).
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
+        _ => Err("allowed a finite number of seconds ≥ 0".into()),
+    }
 }
 
 /// The subcommands. Each variant's arguments live in the module of the same name.

@@ -146,6 +146,8 @@ pub struct BenchApp {
     pub port_text: String,
     pub baud: u32,
     pub session_text: String,
+    /// Where in the session a replay starts, seconds.
+    pub session_from_s: f64,
     /// Telemetry frames stored since connecting.
     pub frames: u64,
     /// Frame time of the last `logic` pass (for the drain statistics).
@@ -197,6 +199,7 @@ impl BenchApp {
             port_text: String::new(),
             baud: crate::link::DEFAULT_BAUD,
             session_text: String::new(),
+            session_from_s: 0.0,
             recorder: None,
             record_name: String::new(),
             frames: 0,
@@ -210,7 +213,10 @@ impl BenchApp {
                 app.port_text = port.clone();
                 app.baud = *baud;
             }
-            BackendChoice::Session { path } => app.session_text = path.display().to_string(),
+            BackendChoice::Session { path, from_s } => {
+                app.session_text = path.display().to_string();
+                app.session_from_s = *from_s;
+            }
             BackendChoice::Simulator => {}
         }
         if options.autoconnect {
@@ -392,12 +398,29 @@ impl BenchApp {
                         c.hello.protocol_version
                     ),
                 );
+                // A replay cannot be asked: its parameters come from the session's log.
+                let replayed = c.replay().map(|r| (r.parameters.clone(), r.from_s));
                 self.link = Link::Connected(c);
                 self.store.clear();
                 self.frames = 0;
                 self.estop_engaged = false;
-                self.send(Command::GetAllParams, Purpose::Params);
-                self.send_channel_config();
+                match replayed {
+                    Some((params, from_s)) => {
+                        self.log.push(
+                            LogKind::Info,
+                            format!(
+                                "replay (read-only): {} parameters as in force {from_s} s into \
+                                 the recording; the test channel as recorded",
+                                params.len()
+                            ),
+                        );
+                        self.params_known(&params);
+                    }
+                    None => {
+                        self.send(Command::GetAllParams, Purpose::Params);
+                        self.send_channel_config();
+                    }
+                }
             }
             Err(e) => {
                 self.log.push(
@@ -576,14 +599,7 @@ impl BenchApp {
 
     fn on_ack(&mut self, purpose: Purpose, reply: Reply) {
         match (purpose, reply) {
-            (Purpose::Params, Reply::Params(list)) => {
-                for (id, v) in list {
-                    if let Some(axis) = id.axis_of() {
-                        self.controller[axis as usize].acknowledged(id, v, true);
-                        self.commands[axis as usize].param_known(id, v);
-                    }
-                }
-            }
+            (Purpose::Params, Reply::Params(list)) => self.params_known(&list),
             (Purpose::Param(_), Reply::Param(id, v)) => {
                 if let Some(axis) = id.axis_of() {
                     self.controller[axis as usize].acknowledged(id, v, false);
@@ -604,6 +620,16 @@ impl BenchApp {
             (Purpose::EStop(on), _) => self.estop_engaged = on,
             (Purpose::Stabilization(on), _) => self.stabilization = on,
             _ => {}
+        }
+    }
+
+    /// The device's whole parameter set (or a replay's): fills every panel.
+    fn params_known(&mut self, list: &[(crate::link::ParamId, f64)]) {
+        for &(id, v) in list {
+            if let Some(axis) = id.axis_of() {
+                self.controller[axis as usize].acknowledged(id, v, true);
+                self.commands[axis as usize].param_known(id, v);
+            }
         }
     }
 

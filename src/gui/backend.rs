@@ -36,8 +36,12 @@ pub enum BackendChoice {
     Simulator,
     /// A serial port (RS422 adapter) at a baud rate, 8N1.
     Serial { port: String, baud: u32 },
-    /// A recorded session directory to replay.
-    Session { path: PathBuf },
+    /// A recorded session directory to replay, from `from_s` seconds into the recording.
+    Session {
+        path: PathBuf,
+        #[serde(default)]
+        from_s: f64,
+    },
 }
 
 impl BackendChoice {
@@ -46,7 +50,10 @@ impl BackendChoice {
         match self {
             BackendChoice::Simulator => "built-in simulator".into(),
             BackendChoice::Serial { port, baud } => format!("serial {port} @ {baud} 8N1"),
-            BackendChoice::Session { path } => format!("session {}", path.display()),
+            BackendChoice::Session { path, from_s } if *from_s > 0.0 => {
+                format!("session {} from {from_s} s", path.display())
+            }
+            BackendChoice::Session { path, .. } => format!("session {}", path.display()),
         }
     }
 }
@@ -114,6 +121,11 @@ pub struct Connection {
 }
 
 impl Connection {
+    /// The replay behind this connection, if it is one.
+    pub fn replay(&self) -> Option<&crate::session::replay::Replay> {
+        self.replay.as_ref()
+    }
+
     /// Closes the link and stops the simulator, if any.
     pub fn close(mut self) {
         self.client.close();
@@ -165,13 +177,14 @@ pub fn connect(
             let t = crate::link::serial::open(port, *baud).map_err(|e| e.to_string())?;
             (t, None, *baud)
         }
-        BackendChoice::Session { path } => {
+        BackendChoice::Session { path, from_s } => {
             // A replay is a passive client fed from the recording at its recorded pace.
             use crate::session::reader::SessionReader;
             use crate::session::replay::{Replay, ReplayPacing};
             let reader = SessionReader::open(path).map_err(|e| format!("{e:#}"))?;
-            let replay = Replay::start(&reader, ReplayPacing::RecordedTime { speed: 1.0 })
-                .map_err(|e| format!("{e:#}"))?;
+            let replay =
+                Replay::start_at(&reader, ReplayPacing::RecordedTime { speed: 1.0 }, *from_s)
+                    .map_err(|e| format!("{e:#}"))?;
             let client = replay.client().clone();
             let hello = client.hello();
             return Ok(Connection {

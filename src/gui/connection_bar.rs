@@ -184,6 +184,15 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
                         .desired_width(220.0)
                         .hint_text("session directory"),
                 );
+                let l = ui.label("from");
+                ui.add(
+                    egui::DragValue::new(&mut app.session_from_s)
+                        .range(0.0..=f64::MAX)
+                        .speed(0.1)
+                        .suffix(" s"),
+                )
+                .on_hover_text("Start the replay this many seconds into the recording")
+                .labelled_by(l.id);
             }
             _ => {}
         }
@@ -194,6 +203,7 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
             },
             2 => BackendChoice::Session {
                 path: app.session_text.clone().into(),
+                from_s: app.session_from_s,
             },
             _ => BackendChoice::Simulator,
         };

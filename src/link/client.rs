@@ -162,6 +162,12 @@ impl LayoutTracker {
     pub fn layout(&self, config_id: u8) -> Option<ChannelConfig> {
         self.layouts.get(&config_id).copied()
     }
+    /// Every layout announced so far, by configuration id.
+    pub fn layouts(&self) -> Vec<(u8, ChannelConfig)> {
+        let mut all: Vec<_> = self.layouts.iter().map(|(&id, &c)| (id, c)).collect();
+        all.sort_by_key(|&(id, _)| id);
+        all
+    }
 }
 
 /// Link health as the host sees it.

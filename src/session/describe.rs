@@ -71,6 +71,17 @@ pub fn params_json(params: &[(ParamId, f64)]) -> Value {
     Value::Object(map)
 }
 
+/// Parameters back from [`params_json`]; names not in the table, and values that are not
+/// numbers, are left out.
+pub fn params_from_json(v: &Value) -> Vec<(ParamId, f64)> {
+    let Some(map) = v.as_object() else {
+        return Vec::new();
+    };
+    map.iter()
+        .filter_map(|(name, v)| Some((ParamId::from_name(name)?, v.as_f64()?)))
+        .collect()
+}
+
 /// A test channel configuration with its id.
 pub fn channel_json(config_id: u8, c: &ChannelConfig) -> Value {
     json!({
@@ -190,6 +201,20 @@ mod tests {
         };
         assert_eq!(hello_from_json(&hello_json(&h)), Some(h));
         assert_eq!(hello_from_json(&json!({"kind": "robot"})), None);
+    }
+
+    #[test]
+    fn params_round_trip_through_json() {
+        let p = vec![
+            (ParamId(0x0101), 0.4141),
+            (ParamId(0x0104), -0.9481),
+            (ParamId(0x0201), 2.5),
+        ];
+        let mut back = params_from_json(&params_json(&p));
+        back.sort_by_key(|&(id, _)| id);
+        assert_eq!(back, p);
+        let odd = json!({"traverse.kp": "fast", "nonsense": 1.0, "traverse.ki": 3.0});
+        assert_eq!(params_from_json(&odd), vec![(ParamId(0x0102), 3.0)]);
     }
 
     #[test]

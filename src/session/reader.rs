@@ -1,12 +1,15 @@
 //! The session reader: opens a session folder, recovers every intact chunk of a truncated or
 //! damaged recording, and reports what was lost and where.
 
+use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
+use crate::link::ParamId;
+use crate::session::describe::params_from_json;
 use crate::session::format::{CHUNK_MAGIC, ChunkRef, FILE_MAGIC, INDEX_ENTRY, Parse, parse_chunk};
 use crate::session::manifest::{CommandLogEntry, Manifest};
 use crate::session::{COMMANDS_FILE, INDEX_FILE, MANIFEST_FILE, TELEMETRY_FILE};
@@ -102,6 +105,31 @@ impl SessionReader {
     /// Index of the first chunk at or after host time `t_us` (binary search).
     pub fn seek(&self, t_us: u64) -> usize {
         self.chunks.partition_point(|c| c.host_time_us < t_us)
+    }
+
+    /// The parameters in force at host time `t_us`: those read at the start, then every value
+    /// the device acknowledged (a `SetParam` or a `GetAllParams`) logged at or before `t_us`.
+    /// Sorted by id. A refused or unanswered command changes nothing, as on the device.
+    pub fn parameters_at(&self, t_us: u64) -> Vec<(ParamId, f64)> {
+        let mut now: BTreeMap<ParamId, f64> = params_from_json(&self.manifest.parameters_at_start)
+            .into_iter()
+            .collect();
+        for c in self.commands.iter().filter(|c| c.host_time_us <= t_us) {
+            let Some(ack) = c.outcome.get("ack") else {
+                continue;
+            };
+            if let Some(all) = ack.get("params") {
+                now.extend(params_from_json(all));
+            } else if let (Some(id), Some(v)) = (
+                ack.get("param")
+                    .and_then(|p| p.as_str())
+                    .and_then(ParamId::from_name),
+                ack.get("value").and_then(|v| v.as_f64()),
+            ) {
+                now.insert(id, v);
+            }
+        }
+        now.into_iter().collect()
     }
 
     /// Number of intact chunks.
@@ -216,6 +244,7 @@ fn read_commands(path: &Path) -> (Vec<CommandLogEntry>, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::link::{Command, LinkError, Reply};
     use crate::session::manifest::Summary;
     use crate::session::writer::SessionWriter;
     use std::io::Write;
@@ -227,6 +256,55 @@ mod tests {
             serde_json::json!([]),
             serde_json::json!({}),
         )
+    }
+
+    #[test]
+    fn parameters_at_follow_the_acknowledged_changes_only() {
+        use crate::session::describe::{command_json, outcome_json};
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("params");
+        let mut m = manifest();
+        let (kp, ki) = (ParamId(0x0101), ParamId(0x0102));
+        m.parameters_at_start = serde_json::json!({"traverse.kp": 1.0, "traverse.ki": 5.0});
+        let mut w = SessionWriter::create(&dir, m).unwrap();
+        let mut log = |t: u64, command: Command, outcome: Result<Reply, LinkError>| {
+            w.log_command(CommandLogEntry {
+                host_time_us: t,
+                command: command_json(&command),
+                outcome: outcome_json(&outcome),
+                round_trip_us: Some(100),
+            })
+            .unwrap()
+        };
+        let set = |value| Command::SetParam { id: kp, value };
+        log(100, set(2.0), Ok(Reply::Param(kp, 2.0)));
+        let refused = LinkError::Nack {
+            code: crate::link::NackCode::OutOfRange,
+            reason: "too large".into(),
+        };
+        log(200, set(9.0), Err(refused));
+        log(
+            250,
+            set(8.0),
+            Err(LinkError::Timeout {
+                tries: 3,
+                command: "SetParam",
+            }),
+        );
+        let all = vec![(kp, 3.0), (ki, 6.0)];
+        log(300, Command::GetAllParams, Ok(Reply::Params(all)));
+        w.append_at(400, &[0u8]).unwrap();
+        w.close(Summary::default()).unwrap();
+        let r = SessionReader::open(&dir).unwrap();
+        let at = |t| r.parameters_at(t);
+        assert_eq!(at(50), vec![(kp, 1.0), (ki, 5.0)]);
+        assert_eq!(at(100), vec![(kp, 2.0), (ki, 5.0)]);
+        assert_eq!(
+            at(299),
+            vec![(kp, 2.0), (ki, 5.0)],
+            "a NACK or a timeout changes nothing"
+        );
+        assert_eq!(at(300), vec![(kp, 3.0), (ki, 6.0)]);
     }
 
     fn record(dir: &Path, n: u64) -> Vec<u8> {

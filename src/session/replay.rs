@@ -1,7 +1,9 @@
 //! Replay: a recorded session reviewed like a live device. The stored bytes go through an
 //! in-process transport into a passive [`Client`] — the same decoder, layout tracking,
 //! telemetry channel, health and raw tap as a live link — paced at the recorded host times or
-//! as fast as the consumer takes them.
+//! as fast as the consumer takes them. A replay may start at any host time of the recording:
+//! the bytes before it are decoded only for the sample layouts they announce, so telemetry
+//! from the seek point on unpacks as it did live.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -9,10 +11,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
 
-use crate::link::{Client, ClientConfig, in_process_pair};
+use crate::link::{Client, ClientConfig, ParamId, in_process_pair};
 use crate::session::describe::hello_from_json;
 use crate::session::reader::SessionReader;
-use crate::session::stream::fragment_len;
+use crate::session::stream::{StreamDecoder, fragment_len};
 
 /// How fast the stored bytes are delivered.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,17 +32,36 @@ pub struct Replay {
     /// Bytes before the first frame boundary that were not delivered (see
     /// [`crate::session::stream`]).
     pub leading_fragment: u64,
+    /// The parameters in force where the replay starts ([`SessionReader::parameters_at`]):
+    /// a passive client cannot ask the recording for them.
+    pub parameters: Vec<(ParamId, f64)>,
+    /// Where the replay starts, seconds into the recording.
+    pub from_s: f64,
 }
 
 impl Replay {
     /// Starts replaying `reader`'s recovered chunks into a passive client whose hello is the
     /// manifest's.
     pub fn start(reader: &SessionReader, pacing: ReplayPacing) -> Result<Replay> {
+        Replay::start_at(reader, pacing, 0.0)
+    }
+
+    /// Starts replaying from host time `from_s` (seconds since the session's start): the first
+    /// chunk delivered is the first one recorded at or after it, and its bytes before the next
+    /// frame boundary are skipped (counted in `leading_fragment`).
+    pub fn start_at(reader: &SessionReader, pacing: ReplayPacing, from_s: f64) -> Result<Replay> {
         if let ReplayPacing::RecordedTime { speed } = pacing
             && !(speed.is_finite() && speed > 0.0)
         {
             return Err(anyhow!(
                 "invalid replay speed = {speed}: allowed a finite number > 0"
+            ));
+        }
+        let duration_s = reader.duration_us() as f64 / 1e6;
+        if !(from_s.is_finite() && (0.0..=duration_s).contains(&from_s)) {
+            return Err(anyhow!(
+                "invalid replay start = {from_s} s: allowed 0 to {duration_s:.3} s, the length of {}",
+                reader.dir.display()
             ));
         }
         let hello = hello_from_json(&reader.manifest.hello).with_context(|| {
@@ -49,11 +70,22 @@ impl Replay {
                 reader.dir.display()
             )
         })?;
-        let mut chunks: Vec<(u64, Vec<u8>)> =
-            reader.chunks().map(|(t, b)| (t, b.to_vec())).collect();
+        let from_us = (from_s * 1e6).round() as u64;
+        let first = reader.seek(from_us);
+        // The layouts in force at the seek point: the manifest's, then any the skipped part
+        // of the stream announced (a test-channel change during the recording).
+        let mut skipped = StreamDecoder::with_layouts(&reader.manifest.known_layouts());
+        for (_, bytes) in reader.chunks().take(first) {
+            skipped.feed(bytes, |_| {});
+        }
+        let layouts = skipped.layouts();
+        let mut chunks: Vec<(u64, Vec<u8>)> = reader
+            .chunks()
+            .skip(first)
+            .map(|(t, b)| (t.saturating_sub(from_us), b.to_vec()))
+            .collect();
         let leading_fragment = skip_fragment(&mut chunks) as u64;
         let (host, device) = in_process_pair();
-        let layouts = reader.manifest.known_layouts();
         let client = Client::passive(host, hello, &layouts, ClientConfig::default())
             .map_err(|e| anyhow!("starting the replay client: {e}"))?;
         let stop = Arc::new(AtomicBool::new(false));
@@ -84,6 +116,8 @@ impl Replay {
             client,
             stop,
             leading_fragment,
+            parameters: reader.parameters_at(from_us),
+            from_s,
         })
     }
 

@@ -115,6 +115,11 @@ impl StreamDecoder {
         });
     }
 
+    /// Every sample layout known so far (given at the start or announced in the stream).
+    pub fn layouts(&self) -> Vec<(u8, crate::link::ChannelConfig)> {
+        self.layouts.layouts()
+    }
+
     /// Counters so far. A stream that never reached a frame boundary counts its bytes as the
     /// leading fragment.
     pub fn stats(&self) -> StreamStats {

@@ -286,3 +286,76 @@ fn an_unstable_change_waits_for_confirmation() {
         a.controller[0].fields[&kp.0].acked == Some(6.395)
     });
 }
+
+/// Records 0.6 s of the simulator with one Kp change at about 0.3 s, through the library.
+fn recorded_session(dir: &std::path::Path) -> f64 {
+    use gimbal_bench::link::{Client, ClientConfig, DeviceServer, ServerConfig, in_process_pair};
+    use gimbal_bench::session::{Recorder, RecorderOptions};
+    let (host, dev) = in_process_pair();
+    let _server =
+        DeviceServer::new(SimDevice::new(5).unwrap(), dev, ServerConfig::default()).spawn();
+    let c = Client::connect(host, ClientConfig::default()).unwrap();
+    let rec = Recorder::start(
+        &c,
+        RecorderOptions {
+            dir: dir.to_path_buf(),
+            channel: Some(
+                gimbal_bench::link::ChannelConfig::new(
+                    1,
+                    &[SignalId::axis(Axis::Traverse, AxisSignal::GyroRate)],
+                )
+                .unwrap(),
+            ),
+            duration: None,
+        },
+    )
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
+    assert_eq!(c.set_param(kp, 0.8).unwrap(), 0.8);
+    let changed_at = rec.status().host_time_s;
+    std::thread::sleep(Duration::from_millis(300));
+    rec.stop().unwrap();
+    changed_at
+}
+
+fn replay_harness(path: std::path::PathBuf, from_s: f64) -> Harness<'static, BenchApp> {
+    let options = LaunchOptions {
+        backend: Some(BackendChoice::Session { path, from_s }),
+        autoconnect: true,
+        simulator: None,
+        ephemeral: true,
+    };
+    Harness::builder()
+        .with_size(eframe::egui::vec2(1600.0, 950.0))
+        .build_ui_state(
+            |ui, app: &mut BenchApp| app.frame(ui),
+            BenchApp::new(options, None),
+        )
+}
+
+#[test]
+fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("replay");
+    let changed_at = recorded_session(&dir);
+    let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
+    for (from_s, want) in [(0.0, 0.6395), (changed_at + 0.1, 0.8)] {
+        let mut h = replay_harness(dir.clone(), from_s);
+        step_until(&mut h, "replayed telemetry", |a| a.store.len() > 20);
+        let app = h.state();
+        assert_eq!(
+            app.controller[0].fields[&kp.0].acked,
+            Some(want),
+            "from {from_s} s"
+        );
+        assert_eq!(app.controller[0].fields[&kp.0].text, want.to_string());
+        let noisy: Vec<&str> = app
+            .log
+            .entries()
+            .filter(|e| matches!(e.kind, LogKind::Sent | LogKind::Error | LogKind::Nack))
+            .map(|e| e.text.as_str())
+            .collect();
+        assert!(noisy.is_empty(), "a replay sends nothing: {noisy:?}");
+    }
+}

@@ -321,6 +321,35 @@ fn export_and_replay_through_the_client_yield_the_same_samples() {
     assert_eq!((h.rx.crc_errors, h.rx.lost_frames), (0, 0));
     assert_eq!(h.rx.frames, summary.messages);
     assert!(!replay.client().is_connected(), "the stream has ended");
+
+    // From a seek point in the last 200 ms: only the second layout is in force there, and it
+    // was announced in the skipped part of the stream, not in the manifest.
+    let from = r.duration_us() as f64 / 1e6 - 0.1;
+    let seeked = Replay::start_at(&r, ReplayPacing::AsFastAsPossible, from).unwrap();
+    let tail: Vec<TelemetrySample> = seeked.client().telemetry().iter().collect();
+    let h = seeked.client().health();
+    assert_eq!((h.rx.crc_errors, h.rx.framing_errors), (0, 0));
+    assert_eq!(h.telemetry_unknown_layout, 0);
+    assert!(
+        (30..=70).contains(&tail.len()),
+        "{} samples in 100 ms",
+        tail.len()
+    );
+    assert!(tail.iter().all(|s| s.config_id == 2));
+    assert!(
+        decoded.samples.ends_with(&tail),
+        "a seek yields the recording's own tail"
+    );
+    for bad in [-0.5, f64::NAN, from + 1.0] {
+        let e = Replay::start_at(&r, ReplayPacing::AsFastAsPossible, bad)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("replay start") && e.contains("allowed 0 to"),
+            "{e}"
+        );
+    }
 }
 
 #[test]

@@ -296,7 +296,12 @@ impl BenchApp {
         self.poll_frf();
         if let Link::Connected(c) = &self.link {
             let alive = c.client.is_connected();
-            if !alive && !self.lost {
+            if !alive && !self.lost && c.replay().is_some() {
+                self.log.push(
+                    LogKind::Info,
+                    "end of the recording: the replay has finished (connect again to replay it anew)",
+                );
+            } else if !alive && !self.lost {
                 self.log.push(
                     LogKind::Error,
                     "device lost: no data from the device (link shows disconnected)",

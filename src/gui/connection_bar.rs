@@ -67,12 +67,17 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         };
         let h = c.client.health();
         let hello = c.hello;
-        if app.lost {
+        let replay = c.replay().is_some();
+        if app.lost && replay {
+            ui.label(RichText::new("REPLAY ENDED").strong());
+        } else if app.lost {
             ui.label(
                 RichText::new("DISCONNECTED — device silent")
                     .strong()
                     .color(Color32::from_rgb(240, 70, 70)),
             );
+        } else if replay {
+            ui.label(RichText::new("replaying").color(Color32::from_rgb(90, 200, 110)));
         } else {
             ui.label(RichText::new("connected").color(Color32::from_rgb(90, 200, 110)));
         }
@@ -84,7 +89,8 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ui.separator();
         ui.monospace(format!(
             "{:6.0} frames/s  lost {}  CRC errors {}  RTT {:.1} ms (mean {:.1}, max {:.1})",
-            h.frames_per_s,
+            // The client's rate is of the last full second it heard anything in.
+            if app.lost { 0.0 } else { h.frames_per_s },
             h.rx.lost_frames,
             h.rx.crc_errors,
             h.rtt_last_s * 1e3,
@@ -93,7 +99,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         ));
         ui.separator();
         let mut stab = app.stabilization;
-        if ui.checkbox(&mut stab, "Stabilization").changed() {
+        // A replay is read-only: nothing to switch.
+        if ui
+            .add_enabled(!replay, egui::Checkbox::new(&mut stab, "Stabilization"))
+            .changed()
+        {
             app.send(
                 Command::Stabilization { on: stab },
                 Purpose::Stabilization(stab),

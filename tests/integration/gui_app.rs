@@ -357,5 +357,15 @@ fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
             .map(|e| e.text.as_str())
             .collect();
         assert!(noisy.is_empty(), "a replay sends nothing: {noisy:?}");
+        // Its end is the end of the recording, not a lost device.
+        step_until(&mut h, "the end of the replay", |a| a.lost);
+        let log = &h.state().log;
+        assert!(log.entries().all(|e| e.kind != LogKind::Error));
+        let last = log.last_of(LogKind::Info).unwrap();
+        assert!(
+            last.text.starts_with("end of the recording"),
+            "{}",
+            last.text
+        );
     }
 }

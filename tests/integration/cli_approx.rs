@@ -1,21 +1,10 @@
 //! `gimbal-bench approx`, run as a binary: the JSON carries the documented keys and reproduces
 //! the thesis's eq 5.2; every bad input exits non-zero with one stderr line naming the argument.
 
-use std::process::Command;
-
 use serde_json::Value;
 
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_gimbal-bench"))
-        .arg("approx")
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    crate::support::run_bin(&[&["approx"], args].concat())
 }
 
 fn coeffs(v: &Value, key: &str) -> Vec<f64> {

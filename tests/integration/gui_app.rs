@@ -16,10 +16,18 @@ use std::time::{Duration, Instant};
 
 fn harness() -> Harness<'static, BenchApp> {
     let sim: SimFactory = Arc::new(|| Ok(Box::new(SimDevice::new(1).map_err(|e| e.to_string())?)));
+    harness_for(BackendChoice::Simulator, Some(sim))
+}
+
+/// The app, connecting at once to `backend`, in a window of the screenshots' size.
+fn harness_for(
+    backend: BackendChoice,
+    simulator: Option<SimFactory>,
+) -> Harness<'static, BenchApp> {
     let options = LaunchOptions {
-        backend: Some(BackendChoice::Simulator),
+        backend: Some(backend),
         autoconnect: true,
-        simulator: Some(sim),
+        simulator,
         ephemeral: true,
     };
     Harness::builder()
@@ -289,12 +297,8 @@ fn an_unstable_change_waits_for_confirmation() {
 
 /// Records 0.6 s of the simulator with one Kp change at about 0.3 s, through the library.
 fn recorded_session(dir: &std::path::Path) -> f64 {
-    use gimbal_bench::link::{Client, ClientConfig, DeviceServer, ServerConfig, in_process_pair};
     use gimbal_bench::session::{Recorder, RecorderOptions};
-    let (host, dev) = in_process_pair();
-    let _server =
-        DeviceServer::new(SimDevice::new(5).unwrap(), dev, ServerConfig::default()).spawn();
-    let c = Client::connect(host, ClientConfig::default()).unwrap();
+    let (c, _server) = crate::support::sim_client(5);
     let rec = Recorder::start(
         &c,
         RecorderOptions {
@@ -319,21 +323,6 @@ fn recorded_session(dir: &std::path::Path) -> f64 {
     changed_at
 }
 
-fn replay_harness(path: std::path::PathBuf, from_s: f64) -> Harness<'static, BenchApp> {
-    let options = LaunchOptions {
-        backend: Some(BackendChoice::Session { path, from_s }),
-        autoconnect: true,
-        simulator: None,
-        ephemeral: true,
-    };
-    Harness::builder()
-        .with_size(eframe::egui::vec2(1600.0, 950.0))
-        .build_ui_state(
-            |ui, app: &mut BenchApp| app.frame(ui),
-            BenchApp::new(options, None),
-        )
-}
-
 #[test]
 fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
     let tmp = tempfile::tempdir().unwrap();
@@ -341,7 +330,8 @@ fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
     let changed_at = recorded_session(&dir);
     let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
     for (from_s, want) in [(0.0, 0.6395), (changed_at + 0.1, 0.8)] {
-        let mut h = replay_harness(dir.clone(), from_s);
+        let path = dir.clone();
+        let mut h = harness_for(BackendChoice::Session { path, from_s }, None);
         step_until(&mut h, "replayed telemetry", |a| a.store.len() > 20);
         let app = h.state();
         assert_eq!(

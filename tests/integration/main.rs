@@ -4,6 +4,7 @@
 //! `cargo test --test integration sim_report::`.
 
 mod link_support;
+mod support;
 
 mod analysis_accuracy;
 mod analysis_frf;

@@ -2,18 +2,8 @@
 //! argument, and never overwrite anything.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
 
-const BIN: &str = env!("CARGO_BIN_EXE_gimbal-bench");
-
-fn run(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(BIN).args(args).output().unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+use crate::support::{device_pty, run_bin as run};
 
 /// Asserts a refusal: non-zero exit, nothing on stdout, one stderr line containing `needles`.
 fn refused(args: &[&str], needles: &[&str]) -> String {
@@ -144,19 +134,7 @@ fn record_refuses_bad_arguments_before_creating_anything() {
 
 #[test]
 fn record_refuses_a_busy_port() {
-    let mut device = Command::new(BIN)
-        .args(["device", "--pty"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    std::io::BufRead::read_line(
-        &mut std::io::BufReader::new(device.stdout.take().unwrap()),
-        &mut line,
-    )
-    .unwrap();
-    let path = line.trim().strip_prefix("pty: ").unwrap().to_string();
+    let (_device, path) = device_pty();
     let holder = gimbal_bench::link::serial::open(&path, 921_600).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("busy");
@@ -174,8 +152,6 @@ fn record_refuses_a_busy_port() {
     );
     assert!(!out.exists());
     drop(holder);
-    let _ = device.kill();
-    let _ = device.wait();
 }
 
 #[test]

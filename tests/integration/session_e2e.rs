@@ -2,43 +2,14 @@
 //! (`device --pty` → `record --port`) without a frame lost, and a recorder killed with
 //! SIGKILL that leaves all but the last few tens of milliseconds on disk.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use gimbal_bench::session::{SessionReader, StreamDecoder, decode};
 use serde_json::Value;
 
-const BIN: &str = env!("CARGO_BIN_EXE_gimbal-bench");
-
-/// Kills the child (one we started, by its handle) when the test ends, pass or fail.
-struct Reap(Child);
-impl Drop for Reap {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn device_pty() -> (Reap, String) {
-    let mut child = Command::new(BIN)
-        .args(["device", "--pty"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let path = line
-        .trim()
-        .strip_prefix("pty: ")
-        .unwrap_or_else(|| panic!("first line {line:?}"))
-        .to_string();
-    (Reap(child), path)
-}
+use crate::support::{BIN, Reap, device_pty};
 
 #[test]
 fn ten_seconds_at_1khz_over_a_pty_lose_nothing() {

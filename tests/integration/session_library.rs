@@ -9,11 +9,7 @@ use gimbal_bench::session::*;
 use gimbal_bench::sim::device::SimDevice;
 
 fn sim() -> (Client, ServerHandle<SimDevice>) {
-    let (host, dev) = in_process_pair();
-    let server =
-        DeviceServer::new(SimDevice::new(3).unwrap(), dev, ServerConfig::default()).spawn();
-    let client = Client::connect(host, ClientConfig::default()).unwrap();
-    (client, server)
+    crate::support::sim_client(3)
 }
 
 fn ids(names: &[&str]) -> Vec<SignalId> {

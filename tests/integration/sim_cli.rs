@@ -3,22 +3,12 @@
 //! and every bad input exits non-zero with one stderr line naming what is wrong.
 
 use std::path::Path;
-use std::process::Command;
 
 use gimbal_bench::plant::{Axis, AxisModel};
 use serde_json::Value;
 
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_gimbal-bench"))
-        .arg("sim")
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    crate::support::run_bin(&[&["sim"], args].concat())
 }
 
 /// Runs with `--json --out DIR/NAME.csv`; returns the JSON and the CSV text.

@@ -271,6 +271,13 @@ impl BenchApp {
                 .push(LogKind::Error, format!("not connected: {what} not sent"));
             return false;
         };
+        if c.client.is_passive() {
+            self.log.push(
+                LogKind::Info,
+                format!("replay is read-only: {what} not sent"),
+            );
+            return false;
+        }
         let ticket = c.client.submit(cmd);
         self.log.push(LogKind::Sent, what.clone());
         self.pending.push(Pending {

@@ -199,7 +199,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
         self.channel
     }
 
-    /// Handles the input that is already there, then one tick: backend, events, watchdog,
+    /// Handles the input that is already there, then one tick: watchdog, backend, events,
     /// telemetry. Returns false once the host side of the transport is gone.
     pub fn step(&mut self) -> bool {
         loop {
@@ -484,12 +484,8 @@ impl<B: DeviceBackend> DeviceServer<B> {
     }
 
     fn tick(&mut self) {
-        self.backend.tick();
-        self.stats.ticks += 1;
-        self.time_us += 1000;
-        while let Some(ev) = self.backend.poll_event() {
-            self.send(&DeviceMsg::Event(ev));
-        }
+        // The watchdog is checked before the loop runs, as firmware does at the top of its
+        // cycle: the millisecond in which it trips already applies zero torque.
         if let Some(t) = self.last_host
             && !self.tripped
             && t.elapsed() > self.config.watchdog
@@ -498,6 +494,12 @@ impl<B: DeviceBackend> DeviceServer<B> {
             self.stats.watchdog_trips += 1;
             self.backend.watchdog_tripped();
             self.send(&DeviceMsg::Event(Event::Watchdog { tripped: true }));
+        }
+        self.backend.tick();
+        self.stats.ticks += 1;
+        self.time_us += 1000;
+        while let Some(ev) = self.backend.poll_event() {
+            self.send(&DeviceMsg::Event(ev));
         }
         if !self.channel.is_off() && self.stats.ticks.is_multiple_of(self.channel.divider as u64) {
             self.telemetry();

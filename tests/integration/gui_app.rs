@@ -347,6 +347,11 @@ fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
             .map(|e| e.text.as_str())
             .collect();
         assert!(noisy.is_empty(), "a replay sends nothing: {noisy:?}");
+        // A command given anyway is not sent, and the log says why.
+        h.state_mut().estop();
+        let last = h.state().log.last_of(LogKind::Info).unwrap();
+        assert_eq!(last.text, "replay is read-only: E-STOP engage not sent");
+        assert_eq!(h.state().pending_count(), 0);
         // Its end is the end of the recording, not a lost device.
         step_until(&mut h, "the end of the replay", |a| a.lost);
         let log = &h.state().log;

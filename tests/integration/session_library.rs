@@ -117,9 +117,9 @@ fn watchdog_trips_when_the_heartbeat_stops_and_the_recording_shows_it() {
             s.time_us
         );
     }
-    // The frame of the trip still carries the torque applied during that tick (the device
-    // trips after its loop ran); from the next millisecond on the torque is zero.
-    for s in &d.samples[first_off + 1..] {
+    // The device checks the watchdog before its loop runs: the frame of the trip and every
+    // later one carry zero torque.
+    for s in &d.samples[first_off..] {
         assert_eq!(
             s.get(traverse(AxisSignal::TorqueCommand)),
             Some(0.0),

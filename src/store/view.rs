@@ -82,12 +82,14 @@ impl ViewWindow {
 
     /// The visible `[t0, t1]` given the stored history `[oldest_s, newest_s]`: the right edge
     /// is the newest (or frozen) time minus the offset, kept inside the history so the window
-    /// never scrolls past the oldest held sample.
+    /// never scrolls past the oldest held sample. A history shorter than the window fills it
+    /// from the left, as an oscilloscope's first sweep does, rather than showing time before
+    /// the first sample.
     pub fn range(&mut self, oldest_s: f64, newest_s: f64) -> (f64, f64) {
         let anchor = self.paused_at.unwrap_or(newest_s).min(newest_s);
-        let earliest_right = (oldest_s + self.span_s).min(anchor);
+        let earliest_right = oldest_s + self.span_s;
         let right = (anchor - self.offset_s).max(earliest_right);
-        self.offset_s = anchor - right;
+        self.offset_s = (anchor - right).max(0.0);
         (right - self.span_s, right)
     }
 }
@@ -121,5 +123,22 @@ mod tests {
                 .contains("window span")
         );
         assert!(v.set_span(601.0).is_err());
+    }
+
+    #[test]
+    fn a_short_history_fills_the_window_from_the_left() {
+        let mut v = ViewWindow::new(10.0).unwrap();
+        assert_eq!(v.range(0.0, 3.0), (0.0, 10.0));
+        assert_eq!(v.offset_s(), 0.0);
+        // A replay that starts 5 s into its recording.
+        assert_eq!(v.range(5.0, 7.5), (5.0, 15.0));
+        v.scroll(2.0, 7.5);
+        assert_eq!(
+            v.range(5.0, 7.5),
+            (5.0, 15.0),
+            "nothing older to scroll back to"
+        );
+        v.resume();
+        assert_eq!(v.range(5.0, 25.0), (15.0, 25.0));
     }
 }

@@ -124,7 +124,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 app.record_name = format!("bench-{}", humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string().replace(':', "-"));
             }
             let l = ui.label("session");
-            ui.add(egui::TextEdit::singleline(&mut app.record_name).desired_width(170.0))
+            ui.add(egui::TextEdit::singleline(&mut app.record_name).desired_width(205.0))
                 .labelled_by(l.id);
             if ui.add_enabled(app.connection().is_some(), egui::Button::new("Record")).on_hover_text("Records every byte received, the parameters and the command log into sessions/<name> (crash-safe)").clicked() {
                 app.start_recording();

@@ -116,18 +116,6 @@ pub fn spec_from_args(a: &ApproxArgs) -> Result<(ApproxSpec, Option<f64>), Error
                 format!("a finite frequency above --wb = {wb} rad/s"),
             ));
         }
-        if let Some(ts) = ts {
-            let nyq = PI / ts;
-            if wh >= nyq {
-                return Err(Error::param(
-                    "--wh",
-                    wh,
-                    format!(
-                        "below the Nyquist frequency π/ts = {nyq:.6} rad/s for a discretized method"
-                    ),
-                ));
-            }
-        }
     } else if a.wb.is_some() || a.wh.is_some() {
         return Err(Error::param(
             "--wb/--wh",
@@ -161,6 +149,27 @@ pub fn spec_from_args(a: &ApproxArgs) -> Result<(ApproxSpec, Option<f64>), Error
             ));
         }
     };
+    // Tustin maps the whole s-plane band into the unit circle (a band up to or beyond Nyquist,
+    // such as the thesis's 0.01–500 Hz at 1 kHz, is compressed, not lost); ZOH and matched map
+    // each factor by z = e^{sT}, which cannot represent a band beyond Nyquist.
+    if let (Some(ts), true) = (ts, method.is_continuous())
+        && matches!(
+            discretization,
+            Discretization::Zoh | Discretization::Matched
+        )
+        && wh > PI / ts * (1.0 + 1e-12)
+    {
+        return Err(Error::param(
+            "--wh",
+            wh,
+            format!(
+                "at most the Nyquist frequency π/ts = {:.6} rad/s with --discretize {} \
+                 (tustin and tustin-prewarp take any band)",
+                PI / ts,
+                a.discretize
+            ),
+        ));
+    }
     if a.prewarp.is_some() && a.discretize != "tustin-prewarp" {
         return Err(Error::param(
             "--prewarp",

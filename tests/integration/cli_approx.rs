@@ -16,6 +16,77 @@ fn coeffs(v: &Value, key: &str) -> Vec<f64> {
         .collect()
 }
 
+/// The thesis's band 0.01–500 Hz reaches Nyquist at 1 ms, and a wider one passes it: with
+/// Tustin both are taken, realized stable and accurate in band; with ZOH the wider one is not.
+#[test]
+fn tustin_takes_a_band_up_to_and_beyond_nyquist() {
+    for wh_hz in [500.0, 5000.0] {
+        let wb = (2.0 * std::f64::consts::PI * 0.01).to_string();
+        let wh = (2.0 * std::f64::consts::PI * wh_hz).to_string();
+        let args = [
+            "--method",
+            "oustaloup",
+            "--alpha",
+            "-0.9",
+            "--order",
+            "6",
+            "--wb",
+            &wb,
+            "--wh",
+            &wh,
+            "--ts",
+            "0.001",
+            "--bode",
+            "0.1,1,10",
+            "--json",
+        ];
+        let (code, out, err) = run(&args);
+        assert_eq!(code, 0, "ωh = {wh_hz} Hz: {err}");
+        let v: Value = serde_json::from_str(out.trim()).unwrap();
+        for p in v["poles"].as_array().unwrap() {
+            let (re, im) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+            assert!(
+                re.hypot(im) < 1.0,
+                "pole {re}+{im}j outside the unit circle"
+            );
+        }
+        for (got, want) in v["bode"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(v["ideal"].as_array().unwrap())
+        {
+            let e = (got["mag_db"].as_f64().unwrap() - want["mag_db"].as_f64().unwrap()).abs();
+            assert!(
+                e < 0.3,
+                "ωh = {wh_hz} Hz, {} Hz: {e} dB off s^-0.9",
+                got["f_hz"]
+            );
+        }
+    }
+    let wide = (2.0 * std::f64::consts::PI * 5000.0).to_string();
+    let (code, _, err) = run(&[
+        "--method",
+        "oustaloup",
+        "--alpha",
+        "-0.9",
+        "--order",
+        "6",
+        "--wh",
+        &wide,
+        "--ts",
+        "0.001",
+        "--discretize",
+        "matched",
+        "--json",
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("--wh") && err.contains("Nyquist") && err.contains("matched"),
+        "{err}"
+    );
+}
+
 #[test]
 fn eq_5_2_from_the_command_line() {
     let (code, out, err) = run(&[
@@ -191,6 +262,8 @@ fn bad_input_gives_one_line_naming_the_argument() {
                 "3",
                 "--wh",
                 "5000",
+                "--discretize",
+                "zoh",
             ],
             "wh",
         ),

@@ -47,6 +47,9 @@ pub struct Args {
     /// Comma list of catalogue signal names for the 1 kHz test channel.
     #[arg(long, default_value = DEFAULT_SIGNALS)]
     pub signals: String,
+    /// Test-channel rate divider: a frame every N ms (1 = 1 kHz); raise it on a slow line.
+    #[arg(long, default_value_t = 1, value_parser = parse_divider)]
+    pub divider: u16,
     /// Recording length in seconds (> 0).
     #[arg(long)]
     pub duration: f64,
@@ -55,8 +58,20 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-/// Parses `--signals` into a 1 kHz channel configuration that fits the line at `baud`.
-pub fn parse_signals(list: &str, baud: u32) -> Result<ChannelConfig> {
+fn parse_divider(s: &str) -> Result<u16, String> {
+    match s.trim().parse::<u16>() {
+        Ok(n) if (1..=MAX_DIVIDER).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "allowed an integer in [1, {MAX_DIVIDER}] (a frame every N ms)"
+        )),
+    }
+}
+
+/// Largest `--divider`: one frame a second.
+const MAX_DIVIDER: u16 = 1000;
+
+/// Parses `--signals` into a channel configuration at `divider` that fits the line at `baud`.
+pub fn parse_signals(list: &str, divider: u16, baud: u32) -> Result<ChannelConfig> {
     let mut ids = Vec::new();
     for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let id = SignalId::from_name(name).ok_or_else(|| {
@@ -70,10 +85,11 @@ pub fn parse_signals(list: &str, baud: u32) -> Result<ChannelConfig> {
     if ids.is_empty() {
         bail!("invalid --signals = `{list}`: allowed a comma list of at least one signal name");
     }
-    let config = ChannelConfig::new(1, &ids).map_err(|e| anyhow!("invalid --signals: {e}"))?;
+    let config =
+        ChannelConfig::new(divider, &ids).map_err(|e| anyhow!("invalid --signals: {e}"))?;
     frame_budget(&config, baud)
         .check(&config)
-        .map_err(|e| anyhow!("invalid --signals: {e}"))?;
+        .map_err(|e| anyhow!("invalid --signals: {e} (--divider N: a frame every N ms)"))?;
     Ok(config)
 }
 
@@ -86,7 +102,7 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     check_baud(args.baud).map_err(|e| anyhow!("invalid --baud: {e}"))?;
-    let channel = parse_signals(&args.signals, args.baud)?;
+    let channel = parse_signals(&args.signals, args.divider, args.baud)?;
     if args.out.exists() {
         bail!(
             "invalid --out = {}: the session folder exists already (nothing was overwritten); \
@@ -166,7 +182,12 @@ fn connect(transport: crate::link::Transport, baud: u32, what: &str) -> Result<C
             ..ClientConfig::default()
         },
     )
-    .map_err(|e| anyhow!("no device answered on {what} at {baud} baud: {e}"))
+    .map_err(|e| {
+        anyhow!(
+            "no device answered on {what} at {baud} baud: {e} ({})",
+            crate::link::serial::silence_hint(baud)
+        )
+    })
 }
 
 /// Sets `flag` on SIGINT or SIGTERM, so an interrupted recording still closes cleanly.

@@ -202,7 +202,14 @@ pub fn connect(
         baud,
         ..ClientConfig::default()
     };
-    let client = Client::connect(transport, config).map_err(|e: LinkError| e.to_string())?;
+    let serial = matches!(choice, BackendChoice::Serial { .. });
+    let client = Client::connect(transport, config).map_err(|e: LinkError| {
+        if serial {
+            format!("{e} ({})", crate::link::serial::silence_hint(baud))
+        } else {
+            e.to_string()
+        }
+    })?;
     let hello = client.hello();
     Ok(Connection {
         client,

@@ -157,10 +157,12 @@ impl Budget {
             Ok(self)
         } else {
             Err(format!(
-                "test channel over budget: {} signals need {} bytes per frame (worst case with framing) \
-                 but the line carries {} bytes per {} ms frame, of which {} are reserved for replies; \
-                 remove signals or raise the divider",
+                "test channel over budget: {} signal{} need{} {} bytes per frame (worst case with \
+                 framing) but the line carries {} bytes per {} ms frame, of which {} are reserved \
+                 for replies; remove signals or raise the divider",
                 config.signals().len(),
+                if config.signals().len() == 1 { "" } else { "s" },
+                if config.signals().len() == 1 { "s" } else { "" },
                 self.bytes_per_frame,
                 self.capacity_per_frame,
                 config.divider,

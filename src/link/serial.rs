@@ -16,6 +16,17 @@ pub fn list_ports() -> Result<Vec<String>, LinkError> {
         .map_err(|e| LinkError::Io(format!("listing serial ports: {e}")))
 }
 
+/// What to check when nothing answers on a port opened at `baud`: a wrong baud rate reads as
+/// silence (the bytes never frame), so it is named first when it is not the servo unit's.
+pub fn silence_hint(baud: u32) -> String {
+    use super::channel::DEFAULT_BAUD;
+    if baud == DEFAULT_BAUD {
+        "check the cable, the RS422 adapter and the servo unit's power".to_string()
+    } else {
+        format!("the servo unit talks at {DEFAULT_BAUD} baud 8N1, this port was opened at {baud}")
+    }
+}
+
 /// Opens `path` at `baud` (one of `STANDARD_BAUDS`), 8N1, exclusive, flushes stale input and
 /// starts the reader and writer threads.
 pub fn open(path: &str, baud: u32) -> Result<Transport, LinkError> {

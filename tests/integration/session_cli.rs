@@ -52,6 +52,35 @@ fn record_refuses_bad_arguments_before_creating_anything() {
         ],
         &["--baud", "12345", "allowed one of"],
     );
+    for n in ["0", "1001", "x"] {
+        refused(
+            &[
+                "record",
+                "--sim",
+                "--divider",
+                n,
+                "--duration",
+                "1",
+                "--out",
+                o,
+            ],
+            &["--divider", n, "[1, 1000]"],
+        );
+    }
+    // A channel that does not fit the line names the way out.
+    refused(
+        &[
+            "record",
+            "--sim",
+            "--baud",
+            "115200",
+            "--duration",
+            "1",
+            "--out",
+            o,
+        ],
+        &["--signals", "over budget", "--divider N"],
+    );
     for d in ["0", "-1", "nan", "inf"] {
         refused(
             &["record", "--sim", &format!("--duration={d}"), "--out", o],
@@ -130,6 +159,37 @@ fn record_refuses_bad_arguments_before_creating_anything() {
         &["--out", "cannot create"],
     );
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+}
+
+#[test]
+fn a_silent_port_names_the_baud_when_it_is_not_the_units() {
+    // A pseudo-terminal nobody serves: the recorder hears nothing.
+    let silent = gimbal_bench::link::pty::open().unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("silent");
+    let line = refused(
+        &[
+            "record",
+            "--port",
+            &silent.slave_path,
+            "--baud",
+            "115200",
+            "--signals",
+            "traverse.gyro_rate",
+            "--divider",
+            "4",
+            "--duration",
+            "1",
+            "--out",
+            p(&out),
+        ],
+        &["no device answered", "115200"],
+    );
+    assert!(
+        line.contains("the servo unit talks at 921600 baud 8N1, this port was opened at 115200"),
+        "{line}"
+    );
+    assert!(!out.exists(), "nothing recorded, nothing created");
 }
 
 #[test]

@@ -297,23 +297,8 @@ fn an_unstable_change_waits_for_confirmation() {
 
 /// Records 0.6 s of the simulator with one Kp change at about 0.3 s, through the library.
 fn recorded_session(dir: &std::path::Path) -> f64 {
-    use gimbal_bench::session::{Recorder, RecorderOptions};
     let (c, _server) = crate::support::sim_client(5);
-    let rec = Recorder::start(
-        &c,
-        RecorderOptions {
-            dir: dir.to_path_buf(),
-            channel: Some(
-                gimbal_bench::link::ChannelConfig::new(
-                    1,
-                    &[SignalId::axis(Axis::Traverse, AxisSignal::GyroRate)],
-                )
-                .unwrap(),
-            ),
-            duration: None,
-        },
-    )
-    .unwrap();
+    let rec = crate::support::record(&c, dir, Some(&["traverse.gyro_rate"]), None);
     std::thread::sleep(Duration::from_millis(300));
     let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
     assert_eq!(c.set_param(kp, 0.8).unwrap(), 0.8);

@@ -12,12 +12,7 @@ fn sim() -> (Client, ServerHandle<SimDevice>) {
     crate::support::sim_client(3)
 }
 
-fn ids(names: &[&str]) -> Vec<SignalId> {
-    names
-        .iter()
-        .map(|n| SignalId::from_name(n).unwrap())
-        .collect()
-}
+use crate::support::{record, signal_ids as ids, traverse_speed_step};
 
 fn traverse(kind: AxisSignal) -> SignalId {
     SignalId::axis(Axis::Traverse, kind)
@@ -28,35 +23,14 @@ fn watchdog_trips_when_the_heartbeat_stops_and_the_recording_shows_it() {
     let (c, _server) = sim();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("watchdog");
-    let cfg = ChannelConfig::new(
-        1,
-        &ids(&[
-            "traverse.mode",
-            "traverse.torque_command",
-            "traverse.gyro_rate",
-            "elevation.mode",
-        ]),
-    )
-    .unwrap();
-    let rec = Recorder::start(
-        &c,
-        RecorderOptions {
-            dir: dir.clone(),
-            channel: Some(cfg),
-            duration: None,
-        },
-    )
-    .unwrap();
-    c.call(Command::SetMode {
-        axis: Axis::Traverse,
-        mode: Mode::Speed,
-    })
-    .unwrap();
-    c.call(Command::SetDemand {
-        axis: Axis::Traverse,
-        value: 0.3,
-    })
-    .unwrap();
+    let names = [
+        "traverse.mode",
+        "traverse.torque_command",
+        "traverse.gyro_rate",
+        "elevation.mode",
+    ];
+    let rec = record(&c, &dir, Some(&names), None);
+    traverse_speed_step(&c, 0.3);
     std::thread::sleep(Duration::from_millis(300));
     let tel = c.telemetry();
     let events = c.events();
@@ -169,15 +143,7 @@ fn a_recording_started_while_telemetry_flows_unpacks_every_frame() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("midstream");
     // No channel given: the recorder re-applies the configuration in force.
-    let rec = Recorder::start(
-        &c,
-        RecorderOptions {
-            dir: dir.clone(),
-            channel: None,
-            duration: Some(Duration::from_millis(500)),
-        },
-    )
-    .unwrap();
+    let rec = record(&c, &dir, None, Some(Duration::from_millis(500)));
     let m = rec.wait().unwrap();
     let s = m.summary.clone().unwrap();
     assert_eq!(s.stop_reason, "duration");
@@ -234,25 +200,8 @@ fn export_and_replay_through_the_client_yield_the_same_samples() {
         "elevation.encoder_position",
         "gyro_period",
     ];
-    let rec = Recorder::start(
-        &c,
-        RecorderOptions {
-            dir: dir.clone(),
-            channel: Some(ChannelConfig::new(1, &ids(&names)).unwrap()),
-            duration: None,
-        },
-    )
-    .unwrap();
-    c.call(Command::SetMode {
-        axis: Axis::Traverse,
-        mode: Mode::Speed,
-    })
-    .unwrap();
-    c.call(Command::SetDemand {
-        axis: Axis::Traverse,
-        value: 0.5,
-    })
-    .unwrap();
+    let rec = record(&c, &dir, Some(&names), None);
+    traverse_speed_step(&c, 0.5);
     std::thread::sleep(Duration::from_millis(400));
     // A second configuration mid-session: export gets the union of columns.
     c.configure_channel(
@@ -353,15 +302,12 @@ fn replay_at_recorded_time_takes_the_recorded_time() {
     let (c, _server) = sim();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("paced");
-    let rec = Recorder::start(
+    let rec = record(
         &c,
-        RecorderOptions {
-            dir: dir.clone(),
-            channel: Some(ChannelConfig::new(1, &ids(&["traverse.gyro_rate"])).unwrap()),
-            duration: Some(Duration::from_millis(600)),
-        },
-    )
-    .unwrap();
+        &dir,
+        Some(&["traverse.gyro_rate"]),
+        Some(Duration::from_millis(600)),
+    );
     rec.wait().unwrap();
     let r = SessionReader::open(&dir).unwrap();
     let span = Duration::from_micros(r.duration_us());
@@ -381,15 +327,12 @@ fn the_recorder_stops_and_closes_cleanly_when_the_device_is_lost() {
     let (c, server) = sim();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("lost");
-    let rec = Recorder::start(
+    let rec = record(
         &c,
-        RecorderOptions {
-            dir: dir.clone(),
-            channel: Some(ChannelConfig::new(1, &ids(&["traverse.gyro_rate"])).unwrap()),
-            duration: Some(Duration::from_secs(30)),
-        },
-    )
-    .unwrap();
+        &dir,
+        Some(&["traverse.gyro_rate"]),
+        Some(Duration::from_secs(30)),
+    );
     std::thread::sleep(Duration::from_millis(300));
     let pulled = Instant::now();
     drop(server.stop()); // the device and its end of the link are gone

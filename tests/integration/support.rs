@@ -2,11 +2,15 @@
 //! on a pseudo-terminal by `gimbal-bench device --pty`, and an in-process simulator client.
 
 use std::io::{BufRead, BufReader};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::time::Duration;
 
 use gimbal_bench::link::{
-    Client, ClientConfig, DeviceServer, ServerConfig, ServerHandle, in_process_pair,
+    Axis, ChannelConfig, Client, ClientConfig, Command as DeviceCommand, DeviceServer, Mode,
+    ServerConfig, ServerHandle, SignalId, in_process_pair,
 };
+use gimbal_bench::session::{Recorder, RecorderOptions};
 use gimbal_bench::sim::device::SimDevice;
 
 /// The binary under test.
@@ -59,4 +63,46 @@ pub fn sim_client(seed: u64) -> (Client, ServerHandle<SimDevice>) {
         DeviceServer::new(SimDevice::new(seed).unwrap(), dev, ServerConfig::default()).spawn();
     let client = Client::connect(host, ClientConfig::default()).unwrap();
     (client, server)
+}
+
+/// Signal ids by catalogue name.
+pub fn signal_ids(names: &[&str]) -> Vec<SignalId> {
+    names
+        .iter()
+        .map(|n| SignalId::from_name(n).unwrap_or_else(|| panic!("no signal {n}")))
+        .collect()
+}
+
+/// Starts recording `c` into `dir`: the test channel `signals` at 1 kHz (`None`: the one in
+/// force), for `duration` (`None`: until stopped).
+pub fn record(
+    c: &Client,
+    dir: &Path,
+    signals: Option<&[&str]>,
+    duration: Option<Duration>,
+) -> Recorder {
+    let channel = signals.map(|names| ChannelConfig::new(1, &signal_ids(names)).unwrap());
+    Recorder::start(
+        c,
+        RecorderOptions {
+            dir: dir.to_path_buf(),
+            channel,
+            duration,
+        },
+    )
+    .unwrap()
+}
+
+/// Puts the traverse axis in speed mode with a demand of `rad_s`, both acknowledged.
+pub fn traverse_speed_step(c: &Client, rad_s: f64) {
+    c.call(DeviceCommand::SetMode {
+        axis: Axis::Traverse,
+        mode: Mode::Speed,
+    })
+    .unwrap();
+    c.call(DeviceCommand::SetDemand {
+        axis: Axis::Traverse,
+        value: rad_s,
+    })
+    .unwrap();
 }

@@ -63,6 +63,20 @@ fn connected(h: &mut Harness<'static, BenchApp>) {
     step_until(h, "telemetry", |a| a.store.len() > 50);
 }
 
+/// The connected app on the controller tab, the traverse Kp read from the device; returns
+/// the harness and that parameter's id.
+fn on_the_controller_tab() -> (Harness<'static, BenchApp>, ParamId) {
+    let mut h = harness();
+    connected(&mut h);
+    let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
+    step_until(&mut h, "params read", |a| {
+        a.controller[0].fields[&kp.0].acked == Some(0.6395)
+    });
+    h.state_mut().settings.side_tab = SideTab::Controller;
+    h.step();
+    (h, kp)
+}
+
 fn signal(axis: Axis, k: AxisSignal) -> u8 {
     SignalId::axis(axis, k).0
 }
@@ -120,14 +134,7 @@ fn speed_mode_demand_reaches_the_plot_data() {
 
 #[test]
 fn kp_change_shows_the_acknowledged_value() {
-    let mut h = harness();
-    connected(&mut h);
-    let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
-    step_until(&mut h, "params read", |a| {
-        a.controller[0].fields[&kp.0].acked == Some(0.6395)
-    });
-    h.state_mut().settings.side_tab = SideTab::Controller;
-    h.step();
+    let (mut h, kp) = on_the_controller_tab();
     h.state_mut().controller[0]
         .fields
         .get_mut(&kp.0)
@@ -244,14 +251,7 @@ fn estop_sets_torque_command_to_zero() {
 
 #[test]
 fn an_unstable_change_waits_for_confirmation() {
-    let mut h = harness();
-    connected(&mut h);
-    let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
-    step_until(&mut h, "params read", |a| {
-        a.controller[0].fields[&kp.0].acked == Some(0.6395)
-    });
-    h.state_mut().settings.side_tab = SideTab::Controller;
-    h.step();
+    let (mut h, kp) = on_the_controller_tab();
     h.get_by_label("Closed loop on the model: GREEN");
     // Ten times Kp: the check simulates the loop on the traverse model and finds it unstable.
     h.state_mut().controller[0]

@@ -1,9 +1,11 @@
 //! Control: the PI^λD^μ runtime as it runs in a servo loop (limits, anti-windup, bumpless
-//! parameter changes), limiters and the servo cascade's building blocks.
+//! parameter changes), limiters, the servo cascade's building blocks, and each realized
+//! fractional term beside its exact operator.
 
 pub mod fopid;
 pub mod limiters;
 pub mod params;
+pub mod realization;
 pub mod spec;
 
 pub use fopid::{Fopid, Terms, derivative_sos, integral_sos};

@@ -1,18 +1,24 @@
 //! The speed controller of one axis: structure, Kp, Ki, Kd, λ, μ, realization, order and ORA
 //! band. Each field is checked against the parameter table as it is typed (a refused value
 //! is never sent, the reason is shown); the value the device acknowledged is shown beside
-//! the value typed, and a NACK shows its reason. Presets save and load as JSON.
+//! the value typed, and a NACK shows its reason. The closed loop is checked on the axis
+//! model before a change is applied, and each realized fractional term is shown against its
+//! exact operator. Presets save and load as JSON.
 
 use eframe::egui;
 
 use super::app::{BenchApp, Purpose};
 use super::log::LogKind;
 use crate::control::FopidParams;
+use crate::control::realization::{
+    Term, TermComparison, TermPoint, compare_terms, log_frequencies,
+};
 use crate::link::params::{CONTROLLER_STRUCTURES, REALIZATIONS};
 use crate::link::{Axis, AxisParam, Command, ParamId, ParamKind};
 use crate::sim::device::with_controller_param;
 use crate::sim::loop_check::{LoopCheck, Verdict, check_speed_loop};
 use egui::{Color32, RichText};
+use egui_plot::{Legend, Line, Plot};
 use std::collections::BTreeMap;
 
 /// The parameters the panel edits, in display order.
@@ -29,6 +35,9 @@ pub struct ParamField {
     pub nack: Option<String>,
 }
 
+/// A result computed from the typed texts, kept with the texts it is of.
+type Cached<T> = Option<(Vec<String>, Result<T, String>)>;
+
 /// The controller panel of one axis.
 #[derive(Debug, Clone)]
 pub struct ControllerUi {
@@ -38,7 +47,9 @@ pub struct ControllerUi {
     pub last_preset: Option<std::path::PathBuf>,
     dialog: Option<crossbeam_channel::Receiver<DialogResult>>,
     /// The closed-loop check of the typed values, and the texts it was computed for.
-    check: Option<(Vec<String>, Result<LoopCheck, String>)>,
+    check: Cached<LoopCheck>,
+    /// The typed terms' realizations against the exact operators, and the texts they are of.
+    terms: Cached<Vec<TermComparison>>,
     /// Changes held back because the check was red, until the user confirms or cancels.
     pub pending_red: Option<Vec<ParamId>>,
 }
@@ -72,6 +83,7 @@ impl ControllerUi {
             last_preset: None,
             dialog: None,
             check: None,
+            terms: None,
             pending_red: None,
         }
     }
@@ -105,6 +117,22 @@ impl ControllerUi {
             self.check = Some((texts, result));
         }
         self.check
+            .as_ref()
+            .map_or_else(|| Err("not computed".to_string()), |(_, r)| r.clone())
+    }
+
+    /// The typed fractional terms as the servo unit realizes them at 1 ms, against the exact
+    /// operators (recomputed only when a typed value changes).
+    pub fn term_comparison(&mut self) -> Result<Vec<TermComparison>, String> {
+        let texts: Vec<String> = self.fields.values().map(|f| f.text.clone()).collect();
+        if self.terms.as_ref().is_none_or(|(t, _)| *t != texts) {
+            let f = log_frequencies(0.01, 450.0, 120);
+            let result = self.candidate().and_then(|p| {
+                compare_terms(&p, crate::sim::axis::TS, &f, TERM_BAND_HZ).map_err(|e| e.to_string())
+            });
+            self.terms = Some((texts, result));
+        }
+        self.terms
             .as_ref()
             .map_or_else(|| Err("not computed".to_string()), |(_, r)| r.clone())
     }
@@ -332,6 +360,8 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         }
     });
     ui.weak("Enter in a field applies it; loaded presets are applied with \"Apply all\".");
+    ui.add_space(4.0);
+    show_terms(app, ui, i);
     // A change the check finds unstable waits for an explicit confirmation.
     if !to_send.is_empty() && verdict == Some(Verdict::Red) {
         app.controller[i].pending_red = Some(to_send);
@@ -419,6 +449,87 @@ fn show_loop_check(app: &mut BenchApp, ui: &mut egui::Ui, i: usize) -> Option<Ve
             None
         }
     }
+}
+
+/// The band the term errors are summarized over: where a speed loop's gains act.
+const TERM_BAND_HZ: (f64, f64) = (0.1, 100.0);
+
+/// The realized fractional terms against s^λ and s^μ: the worst errors in words, and a Bode
+/// plot of both, as DOMAIN.md asks wherever a realization is chosen.
+fn show_terms(app: &mut BenchApp, ui: &mut egui::Ui, i: usize) {
+    let terms = match app.controller[i].term_comparison() {
+        Ok(t) => t,
+        Err(_) => return, // the loop check above already names what is wrong
+    };
+    egui::CollapsingHeader::new("Realization against the exact operator")
+        .id_salt(("terms", i))
+        .default_open(true)
+        .show(ui, |ui| {
+            for t in &terms {
+                let what = match t.term {
+                    Term::Integral => format!("s^{} (integral term)", t.exponent),
+                    Term::Derivative => format!("s^{}/(Tf s+1) (derivative term)", t.exponent),
+                };
+                ui.label(format!(
+                    "{what}: worst {:.2} dB, {:.1}° over {}–{} Hz at 1 ms",
+                    t.worst_db, t.worst_deg, t.band_hz.0, t.band_hz.1
+                ));
+            }
+            let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| {
+                let f = 10f64.powf(m.value);
+                if f < 1.0 {
+                    format!("{f:.2}")
+                } else {
+                    format!("{f:.0}")
+                }
+            };
+            let group = egui::Id::unique(("terms_x", i));
+            let series = |t: &TermComparison, pick: fn(&TermPoint) -> f64| -> Vec<[f64; 2]> {
+                t.points.iter().map(|p| [p.f_hz.log10(), pick(p)]).collect()
+            };
+            let name = |t: &TermComparison| match t.term {
+                Term::Integral => "s^λ",
+                Term::Derivative => "s^μ",
+            };
+            Plot::new(("terms_mag", i))
+                .height(120.0)
+                .legend(Legend::default())
+                .link_axis(group, [true, false])
+                .y_axis_label("dB")
+                .x_axis_formatter(fmt)
+                .allow_scroll(false)
+                .show(ui, |p| {
+                    for t in &terms {
+                        p.line(Line::new(
+                            format!("{} realized", name(t)),
+                            series(t, |q| q.realized_db),
+                        ));
+                        p.line(
+                            Line::new(format!("{} exact", name(t)), series(t, |q| q.exact_db))
+                                .style(egui_plot::LineStyle::dashed_loose()),
+                        );
+                    }
+                });
+            Plot::new(("terms_phase", i))
+                .height(100.0)
+                .link_axis(group, [true, false])
+                .x_axis_label("frequency (Hz, log)")
+                .y_axis_label("deg")
+                .x_axis_formatter(fmt)
+                .allow_scroll(false)
+                .show(ui, |p| {
+                    for t in &terms {
+                        p.line(Line::new(
+                            format!("{} realized", name(t)),
+                            series(t, |q| q.realized_deg),
+                        ));
+                        p.line(
+                            Line::new(format!("{} exact", name(t)), series(t, |q| q.exact_deg))
+                                .style(egui_plot::LineStyle::dashed_loose()),
+                        );
+                    }
+                });
+        });
 }
 
 fn poll_dialog(app: &mut BenchApp, i: usize) {

@@ -349,3 +349,33 @@ fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
         );
     }
 }
+
+#[test]
+fn the_realization_is_shown_against_the_exact_operator() {
+    use gimbal_bench::control::realization::Term;
+    let (mut h, _kp) = on_the_controller_tab();
+    let label = |t: &gimbal_bench::control::realization::TermComparison| {
+        format!(
+            "s^{} (integral term): worst {:.2} dB, {:.1}° over {}–{} Hz at 1 ms",
+            t.exponent, t.worst_db, t.worst_deg, t.band_hz.0, t.band_hz.1
+        )
+    };
+    // The device's Muir N = 5 of s^-0.9799 has almost no integral action below 1 Hz.
+    let muir = h.state_mut().controller[0].term_comparison().unwrap();
+    assert_eq!((muir.len(), muir[0].term), (1, Term::Integral));
+    assert!(muir[0].worst_db > 10.0, "{}", muir[0].worst_db);
+    h.step();
+    h.get_by_label(&label(&muir[0]));
+    // Typed (not yet applied) ORA of order 5 over 0.01–500 Hz: the panel follows the typing.
+    let ora = ParamId::axis(Axis::Traverse, AxisParam::Realization);
+    h.state_mut().controller[0]
+        .fields
+        .get_mut(&ora.0)
+        .unwrap()
+        .text = "1".into();
+    h.step();
+    let now = h.state_mut().controller[0].term_comparison().unwrap();
+    assert!(now[0].worst_db < 1.0, "ORA worst {} dB", now[0].worst_db);
+    h.step();
+    h.get_by_label(&label(&now[0]));
+}

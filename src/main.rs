@@ -29,6 +29,7 @@ fn run_console(parsed: &cli::Cli) {
         (None, Some(path)) => Some(BackendChoice::Session {
             path: path.clone(),
             from_s: parsed.from,
+            speed: parsed.speed,
         }),
         (None, None) => Some(BackendChoice::Simulator),
     };

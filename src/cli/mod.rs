@@ -42,6 +42,16 @@ pub struct Cli {
         allow_hyphen_values = true
     )]
     pub from: f64,
+    /// Console only: replay `--session` at this many times its recorded pace.
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        requires = "session",
+        value_name = "FACTOR",
+        value_parser = parse_speed,
+        allow_hyphen_values = true
+    )]
+    pub speed: f64,
 }
 
 /// A time into a recording: a finite number of seconds ≥ 0 (its upper bound, the recording's
@@ -50,6 +60,14 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
         _ => Err("allowed a finite number of seconds ≥ 0".into()),
+    }
+}
+
+/// A replay speed: a finite factor in [0.01, 100].
+fn parse_speed(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(k) if k.is_finite() && (0.01..=100.0).contains(&k) => Ok(k),
+        _ => Err("allowed a factor in [0.01, 100] (1 = the recorded pace)".into()),
     }
 }
 

@@ -148,6 +148,8 @@ pub struct BenchApp {
     pub session_text: String,
     /// Where in the session a replay starts, seconds.
     pub session_from_s: f64,
+    /// Replay speed, times the recorded pace.
+    pub session_speed: f64,
     /// Telemetry frames stored since connecting.
     pub frames: u64,
     /// Frame time of the last `logic` pass (for the drain statistics).
@@ -200,6 +202,7 @@ impl BenchApp {
             baud: crate::link::DEFAULT_BAUD,
             session_text: String::new(),
             session_from_s: 0.0,
+            session_speed: 1.0,
             recorder: None,
             record_name: String::new(),
             frames: 0,
@@ -213,9 +216,14 @@ impl BenchApp {
                 app.port_text = port.clone();
                 app.baud = *baud;
             }
-            BackendChoice::Session { path, from_s } => {
+            BackendChoice::Session {
+                path,
+                from_s,
+                speed,
+            } => {
                 app.session_text = path.display().to_string();
                 app.session_from_s = *from_s;
+                app.session_speed = *speed;
             }
             BackendChoice::Simulator => {}
         }
@@ -335,6 +343,13 @@ impl BenchApp {
                 .push(LogKind::Error, "not connected: nothing to record");
             return;
         };
+        if c.replay().is_some() {
+            self.log.push(
+                LogKind::Info,
+                "a replay is a recording already: nothing recorded",
+            );
+            return;
+        }
         let name = self.record_name.trim().to_string();
         if name.is_empty() || name.contains('/') || name.contains("..") {
             self.log.push(

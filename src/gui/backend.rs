@@ -36,12 +36,22 @@ pub enum BackendChoice {
     Simulator,
     /// A serial port (RS422 adapter) at a baud rate, 8N1.
     Serial { port: String, baud: u32 },
-    /// A recorded session directory to replay, from `from_s` seconds into the recording.
+    /// A recorded session directory to replay, from `from_s` seconds into the recording, at
+    /// `speed` times its recorded pace.
     Session {
         path: PathBuf,
         #[serde(default)]
         from_s: f64,
+        #[serde(default = "real_time")]
+        speed: f64,
     },
+}
+
+/// The replay speeds the console offers.
+pub const REPLAY_SPEEDS: [f64; 6] = [0.25, 0.5, 1.0, 2.0, 5.0, 10.0];
+
+fn real_time() -> f64 {
+    1.0
 }
 
 impl BackendChoice {
@@ -50,10 +60,20 @@ impl BackendChoice {
         match self {
             BackendChoice::Simulator => "built-in simulator".into(),
             BackendChoice::Serial { port, baud } => format!("serial {port} @ {baud} 8N1"),
-            BackendChoice::Session { path, from_s } if *from_s > 0.0 => {
-                format!("session {} from {from_s} s", path.display())
+            BackendChoice::Session {
+                path,
+                from_s,
+                speed,
+            } => {
+                let mut d = format!("session {}", path.display());
+                if *from_s > 0.0 {
+                    d += &format!(" from {from_s} s");
+                }
+                if *speed != 1.0 {
+                    d += &format!(" at {speed}×");
+                }
+                d
             }
-            BackendChoice::Session { path, .. } => format!("session {}", path.display()),
         }
     }
 }
@@ -177,14 +197,21 @@ pub fn connect(
             let t = crate::link::serial::open(port, *baud).map_err(|e| e.to_string())?;
             (t, None, *baud)
         }
-        BackendChoice::Session { path, from_s } => {
+        BackendChoice::Session {
+            path,
+            from_s,
+            speed,
+        } => {
             // A replay is a passive client fed from the recording at its recorded pace.
             use crate::session::reader::SessionReader;
             use crate::session::replay::{Replay, ReplayPacing};
             let reader = SessionReader::open(path).map_err(|e| format!("{e:#}"))?;
-            let replay =
-                Replay::start_at(&reader, ReplayPacing::RecordedTime { speed: 1.0 }, *from_s)
-                    .map_err(|e| format!("{e:#}"))?;
+            let replay = Replay::start_at(
+                &reader,
+                ReplayPacing::RecordedTime { speed: *speed },
+                *from_s,
+            )
+            .map_err(|e| format!("{e:#}"))?;
             let client = replay.client().clone();
             let hello = client.hello();
             return Ok(Connection {

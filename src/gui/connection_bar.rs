@@ -126,7 +126,14 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             let l = ui.label("session");
             ui.add(egui::TextEdit::singleline(&mut app.record_name).desired_width(205.0))
                 .labelled_by(l.id);
-            if ui.add_enabled(app.connection().is_some(), egui::Button::new("Record")).on_hover_text("Records every byte received, the parameters and the command log into sessions/<name> (crash-safe)").clicked() {
+            // A replay is a recording already (and cannot be asked for its parameters).
+            let live = app.connection().is_some_and(|c| c.replay().is_none());
+            if ui
+                .add_enabled(live, egui::Button::new("Record"))
+                .on_hover_text("Records every byte received, the parameters and the command log into sessions/<name> (crash-safe)")
+                .on_disabled_hover_text("Connect to a device to record (a replay is a recording already)")
+                .clicked()
+            {
                 app.start_recording();
             }
         }
@@ -203,6 +210,17 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
                 )
                 .on_hover_text("Start the replay this many seconds into the recording")
                 .labelled_by(l.id);
+                let l = ui.label("speed");
+                egui::ComboBox::from_id_salt("replay_speed")
+                    .selected_text(format!("{}×", app.session_speed))
+                    .show_ui(ui, |ui| {
+                        for s in super::backend::REPLAY_SPEEDS {
+                            ui.selectable_value(&mut app.session_speed, s, format!("{s}×"));
+                        }
+                    })
+                    .response
+                    .on_hover_text("Replay at this many times the recorded pace")
+                    .labelled_by(l.id);
             }
             _ => {}
         }
@@ -214,6 +232,7 @@ fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {
             2 => BackendChoice::Session {
                 path: app.session_text.clone().into(),
                 from_s: app.session_from_s,
+                speed: app.session_speed,
             },
             _ => BackendChoice::Simulator,
         };

@@ -316,7 +316,16 @@ fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
     let kp = ParamId::axis(Axis::Traverse, AxisParam::Kp);
     for (from_s, want) in [(0.0, 0.6395), (changed_at + 0.1, 0.8)] {
         let path = dir.clone();
-        let mut h = harness_for(BackendChoice::Session { path, from_s }, None);
+        // Twice the recorded pace: the bar's speed reaches the replay.
+        let speed = 2.0;
+        let mut h = harness_for(
+            BackendChoice::Session {
+                path,
+                from_s,
+                speed,
+            },
+            None,
+        );
         step_until(&mut h, "replayed telemetry", |a| a.store.len() > 20);
         let app = h.state();
         assert_eq!(
@@ -337,6 +346,13 @@ fn a_replay_shows_the_parameters_in_force_at_its_start_and_sends_nothing() {
         let last = h.state().log.last_of(LogKind::Info).unwrap();
         assert_eq!(last.text, "replay is read-only: E-STOP engage not sent");
         assert_eq!(h.state().pending_count(), 0);
+        h.state_mut().start_recording();
+        let last = h.state().log.last_of(LogKind::Info).unwrap();
+        assert_eq!(
+            last.text,
+            "a replay is a recording already: nothing recorded"
+        );
+        assert!(h.state().recorder.is_none());
         // Its end is the end of the recording, not a lost device.
         step_until(&mut h, "the end of the replay", |a| a.lost);
         let log = &h.state().log;

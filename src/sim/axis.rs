@@ -15,8 +15,8 @@ use crate::plant::{Axis, AxisModel, AxisPlant, PlantConfig};
 use crate::sim::generator::{Generator, SweepLoop, SweepProgress, SweepRun};
 use crate::sim::tracker::wrap_pi;
 
-/// Servo-unit period (s).
-pub const TS: f64 = 1e-3;
+/// Servo-unit period (s): the 1 kHz of the loops, the sweep plans and the test channel.
+pub const TS: f64 = crate::analysis::sweep::SERVO_SAMPLE_PERIOD_S;
 
 /// Operating mode of an axis.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]

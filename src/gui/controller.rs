@@ -475,61 +475,64 @@ fn show_terms(app: &mut BenchApp, ui: &mut egui::Ui, i: usize) {
                     t.worst_db, t.worst_deg, t.band_hz.0, t.band_hz.1
                 ));
             }
-            let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| {
-                let f = 10f64.powf(m.value);
-                if f < 1.0 {
-                    format!("{f:.2}")
-                } else {
-                    format!("{f:.0}")
-                }
-            };
             let group = egui::Id::unique(("terms_x", i));
-            let series = |t: &TermComparison, pick: fn(&TermPoint) -> f64| -> Vec<[f64; 2]> {
-                t.points.iter().map(|p| [p.f_hz.log10(), pick(p)]).collect()
-            };
-            let name = |t: &TermComparison| match t.term {
+            let mag = |q: &TermPoint| (q.realized_db, q.exact_db);
+            let phase = |q: &TermPoint| (q.realized_deg, q.exact_deg);
+            term_plot(ui, ("terms_mag", i), group, &terms, mag, "dB", None);
+            let x = Some("frequency (Hz, log)");
+            term_plot(ui, ("terms_phase", i), group, &terms, phase, "deg", x);
+        });
+}
+
+/// One Bode panel of the term comparison: realized (solid) and exact (dashed) per term, against
+/// log frequency; `pick` gives (realized, exact) of a point.
+fn term_plot(
+    ui: &mut egui::Ui,
+    id: (&str, usize),
+    group: egui::Id,
+    terms: &[TermComparison],
+    pick: fn(&TermPoint) -> (f64, f64),
+    y_label: &str,
+    x_label: Option<&str>,
+) {
+    let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| {
+        let f = 10f64.powf(m.value);
+        if f < 1.0 {
+            format!("{f:.2}")
+        } else {
+            format!("{f:.0}")
+        }
+    };
+    let mut plot = Plot::new(id)
+        .height(if x_label.is_some() { 100.0 } else { 120.0 })
+        .link_axis(group, [true, false])
+        .y_axis_label(y_label)
+        .x_axis_formatter(fmt)
+        .allow_scroll(false);
+    if let Some(x) = x_label {
+        plot = plot.x_axis_label(x);
+    } else {
+        plot = plot.legend(Legend::default());
+    }
+    plot.show(ui, |p| {
+        for t in terms {
+            let name = match t.term {
                 Term::Integral => "s^λ",
                 Term::Derivative => "s^μ",
             };
-            Plot::new(("terms_mag", i))
-                .height(120.0)
-                .legend(Legend::default())
-                .link_axis(group, [true, false])
-                .y_axis_label("dB")
-                .x_axis_formatter(fmt)
-                .allow_scroll(false)
-                .show(ui, |p| {
-                    for t in &terms {
-                        p.line(Line::new(
-                            format!("{} realized", name(t)),
-                            series(t, |q| q.realized_db),
-                        ));
-                        p.line(
-                            Line::new(format!("{} exact", name(t)), series(t, |q| q.exact_db))
-                                .style(egui_plot::LineStyle::dashed_loose()),
-                        );
-                    }
-                });
-            Plot::new(("terms_phase", i))
-                .height(100.0)
-                .link_axis(group, [true, false])
-                .x_axis_label("frequency (Hz, log)")
-                .y_axis_label("deg")
-                .x_axis_formatter(fmt)
-                .allow_scroll(false)
-                .show(ui, |p| {
-                    for t in &terms {
-                        p.line(Line::new(
-                            format!("{} realized", name(t)),
-                            series(t, |q| q.realized_deg),
-                        ));
-                        p.line(
-                            Line::new(format!("{} exact", name(t)), series(t, |q| q.exact_deg))
-                                .style(egui_plot::LineStyle::dashed_loose()),
-                        );
-                    }
-                });
-        });
+            let line = |k: fn((f64, f64)) -> f64| -> Vec<[f64; 2]> {
+                t.points
+                    .iter()
+                    .map(|q| [q.f_hz.log10(), k(pick(q))])
+                    .collect()
+            };
+            p.line(Line::new(format!("{name} realized"), line(|v| v.0)));
+            p.line(
+                Line::new(format!("{name} exact"), line(|v| v.1))
+                    .style(egui_plot::LineStyle::dashed_loose()),
+            );
+        }
+    });
 }
 
 fn poll_dialog(app: &mut BenchApp, i: usize) {

@@ -167,37 +167,9 @@ fn skip_fragment(chunks: &mut [(u64, Vec<u8>)]) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::{
-        ChannelConfig, DeviceMsg, Encoder, Event, Hello, MAX_ENCODED, SignalId, StatusFlags,
-        TelemetryView, encode_device,
-    };
+    use crate::link::Hello;
+    use crate::session::stream::tests::stream;
     use crate::session::{Manifest, SessionWriter};
-
-    /// A layout event and `n` telemetry frames of one gyro rate, as a device sends them.
-    fn stream(n: u32) -> Vec<u8> {
-        let mut enc = Encoder::new();
-        let mut out = [0u8; MAX_ENCODED];
-        let config = ChannelConfig::new(1, &[SignalId(1)]).unwrap();
-        let mut all = Vec::new();
-        let ev = DeviceMsg::Event(Event::ChannelConfig {
-            config_id: 1,
-            config,
-        });
-        let k = encode_device(&mut enc, &ev, &mut out).unwrap();
-        all.extend_from_slice(&out[..k]);
-        for i in 0..n {
-            let data = (i as i32).to_le_bytes();
-            let view = TelemetryView {
-                config_id: 1,
-                time_us: i * 1000,
-                status: StatusFlags(0),
-                data: &data,
-            };
-            let k = encode_device(&mut enc, &DeviceMsg::Telemetry(view), &mut out).unwrap();
-            all.extend_from_slice(&out[..k]);
-        }
-        all
-    }
 
     #[test]
     fn a_recording_that_begins_mid_frame_replays_without_a_crc_error() {

@@ -141,12 +141,14 @@ impl StreamDecoder {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::link::{ChannelConfig, Encoder, Event, SignalId, StatusFlags, TelemetryView};
     use crate::link::{MAX_ENCODED, encode_device};
 
-    fn stream(n: u32) -> Vec<u8> {
+    /// A layout event (config 3: the traverse gyro rate) and `n` telemetry frames of it, raw
+    /// value 1000·i, as a device sends them.
+    pub(crate) fn stream(n: u32) -> Vec<u8> {
         let mut enc = Encoder::new();
         let mut out = [0u8; MAX_ENCODED];
         let cfg = ChannelConfig::new(1, &[SignalId(1)]).unwrap();

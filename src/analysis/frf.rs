@@ -255,12 +255,17 @@ pub fn estimate_frf(
     Ok(points)
 }
 
+/// Beyond this magnitude (degrees) a value is not a phase: whole turns of it are no longer
+/// exact in f64 arithmetic, and shifting it would not leave it within 180° of anything.
+pub const MAX_UNWRAP_DEG: f64 = 1e12;
+
 /// Unwraps a phase sequence in degrees in place: each value is shifted by a multiple of 360° to
-/// lie within 180° of its predecessor. Non-finite values are left as they are and skipped.
+/// lie within 180° of its predecessor. Non-finite values and values beyond ±[`MAX_UNWRAP_DEG`]
+/// are left as they are and skipped.
 pub fn unwrap_phase_deg(phases: &mut [f64]) {
     let mut prev: Option<f64> = None;
     for p in phases.iter_mut() {
-        if !p.is_finite() {
+        if !(p.abs() <= MAX_UNWRAP_DEG) {
             continue;
         }
         if let Some(q) = prev {

@@ -278,9 +278,28 @@ pub fn integral_sos(p: &FopidParams, ts: f64) -> Result<Sos> {
         band: r.band,
         discretization: r.discretization,
     };
-    Ok(realize(&spec, Some(ts))
-        .map_err(|e| rename(e, "integral", "lambda"))?
-        .sos)
+    causal(
+        realize(&spec, Some(ts)).map_err(|e| rename(e, "integral", "lambda"))?,
+        "integral",
+        &spec,
+    )
+}
+
+/// The realization's sections, if the controller can run them: a realization with more zeros
+/// than poles (forward Euler's `(z − 1)/T` raised to α ≥ 1) needs future errors.
+fn causal(r: crate::fractional::approx::Realization, term: &str, spec: &ApproxSpec) -> Result<Sos> {
+    if r.zpk.relative_degree() < 0 {
+        let rule = spec
+            .effective_rule()
+            .map_or(String::new(), |r| format!(" with rule {}", r.name()));
+        return Err(Error::param(
+            format!("{term}.method"),
+            format!("{}{rule} of s^{}", spec.method, spec.alpha),
+            "a causal realization (this one has more zeros than poles and would need future \
+             errors): another rule or method",
+        ));
+    }
+    Ok(r.sos)
 }
 
 /// The realization of the derivative term s^μ/(Tf s + 1) at `ts`, as sections (`None`
@@ -304,9 +323,11 @@ pub fn derivative_sos(p: &FopidParams, ts: f64) -> Result<Option<Sos>> {
             band: r.band,
             discretization: r.discretization,
         };
-        realize(&spec, Some(ts))
-            .map_err(|e| rename(e, "derivative", "mu"))?
-            .sos
+        causal(
+            realize(&spec, Some(ts)).map_err(|e| rename(e, "derivative", "mu"))?,
+            "derivative",
+            &spec,
+        )?
     };
     let tf = p.derivative_filter;
     if tf > 0.0 {

@@ -190,12 +190,19 @@ mod tests {
             "s^-0.9799 over 0.1–100 Hz at 1 ms: ORA N=5 {:.3} dB / {:.2}°, Muir N=5 {:.2} dB / {:.1}°",
             ora[0].worst_db, ora[0].worst_deg, muir[0].worst_db, muir[0].worst_deg
         );
-        // Measured: 0.109 dB and 11.4° at 100 Hz (the band's top is warped towards Nyquist),
-        // 5.6° at 0.1 Hz (a decade above the band's bottom), under 1° in between.
-        assert!(
-            ora[0].worst_db < 0.15 && ora[0].worst_deg < 12.0,
-            "{:?}",
-            (ora[0].worst_db, ora[0].worst_deg)
+        // docs/controller.md quotes these to their printed digits: ORA 0.11 dB / 11.4° (at
+        // 100 Hz, the band's top warped towards Nyquist; 5.6° at 0.1 Hz, a decade above the
+        // band's bottom; under 1° in between), Muir 19.5 dB / 82.9°.
+        let printed = |x: f64, decimals: usize| format!("{x:.decimals$}");
+        assert_eq!(
+            (printed(ora[0].worst_db, 2), printed(ora[0].worst_deg, 1)),
+            ("0.11".to_string(), "11.4".to_string()),
+            "ORA"
+        );
+        assert_eq!(
+            (printed(muir[0].worst_db, 1), printed(muir[0].worst_deg, 1)),
+            ("19.5".to_string(), "82.9".to_string()),
+            "Muir"
         );
         let mid = ora[0]
             .points
@@ -204,7 +211,6 @@ mod tests {
         for q in mid {
             assert!((q.realized_deg - q.exact_deg).abs() < 1.0, "{q:?}");
         }
-        assert!(muir[0].worst_db > 10.0 * ora[0].worst_db);
     }
 
     #[test]

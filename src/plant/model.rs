@@ -221,8 +221,27 @@ pub struct BaseCoupling {
 impl AxisModel {
     /// Parses and validates a model from JSON text.
     pub fn from_json_str(text: &str) -> Result<Self> {
-        let model: AxisModel =
-            serde_json::from_str(text).map_err(|e| Error::Other(format!("model file: {e}")))?;
+        Self::parse(text, "model file")
+    }
+
+    /// Parses and validates; a type error names the field's path (`biquads[2].pole_damping`).
+    fn parse(text: &str, origin: &str) -> Result<Self> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let model: AxisModel = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            // JSON has no NaN or infinity: serializers write them as null.
+            let hint = if inner.to_string().contains("null") {
+                " (JSON has no NaN or infinity; a number is required)"
+            } else {
+                ""
+            };
+            if path == "." {
+                Error::Other(format!("{origin}: {inner}{hint}"))
+            } else {
+                Error::Other(format!("{origin}: {path}: {inner}{hint}"))
+            }
+        })?;
         model.validate()?;
         Ok(model)
     }
@@ -232,10 +251,7 @@ impl AxisModel {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::Other(format!("model file {}: {e}", path.display())))?;
-        let model: AxisModel = serde_json::from_str(&text)
-            .map_err(|e| Error::Other(format!("model file {}: {e}", path.display())))?;
-        model.validate()?;
-        Ok(model)
+        Self::parse(&text, &format!("model file {}", path.display()))
     }
 
     /// The built-in default model of an axis (the thesis's numbers; see `sources`).

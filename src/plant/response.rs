@@ -95,34 +95,102 @@ mod tests {
     use super::*;
     use crate::plant::Axis;
 
-    #[test]
-    fn low_frequency_is_the_inertia_asymptote() {
-        // Thesis eq 4.4-4.5: -11.04 dB at 10 Hz gives J = 0.0567 for the traverse.
-        let m = AxisModel::default_for(Axis::Traverse);
-        let g = m.frequency_response(2.0 * PI * 10.0);
-        let db = 20.0 * g.norm().log10();
-        let ideal = -20.0 * (0.0567 * 2.0 * PI * 10.0f64).log10();
-        assert!((ideal - -11.04).abs() < 0.01, "{ideal}");
-        // Bi-quad 1 (26/32 Hz) bends the curve a little already at 10 Hz.
-        let bq = 20.0
-            * m.structure_response(Complex64::new(0.0, 2.0 * PI * 10.0))
-                .norm()
-                .log10();
-        assert!((db - ideal - bq).abs() < 0.02, "{db} vs {ideal} + {bq}");
+    /// The traverse model stripped to its rigid body: J, the delay, nothing else.
+    fn bare(delay_s: f64) -> AxisModel {
+        let mut m = AxisModel::default_for(Axis::Traverse);
+        m.biquads.clear();
+        m.torque_loop.enabled = false;
+        m.friction.enabled = false;
+        m.base_coupling.enabled = false;
+        m.delay_s = delay_s;
+        m
+    }
+
+    fn close(a: Complex64, b: Complex64, rel: f64) -> bool {
+        (a - b).norm() <= rel * b.norm()
     }
 
     #[test]
-    fn unit_dc_biquads_and_delay_phase() {
-        let m = AxisModel::default_for(Axis::Elevation);
-        for b in &m.biquads {
-            assert!((b.eval(Complex64::new(0.0, 1e-6)) - 1.0).norm() < 1e-9);
+    fn rigid_body_with_delay_is_exp_over_j_s() {
+        // G(jω) = e^{−jωT}/(jωJ), written out: magnitude 1/(Jω), phase −90° − ωT.
+        let m = bare(6.402e-3);
+        for f in [0.1, 1.0, 10.0, 37.0, 200.0] {
+            let w = 2.0 * PI * f;
+            let (mag, ph) = (1.0 / (0.0567 * w), -PI / 2.0 - w * 6.402e-3);
+            let g = m.frequency_response(w);
+            assert!(
+                close(g, Complex64::from_polar(mag, ph), 1e-12),
+                "{f} Hz: {g}"
+            );
         }
-        // Phase at 1 Hz: -90° (integrator) minus the delay and loop lag, which is the thesis delay.
-        let w = 2.0 * PI;
-        let ph = m.frequency_response(w).arg();
-        let structure = m.structure_response(Complex64::new(0.0, w)).arg();
-        let body = m.body_response(Complex64::new(0.0, w)).arg();
-        let lag = -(ph - structure - body) / w;
-        assert!((lag - m.delay_s).abs() < 2e-6, "lag {lag} vs {}", m.delay_s);
+        // Thesis eq 4.4-4.5: −11.04 dB at 10 Hz is J = 0.0567 for the traverse.
+        let db = 20.0 * m.frequency_response(2.0 * PI * 10.0).norm().log10();
+        assert!((db + 11.04).abs() < 0.01, "{db}");
+    }
+
+    #[test]
+    fn a_biquad_at_its_own_corners() {
+        // B(s) = (ω_D²/ω_N²)(s² + 2ζ_N ω_N s + ω_N²)/(s² + 2ζ_D ω_D s + ω_D²). At s = jω_N the
+        // numerator is 2jζ_N ω_N², at s = jω_D the denominator is 2jζ_D ω_D²; unit gain at DC.
+        let mut m = bare(0.0);
+        let (f_n, z_n, f_d, z_d) = (26.0, 0.05, 32.0, 0.1);
+        m.biquads.push(Biquad {
+            zero_freq_hz: f_n,
+            zero_damping: z_n,
+            pole_freq_hz: f_d,
+            pole_damping: z_d,
+        });
+        let (wn, wd) = (2.0 * PI * f_n, 2.0 * PI * f_d);
+        let j = Complex64::i();
+        let body = |w: f64| 1.0 / (j * w * 0.0567);
+        let at_zero = (wd * wd / (wn * wn)) * (2.0 * j * z_n * wn * wn)
+            / (wd * wd - wn * wn + 2.0 * j * z_d * wd * wn);
+        let at_pole = (wd * wd / (wn * wn)) * (wn * wn - wd * wd + 2.0 * j * z_n * wn * wd)
+            / (2.0 * j * z_d * wd * wd);
+        assert!(close(m.frequency_response(wn), at_zero * body(wn), 1e-12));
+        assert!(close(m.frequency_response(wd), at_pole * body(wd), 1e-12));
+        let w = 1e-6;
+        assert!(close(m.frequency_response(w), body(w), 1e-9));
+    }
+
+    #[test]
+    fn torque_loop_and_cable_at_their_natural_frequencies() {
+        // Second-order torque loop at ω_t: −j/(2ζ). Body s/(Js² + cs + k) at √(k/J): 1/c.
+        let mut m = bare(0.0);
+        m.torque_loop.enabled = true;
+        m.torque_loop.subtract_equivalent_delay = false;
+        m.torque_loop.natural_freq_hz = 250.0;
+        m.torque_loop.damping = 0.7;
+        let wt = 2.0 * PI * 250.0;
+        let t = m.torque_loop_response(Complex64::new(0.0, wt));
+        assert!(close(t, Complex64::new(0.0, -1.0 / 1.4), 1e-12), "{t}");
+        let mut m = bare(0.0);
+        m.base_coupling.enabled = true;
+        m.base_coupling.cable_stiffness_nm_per_rad = 0.02;
+        m.base_coupling.cable_damping_nm_s_per_rad = 0.001;
+        let w0 = (0.02f64 / 0.0567).sqrt();
+        let g = m.frequency_response(w0);
+        assert!(close(g, Complex64::new(1000.0, 0.0), 1e-9), "{g}");
+    }
+
+    #[test]
+    fn sampled_rigid_body_is_the_discrete_integrator() {
+        // A command held over [kT, (k+1)T) into 1/(Js), delayed by d whole samples and read at
+        // the ticks: y[k] = y[k−1] + (T/J) u[k−1−d], i.e. (T/J) z^{−1−d}/(1 − z^{−1}). The
+        // alias sum Σ 1/(ω + m ω_s)² cut at |m| ≤ M leaves a relative error of about
+        // 2 (ω/ω_s)²/M.
+        let (dt, aliases) = (1e-3, 20_000);
+        let m = bare(3.0 * dt);
+        for f in [1.0, 20.0, 100.0, 300.0] {
+            let w = 2.0 * PI * f;
+            let zinv = Complex64::from_polar(1.0, -w * dt);
+            let want = (dt / 0.0567) * zinv.powi(4) / (1.0 - zinv);
+            let tol = 1e-10f64.max(3.0 * 2.0 * (f * dt).powi(2) / aliases as f64);
+            let g = m.sampled_frequency_response(w, dt, 0.0, aliases);
+            assert!(close(g, want, tol), "{f} Hz: {g} vs {want}");
+            // Reading the rate one tick before each tick sees the state one sample older.
+            let older = m.sampled_frequency_response(w, dt, dt, aliases);
+            assert!(close(older, want * zinv, tol), "{f} Hz aged: {older}");
+        }
     }
 }

@@ -118,9 +118,21 @@ mod tests {
         let foc = FopidParams::pi_lambda(0.6395, 19.6296, -0.9799);
         let c = check_speed_loop(&model, &foc).unwrap();
         eprintln!("thesis FOC: {c:?}");
+        // docs/gui.md: GREEN, GM 17.8 dB at 37.5 Hz, PM 45.9° at 3.1 Hz, Ms 1.38.
         assert!(c.stable, "{c:?}");
-        assert!(c.gain_margin_db > 0.0 && c.phase_margin_deg > 0.0, "{c:?}");
-        assert_ne!(c.verdict, Verdict::Red);
+        assert_eq!(c.verdict, Verdict::Green, "{c:?}");
+        let printed = |x: f64, decimals: usize| format!("{x:.decimals$}");
+        assert_eq!(
+            [
+                printed(c.gain_margin_db, 1),
+                printed(c.gain_margin_hz, 1),
+                printed(c.phase_margin_deg, 1),
+                printed(c.crossover_hz, 1),
+                printed(c.ms, 2)
+            ],
+            ["17.8", "37.5", "45.9", "3.1", "1.38"],
+            "{c:?}"
+        );
         // Ten times the proportional gain puts the crossover beyond the resonances and the
         // delay's phase: the simulated loop diverges and the margins agree.
         let hot = FopidParams::pi_lambda(6.395, 19.6296, -0.9799);

@@ -6,7 +6,7 @@
 use std::f64::consts::PI;
 
 use gimbal_bench::fractional::approx::{
-    ApproxSpec, Method, Rule, cfe, pse, realize, response_error,
+    ApproxSpec, Method, Rule, carlson, cfe, pse, realize, response_error,
 };
 use gimbal_bench::lti::{Discretization, Zpk};
 use num_complex::Complex64;
@@ -160,25 +160,343 @@ proptest! {
         }
     }
 
-    /// Carlson (β = ±1/q): stable and minimum phase, exact at ω_c in magnitude for q = 2.
+    /// Carlson (β = ±1/q): stable and minimum phase once discretized.
     #[test]
     fn carlson_stable(q in 2usize..=5, neg in any::<bool>(), order in 1usize..=2) {
         let a = if neg { -1.0 } else { 1.0 } / q as f64;
         let r = realize(&spec(Method::Carlson, a, order, None), Some(TS)).unwrap();
         prop_assert!(r.zpk.is_stable() && r.zpk.is_minimum_phase());
     }
+
+    /// Carlson for q = 2 is exact in magnitude at its centre ω_c = √(ωb ωh) (|H(jω_c)| =
+    /// ω_c^β) after any number of iterations: the iterates keep H(u)·H(1/u) = 1 for u = s/ω_c.
+    #[test]
+    fn carlson_q2_exact_magnitude_at_the_centre(
+        neg in any::<bool>(), order in 1usize..=3, lo in -3.0..0.0f64, decades in 1.0..6.0f64,
+    ) {
+        let beta = if neg { -0.5 } else { 0.5 };
+        let (wb, wh) = (10f64.powf(lo), 10f64.powf(lo + decades));
+        let h = carlson(beta, order, wb, wh).unwrap();
+        let wc = (wb * wh).sqrt();
+        let r = h.freq_response(wc).norm() / wc.powf(beta);
+        prop_assert!((r - 1.0).abs() < 1e-9, "β={beta} N={order} ω_c={wc}: |H|/ω_c^β = {r}");
+    }
 }
 
-/// α = ±1 gives each rule's exact integer operator: (1 − z⁻¹)/T for backward Euler,
-/// (z − 1)/T for forward Euler, (2/T)(1 − z⁻¹)/(1 + z⁻¹) for Tustin, and so on (CFE and, for
-/// α = 1 where the series terminates, PSE).
+/// Worst |dB| and |deg| over α on a 0.01 grid of (−1, 1) \ {0}, per order, as
+/// docs/approximations.md measures them.
+fn worst_over_alpha_grid(
+    method: Method,
+    rule: Option<Rule>,
+    order: usize,
+    ts: Option<f64>,
+    (w0, w1): (f64, f64),
+) -> (f64, f64) {
+    (-99..=99)
+        .filter(|i| *i != 0)
+        .fold((0.0f64, 0.0f64), |(m, p), i| {
+            let alpha = i as f64 / 100.0;
+            let h = realize(&spec(method, alpha, order, rule), ts).unwrap().zpk;
+            let (e, d) = worst(&h, alpha, w0, w1);
+            (m.max(e), p.max(d))
+        })
+}
+
+/// The two leading numbers of the docs/approximations.md table row that starts with `label`.
+fn documented(label: &str) -> (String, String) {
+    let doc = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/docs/approximations.md"
+    ))
+    .unwrap();
+    let row = doc
+        .lines()
+        .find(|l| l.starts_with(&format!("| {label} |")))
+        .unwrap_or_else(|| panic!("docs/approximations.md has no row '{label}'"));
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    let lead = |c: &str| {
+        c.trim_start_matches("≥ ")
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    (lead(cells[2]), lead(cells[3]))
+}
+
+/// Formats `x` with as many decimals as the documented figure `doc` has.
+fn like(doc: &str, x: f64) -> String {
+    let decimals = doc.split('.').nth(1).map_or(0, str::len);
+    format!("{x:.decimals$}")
+}
+
+/// The tables "measured worst in-band error" of docs/approximations.md, recomputed: each
+/// documented figure is the worst over N = 5…10 to its printed digits, and each order stays
+/// under its own bound (measured, rounded up), so a regression at one order shows even when
+/// another order is the worst.
+#[test]
+fn documented_in_band_errors_per_order() {
+    let two_pi = 2.0 * PI;
+    let discrete = (two_pi * 10.0, two_pi * 100.0);
+    let continuous = (1e-2, 1e2);
+    // (doc label, method, rule, T, band, per-order bounds N = 5…10 as (dB, deg)).
+    type Row = (
+        &'static str,
+        Method,
+        Option<Rule>,
+        Option<f64>,
+        (f64, f64),
+        [(f64, f64); 6],
+    );
+    let rows: [Row; 9] = [
+        (
+            "ORA",
+            Method::Oustaloup,
+            None,
+            None,
+            continuous,
+            PER_ORDER[0],
+        ),
+        (
+            "refined ORA",
+            Method::RefinedOustaloup,
+            None,
+            None,
+            continuous,
+            PER_ORDER[1],
+        ),
+        (
+            "Matsuda",
+            Method::Matsuda,
+            None,
+            None,
+            continuous,
+            PER_ORDER[2],
+        ),
+        ("Muir", Method::Muir, None, Some(TS), discrete, PER_ORDER[3]),
+        (
+            "CFE forward Euler",
+            Method::Cfe,
+            Some(Rule::Euler),
+            Some(TS),
+            discrete,
+            PER_ORDER[4],
+        ),
+        (
+            "CFE backward Euler",
+            Method::Cfe,
+            Some(Rule::BackwardEuler),
+            Some(TS),
+            discrete,
+            PER_ORDER[5],
+        ),
+        (
+            "CFE Tustin",
+            Method::Cfe,
+            Some(Rule::Tustin),
+            Some(TS),
+            discrete,
+            PER_ORDER[6],
+        ),
+        (
+            "CFE Al-Alaoui",
+            Method::Cfe,
+            Some(Rule::AlAlaoui),
+            Some(TS),
+            discrete,
+            PER_ORDER[7],
+        ),
+        (
+            "CFE implicit Adams",
+            Method::Cfe,
+            Some(Rule::Adams),
+            Some(TS),
+            discrete,
+            PER_ORDER[8],
+        ),
+    ];
+    let mut failures = Vec::new();
+    for (label, m, rule, ts, band, bounds) in rows {
+        let (doc_db, doc_deg) = documented(label);
+        let (mut all_db, mut all_deg) = (0.0f64, 0.0f64);
+        for (k, order) in (5..=10).enumerate() {
+            let (db, deg) = worst_over_alpha_grid(m, rule, order, ts, band);
+            println!("{label:20} N={order:2}: {db:.4} dB {deg:.3}°");
+            if db > bounds[k].0 || deg > bounds[k].1 {
+                failures.push(format!(
+                    "{label} N={order}: {db:.4} dB, {deg:.3}° over its bound {:?}",
+                    bounds[k]
+                ));
+            }
+            (all_db, all_deg) = (all_db.max(db), all_deg.max(deg));
+        }
+        if like(&doc_db, all_db) != doc_db || like(&doc_deg, all_deg) != doc_deg {
+            failures.push(format!(
+                "{label}: measured {all_db:.4} dB / {all_deg:.3}°, docs say {doc_db} dB / {doc_deg}°"
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Per-order worst errors (dB, deg) for N = 5…10, in the row order of the test above:
+/// measured on the α grid and rounded up in the third significant digit.
+const PER_ORDER: [[(f64, f64); 6]; 9] = [
+    // ORA
+    [
+        (0.0429, 5.65),
+        (0.0427, 5.65),
+        (0.0428, 5.66),
+        (0.0428, 5.66),
+        (0.0428, 5.66),
+        (0.0428, 5.66),
+    ],
+    // refined ORA
+    [
+        (0.914, 0.557),
+        (0.914, 0.558),
+        (0.914, 0.559),
+        (0.914, 0.56),
+        (0.914, 0.561),
+        (0.914, 0.561),
+    ],
+    // Matsuda
+    [
+        (0.644, 4.8),
+        (0.386, 2.37),
+        (0.233, 1.36),
+        (0.108, 0.847),
+        (0.0681, 0.382),
+        (0.0346, 0.239),
+    ],
+    // Muir
+    [
+        (1.77, 35.9),
+        (1.77, 35.9),
+        (1.77, 29.4),
+        (1.77, 29.4),
+        (1.77, 24.1),
+        (1.77, 24.1),
+    ],
+    // CFE forward Euler
+    [
+        (0.257, 35.9),
+        (0.142, 35.9),
+        (0.142, 35.9),
+        (0.142, 35.9),
+        (0.142, 35.9),
+        (0.142, 35.9),
+    ],
+    // CFE backward Euler
+    [
+        (0.257, 17.9),
+        (0.142, 17.9),
+        (0.142, 17.9),
+        (0.142, 17.9),
+        (0.142, 17.9),
+        (0.142, 17.9),
+    ],
+    // CFE Tustin
+    [
+        (1.09, 2.74),
+        (0.684, 1.82),
+        (0.332, 1.77),
+        (0.29, 1.57),
+        (0.29, 1.03),
+        (0.29, 0.516),
+    ],
+    // CFE Al-Alaoui
+    [
+        (0.4, 13.6),
+        (0.0881, 13.6),
+        (0.0556, 13.6),
+        (0.0532, 13.6),
+        (0.0417, 13.6),
+        (0.0417, 13.6),
+    ],
+    // CFE implicit Adams
+    [
+        (1.23, 32.7),
+        (1.23, 32.7),
+        (1.23, 32.7),
+        (1.23, 32.7),
+        (1.23, 32.7),
+        (1.23, 32.7),
+    ],
+];
+
+/// Carlson q = 2, N = 3 (default band, ω_c = 1 rad/s) over [1e-2, 1e2] rad/s and PSE of every
+/// rule, as docs/approximations.md tabulates them.
+#[test]
+fn documented_carlson_and_pse_errors() {
+    let (doc_db, doc_deg) = documented("Carlson q = 2, N = 3, [1e-2, 1e2] rad/s");
+    let (mut db, mut deg) = (0.0f64, 0.0f64);
+    for beta in [-0.5, 0.5] {
+        let h = realize(&spec(Method::Carlson, beta, 3, None), None)
+            .unwrap()
+            .zpk;
+        let (e, d) = worst(&h, beta, 1e-2, 1e2);
+        (db, deg) = (db.max(e), deg.max(d));
+    }
+    println!("Carlson q = 2, N = 3: {db:.4} dB, {deg:.3}°");
+    assert_eq!(
+        (like(&doc_db, db), like(&doc_deg, deg)),
+        (doc_db.clone(), doc_deg.clone()),
+        "Carlson: measured {db} dB / {deg}°"
+    );
+    // PSE: useless in 10–100 Hz at every order 5–10 and for every rule: the worst error over
+    // α is at least the documented figures at each (rule, order); the least of them is printed.
+    let (doc_db, doc_deg) = documented("PSE (any rule)");
+    let (mut least_db, mut least_deg) = (f64::INFINITY, f64::INFINITY);
+    for rule in Rule::ALL {
+        for order in 5..=10 {
+            let (e, d) = worst_over_alpha_grid(
+                Method::Pse,
+                Some(rule),
+                order,
+                Some(TS),
+                (2.0 * PI * 10.0, 2.0 * PI * 100.0),
+            );
+            println!("PSE {rule} N={order}: {e:.2} dB {d:.1}°");
+            (least_db, least_deg) = (least_db.min(e), least_deg.min(d));
+        }
+    }
+    assert_eq!(
+        (like(&doc_db, least_db), like(&doc_deg, least_deg)),
+        (doc_db.clone(), doc_deg.clone()),
+        "PSE: at least {least_db} dB / {least_deg}° at every rule and order"
+    );
+}
+
+/// The generating functions of thesis table 3.2, written out (not from the crate's γ family
+/// that builds CFE and PSE). Implicit Adams is printed there as `(2/3T)(1 − z⁻¹)/z^{−1/3}`, a
+/// typesetting slip for `(2/3T)(1 − z⁻¹)/(1 − z⁻¹/3)`, which is what γ = 3/2 in eq 3.58 gives.
+fn table_3_2(rule: Rule, z: Complex64, t: f64) -> Complex64 {
+    let q = 1.0 / z; // z⁻¹
+    match rule {
+        Rule::Euler => (1.0 - q) / (t * q),
+        Rule::BackwardEuler => (1.0 - q) / t,
+        Rule::Tustin => 2.0 / t * (1.0 - q) / (1.0 + q),
+        Rule::AlAlaoui => 8.0 / (7.0 * t) * (1.0 - q) / (1.0 + q / 7.0),
+        Rule::Adams => 2.0 / (3.0 * t) * (1.0 - q) / (1.0 - q / 3.0),
+    }
+}
+
+/// α = ±1 gives each rule's exact integer operator of table 3.2: (1 − z⁻¹)/T for backward
+/// Euler, (z − 1)/T for forward Euler, (2/T)(1 − z⁻¹)/(1 + z⁻¹) for Tustin, and so on (CFE
+/// and, for α = 1 where the series terminates, PSE).
 #[test]
 fn unit_alpha_is_the_rules_integer_operator() {
     for rule in Rule::ALL {
         for f in [0.3, 3.0, 30.0, 300.0] {
             let w = 2.0 * PI * f;
             let z = Complex64::from_polar(1.0, w * TS);
-            let s = rule.eval(z, TS);
+            let s = table_3_2(rule, z, TS);
+            let g = rule.eval(z, TS);
+            assert!(
+                (g - s).norm() < 1e-12 * s.norm(),
+                "{rule}: γ family {g} vs table 3.2 {s}"
+            );
             let d = cfe(1.0, 5, rule, TS).unwrap().freq_response(w);
             let i = cfe(-1.0, 5, rule, TS).unwrap().freq_response(w);
             assert!(

@@ -6,8 +6,10 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use gimbal_bench::control::{AntiWindup, Fopid, FopidParams, Form, OutputLimits, Structure};
-use gimbal_bench::fractional::approx::{ApproxSpec, Method, realize};
+use gimbal_bench::control::{
+    AntiWindup, Fopid, FopidParams, Form, OutputLimits, Structure, TermRealization,
+};
+use gimbal_bench::fractional::approx::{ApproxSpec, Method, Rule, realize};
 use gimbal_bench::lti::{Complex64, Discretization};
 use proptest::prelude::*;
 
@@ -203,11 +205,12 @@ fn pi_lambda_step_integral_follows_t_to_minus_lambda() {
 #[test]
 fn oustaloup_pi_lambda_step_integral_follows_over_its_band() {
     // ORA of s^λ over [0.01, 1000] rad/s (N = 5, 11 pole/zero pairs, Tustin at 1 ms): the
-    // step response follows Ki t^{-λ}/Γ(1 − λ) within 3 % from 50 ms to 3 s (the first
-    // samples are high by +25 % (λ = −0.5) to +62 % (λ = −0.9) at 2 ms, from the band edge
-    // and the discretization), where Muir N = 5 is already 60 % short at 100 ms.
+    // step response follows Ki t^{-λ}/Γ(1 − λ) within the figures docs/controller.md quotes,
+    // 1.0 % (λ = −0.5) and 2.5 % (λ = −0.9), from 50 ms to 3 s (the first samples are high by
+    // +25 % to +62 % at 2 ms, from the band edge and the discretization), where Muir N = 5 is
+    // already 60 % short at 100 ms.
     let ki = 2.0;
-    for lambda in [-0.5, -0.9] {
+    for (lambda, documented) in [(-0.5, 0.010), (-0.9, 0.025)] {
         let mut p = FopidParams::pi_lambda(1.0, ki, lambda)
             .to_form(Form::Parallel)
             .unwrap();
@@ -215,10 +218,7 @@ fn oustaloup_pi_lambda_step_integral_follows_over_its_band() {
         p.integral.method = Method::Oustaloup;
         p.integral.order = 5;
         p.integral.band = Some((0.01, 1000.0));
-        let Ok(mut c) = Fopid::new(p, TS) else {
-            println!("oustaloup not realized in this build");
-            return;
-        };
+        let mut c = Fopid::new(p, TS).expect("Oustaloup PI^λ is a supported realization");
         let mut worst: f64 = 0.0;
         for k in 0..=3000 {
             c.update(1.0);
@@ -229,7 +229,10 @@ fn oustaloup_pi_lambda_step_integral_follows_over_its_band() {
             }
         }
         println!("Oustaloup λ={lambda}: max |relative error| over [50 ms, 3 s] = {worst:.4}");
-        assert!(worst < 0.03, "λ={lambda}: {worst}");
+        assert!(
+            worst <= documented,
+            "λ={lambda}: {worst} against the documented {documented}"
+        );
     }
 }
 
@@ -403,10 +406,12 @@ fn every_parameter_changes_bumplessly() {
         if m == Method::Oustaloup {
             p.integral.band = Some((0.01, 3000.0));
         }
-        if Fopid::new(p.clone(), TS).is_ok() {
-            cases.push((m.name(), p));
-        }
+        // Each of these is a supported realization whose result docs/controller.md quotes.
+        Fopid::new(p.clone(), TS).unwrap_or_else(|e| panic!("{}: {e}", m.name()));
+        cases.push((m.name(), p));
     }
+    let expected = cases.len();
+    let mut ran = 0;
     // Long enough after the switch for the slowest modes (Carlson, Oustaloup) to settle.
     let (ks, n) = (1500, 20_000);
     for (name, new) in cases {
@@ -430,7 +435,10 @@ fn every_parameter_changes_bumplessly() {
         // And back again, from the new to the old.
         let r = switch(new, base.clone(), ks, n);
         assert!(r.bump <= 1e-9 * u_scale, "{name} (back): bump {}", r.bump);
+        ran += 1;
     }
+    assert_eq!(ran, expected, "every case ran");
+    assert_eq!(expected, 14, "the cases docs/controller.md describes");
 }
 
 #[test]
@@ -607,38 +615,84 @@ fn update_does_not_allocate() {
 
 // ---- 8. property: random live changes never jump, never NaN ----
 
+/// A realization of one term: method, order, and for the band-limited methods a band (rad/s,
+/// up to beyond Nyquist, as Tustin allows), for CFE/PSE a generating function.
+fn term_strategy() -> impl Strategy<Value = TermRealization> {
+    let methods = [
+        Method::Muir,
+        Method::Oustaloup,
+        Method::RefinedOustaloup,
+        Method::Cfe,
+        Method::Pse,
+        Method::Matsuda,
+    ];
+    (
+        0usize..methods.len(),
+        1usize..8,
+        proptest::option::of((-3.0..0.0f64, 2.0..3.7f64)),
+        0usize..Rule::ALL.len(),
+    )
+        .prop_map(move |(m, order, band, rule)| {
+            let method = methods[m];
+            TermRealization {
+                method,
+                order,
+                band: band
+                    .filter(|_| method.is_continuous())
+                    .map(|(lo, hi)| (10f64.powf(lo), 10f64.powf(hi))),
+                rule: matches!(method, Method::Cfe | Method::Pse).then_some(Rule::ALL[rule]),
+                ..TermRealization::default()
+            }
+        })
+}
+
 fn params_strategy() -> impl Strategy<Value = FopidParams> {
     (
-        0usize..4,
-        any::<bool>(),
-        0.0..2.0f64,
-        0.0..20.0f64,
-        0.0..0.05f64,
-        -1.5..-0.05f64,
-        0.05..1.5f64,
-        1usize..8,
-        1usize..8,
+        (0usize..4, any::<bool>()),
+        (0.0..2.0f64, 0.0..20.0f64, 0.0..0.05f64),
+        (-1.5..-0.05f64, 0.05..1.5f64),
+        (term_strategy(), term_strategy()),
         0.0..0.01f64,
     )
-        .prop_map(|(s, tuning, kp, ki, kd, lambda, mu, ni, nd, tf)| {
-            let structure = Structure::ALL[s];
-            let mut p = FopidParams::pi_lambda_d_mu(kp, ki, lambda, kd, mu);
-            p.structure = structure;
-            p.form = if tuning { Form::Tuning } else { Form::Parallel };
-            if !structure.free_lambda() {
-                p.lambda = -1.0;
-            }
-            if !structure.free_mu() {
-                p.mu = 1.0;
-            }
-            if !structure.has_derivative() {
-                p.kd = 0.0;
-            }
-            p.integral.order = ni;
-            p.derivative.order = nd;
-            p.derivative_filter = tf;
-            p
+        .prop_map(
+            |((s, tuning), (kp, ki, kd), (lambda, mu), (integral, derivative), tf)| {
+                let structure = Structure::ALL[s];
+                let mut p = FopidParams::pi_lambda_d_mu(kp, ki, lambda, kd, mu);
+                p.structure = structure;
+                p.form = if tuning { Form::Tuning } else { Form::Parallel };
+                if !structure.free_lambda() {
+                    p.lambda = -1.0;
+                }
+                if !structure.free_mu() {
+                    p.mu = 1.0;
+                }
+                if !structure.has_derivative() {
+                    p.kd = 0.0;
+                }
+                p.integral = integral;
+                p.derivative = derivative;
+                p.derivative_filter = tf;
+                p
+            },
+        )
+        // Forward Euler's (z − 1)/T to a power ≥ 1 is not causal: refused (see below).
+        .prop_filter("causal", |p| {
+            !(p.structure.has_derivative() && p.mu >= 1.0 && p.derivative.rule == Some(Rule::Euler))
         })
+}
+
+#[test]
+fn a_non_causal_realization_is_refused_by_name() {
+    let mut p = FopidParams::pi_lambda_d_mu(0.6, 15.0, -0.9, 0.01, 1.2);
+    p.derivative.method = Method::Pse;
+    p.derivative.rule = Some(Rule::Euler);
+    let e = Fopid::new(p, TS).unwrap_err().to_string();
+    assert!(
+        e.contains("derivative.method")
+            && e.contains("pse with rule euler")
+            && e.contains("causal"),
+        "{e}"
+    );
 }
 
 proptest! {

@@ -56,8 +56,11 @@ fn range_errors_name_the_field_and_the_range() {
     let e = error_of(&edited(Axis::Elevation, |v| {
         v["torque_loop"]["natural_freq_hz"] = f64::NAN.into()
     }));
-    // serde_json writes NaN as null: a type error naming the field.
-    assert!(e.contains("natural_freq_hz") || e.contains("null"), "{e}");
+    // serde_json writes NaN as null: a type error naming the field and why.
+    assert!(
+        e.contains("torque_loop.natural_freq_hz: invalid type: null") && e.contains("no NaN"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -83,24 +83,41 @@ fn friction_holds_below_breakaway_and_slides_above() {
     assert_eq!(p.encoder_angle_rad(), 0.0);
     assert!((p.torque_feedback_nm() - 0.95 * fr.breakaway_nm).abs() < 1e-9);
 
-    // 105 % of breakaway: it breaks away and accelerates (net ≈ τ − Coulomb − viscous).
+    // 105 % of breakaway: it breaks away and accelerates. Reference: the sliding 1-DOF model
+    // J v' = τ − (F_c + (F_b − F_c) e^{−(v/v_s)²}) − c v − k_c θ by fine Euler steps, the
+    // torque reaching the body after the model's delay (transport delay plus the torque
+    // loop's equivalent delay 2ζ/ω_t); what that approximation of the torque loop leaves out is
+    // a transient of a few ms, under 1 % of the rate after 1 s.
+    let before = p.relative_angle_rad();
     for _ in 0..1000 {
         p.step(1.05 * fr.breakaway_nm);
     }
     assert!(!p.is_stuck());
     let v = p.motor_rate_rad_s();
-    let net = 1.05 * fr.breakaway_nm - fr.coulomb_nm;
+    let (c, kc) = (
+        model.linear_damping_nm_s_per_rad(),
+        model.linear_stiffness_nm_per_rad(),
+    );
+    let delay = model.transport_delay_s() + model.torque_loop_equivalent_delay_s();
+    let (mut v_ref, mut th_ref, h) = (0.0f64, before, 1e-6);
+    for _ in 0..((1.0 - delay) / h).round() as usize {
+        let sliding = fr.coulomb_nm
+            + (fr.breakaway_nm - fr.coulomb_nm)
+                * (-(v_ref / fr.stribeck_velocity_rad_s).powi(2)).exp();
+        let acc =
+            (1.05 * fr.breakaway_nm - sliding - c * v_ref - kc * th_ref) / model.inertia_kg_m2;
+        th_ref += v_ref * h;
+        v_ref += acc * h;
+    }
     assert!(
-        v > 0.5 * net / model.inertia_kg_m2 && v < 1.05 * net / model.inertia_kg_m2,
-        "rate {v}"
+        (v - v_ref).abs() < 0.01 * v_ref,
+        "rate {v} rad/s after 1 s, sliding model {v_ref}"
     );
 
     // Stick-slip hysteresis: once sliding, a torque between Coulomb and breakaway keeps it
     // moving (it would not start it): the rate changes only by the small net torque of the
     // Coulomb level, the viscous terms and the cable spring.
     let between = 0.5 * (fr.coulomb_nm + fr.breakaway_nm);
-    let c = model.linear_damping_nm_s_per_rad();
-    let kc = model.linear_stiffness_nm_per_rad();
     // Reference: the sliding 1-DOF model J v' = τ − F_c − c v − k_c θ, θ' = v, by fine Euler
     // steps (the delay and the torque loop shift it by well under 0.02 rad/s).
     let (mut v_expect, mut th) = (v, p.relative_angle_rad());

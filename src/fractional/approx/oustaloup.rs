@@ -119,8 +119,32 @@ mod tests {
                 "{alpha}: {}",
                 r.norm()
             );
-            // Zero k lies between poles k−1 and k (α > 0) or k and k+1 (α < 0).
             assert!(h.is_stable() && h.is_minimum_phase());
+            // Zero k lies between poles k−1 and k (α > 0) or k and k+1 (α < 0): sorted by
+            // corner frequency, zeros and poles alternate, a zero first when α > 0.
+            let corners = |v: &[Complex64]| {
+                let mut w: Vec<f64> = v.iter().map(|r| -r.re).collect();
+                w.sort_by(f64::total_cmp);
+                w
+            };
+            let (z, p) = (corners(&h.zeros), corners(&h.poles));
+            assert_eq!((z.len(), p.len()), (17, 17));
+            for k in 0..z.len() {
+                if alpha > 0.0 {
+                    assert!(z[k] < p[k], "{alpha}: zero {k} {} ≥ pole {}", z[k], p[k]);
+                    assert!(
+                        k == 0 || p[k - 1] < z[k],
+                        "{alpha}: pole {} ≥ zero {k}",
+                        p[k - 1]
+                    );
+                } else {
+                    assert!(p[k] < z[k], "{alpha}: pole {k} {} ≥ zero {}", p[k], z[k]);
+                    assert!(
+                        k + 1 == p.len() || z[k] < p[k + 1],
+                        "{alpha}: zero {k} ≥ next pole"
+                    );
+                }
+            }
         }
     }
 

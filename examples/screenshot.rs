@@ -1,8 +1,13 @@
-//! Opens the real console window (eframe, wgpu) on the built-in simulator, in process, drives
-//! it through a short scripted session (speed mode, a speed step, a sine), then closes it.
-//! Runs only with `GUI_SHOT=1`: it needs a display. `docs/gui.md` shows how to run it under Xvfb and
-//! shoot the screenshots of `docs/screenshots/` while it runs
-//! (`GUI_SHOT_TAB=controller|channel|sweep|steps` picks what the window shows).
+//! A tool for the docs, not a test: opens the real console window (eframe, wgpu) on the
+//! built-in simulator, in process, drives it through a short scripted session (speed mode, a
+//! speed step, a second step, a sine; or an elevation sweep), then closes it, so that the
+//! screenshots of `docs/screenshots/` can be shot while it runs (`docs/gui.md` shows how, under
+//! Xvfb). Needs a display.
+//!
+//! `cargo run --release --example screenshot [-- TAB [SECONDS]]`, TAB one of `controller`,
+//! `channel`, `sweep`, `steps` (what the window shows; default the connection view), SECONDS
+//! how long the window stays open (default 12). Exits non-zero, naming the stage, unless every
+//! scripted stage ran: a screenshot of a window that never got there would be a wrong picture.
 
 use eframe::egui;
 use gimbal_bench::gui::app::{BenchApp, CentralTab, SideTab};
@@ -12,7 +17,12 @@ use gimbal_bench::gui::controller::apply_field;
 use gimbal_bench::link::{Axis, AxisParam, Command, Generator, Mode, ParamId};
 use gimbal_bench::sim::device::SimDevice;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::{Duration, Instant};
+
+/// The stage the step script ends in (both steps captured, the sine sent), and the sweep's.
+const STEPS_DONE: u32 = 4;
+const SWEEP_STARTED: u32 = 10;
 
 struct Scripted {
     app: BenchApp,
@@ -20,6 +30,9 @@ struct Scripted {
     start: Instant,
     stage: u32,
     run_for: Duration,
+    /// What the script reached, read after the window closed.
+    reached: Arc<AtomicU32>,
+    sweep_progressed: Arc<AtomicBool>,
 }
 
 impl eframe::App for Scripted {
@@ -44,7 +57,10 @@ impl eframe::App for Scripted {
                 gimbal_bench::gui::app::Purpose::Sweep(Axis::Elevation),
             );
             a.plots.settings.axes = 1;
-            self.stage = 10;
+            self.stage = SWEEP_STARTED;
+        }
+        if self.stage == SWEEP_STARTED && a.sweep[1].progress.is_some() {
+            self.sweep_progressed.store(true, Ordering::SeqCst);
         }
         if self.stage == 0 && a.is_connected() && a.store.len() > 200 {
             let _ = apply_field(a, ParamId::axis(Axis::Traverse, AxisParam::SpeedLimit), "5");
@@ -76,8 +92,9 @@ impl eframe::App for Scripted {
                 },
                 gimbal_bench::gui::app::Purpose::Plain,
             );
-            self.stage = 4;
+            self.stage = STEPS_DONE;
         }
+        self.reached.store(self.stage, Ordering::SeqCst);
         if t > self.run_for {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
         }
@@ -88,13 +105,22 @@ impl eframe::App for Scripted {
     }
 }
 
-/// Runs only with `GUI_SHOT=1` (it needs a display); otherwise says so and passes. Has its
-/// own `main` (`harness = false`) because winit must own the main thread.
+/// Has its own `main` because winit must own the main thread.
 fn main() {
-    if std::env::var("GUI_SHOT").as_deref() != Ok("1") {
-        println!("gui_screenshot: skipped (set GUI_SHOT=1 and a DISPLAY to open the window)");
-        return;
+    let mut args = std::env::args().skip(1);
+    let tab = args.next().unwrap_or_default();
+    if !["", "controller", "channel", "sweep", "steps"].contains(&tab.as_str()) {
+        eprintln!("screenshot: invalid TAB '{tab}': allowed controller, channel, sweep or steps");
+        std::process::exit(2);
     }
+    let secs: u64 = match args.next().map(|s| s.parse::<u64>()) {
+        None => 12,
+        Some(Ok(s)) if s >= 1 => s,
+        Some(_) => {
+            eprintln!("screenshot: invalid SECONDS: allowed a whole number of seconds ≥ 1");
+            std::process::exit(2);
+        }
+    };
     let sim: SimFactory = Arc::new(|| Ok(Box::new(SimDevice::new(1).map_err(|e| e.to_string())?)));
     let options = LaunchOptions {
         backend: Some(BackendChoice::Simulator),
@@ -102,18 +128,17 @@ fn main() {
         simulator: Some(sim),
         ephemeral: true,
     };
-    let secs: u64 = std::env::var("GUI_SHOT_SECONDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(12);
-    let tab = std::env::var("GUI_SHOT_TAB").unwrap_or_default();
     let native = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_inner_size([1600.0, 950.0])
             .with_position([0.0, 0.0]),
         ..Default::default()
     };
-    eframe::run_native(
+    let sweep = tab == "sweep";
+    let reached = Arc::new(AtomicU32::new(0));
+    let sweep_progressed = Arc::new(AtomicBool::new(false));
+    let (r, p) = (reached.clone(), sweep_progressed.clone());
+    let run = eframe::run_native(
         "gimbal-bench screenshot",
         native,
         Box::new(move |_cc| {
@@ -128,15 +153,39 @@ fn main() {
                 }
                 _ => {}
             }
-            let sweep = tab == "sweep";
             Ok(Box::new(Scripted {
                 app,
                 sweep,
                 start: Instant::now(),
                 stage: 0,
                 run_for: Duration::from_secs(secs),
+                reached: r,
+                sweep_progressed: p,
             }))
         }),
-    )
-    .expect("window");
+    );
+    if let Err(e) = run {
+        eprintln!(
+            "screenshot: cannot open the window: {e} (is DISPLAY set to a running X server?)"
+        );
+        std::process::exit(1);
+    }
+    let stage = reached.load(Ordering::SeqCst);
+    let missed = if sweep {
+        (stage != SWEEP_STARTED)
+            .then(|| "the sweep never started (no connection or telemetry)".to_string())
+            .or_else(|| {
+                (!sweep_progressed.load(Ordering::SeqCst))
+                    .then(|| "the sweep started but reported no progress".to_string())
+            })
+    } else {
+        (stage != STEPS_DONE).then(|| format!("the script stopped at stage {stage} of {STEPS_DONE} (0: no telemetry, 1: speed mode not acknowledged, 2-3: a step not captured)"))
+    };
+    if let Some(why) = missed {
+        eprintln!(
+            "screenshot: {why} within {secs} s: the window did not show what the docs picture"
+        );
+        std::process::exit(1);
+    }
+    println!("screenshot: every scripted stage ran");
 }

@@ -41,9 +41,32 @@ fn the_documented_controller_example_works_as_written() {
     let step = &v["step"];
     assert_eq!(step["amplitude_deg_s"].as_f64(), Some(10.0));
     assert_eq!(step["stable"].as_bool(), Some(true));
-    let os = step["metrics"]["overshoot_pct"].as_f64().unwrap();
-    let itse = step["indexes"]["itse"].as_f64().unwrap();
-    assert!(os.is_finite() && os >= 0.0 && itse > 0.0, "{step}");
+    // docs/cli/sim.md prints this run's output ("Examples (real output)"): every metric and
+    // index must be what it shows (the run is deterministic; 1e-9 leaves room for rounding
+    // only), and the documented figures of docs/sim-report.md's table 6.1 FOC row follow.
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/cli/sim.md"))
+        .unwrap();
+    let line = doc
+        .lines()
+        .find(|l| l.starts_with("{\"real_time_factor\"") && l.contains("\"step\""))
+        .expect("docs/cli/sim.md shows the step example's JSON");
+    let documented: Value = serde_json::from_str(line).unwrap();
+    let mut compared = 0;
+    for group in ["metrics", "indexes"] {
+        for (key, want) in documented["step"][group].as_object().unwrap() {
+            let got = &step[group][key];
+            match (want.as_f64(), got.as_f64()) {
+                (Some(w), Some(g)) => assert!(
+                    (g - w).abs() <= 1e-9 * w.abs().max(1e-12),
+                    "{group}.{key}: {g}, docs/cli/sim.md shows {w}"
+                ),
+                _ => assert_eq!(got, want, "{group}.{key}"),
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 19, "only {compared} documented figures compared");
+    assert_eq!(step["stable"], documented["step"]["stable"]);
     assert!(v["real_time_factor"].as_f64().unwrap() > 0.0);
     // Default duration: the step at 0.1 s plus 1.5 s, one row per 1 ms tick.
     assert_eq!(csv.lines().count(), 1 + 1600);

@@ -226,8 +226,10 @@ fn sweep_and_frf_estimate_never_panic() {
         256,
         (plan(), ts, gain, slice_of(64)),
         |(plan, ts, gain, noise), tally| {
-            let _ = tally.note("SweepPlan::validate", plan.validate());
-            if let Ok(f) = tally.note("SweepPlan::frequencies", plan.frequencies()) {
+            let valid = tally.note("SweepPlan::validate", plan.validate()).is_ok();
+            let frequencies = tally.note("SweepPlan::frequencies", plan.frequencies());
+            prop_assert_eq!(valid, frequencies.is_ok());
+            if let Ok(f) = frequencies {
                 prop_assert!(!f.is_empty() && f.iter().all(|x| x.is_finite() && *x > 0.0));
                 prop_assert!(f.windows(2).all(|w| w[0] < w[1]));
             }

@@ -44,8 +44,8 @@ fn the_documented_controller_example_works_as_written() {
     // docs/cli/sim.md prints this run's output ("Examples (real output)"): every metric and
     // index must be what it shows (the run is deterministic; 1e-9 leaves room for rounding
     // only), and the documented figures of docs/sim-report.md's table 6.1 FOC row follow.
-    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/cli/sim.md"))
-        .unwrap();
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/cli/sim.md")).unwrap();
     let line = doc
         .lines()
         .find(|l| l.starts_with("{\"real_time_factor\"") && l.contains("\"step\""))
@@ -65,7 +65,10 @@ fn the_documented_controller_example_works_as_written() {
             compared += 1;
         }
     }
-    assert!(compared >= 19, "only {compared} documented figures compared");
+    assert!(
+        compared >= 19,
+        "only {compared} documented figures compared"
+    );
     assert_eq!(step["stable"], documented["step"]["stable"]);
     assert!(v["real_time_factor"].as_f64().unwrap() > 0.0);
     // Default duration: the step at 0.1 s plus 1.5 s, one row per 1 ms tick.

@@ -89,9 +89,17 @@ pub struct LoopSettings {
 
 impl Default for LoopSettings {
     fn default() -> Self {
-        // Assumed: a position bandwidth of ~3 Hz (Kp = 20 1/s), well inside the speed loop.
+        // Assumed (the thesis gives no position gain): Kp = 5 1/s, a position bandwidth of
+        // 0.8 Hz. The thesis's speed loops are slow (the traverse FOC of table 6.1 crosses
+        // over at about 3 Hz, its realized controller has a DC gain of only 2.75 Nm/(rad/s)),
+        // and in track mode the loop also closes through the tracker's 40 ms delay and a
+        // 20 ms video field: about 85 ms in all on the traverse, so kp·τ ≈ 0.43, just above
+        // the 1/e below which a P loop through a delay does not oscillate. The simulated track
+        // loop goes unstable between 10 and 12 1/s (a gain margin of about 2 at 5); the
+        // former 20 1/s made track mode diverge and position steps ring (15 % overshoot on
+        // 20°, over 50 % on 1°), tests/integration/sim_modes.rs.
         Self {
-            position_kp: 20.0,
+            position_kp: 5.0,
             speed_limit: None,
             accel_limit: None,
             torque_limit: None,
@@ -449,8 +457,10 @@ impl AxisServo {
                 s.boresight_error = track.error;
                 s.position_error = track.error;
                 let speed = if track.locked {
-                    self.position
-                        .update_error(track.error, track.target_velocity)
+                    self.position.update_error(
+                        track.error,
+                        self.settings.feedforward_gain * track.target_velocity,
+                    )
                 } else {
                     0.0
                 };

@@ -37,6 +37,7 @@ mod sim_cli;
 mod sim_frf;
 mod sim_link;
 mod sim_loops;
+mod sim_modes;
 mod sim_report;
 mod sim_stabilization;
 mod special_functions;

@@ -17,6 +17,7 @@ mod cli_approx;
 mod cli_fractional;
 mod controller;
 mod differint;
+mod doc_paths;
 mod gui_app;
 mod link_codec;
 mod link_doc;

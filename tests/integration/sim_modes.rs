@@ -204,9 +204,17 @@ fn position_demand_across_180_degrees_takes_the_short_way() {
     // The loop sees +20° (plus the static error it was holding at 170°), not −340°.
     let e0 = tr.error[0];
     let expected = 20.0 * DEG + l.static_error(at_170);
-    assert!((e0 - expected).abs() < 0.1 * DEG, "first error {}°", e0 / DEG);
+    assert!(
+        (e0 - expected).abs() < 0.1 * DEG,
+        "first error {}°",
+        e0 / DEG
+    );
     // It never heads the long way: the angle only grows (beyond the gyro drift).
-    assert!(min_of(&tr.moved) > -DRIFT, "moved back {} rad", min_of(&tr.moved));
+    assert!(
+        min_of(&tr.moved) > -DRIFT,
+        "moved back {} rad",
+        min_of(&tr.moved)
+    );
     check_step(&l, &tr, 20.0 * DEG, 190.0 * DEG, "170° → −170°");
     let end = *tr.angle.last().unwrap();
     assert!(end > PI, "ends at {}° unwrapped", end / DEG);
@@ -253,7 +261,10 @@ fn position_move_under_the_speed_limiter_slews_at_the_limit() {
         .speed_demand
         .windows(2)
         .fold(0.0f64, |m, w| m.max((w[1] - w[0]).abs()));
-    assert!(max_step <= l.accel_limit * TS + 1e-12, "demand step {max_step}");
+    assert!(
+        max_step <= l.accel_limit * TS + 1e-12,
+        "demand step {max_step}"
+    );
     // The axis itself overshoots the limited demand only as its speed loop does on a speed
     // step: position mode adds nothing to it.
     let peak_rate = max_of(&tr.rate);
@@ -435,8 +446,14 @@ fn both_axes_track_the_shipped_aircraft_within_the_derived_bound() {
             b_acq.max(b_pass),
             half_fov[i]
         );
-        assert!(acq <= b_acq, "{axis}: acquisition error {acq} rad, bound {b_acq}");
-        assert!(pass <= b_pass, "{axis}: tracking error {pass} rad, bound {b_pass}");
+        assert!(
+            acq <= b_acq,
+            "{axis}: acquisition error {acq} rad, bound {b_acq}"
+        );
+        assert!(
+            pass <= b_pass,
+            "{axis}: tracking error {pass} rad, bound {b_pass}"
+        );
     }
 }
 

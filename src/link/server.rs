@@ -90,7 +90,9 @@ pub struct ServerConfig {
     pub pacing: Pacing,
     /// Line rate used for the budget check of `ConfigureChannel`.
     pub baud: u32,
-    /// Host silence after which the watchdog trips (250 ms).
+    /// Host silence after which the watchdog trips (250 ms), in device time: ticks of the
+    /// 1 kHz loop under [`Pacing::RealTime`] (the device's own clock, as firmware counts it),
+    /// wall time under [`Pacing::AsFastAsPossible`] (ticks back to back are no clock).
     pub watchdog: Duration,
     /// Seed of the link-fault injector.
     pub fault_seed: u64,
@@ -142,6 +144,8 @@ pub struct DeviceServer<B: DeviceBackend> {
     config_id: u8,
     time_us: u64,
     last_host: Option<Instant>,
+    /// Ticks done when the host's last frame was handled.
+    last_host_tick: u64,
     tripped: bool,
     overrun: bool,
     dedup: VecDeque<(u32, Remembered)>,
@@ -172,6 +176,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
             config_id: 0,
             time_us: 0,
             last_host: None,
+            last_host_tick: 0,
             tripped: false,
             overrun: false,
             dedup: VecDeque::with_capacity(DEDUP_DEPTH),
@@ -202,6 +207,13 @@ impl<B: DeviceBackend> DeviceServer<B> {
     /// Handles the input that is already there, then one tick: watchdog, backend, events,
     /// telemetry. Returns false once the host side of the transport is gone.
     pub fn step(&mut self) -> bool {
+        self.drain_input();
+        self.tick();
+        !self.closed
+    }
+
+    /// Handles every chunk of input already received.
+    fn drain_input(&mut self) {
         loop {
             match self.transport.rx.try_recv() {
                 Ok(chunk) => self.receive(&chunk),
@@ -212,8 +224,6 @@ impl<B: DeviceBackend> DeviceServer<B> {
                 }
             }
         }
-        self.tick();
-        !self.closed
     }
 
     /// Runs until `stop` is set or the transport closes; returns the backend.
@@ -242,6 +252,11 @@ impl<B: DeviceBackend> DeviceServer<B> {
                             }
                         }
                     }
+                    // Running late (the wait above was skipped), input that came meanwhile is
+                    // still handled before the tick, as firmware reads its receive buffer at
+                    // the top of every cycle: a late loop must not take queued heartbeats
+                    // for host silence.
+                    self.drain_input();
                     self.tick();
                     n += 1;
                     // After a long stall (debugger, overloaded machine) do not burst to catch up.
@@ -316,6 +331,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
 
     fn dispatch(&mut self, cmd_id: u32, cmd: Result<Command, NackCode>) {
         self.last_host = Some(Instant::now());
+        self.last_host_tick = self.stats.ticks;
         if self.tripped {
             self.tripped = false;
             self.send(&DeviceMsg::Event(Event::Watchdog { tripped: false }));
@@ -488,7 +504,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
         // cycle: the millisecond in which it trips already applies zero torque.
         if let Some(t) = self.last_host
             && !self.tripped
-            && t.elapsed() > self.config.watchdog
+            && self.host_silent_since(t)
         {
             self.tripped = true;
             self.stats.watchdog_trips += 1;
@@ -503,6 +519,18 @@ impl<B: DeviceBackend> DeviceServer<B> {
         }
         if !self.channel.is_off() && self.stats.ticks.is_multiple_of(self.channel.divider as u64) {
             self.telemetry();
+        }
+    }
+
+    /// Whether the host has been silent for the watchdog time since its last frame (handled
+    /// at `t`): in device time, the ticks since then; ticking as fast as possible, wall time.
+    fn host_silent_since(&self, t: Instant) -> bool {
+        match self.config.pacing {
+            Pacing::RealTime => {
+                (self.stats.ticks - self.last_host_tick) * 1000
+                    >= self.config.watchdog.as_micros() as u64
+            }
+            Pacing::AsFastAsPossible => t.elapsed() > self.config.watchdog,
         }
     }
 

@@ -3,8 +3,9 @@
 //! telemetry, sweeps, retries with de-duplication over a faulty line, budget refusal, watchdog.
 
 use crate::link_support::TestDevice;
+use crate::support::{assert_watchdog_trip, watchdog_trip};
 use gimbal_bench::link::*;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn start(kind: DeviceKind, pacing: Pacing) -> (Client, ServerHandle<TestDevice>) {
     let (host, dev) = in_process_pair();
@@ -135,14 +136,14 @@ fn speed_loop_converges_in_telemetry() {
         Reply::Value(0.5)
     );
     let rx = c.telemetry();
-    let t0 = Instant::now();
-    let mut last = None;
-    while t0.elapsed() < Duration::from_millis(1500) {
-        if let Ok(s) = rx.recv_timeout(Duration::from_millis(100)) {
-            last = Some(s);
+    // 1.5 s of device time after the first frame (the wait is on the frames, not the clock).
+    let first = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let s = loop {
+        let s = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+        if s.time_us >= first.time_us + 1_500_000 {
+            break s;
         }
-    }
-    let s = last.unwrap();
+    };
     assert!(
         s.status
             .has(StatusFlags::SIMULATED | StatusFlags::HOST_CONNECTED)
@@ -256,29 +257,48 @@ fn retries_over_a_faulty_line_apply_each_command_once() {
 fn watchdog_trips_when_heartbeat_stops() {
     let (c, server) = start(DeviceKind::Simulated, Pacing::RealTime);
     let ev = c.events();
+    let demand = SignalId::axis(Axis::Elevation, AxisSignal::SpeedDemand);
+    let mode = SignalId::axis(Axis::Elevation, AxisSignal::Mode);
+    c.configure_channel(ChannelConfig::new(1, &[demand, mode]).unwrap())
+        .unwrap();
+    let rx = c.telemetry();
     c.call(Command::SetMode {
         axis: Axis::Elevation,
         mode: Mode::Speed,
     })
     .unwrap();
-    c.set_heartbeat(false);
-    let t0 = Instant::now();
-    let tripped = loop {
-        match ev.recv_timeout(Duration::from_secs(2)).unwrap() {
-            Event::Watchdog { tripped: true } => break t0.elapsed(),
+    let set = |value| Command::SetDemand {
+        axis: Axis::Elevation,
+        value,
+    };
+    // Measured in device time: from the tick that applied the host's last frame to the tick
+    // that tripped (docs/protocol.md: 250 ms of host silence).
+    let trip = watchdog_trip(&c, &rx, set(0.1), set(0.2), |s| {
+        s.get(demand).is_some_and(|v| (v - 0.2).abs() < 1e-3)
+    });
+    println!(
+        "tripped {} device ms after the last command ({:?} wall)",
+        trip.device_ms(),
+        trip.wall
+    );
+    assert_watchdog_trip(&trip, ServerConfig::default().watchdog);
+    // The frame of the trip already shows the axis off.
+    assert_eq!(trip.frames.last().unwrap().get(mode), Some(0.0));
+    assert!(
+        trip.frames[..trip.frames.len() - 1]
+            .iter()
+            .all(|s| s.get(mode) == Some(2.0))
+    );
+    let next_watchdog_event = || loop {
+        match ev.recv_timeout(Duration::from_secs(10)).unwrap() {
+            Event::Watchdog { tripped } => break tripped,
             _ => continue,
         }
     };
-    assert!(
-        tripped >= Duration::from_millis(200) && tripped < Duration::from_millis(450),
-        "{tripped:?}"
-    );
+    assert!(next_watchdog_event(), "the trip is announced");
     // The next command clears the flag.
     c.set_heartbeat(true);
-    assert_eq!(
-        ev.recv_timeout(Duration::from_secs(1)).unwrap(),
-        Event::Watchdog { tripped: false }
-    );
+    assert!(!next_watchdog_event(), "and so is its clearing");
     let dev = server.stop().unwrap();
     assert_eq!(dev.watchdog_calls, 1);
     assert_eq!(dev.mode(Axis::Elevation), 0);

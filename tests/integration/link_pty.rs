@@ -2,6 +2,7 @@
 //! the slave path through the serial-port transport, exactly as a host talks to hardware.
 
 use crate::link_support::TestDevice;
+use crate::support::{assert_watchdog_trip, watchdog_trip};
 use gimbal_bench::link::*;
 use std::time::{Duration, Instant};
 
@@ -23,6 +24,7 @@ fn serve() -> (String, ServerHandle<TestDevice>) {
 
 #[test]
 fn pty_session_hello_params_and_two_seconds_of_lossless_telemetry() {
+    let started = Instant::now();
     let (path, server) = serve();
     let c = Client::connect(
         serial::open(&path, DEFAULT_BAUD).unwrap(),
@@ -98,10 +100,16 @@ fn pty_session_hello_params_and_two_seconds_of_lossless_telemetry() {
         (0, 0, 0),
         "{h:?}"
     );
+    // Two seconds of device time (checked frame by frame above). In wall time, the device
+    // paces in real time so it can never be ahead of the clock, whatever the load; the host
+    // only has to keep up (a generous bound).
+    let since_start = started.elapsed();
     assert!(
-        wall > Duration::from_millis(1900) && wall < Duration::from_millis(2300),
-        "{wall:?}"
+        since_start >= Duration::from_micros(prev.time_us),
+        "device time {} µs after {since_start:?}",
+        prev.time_us
     );
+    assert!(wall < Duration::from_secs(10), "{wall:?} for 2000 frames");
     let w = prev
         .get(SignalId::axis(Axis::Elevation, AxisSignal::GyroRate))
         .unwrap();
@@ -119,31 +127,29 @@ fn pty_watchdog_trips_when_heartbeat_stops() {
     )
     .unwrap();
     let mode = SignalId::axis(Axis::Traverse, AxisSignal::Mode);
-    c.configure_channel(ChannelConfig::new(5, &[mode]).unwrap())
+    let demand = SignalId::axis(Axis::Traverse, AxisSignal::SpeedDemand);
+    c.configure_channel(ChannelConfig::new(1, &[mode, demand]).unwrap())
         .unwrap();
+    let rx = c.telemetry();
     c.call(Command::SetMode {
         axis: Axis::Traverse,
         mode: Mode::Speed,
     })
     .unwrap();
-    let rx = c.telemetry();
-    c.set_heartbeat(false);
-    let t0 = Instant::now();
-    let s = loop {
-        let s = rx.recv_timeout(Duration::from_secs(1)).unwrap();
-        if s.status.has(StatusFlags::WATCHDOG) {
-            break s;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(1),
-            "watchdog never tripped"
-        );
+    let set = |value| Command::SetDemand {
+        axis: Axis::Traverse,
+        value,
     };
-    assert!(
-        t0.elapsed() >= Duration::from_millis(200),
-        "{:?}",
-        t0.elapsed()
+    let trip = watchdog_trip(&c, &rx, set(0.1), set(0.2), |s| {
+        s.get(demand).is_some_and(|v| (v - 0.2).abs() < 1e-3)
+    });
+    println!(
+        "over the pty: tripped {} device ms after the last command ({:?} wall)",
+        trip.device_ms(),
+        trip.wall
     );
+    assert_watchdog_trip(&trip, ServerConfig::default().watchdog);
+    let s = trip.frames.last().unwrap();
     assert_eq!(s.get(mode), Some(0.0), "axis must be switched off");
     assert!(!s.status.has(StatusFlags::HOST_CONNECTED));
     let dev = server.stop().unwrap();
@@ -174,8 +180,30 @@ fn serial_errors_are_clear() {
         other => panic!("{other:?}"),
     }
     drop(first);
-    // Released again once closed (the reader thread lets go within its 20 ms timeout).
-    std::thread::sleep(Duration::from_millis(100));
-    assert!(serial::open(&path, DEFAULT_BAUD).is_ok());
-    let _ = serial::list_ports();
+    // Released again once closed (the reader thread lets go within its 20 ms read timeout):
+    // poll for it, with a generous deadline; until then the port is only busy.
+    let closed = Instant::now();
+    let reopened = loop {
+        match serial::open(&path, DEFAULT_BAUD) {
+            Ok(t) => break t,
+            Err(LinkError::PortBusy(_)) if closed.elapsed() < Duration::from_secs(10) => {
+                std::thread::sleep(Duration::from_millis(1))
+            }
+            other => panic!("{:?} after {:?}", other.err(), closed.elapsed()),
+        }
+    };
+    println!("port free again {:?} after closing", closed.elapsed());
+    drop(reopened);
+    // The port list is the kernel's serial devices (sysfs /sys/class/tty entries with a device
+    // behind them): on Linux it lists without error, every entry is a device node, and a
+    // pseudo-terminal is never among them — which is why the console and the CLI take a typed
+    // path besides the list.
+    let ports = serial::list_ports().unwrap();
+    for p in &ports {
+        assert!(
+            p.starts_with("/dev/") && std::path::Path::new(p).exists(),
+            "{p} in {ports:?}"
+        );
+    }
+    assert!(!ports.contains(&path), "{path} listed: {ports:?}");
 }

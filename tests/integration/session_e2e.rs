@@ -31,8 +31,18 @@ fn ten_seconds_at_1khz_over_a_pty_lose_nothing() {
     assert_eq!(v["lost"], 0);
     assert_eq!(v["crc_errors"], 0);
     assert_eq!(v["framing_errors"], 0);
-    assert!(frames.abs_diff(10_000) <= 10, "frames {frames}");
-    assert!((v["duration_s"].as_f64().unwrap() - 10.0).abs() < 0.5);
+    // Ten seconds of the host's clock (`--duration 10`), generously bounded; the frames are
+    // counted in device time below (every device millisecond there, none lost). The device
+    // paces its 1 kHz in real time: it cannot be ahead of the clock (beyond catching up the
+    // at most 100 ms it fell behind), and a device that kept less than 90 % of it would not
+    // be serving 1 kHz.
+    let duration_s = v["duration_s"].as_f64().unwrap();
+    assert!((10.0..12.0).contains(&duration_s), "{duration_s} s");
+    assert!(
+        (frames as f64) <= duration_s * 1000.0 + 125.0
+            && (frames as f64) >= 0.9 * duration_s * 1000.0,
+        "frames {frames} in {duration_s} s"
+    );
     // The session holds exactly that: every device millisecond from first to last frame.
     let r = SessionReader::open(&out).unwrap();
     assert!(r.recovery.is_clean() && r.recovery.closed_cleanly);
@@ -44,20 +54,20 @@ fn ten_seconds_at_1khz_over_a_pty_lose_nothing() {
     assert_eq!(v["bytes"].as_u64().unwrap(), r.recovery.bytes);
 }
 
-/// Host time (µs since the session's start) at which the last recovered telemetry frame
-/// arrived: its chunk's host time plus the device time elapsed within the chunk.
-fn last_frame_host_time_us(r: &SessionReader) -> (u64, u64) {
+/// Host time (µs since the session's start) up to which the recovered session holds every
+/// received byte: the host time of its last chunk (each chunk is stamped with the arrival of
+/// its first byte, and the chunks are the stream without a gap), with the device time of the
+/// last frame in it. (Adding the device time elapsed within that chunk would estimate the
+/// last frame's arrival more closely, but under load the device's frames arrive in bursts
+/// and that estimate can run past the kill.)
+fn held_up_to_host_time_us(r: &SessionReader) -> (u64, u64) {
     let mut dec = StreamDecoder::with_layouts(&r.manifest.known_layouts());
     let mut last = (0, 0);
     for (t, bytes) in r.chunks() {
-        let mut first_in_chunk = None;
         let mut last_in_chunk = None;
-        dec.feed(bytes, |s| {
-            first_in_chunk.get_or_insert(s.time_us);
-            last_in_chunk = Some(s.time_us);
-        });
-        if let (Some(a), Some(b)) = (first_in_chunk, last_in_chunk) {
-            last = (t + (b - a), b);
+        dec.feed(bytes, |s| last_in_chunk = Some(s.time_us));
+        if let Some(d) = last_in_chunk {
+            last = (t, d);
         }
     }
     last
@@ -76,7 +86,19 @@ fn a_recorder_killed_with_sigkill_loses_at_most_the_last_100_ms() {
         .unwrap();
     let mut child = Reap(child);
     let spawned = Instant::now();
-    std::thread::sleep(Duration::from_secs(3));
+    // Kill it once its session holds 2600 frames (2.6 s of device time), whatever the
+    // process start and the machine's load take: wait on the session, not the clock.
+    let deadline = spawned + Duration::from_secs(60);
+    let on_disk = loop {
+        if let Ok(r) = SessionReader::open(Path::new(&out)) {
+            let n = decode(&r).samples.len();
+            if n >= 2600 {
+                break n;
+            }
+        }
+        assert!(Instant::now() < deadline, "no 2600 frames within 60 s");
+        std::thread::sleep(Duration::from_millis(20));
+    };
     child.0.kill().unwrap(); // SIGKILL on Unix
     let killed_unix_us = SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -88,12 +110,14 @@ fn a_recorder_killed_with_sigkill_loses_at_most_the_last_100_ms() {
     let r = SessionReader::open(Path::new(&out)).unwrap();
     assert!(!r.recovery.closed_cleanly, "a killed recorder cannot close");
     assert!(r.recovery.damaged.is_empty(), "{:?}", r.recovery);
-    let (host_us, device_us) = last_frame_host_time_us(&r);
+    let (host_us, device_us) = held_up_to_host_time_us(&r);
     let killed_at_us = killed_unix_us - r.manifest.started_unix_us;
     let lost_ms = (killed_at_us as f64 - host_us as f64) / 1e3;
     eprintln!(
-        "killed {:.0} ms after spawn, {:.1} ms after the session start; last frame recovered \
-         at host {:.1} ms (device {:.1} ms): {lost_ms:.1} ms lost; tail {} bytes",
+        "killed {:.0} ms after spawn, {:.1} ms after the session start ({on_disk} frames on \
+         disk); everything received up to host {:.1} ms recovered (last frame device {:.1} ms): \
+         at most {lost_ms:.1} ms lost; \
+         tail {} bytes",
         since_spawn.as_secs_f64() * 1e3,
         killed_at_us as f64 / 1e3,
         host_us as f64 / 1e3,
@@ -119,7 +143,12 @@ fn a_recorder_killed_with_sigkill_loses_at_most_the_last_100_ms() {
         (0, 0, 0, 0, 0),
         "{s:?}"
     );
-    assert!(d.samples.len() > 2500, "{}", d.samples.len());
+    // Append-only: everything that was on disk before the kill is still there.
+    assert!(
+        d.samples.len() >= on_disk,
+        "{} frames recovered, {on_disk} were on disk before the kill",
+        d.samples.len()
+    );
     for w in d.samples.windows(2) {
         assert_eq!(w[1].time_us - w[0].time_us, 1000);
     }

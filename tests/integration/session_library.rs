@@ -12,7 +12,9 @@ fn sim() -> (Client, ServerHandle<SimDevice>) {
     crate::support::sim_client(3)
 }
 
-use crate::support::{record, signal_ids as ids, traverse_speed_step};
+use crate::support::{
+    assert_watchdog_trip, record, signal_ids as ids, traverse_speed_step, watchdog_trip,
+};
 
 fn traverse(kind: AxisSignal) -> SignalId {
     SignalId::axis(Axis::Traverse, kind)
@@ -28,43 +30,62 @@ fn watchdog_trips_when_the_heartbeat_stops_and_the_recording_shows_it() {
         "traverse.torque_command",
         "traverse.gyro_rate",
         "elevation.mode",
+        "traverse.speed_demand",
     ];
     let rec = record(&c, &dir, Some(&names), None);
-    traverse_speed_step(&c, 0.3);
-    std::thread::sleep(Duration::from_millis(300));
     let tel = c.telemetry();
     let events = c.events();
-    while events.try_recv().is_ok() {}
-    let live: Vec<TelemetrySample> = tel.try_iter().collect();
-    let last = live.last().unwrap();
+    // Speed mode and a speed step, then silence: the step's SetDemand is the host's last frame.
+    let speed_demand = traverse(AxisSignal::SpeedDemand);
+    let trip = watchdog_trip(
+        &c,
+        &tel,
+        Command::SetMode {
+            axis: Axis::Traverse,
+            mode: Mode::Speed,
+        },
+        Command::SetDemand {
+            axis: Axis::Traverse,
+            value: 0.3,
+        },
+        |s| s.get(speed_demand).is_some_and(|v| v > 1e-3),
+    );
+    println!(
+        "tripped {} device ms after the last command ({:?} wall)",
+        trip.device_ms(),
+        trip.wall
+    );
+    // The device trips 250 ms of its own time after the host's last frame.
+    assert_watchdog_trip(&trip, ServerConfig::default().watchdog);
+    let (before, at) = trip.frames.split_at(trip.frames.len() - 1);
+    let last = before.last().unwrap();
     assert_eq!(last.get(traverse(AxisSignal::Mode)), Some(2.0));
     assert!(
         last.get(traverse(AxisSignal::TorqueCommand)).unwrap().abs() > 1e-3,
         "a speed step needs torque: {last:?}"
     );
-    let off = Instant::now();
-    c.set_heartbeat(false);
-    let tripped = loop {
-        match events.recv_timeout(Duration::from_secs(2)) {
-            Ok(Event::Watchdog { tripped: true }) => break off.elapsed(),
+    let a = &at[0];
+    assert_eq!(a.get(traverse(AxisSignal::Mode)), Some(0.0));
+    assert_eq!(a.get(traverse(AxisSignal::TorqueCommand)), Some(0.0));
+    assert!(a.status.has(StatusFlags::WATCHDOG));
+    let watchdog_event = || loop {
+        match events.recv_timeout(Duration::from_secs(10)) {
+            Ok(Event::Watchdog { tripped }) => break tripped,
             Ok(_) => continue,
             Err(e) => panic!("no watchdog event: {e}"),
         }
     };
-    // The device trips 250 ms after the last frame from the host; the last heartbeat went up
-    // to 50 ms before `off`.
-    assert!(
-        tripped >= Duration::from_millis(195) && tripped <= Duration::from_millis(400),
-        "tripped after {tripped:?}"
-    );
-    std::thread::sleep(Duration::from_millis(50));
-    let after: Vec<TelemetrySample> = tel.try_iter().collect();
-    let a = after.last().unwrap();
-    assert_eq!(a.get(traverse(AxisSignal::Mode)), Some(0.0));
-    assert_eq!(a.get(traverse(AxisSignal::TorqueCommand)), Some(0.0));
-    assert!(a.status.has(StatusFlags::WATCHDOG));
+    assert!(watchdog_event(), "the trip is announced");
     c.set_heartbeat(true);
-    std::thread::sleep(Duration::from_millis(150));
+    assert!(!watchdog_event(), "the heartbeat clears it");
+    // Wait for a frame without the flag: it is in the recorder's queue by then.
+    let cleared = Instant::now() + Duration::from_secs(10);
+    while tel
+        .recv_deadline(cleared)
+        .expect("the WATCHDOG bit never cleared")
+        .status
+        .has(StatusFlags::WATCHDOG)
+    {}
     let manifest = rec.stop().unwrap();
     let summary = manifest.summary.clone().unwrap();
     assert_eq!(summary.stop_reason, "requested");
@@ -139,7 +160,13 @@ fn a_recording_started_while_telemetry_flows_unpacks_every_frame() {
     let cfg = ChannelConfig::new(1, &ids(&["traverse.gyro_rate", "elevation.gyro_rate"])).unwrap();
     c.configure_channel(cfg).unwrap();
     let (old_id, _) = c.channel_config();
-    std::thread::sleep(Duration::from_millis(200));
+    // Telemetry flows: 200 frames of it have arrived.
+    let tel = c.telemetry();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    for _ in 0..200 {
+        tel.recv_deadline(deadline).expect("telemetry stopped");
+    }
+    drop(tel);
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("midstream");
     // No channel given: the recorder re-applies the configuration in force.
@@ -153,7 +180,16 @@ fn a_recording_started_while_telemetry_flows_unpacks_every_frame() {
     assert_eq!(r.manifest.test_channel["config_id"], old_id as u64 + 1);
     let with = decode(&r);
     assert_eq!(with.stats.unknown_layout, 0);
-    assert!(with.samples.len() >= 490, "{}", with.samples.len());
+    // It ran its 500 ms of host time (a generous bound above); the device, pacing 1 kHz in real
+    // time, cannot have sent many more frames in it (it catches up at most 100 ms it fell
+    // behind), and every one it sent is there (below). How many fewer a loaded machine lets
+    // it send is not this test's claim.
+    assert!((0.5..5.0).contains(&s.duration_s), "{} s", s.duration_s);
+    let n = with.samples.len();
+    assert!(
+        n > 0 && n as f64 <= s.duration_s * 1e3 + 125.0,
+        "{n} frames"
+    );
     for w in with.samples.windows(2) {
         assert_eq!(w[1].time_us - w[0].time_us, 1000, "a frame is missing");
     }
@@ -201,14 +237,31 @@ fn export_and_replay_through_the_client_yield_the_same_samples() {
         "gyro_period",
     ];
     let rec = record(&c, &dir, Some(&names), None);
+    let tel = c.telemetry();
     traverse_speed_step(&c, 0.5);
-    std::thread::sleep(Duration::from_millis(400));
-    // A second configuration mid-session: export gets the union of columns.
-    c.configure_channel(
-        ChannelConfig::new(2, &ids(&["traverse.gyro_rate", "elevation.mode"])).unwrap(),
-    )
-    .unwrap();
-    std::thread::sleep(Duration::from_millis(200));
+    // 400 ms of device time at 1 kHz (waiting on the frames, not the clock) …
+    let device_ms = |config_id: u8, ms: u64| {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let mut first = None;
+        loop {
+            let s = tel.recv_deadline(deadline).expect("telemetry stopped");
+            if s.config_id != config_id {
+                continue;
+            }
+            let t0 = *first.get_or_insert(s.time_us);
+            if s.time_us >= t0 + ms * 1000 {
+                break;
+            }
+        }
+    };
+    let (first_id, _) = c.channel_config();
+    device_ms(first_id, 400);
+    // … then a second configuration mid-session (export gets the union of columns) for
+    // 200 ms of device time at 500 Hz.
+    let second = ChannelConfig::new(2, &ids(&["traverse.gyro_rate", "elevation.mode"])).unwrap();
+    c.configure_channel(second).unwrap();
+    let (second_id, _) = c.channel_config();
+    device_ms(second_id, 200);
     rec.note("second layout");
     let m = rec.stop().unwrap();
     let summary = m.summary.unwrap();
@@ -230,8 +283,20 @@ fn export_and_replay_through_the_client_yield_the_same_samples() {
     assert_eq!(header[3], "traverse.torque_command [Nm]");
     assert_eq!(rows, table.len());
     assert_eq!(rows as u64, summary.frames);
-    // 400 ms at 1 kHz, then 200 ms at 500 Hz (± edges).
-    assert!((450..=720).contains(&rows), "{rows}");
+    // At least the 400 device ms at 1 kHz, then the 200 at 500 Hz, every frame of each there.
+    for (id, step_us, at_least) in [(first_id, 1000, 400), (second_id, 2000, 100)] {
+        let of: Vec<&TelemetrySample> = decoded
+            .samples
+            .iter()
+            .filter(|s| s.config_id == id)
+            .collect();
+        assert!(of.len() > at_least, "{} frames of layout {id}", of.len());
+        assert!(
+            of.windows(2)
+                .all(|w| w[1].time_us - w[0].time_us == step_us),
+            "a frame of layout {id} is missing"
+        );
+    }
 
     let replay = Replay::start(&r, ReplayPacing::AsFastAsPossible).unwrap();
     assert!(replay.client().is_passive());
@@ -275,11 +340,28 @@ fn export_and_replay_through_the_client_yield_the_same_samples() {
     let h = seeked.client().health();
     assert_eq!((h.rx.crc_errors, h.rx.framing_errors), (0, 0));
     assert_eq!(h.telemetry_unknown_layout, 0);
-    assert!(
-        (30..=70).contains(&tail.len()),
-        "{} samples in 100 ms",
-        tail.len()
+    // The seek starts at the first chunk recorded at or after `from` (host time), less the
+    // frame that chunk begins inside of: count what the chunks before it complete.
+    let chunks: Vec<(u64, &[u8])> = r.chunks().collect();
+    let at = r.seek((from * 1e6).round() as u64);
+    let mut dec = StreamDecoder::with_layouts(&r.manifest.known_layouts());
+    let mut before = 0;
+    for (_, b) in &chunks[..at] {
+        dec.feed(b, |_| before += 1);
+    }
+    let head = chunks[at].1;
+    let boundary = head.iter().position(|&b| b == 0).unwrap();
+    let mut straddling = 0;
+    if at > 0 && chunks[at - 1].1.last() != Some(&0) {
+        dec.feed(&head[..=boundary], |_| straddling += 1);
+    }
+    assert_eq!(
+        tail.len(),
+        decoded.samples.len() - before - straddling,
+        "samples from chunk {at} of {} on",
+        chunks.len()
     );
+    assert!(!tail.is_empty());
     assert!(tail.iter().all(|s| s.config_id == 2));
     assert!(
         decoded.samples.ends_with(&tail),
@@ -333,7 +415,12 @@ fn the_recorder_stops_and_closes_cleanly_when_the_device_is_lost() {
         Some(&["traverse.gyro_rate"]),
         Some(Duration::from_secs(30)),
     );
-    std::thread::sleep(Duration::from_millis(300));
+    // Until 250 frames are recorded (waiting on them, not the clock).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while rec.status().stream.telemetry < 250 {
+        assert!(Instant::now() < deadline, "{:?}", rec.status());
+        std::thread::sleep(Duration::from_millis(5));
+    }
     let pulled = Instant::now();
     drop(server.stop()); // the device and its end of the link are gone
     let m = rec.wait().unwrap();

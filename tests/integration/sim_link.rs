@@ -1,16 +1,16 @@
 //! The simulated servo unit behind the link: when the host's heartbeat stops, the device
 //! server's watchdog (250 ms) makes the unit stop safely — axis off, torque command zero.
 
-use std::time::{Duration, Instant};
-
-use gimbal_bench::link::message::{Command, Event, Mode as WireMode};
-use gimbal_bench::link::signals::Axis as WireAxis;
+use gimbal_bench::link::message::{Command, Mode as WireMode};
+use gimbal_bench::link::signals::{Axis as WireAxis, AxisSignal, SignalId};
 use gimbal_bench::link::{
-    Client, ClientConfig, DeviceServer, Pacing, ServerConfig, in_process_pair,
+    ChannelConfig, Client, ClientConfig, DeviceServer, Pacing, ServerConfig, in_process_pair,
 };
 use gimbal_bench::plant::Axis;
 use gimbal_bench::sim::Mode;
 use gimbal_bench::sim::device::SimDevice;
+
+use crate::support::{assert_watchdog_trip, watchdog_trip};
 
 #[test]
 fn watchdog_stops_the_simulated_unit_when_the_heartbeat_stops() {
@@ -22,40 +22,57 @@ fn watchdog_stops_the_simulated_unit_when_the_heartbeat_stops() {
     let watchdog = config.watchdog;
     let server = DeviceServer::new(SimDevice::new(3).unwrap(), dev, config).spawn();
     let c = Client::connect(host, ClientConfig::default()).unwrap();
-    let ev = c.events();
+    let torque = SignalId::axis(WireAxis::Traverse, AxisSignal::TorqueCommand);
+    let mode = SignalId::axis(WireAxis::Traverse, AxisSignal::Mode);
+    c.configure_channel(ChannelConfig::new(1, &[torque, mode]).unwrap())
+        .unwrap();
+    let rx = c.telemetry();
     c.call(Command::SetMode {
         axis: WireAxis::Traverse,
         mode: WireMode::Torque,
     })
     .unwrap();
-    c.call(Command::SetDemand {
+    let set = |value| Command::SetDemand {
         axis: WireAxis::Traverse,
-        value: 1.0,
-    })
-    .unwrap();
-    c.set_heartbeat(false);
-    let t0 = Instant::now();
-    let tripped = loop {
-        match ev.recv_timeout(Duration::from_secs(2)) {
-            Ok(Event::Watchdog { tripped: true }) => break t0.elapsed(),
-            Ok(_) => continue,
-            Err(e) => panic!("no watchdog trip within 2 s: {e}"),
-        }
+        value,
     };
-    println!("watchdog tripped {tripped:?} after the last heartbeat");
-    assert!(
-        tripped >= Duration::from_millis(200) && tripped < Duration::from_millis(600),
-        "{tripped:?}"
+    let trip = watchdog_trip(&c, &rx, set(0.9), set(1.0), |s| {
+        s.get(torque).is_some_and(|v| (v - 1.0).abs() < 1e-3)
+    });
+    println!(
+        "watchdog tripped {} device ms after the host's last frame ({:?} wall)",
+        trip.device_ms(),
+        trip.wall
     );
-    // Stay silent past the watchdog time, then look behind the protocol.
-    std::thread::sleep((watchdog + Duration::from_millis(50)).saturating_sub(t0.elapsed()));
+    assert_watchdog_trip(&trip, watchdog);
+    // The 1 Nm acted until the trip, and the trip's own millisecond already has zero torque
+    // with the axis off (the watchdog is checked before the loop runs).
+    let (before, at) = trip.frames.split_at(trip.frames.len() - 1);
+    let applied = before
+        .iter()
+        .filter(|s| s.time_us >= trip.last_command_us)
+        .count();
+    assert_eq!(
+        applied as f64,
+        trip.device_ms(),
+        "ms of 1 Nm before the trip"
+    );
+    assert!(
+        applied > 0
+            && before[before.len() - applied..].iter().all(|s| {
+                s.get(torque).is_some_and(|v| (v - 1.0).abs() < 1e-3) && s.get(mode) == Some(1.0)
+            })
+    );
+    assert_eq!((at[0].get(torque), at[0].get(mode)), (Some(0.0), Some(0.0)));
+    // Look behind the protocol.
     let device = server.stop().unwrap();
     let unit = device.unit();
     let axis = unit.axis(Axis::Traverse);
     assert_eq!(axis.mode(), Mode::Off);
     assert_eq!(axis.signals().torque_command, 0.0);
     assert!(!unit.status().estop, "a safe stop latches nothing");
-    // The 1 Nm command did act before the trip (the 0.0567 kg m² axis got moving).
+    // The torque did act before the trip: 1 Nm for 250 ms on the 0.0567 kg m² axis alone
+    // gives it 4.4 rad/s.
     assert!(
         axis.plant().true_rate_rad_s().abs() > 1.0,
         "rate {} rad/s",

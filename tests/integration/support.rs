@@ -4,11 +4,12 @@
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
+use crossbeam_channel::Receiver;
 use gimbal_bench::link::{
     Axis, ChannelConfig, Client, ClientConfig, Command as DeviceCommand, DeviceServer, Mode,
-    ServerConfig, ServerHandle, SignalId, in_process_pair,
+    ServerConfig, ServerHandle, SignalId, StatusFlags, TelemetrySample, in_process_pair,
 };
 use gimbal_bench::session::{Recorder, RecorderOptions};
 use gimbal_bench::sim::device::SimDevice;
@@ -105,4 +106,107 @@ pub fn traverse_speed_step(c: &Client, rad_s: f64) {
         value: rad_s,
     })
     .unwrap();
+}
+
+/// A watchdog trip as the telemetry shows it, in device time.
+#[derive(Debug)]
+pub struct WatchdogTrip {
+    /// Device time (µs) of the first frame that shows the host's last command applied, and of
+    /// the first frame with the WATCHDOG status bit.
+    pub last_command_us: u64,
+    pub trip_us: u64,
+    /// Wall time from just before the last command was sent until the trip frame arrived.
+    pub wall: Duration,
+    /// Whether the client retried a command meanwhile (a late retry would reach the device
+    /// after the last command and feed the watchdog later).
+    pub retried: bool,
+    /// Every frame from just before the last command to the trip frame, in order.
+    pub frames: Vec<TelemetrySample>,
+}
+
+impl WatchdogTrip {
+    /// Host silence the device waited for, in device ms: from the tick that applied the
+    /// host's last frame to the tick that tripped.
+    pub fn device_ms(&self) -> f64 {
+        (self.trip_us - self.last_command_us) as f64 / 1e3
+    }
+}
+
+/// Stops `c`'s heartbeat, sends `flush` and then `last`, and follows the telemetry on `rx`
+/// (a 1 kHz test channel, its only reader, with signals that show `last` applied: `applied`
+/// is false before it and true on the first frame after it) until the device's watchdog
+/// trips. The deadline, 10 s, is only a generous bound on host-side delays.
+///
+/// `last` is certainly the host's last frame: the client sends its heartbeat from its receive
+/// thread, which reads the switch once per turn, so a heartbeat decided on before the switch
+/// was turned off has left before that thread handles `flush`'s answer; `last` is sent after
+/// that answer. (A retried command could still follow it: `retried` says so.)
+pub fn watchdog_trip(
+    c: &Client,
+    rx: &Receiver<TelemetrySample>,
+    flush: DeviceCommand,
+    last: DeviceCommand,
+    applied: impl Fn(&TelemetrySample) -> bool,
+) -> WatchdogTrip {
+    c.set_heartbeat(false);
+    c.call(flush).unwrap();
+    let retries = c.health().retries;
+    while rx.try_recv().is_ok() {}
+    let sent = Instant::now();
+    c.call(last).unwrap();
+    let deadline = sent + Duration::from_secs(10);
+    let mut frames: Vec<TelemetrySample> = Vec::new();
+    loop {
+        let s = rx
+            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+            .expect("no watchdog trip within 10 s");
+        if let Some(p) = frames.last() {
+            assert_eq!(
+                s.time_us - p.time_us,
+                1000,
+                "telemetry gap after {} µs",
+                p.time_us
+            );
+        }
+        frames.push(s);
+        if s.status.has(StatusFlags::WATCHDOG) {
+            break;
+        }
+    }
+    let wall = sent.elapsed();
+    let last_command_us = frames
+        .iter()
+        .find(|s| applied(s))
+        .expect("no frame shows the last command applied")
+        .time_us;
+    WatchdogTrip {
+        last_command_us,
+        trip_us: frames.last().unwrap().time_us,
+        wall,
+        retried: c.health().retries != retries,
+        frames,
+    }
+}
+
+/// Checks a trip against the documented watchdog (docs/protocol.md): the device trips once
+/// the host has been silent for `watchdog` of its own time — exactly, in device ms. In wall
+/// time only what load cannot break: a real-time device server runs at most 100 ms behind
+/// the clock (then it skips ticks) and catches up, so no trip comes 100 ms early.
+pub fn assert_watchdog_trip(trip: &WatchdogTrip, watchdog: Duration) {
+    let want = watchdog.as_secs_f64() * 1e3;
+    if trip.retried {
+        // A retry of the last command may have fed the watchdog after it.
+        assert!(trip.device_ms() >= want, "{trip:?}");
+    } else {
+        assert_eq!(
+            trip.device_ms(),
+            want,
+            "device time from the last command to the trip"
+        );
+    }
+    assert!(
+        trip.wall + Duration::from_millis(100) >= watchdog,
+        "tripped {:?} after the last command",
+        trip.wall
+    );
 }

@@ -16,6 +16,7 @@ pub mod error;
 pub mod fractional;
 #[cfg(feature = "gui")]
 pub mod gui;
+pub mod ident;
 pub mod link;
 pub mod lti;
 pub mod plant;

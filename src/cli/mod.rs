@@ -9,6 +9,7 @@ pub mod approx;
 pub mod device;
 pub mod export;
 pub mod fracdiff;
+pub mod ident;
 pub mod mlf;
 pub mod record;
 pub mod sim;
@@ -88,6 +89,8 @@ pub enum Command {
     Record(record::Args),
     /// Export a recorded session's telemetry as CSV, or its manifest as JSON.
     Export(export::Args),
+    /// Identify an axis model (J, delay, bi-quads) from a measured FRF into a model file.
+    Ident(ident::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -100,6 +103,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Mlf(args) => mlf::run(args),
         Command::Record(a) => record::run(a),
         Command::Export(a) => export::run(a),
+        Command::Ident(a) => ident::run(a),
     }
 }
 

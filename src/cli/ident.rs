@@ -1,0 +1,196 @@
+//! `gimbal-bench ident`: identifies an axis model (J, delay, bi-quads) from a measured FRF and
+//! writes it as a model file; the fit's figures on stdout. A thin wrapper over `ident::identify`.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, anyhow, bail};
+use clap::Args as ClapArgs;
+
+use crate::ident::{FitOptions, identify, load_frf};
+use crate::plant::{Axis, AxisModel};
+
+/// Arguments of `ident`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// The measured FRF: the JSON `sim --json` prints for a sweep (or its `frf` array), or a
+    /// CSV `f_hz,mag_db,phase_deg[,coherence]`.
+    #[arg(long)]
+    pub frf: PathBuf,
+    /// The axis the FRF was measured on: traverse or elevation.
+    #[arg(long)]
+    pub axis: String,
+    /// Where to write the identified model (refused if it exists, unless --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The model whose other fields (limits, sensors, friction, torque loop) the identified one
+    /// keeps; default the axis's shipped model.
+    #[arg(long)]
+    pub base: Option<PathBuf>,
+    /// A fixed number of bi-quads, 0 to 4 (default: chosen from the data).
+    #[arg(long)]
+    pub biquads: Option<usize>,
+    /// Starting anti-resonance:resonance pairs, ZERO_HZ:POLE_HZ,... (default: from the FRF's
+    /// dips and peaks).
+    #[arg(long)]
+    pub init: Option<String>,
+    /// Fit only the points inside LO_HZ:HI_HZ.
+    #[arg(long)]
+    pub band: Option<String>,
+    /// Overwrite an existing --out file.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the fit's figures as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `A:B` as two numbers, naming the option on error.
+fn pair(option: &str, text: &str, what: &str) -> Result<(f64, f64)> {
+    let parsed = text
+        .split_once(':')
+        .and_then(|(a, b)| Some((a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?)));
+    parsed.ok_or_else(|| anyhow!("invalid --{option} '{text}': allowed {what}"))
+}
+
+/// Runs `ident`.
+pub fn run(args: Args) -> Result<()> {
+    let axis: Axis = args.axis.parse().map_err(|_| {
+        anyhow!(
+            "invalid --axis '{}': allowed traverse or elevation",
+            args.axis
+        )
+    })?;
+    if args.out.exists() && !args.force {
+        bail!(
+            "invalid --out = {}: the file exists (nothing was overwritten); allowed a new file, \
+             or add --force",
+            args.out.display()
+        );
+    }
+    let base = match &args.base {
+        Some(path) => AxisModel::load(path).map_err(|e| anyhow!("invalid --base: {e}"))?,
+        None => AxisModel::default_for(axis),
+    };
+    if base.axis != axis {
+        bail!(
+            "invalid --base: a {} model for --axis {axis}: allowed a model of the same axis",
+            base.axis
+        );
+    }
+    if let Some(n) = args.biquads
+        && n > crate::plant::MAX_BIQUADS
+    {
+        bail!(
+            "invalid --biquads {n}: allowed 0 to {}",
+            crate::plant::MAX_BIQUADS
+        );
+    }
+    let init = args
+        .init
+        .as_deref()
+        .map(|text| {
+            text.split(',')
+                .map(|p| {
+                    pair(
+                        "init",
+                        p.trim(),
+                        "ZERO_HZ:POLE_HZ pairs separated by commas",
+                    )
+                })
+                .collect::<Result<Vec<_>>>()
+        })
+        .transpose()?;
+    let band = args
+        .band
+        .as_deref()
+        .map(|b| pair("band", b, "LO_HZ:HI_HZ"))
+        .transpose()?;
+    let frf = load_frf(&args.frf).map_err(|e| anyhow!("invalid --frf: {e}"))?;
+    let options = FitOptions {
+        biquads: args.biquads,
+        init,
+        band,
+        ..FitOptions::default()
+    };
+    let fit = identify(&frf, &base, &options).map_err(|e| anyhow!("ident: {e}"))?;
+    let mut model = fit.model;
+    let r = &fit.report;
+    let date = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
+    let from = format!(
+        "identified {} from {} ({} points, {:.1}–{:.1} Hz; rms error {:.3} dB / {:.2}°)",
+        &date[..10],
+        args.frf.display(),
+        r.points,
+        r.band_hz.0,
+        r.band_hz.1,
+        r.residual.rms_db,
+        r.residual.rms_deg
+    );
+    model.sources.retain(|k, _| !k.starts_with("biquads"));
+    for key in ["inertia_kg_m2", "delay_s", "biquads"] {
+        model.sources.insert(key.into(), from.clone());
+    }
+    let base_name = args
+        .base
+        .as_ref()
+        .map_or(format!("the shipped {axis} model"), |p| {
+            p.display().to_string()
+        });
+    model.sources.insert(
+        "identification".into(),
+        format!(
+            "{} bi-quads ({}); every other field from {base_name}",
+            r.biquads, r.biquads_reason
+        ),
+    );
+    write_model(&args.out, &model, args.force)?;
+    if args.json {
+        let out = serde_json::json!({
+            "model": args.out,
+            "fit": r,
+        });
+        println!("{out}");
+    } else {
+        println!(
+            "wrote {} ({} bi-quads; rms {:.3} dB / {:.2}°, worst {:.3} dB / {:.2}° over {:.1}–{:.1} Hz)",
+            args.out.display(),
+            r.biquads,
+            r.residual.rms_db,
+            r.residual.rms_deg,
+            r.residual.worst_db,
+            r.residual.worst_deg,
+            r.band_hz.0,
+            r.band_hz.1
+        );
+        for p in &r.parameters {
+            let se = p
+                .std_error
+                .map_or(p.note.unwrap_or("").to_string(), |s| format!("± {s:.3e}"));
+            println!("  {:28} {:>12.6e} {:6} {se}", p.name, p.value, p.unit);
+        }
+        println!("  bi-quads: {}", r.biquads_reason);
+    }
+    Ok(())
+}
+
+/// Writes the model file; a file that exists is refused unless `force`.
+fn write_model(path: &std::path::Path, model: &AxisModel, force: bool) -> Result<()> {
+    use std::io::Write;
+    let mut opts = std::fs::OpenOptions::new();
+    opts.write(true);
+    if force {
+        opts.create(true).truncate(true);
+    } else {
+        opts.create_new(true);
+    }
+    let mut f = opts.open(path).map_err(|e| {
+        anyhow!(
+            "invalid --out = {}: cannot create the file: {e}",
+            path.display()
+        )
+    })?;
+    f.write_all(model.to_json_string().as_bytes())
+        .and_then(|_| f.write_all(b"\n"))
+        .map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,253 @@
+//! Identification recovers a known model: a traverse model with its own J, delay, three
+//! bi-quads (frequencies and dampings none of the shipped ones), swept on the simulator with
+//! its sensor noise on, is identified back within the tolerances (J 2 %, each
+//! frequency 1 %, T_d 0.2 ms, the identified FRF within 1 dB / 5° of the true one over the
+//! band); and `gimbal-bench ident` writes that model from the sweep's JSON, or refuses bad
+//! input with one line and writes nothing.
+
+use std::f64::consts::PI;
+
+use gimbal_bench::analysis::frf::FrfPoint;
+use gimbal_bench::analysis::sweep::SweepPlan;
+use gimbal_bench::control::spec::parse_controller;
+use gimbal_bench::ident::{FitOptions, identify};
+use gimbal_bench::plant::{Axis, AxisModel, Biquad};
+use gimbal_bench::sim::generator::SweepLoop;
+use gimbal_bench::sim::scenario::{self, Scenario, ScenarioConfig};
+
+use crate::support::run_bin;
+
+/// The model to recover: everything but J, the delay and the bi-quads is the shipped traverse
+/// model's (noise, bias and quantization on, cable coupling on).
+fn truth() -> AxisModel {
+    let mut m = AxisModel::default_for(Axis::Traverse);
+    m.inertia_kg_m2 = 0.0712;
+    m.delay_s = 4.8e-3;
+    m.biquads = vec![
+        Biquad {
+            zero_freq_hz: 41.0,
+            zero_damping: 0.06,
+            pole_freq_hz: 47.5,
+            pole_damping: 0.05,
+        },
+        Biquad {
+            zero_freq_hz: 96.0,
+            zero_damping: 0.04,
+            pole_freq_hz: 104.0,
+            pole_damping: 0.035,
+        },
+        Biquad {
+            zero_freq_hz: 150.0,
+            zero_damping: 0.07,
+            pole_freq_hz: 172.0,
+            pole_damping: 0.09,
+        },
+    ];
+    m.validate().unwrap();
+    m
+}
+
+/// An open-loop torque sweep of `model` on the simulator, 5–200 Hz in 0.5 Hz steps, the
+/// thesis's 25 cycles a step. The 15 settling cycles matter: the 104 Hz resonance (ζ 0.035)
+/// rings with a time constant 1/(ζω) = 44 ms, and with only 3 settling cycles (29 ms) its
+/// transient biases the FRF there, which the fit then reads as 0.7 % higher frequencies and
+/// 15 % higher dampings (measured).
+fn sweep(model: &AxisModel) -> Vec<FrfPoint> {
+    let plan = SweepPlan {
+        start_hz: 5.0,
+        end_hz: 200.0,
+        step_hz: 0.5,
+        cycles: 25,
+        amplitude: 7.5,
+        settle_cycles: 15,
+    };
+    let r = scenario::run(&ScenarioConfig {
+        axis: Axis::Traverse,
+        model: model.clone(),
+        controller: parse_controller("pi:kp=0.6562,ki=19.998").unwrap(),
+        scenario: Scenario::Sweep {
+            plan,
+            sweep_loop: SweepLoop::OpenTorque,
+        },
+        duration_s: None,
+        seed: 7,
+    })
+    .unwrap();
+    r.frf.unwrap()
+}
+
+#[test]
+fn a_three_biquad_model_is_recovered_from_its_noisy_sweep() {
+    let truth = truth();
+    let frf = sweep(&truth);
+    let fit = identify(
+        &frf,
+        &AxisModel::default_for(Axis::Traverse),
+        &FitOptions::default(),
+    )
+    .unwrap();
+    let (m, r) = (&fit.model, &fit.report);
+    println!(
+        "{} bi-quads ({}); rms {:.4} dB {:.3}°, {} iterations, {:.3} s",
+        r.biquads, r.biquads_reason, r.residual.rms_db, r.residual.rms_deg, r.iterations, r.wall_s
+    );
+    assert_eq!(r.biquads, 3, "{}", r.biquads_reason);
+    let j_err = m.inertia_kg_m2 / truth.inertia_kg_m2 - 1.0;
+    let td_err = m.delay_s - truth.delay_s;
+    println!("J {:+.3} %, T_d {:+.4} ms", 100.0 * j_err, 1e3 * td_err);
+    assert!(
+        j_err.abs() < 0.02,
+        "J {} vs {}",
+        m.inertia_kg_m2,
+        truth.inertia_kg_m2
+    );
+    assert!(
+        td_err.abs() < 2e-4,
+        "T_d {} vs {}",
+        m.delay_s,
+        truth.delay_s
+    );
+    let mut got = m.biquads.clone();
+    got.sort_by(|a, b| a.pole_freq_hz.total_cmp(&b.pole_freq_hz));
+    for (g, t) in got.iter().zip(&truth.biquads) {
+        let (ez, ep) = (
+            g.zero_freq_hz / t.zero_freq_hz - 1.0,
+            g.pole_freq_hz / t.pole_freq_hz - 1.0,
+        );
+        println!(
+            "{:.2}/{:.2} Hz (ζ {:.3}/{:.3}) for {}/{} (ζ {}/{}): {:+.3} % / {:+.3} %",
+            g.zero_freq_hz,
+            g.pole_freq_hz,
+            g.zero_damping,
+            g.pole_damping,
+            t.zero_freq_hz,
+            t.pole_freq_hz,
+            t.zero_damping,
+            t.pole_damping,
+            100.0 * ez,
+            100.0 * ep
+        );
+        assert!(ez.abs() < 0.01 && ep.abs() < 0.01, "{g:?} vs {t:?}");
+    }
+    // The identified sampled FRF against the true one over the band.
+    let (mut worst_db, mut worst_deg) = (0.0f64, 0.0f64);
+    for k in 0..=390 {
+        let w = 2.0 * PI * (5.0 + 0.5 * k as f64);
+        let q = m.sampled_frequency_response(w, 1e-3, 0.0, 20)
+            / truth.sampled_frequency_response(w, 1e-3, 0.0, 20);
+        worst_db = worst_db.max((20.0 * q.norm().log10()).abs());
+        worst_deg = worst_deg.max(q.arg().to_degrees().abs());
+    }
+    println!("identified vs true FRF: worst {worst_db:.4} dB, {worst_deg:.3}°");
+    assert!(
+        worst_db < 1.0 && worst_deg < 5.0,
+        "{worst_db} dB, {worst_deg}°"
+    );
+}
+
+#[test]
+fn ident_writes_the_model_and_refuses_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let frf = sweep(&truth());
+    let json = serde_json::json!({ "simulated_s": 1.0, "frf": frf }).to_string();
+    std::fs::write(d("sweep.json"), &json).unwrap();
+    let (code, out, err) = run_bin(&[
+        "ident",
+        "--frf",
+        &d("sweep.json"),
+        "--axis",
+        "traverse",
+        "--out",
+        &d("m.json"),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["fit"]["biquads"], 3);
+    let params = v["fit"]["parameters"].as_array().unwrap();
+    assert_eq!(params.len(), 2 + 4 * 3);
+    assert!(
+        params
+            .iter()
+            .all(|p| p["std_error"].as_f64().is_some_and(|s| s > 0.0))
+    );
+    let model = AxisModel::load(d("m.json")).unwrap();
+    assert_eq!(model.biquads.len(), 3);
+    assert!(model.sources["inertia_kg_m2"].contains("identified"));
+    // What a sweep cannot see comes from the base model.
+    let base = AxisModel::default_for(Axis::Traverse);
+    assert_eq!(model.actuator, base.actuator);
+    assert_eq!(model.gyro, base.gyro);
+    // Never overwritten.
+    let before = std::fs::read(d("m.json")).unwrap();
+    let (code, _, err) = run_bin(&[
+        "ident",
+        "--frf",
+        &d("sweep.json"),
+        "--axis",
+        "traverse",
+        "--out",
+        &d("m.json"),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("exists"), "{err}");
+    assert_eq!(std::fs::read(d("m.json")).unwrap(), before);
+    // Bad input: one line naming what is wrong, no model written.
+    let few = serde_json::to_string(&frf[..5]).unwrap();
+    std::fs::write(d("few.json"), few).unwrap();
+    let deaf: Vec<FrfPoint> = frf
+        .iter()
+        .map(|p| FrfPoint {
+            coherence: 0.0,
+            ..*p
+        })
+        .collect();
+    std::fs::write(d("deaf.json"), serde_json::to_string(&deaf).unwrap()).unwrap();
+    let flat: Vec<FrfPoint> = frf
+        .iter()
+        .map(|p| FrfPoint {
+            mag_db: -20.0,
+            ..*p
+        })
+        .collect();
+    std::fs::write(d("flat.json"), serde_json::to_string(&flat).unwrap()).unwrap();
+    std::fs::write(
+        d("nan.csv"),
+        "f_hz,mag_db,phase_deg\n5,NaN,-90\n6,-20,-91\n",
+    )
+    .unwrap();
+    let cases: [(&[&str], &str); 7] = [
+        (&["--frf", &d("few.json")], "at least 8"),
+        (&["--frf", &d("deaf.json")], "coherence"),
+        (&["--frf", &d("flat.json")], "flat"),
+        (&["--frf", &d("nan.csv")], "finite magnitude"),
+        (&["--frf", &d("sweep.json"), "--band", "300:400"], "band"),
+        (
+            &[
+                "--frf",
+                &d("sweep.json"),
+                "--biquads",
+                "2",
+                "--init",
+                "40:47",
+            ],
+            "as many pairs",
+        ),
+        (&["--frf", &d("missing.json")], "missing.json"),
+    ];
+    for (extra, says) in cases {
+        let mut args = vec!["ident", "--axis", "traverse", "--out"];
+        let out = d("bad.json");
+        args.push(&out);
+        args.extend_from_slice(extra);
+        let (code, stdout, err) = run_bin(&args);
+        assert_ne!(code, 0, "{extra:?}: {stdout}");
+        assert_eq!(err.trim().lines().count(), 1, "{extra:?}: {err}");
+        assert!(err.contains(says), "{extra:?}: {err}");
+        assert!(
+            !dir.path().join("bad.json").exists(),
+            "{extra:?} wrote a model"
+        );
+    }
+}

@@ -73,7 +73,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     if base.axis != axis {
         bail!(
-            "invalid --base: a {} model for --axis {axis}: allowed a model of the same axis",
+            "invalid --base: its axis is {}, not --axis {axis}: allowed a model of the same axis",
             base.axis
         );
     }
@@ -176,19 +176,7 @@ pub fn run(args: Args) -> Result<()> {
 /// Writes the model file; a file that exists is refused unless `force`.
 fn write_model(path: &std::path::Path, model: &AxisModel, force: bool) -> Result<()> {
     use std::io::Write;
-    let mut opts = std::fs::OpenOptions::new();
-    opts.write(true);
-    if force {
-        opts.create(true).truncate(true);
-    } else {
-        opts.create_new(true);
-    }
-    let mut f = opts.open(path).map_err(|e| {
-        anyhow!(
-            "invalid --out = {}: cannot create the file: {e}",
-            path.display()
-        )
-    })?;
+    let mut f = super::create_output("out", path, force)?;
     f.write_all(model.to_json_string().as_bytes())
         .and_then(|_| f.write_all(b"\n"))
         .map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;

@@ -72,6 +72,28 @@ fn parse_speed(s: &str) -> Result<f64, String> {
     }
 }
 
+/// Opens the new output file of option `--{option}`: one that exists is refused (nothing is
+/// overwritten) unless `force`.
+pub(crate) fn create_output(
+    option: &str,
+    path: &std::path::Path,
+    force: bool,
+) -> anyhow::Result<std::fs::File> {
+    let mut opts = std::fs::OpenOptions::new();
+    opts.write(true);
+    if force {
+        opts.create(true).truncate(true);
+    } else {
+        opts.create_new(true);
+    }
+    opts.open(path).map_err(|e| {
+        anyhow::anyhow!(
+            "invalid --{option} = {}: cannot create the file: {e}",
+            path.display()
+        )
+    })
+}
+
 /// The subcommands. Each variant's arguments live in the module of the same name.
 #[derive(Debug, Subcommand)]
 pub enum Command {

@@ -307,16 +307,7 @@ pub fn run(args: Args) -> Result<()> {
 /// Writes the CSV to a file that must not exist yet (unless `force`).
 fn write_new(path: &std::path::Path, result: &scenario::ScenarioResult, force: bool) -> Result<()> {
     use std::io::Write;
-    let mut opts = std::fs::OpenOptions::new();
-    opts.write(true);
-    if force {
-        opts.create(true).truncate(true);
-    } else {
-        opts.create_new(true);
-    }
-    let f = opts
-        .open(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    let f = super::create_output("out", path, force)?;
     let mut w = std::io::BufWriter::new(f);
     scenario::write_csv(result, &mut w)
         .and_then(|_| w.flush())

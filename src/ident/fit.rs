@@ -296,7 +296,8 @@ impl Shape {
         let mut m = base.clone();
         m.inertia_kg_m2 = theta[0].exp();
         m.delay_s = theta[1];
-        m.biquads = (0..n)
+        m.biquads = by_pole(n, theta)
+            .into_iter()
             .map(|i| {
                 let q = &theta[BODY + PER_BIQUAD * i..];
                 Biquad {
@@ -738,6 +739,15 @@ fn residual_bands(
     (whole, decades)
 }
 
+/// The bi-quads' indices in θ, by rising pole frequency (the order the model file lists them).
+fn by_pole(n: usize, theta: &[f64]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        theta[BODY + PER_BIQUAD * a + 2].total_cmp(&theta[BODY + PER_BIQUAD * b + 2])
+    });
+    order
+}
+
 /// The parameters in the model's units, with standard errors mapped from θ (ln f → f).
 fn estimates(n: usize, sol: &Solution) -> Vec<Estimate> {
     let se = sol.standard_errors();
@@ -767,8 +777,8 @@ fn estimates(n: usize, sol: &Solution) -> Vec<Estimate> {
         entry("inertia_kg_m2".into(), 0, "kg·m²", true),
         entry("delay_s".into(), 1, "s", false),
     ];
-    for i in 0..n {
-        let k = BODY + PER_BIQUAD * i;
+    for (i, b) in by_pole(n, theta).into_iter().enumerate() {
+        let k = BODY + PER_BIQUAD * b;
         out.push(entry(format!("biquads[{i}].zero_freq_hz"), k, "Hz", true));
         out.push(entry(
             format!("biquads[{i}].zero_damping"),

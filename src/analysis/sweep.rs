@@ -66,6 +66,10 @@ pub struct SweepPlan {
 /// Default settling allowance (periods per step) used by the axis presets.
 pub const DEFAULT_SETTLE_CYCLES: u32 = 5;
 
+/// Fewest samples in a step's analysis window: the sine fit has four parameters, and the
+/// coherence needs residual degrees of freedom to mean anything.
+pub const MIN_WINDOW_SAMPLES: usize = 12;
+
 impl SweepPlan {
     /// Traverse-axis sweep of table 4.1: 5–200 Hz, 0.25 Hz steps, 25 cycles, 7.5 Nm.
     pub fn traverse() -> Self {
@@ -155,6 +159,27 @@ impl SweepPlan {
             ));
         }
         check_positive("amplitude", self.amplitude)?;
+        // The estimator fits four parameters (offset, slope, cos, sin) to each step's window
+        // after the settling cycles: a window of fewer samples than MIN_WINDOW_SAMPLES fits any
+        // data exactly (coherence 1) and says nothing. The shortest window is the last step's.
+        let window = f64::from(self.cycles - self.settle_cycles) / (self.end_hz * ts);
+        if window < MIN_WINDOW_SAMPLES as f64 {
+            return Err(Error::param(
+                "cycles",
+                format!(
+                    "{} ({} after settling)",
+                    self.cycles,
+                    self.cycles - self.settle_cycles
+                ),
+                format!(
+                    "enough cycles after settling for {MIN_WINDOW_SAMPLES} samples at end_hz = {} \
+                     Hz (at least {})",
+                    self.end_hz,
+                    (MIN_WINDOW_SAMPLES as f64 * self.end_hz * ts).ceil() as u32
+                        + self.settle_cycles
+                ),
+            ));
+        }
         Ok(())
     }
 

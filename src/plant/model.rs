@@ -475,7 +475,8 @@ mod tests {
         let t = AxisModel::default_for(Axis::Traverse);
         assert_eq!(t.axis, Axis::Traverse);
         assert_eq!(t.inertia_kg_m2, 0.0567);
-        assert_eq!(t.delay_s, 0.006402);
+        // The thesis's T_d less the hold's half sample (docs/identification.md, The delay).
+        assert!((t.delay_s - (0.006402 - 0.0005)).abs() < 1e-15);
         let f: Vec<(f64, f64)> = t
             .biquads
             .iter()
@@ -488,7 +489,7 @@ mod tests {
         let e = AxisModel::default_for(Axis::Elevation);
         assert_eq!(e.axis, Axis::Elevation);
         assert_eq!(e.inertia_kg_m2, 0.0098);
-        assert_eq!(e.delay_s, 0.0044986);
+        assert!((e.delay_s - (0.0044986 - 0.0005)).abs() < 1e-15);
         let f: Vec<(f64, f64)> = e
             .biquads
             .iter()
@@ -529,6 +530,6 @@ mod tests {
         let t = AxisModel::default_for(Axis::Traverse);
         let expect = 2.0 * t.torque_loop.damping
             / (2.0 * std::f64::consts::PI * t.torque_loop.natural_freq_hz);
-        assert!((t.transport_delay_s() - (0.006402 - expect)).abs() < 1e-15);
+        assert!((t.transport_delay_s() - (0.005902 - expect)).abs() < 1e-15);
     }
 }

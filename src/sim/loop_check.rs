@@ -118,7 +118,7 @@ mod tests {
         let foc = FopidParams::pi_lambda(0.6395, 19.6296, -0.9799);
         let c = check_speed_loop(&model, &foc).unwrap();
         eprintln!("thesis FOC: {c:?}");
-        // docs/gui.md: GREEN, GM 17.8 dB at 37.5 Hz, PM 45.9° at 3.1 Hz, Ms 1.38.
+        // docs/gui.md: GREEN, GM 19.1 dB at 39.2 Hz, PM 46.5° at 3.1 Hz, Ms 1.36.
         assert!(c.stable, "{c:?}");
         assert_eq!(c.verdict, Verdict::Green, "{c:?}");
         let printed = |x: f64, decimals: usize| format!("{x:.decimals$}");
@@ -130,7 +130,7 @@ mod tests {
                 printed(c.crossover_hz, 1),
                 printed(c.ms, 2)
             ],
-            ["17.8", "37.5", "45.9", "3.1", "1.38"],
+            ["19.1", "39.2", "46.5", "3.1", "1.36"],
             "{c:?}"
         );
         // Ten times the proportional gain puts the crossover beyond the resonances and the

@@ -106,33 +106,70 @@ fn like(doc: &str, x: f64) -> String {
     format!("{x:.d$}")
 }
 
-/// Collects mismatches so one failure lists every figure that moved.
-#[derive(Default)]
-struct Check(Vec<String>);
+/// Collects mismatches so one failure lists every figure that moved, and the table's rows as
+/// they should read (a cell is found by identity: the `doc` text handed in is a slice of it).
+struct Check<'a> {
+    rows: &'a [Vec<String>],
+    moved: Vec<String>,
+    fixes: Vec<(usize, usize, usize, String)>,
+}
 
-impl Check {
+impl<'a> Check<'a> {
+    fn new(rows: &'a [Vec<String>]) -> Self {
+        Self {
+            rows,
+            moved: Vec::new(),
+            fixes: Vec::new(),
+        }
+    }
+
     fn figure(&mut self, row: &str, what: &str, doc: &str, x: f64) {
         let got = like(doc, x);
         if got != doc {
-            self.0.push(format!(
+            self.moved.push(format!(
                 "{row}: {what} is {got} ({x}), the report says {doc}"
             ));
+            self.fix(doc, got);
         }
     }
 
     fn text(&mut self, row: &str, what: &str, doc: &str, got: &str) {
         if got != doc {
-            self.0
+            self.moved
                 .push(format!("{row}: {what} is '{got}', the report says '{doc}'"));
+            self.fix(doc, got.to_string());
+        }
+    }
+
+    fn fix(&mut self, doc: &str, got: String) {
+        for (i, r) in self.rows.iter().enumerate() {
+            for (j, c) in r.iter().enumerate() {
+                if c.as_ptr() == doc.as_ptr() {
+                    self.fixes.push((i, j, doc.len(), got));
+                    return;
+                }
+            }
         }
     }
 
     fn done(self, rows: usize) {
         assert!(rows > 0, "no rows read from the report");
+        let mut fixed: Vec<Vec<String>> = self.rows.to_vec();
+        for (i, j, len, got) in &self.fixes {
+            fixed[*i][*j] = format!("{got}{}", &self.rows[*i][*j][*len..]);
+        }
+        let mut lines: Vec<usize> = self.fixes.iter().map(|f| f.0).collect();
+        lines.dedup();
+        let table: Vec<String> = lines
+            .iter()
+            .map(|&i| format!("| {} |", fixed[i].join(" | ")))
+            .collect();
         assert!(
-            self.0.is_empty(),
-            "docs/sim-report.md disagrees with the simulator (regenerate it):\n{}",
-            self.0.join("\n")
+            self.moved.is_empty(),
+            "docs/sim-report.md disagrees with the simulator (regenerate it):\n{}\n\nthe rows as \
+             they should read:\n{}",
+            self.moved.join("\n"),
+            table.join("\n")
         );
     }
 }
@@ -142,7 +179,7 @@ fn step_table(heading: &str, duration: Option<&str>) {
     let rows = table(&doc, heading);
     assert_eq!(rows.len(), 8, "{heading}");
     let dir = tempfile::tempdir().unwrap();
-    let mut check = Check::default();
+    let mut check = Check::new(&rows);
     for (i, r) in rows.iter().enumerate() {
         let (axis, label) = (r[0].as_str(), r[1].as_str());
         let spec = label_spec(&doc, axis, label);
@@ -208,7 +245,7 @@ fn stabilization_under_the_table_7_6_base_motion() {
     let rows = table(&doc, "`--scenario stewart`");
     assert_eq!(rows.len(), 4);
     let dir = tempfile::tempdir().unwrap();
-    let mut check = Check::default();
+    let mut check = Check::new(&rows);
     for (i, r) in rows.iter().enumerate() {
         let (given, axis) = (r[0].as_str(), r[1].as_str());
         let preset = given.split_whitespace().next().unwrap(); // "yaw only" → yaw, "all" → all
@@ -238,7 +275,7 @@ fn disturbance_rejection_tables_6_3_and_6_4() {
     let rows = table(&doc, "`--scenario disturbance`");
     assert_eq!(rows.len(), 10);
     let dir = tempfile::tempdir().unwrap();
-    let mut check = Check::default();
+    let mut check = Check::new(&rows);
     for (i, r) in rows.iter().enumerate() {
         let (axis, f) = (r[0].as_str(), r[1].as_str());
         let row = format!("{axis} {f} Hz");
@@ -295,7 +332,7 @@ fn stabilization_sensitivity_runs() {
         std::fs::write(&out, serde_json::to_string(&m).unwrap()).unwrap();
         out.to_str().unwrap().to_string()
     };
-    let mut check = Check::default();
+    let mut check = Check::new(&rows);
     let cols = [
         ("traverse", "FOC"),
         ("traverse", "IOC"),

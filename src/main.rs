@@ -9,6 +9,15 @@ fn main() {
     let mut parsed = cli::parse_or_exit();
     match parsed.command.take() {
         Some(command) => {
+            // A subcommand whose output goes into a pipe closed early (`| head`) ends quietly,
+            // as Unix tools do, instead of panicking on the failed print.
+            // SAFETY: at start, before any thread exists; SIG_DFL is async-signal-safe.
+            unsafe {
+                let _ = nix::sys::signal::signal(
+                    nix::sys::signal::Signal::SIGPIPE,
+                    nix::sys::signal::SigHandler::SigDfl,
+                );
+            }
             if let Err(e) = cli::run(command) {
                 cli::exit_on_error(e);
             }

@@ -30,6 +30,12 @@ use crate::ident::data::select_band;
 use crate::ident::lm::{Options, Problem, Solution, StandardError};
 use crate::plant::{AxisModel, Biquad, MAX_BIQUAD_FREQ_HZ, MAX_BIQUADS};
 
+/// The largest coherence-weighted rms error a fit may leave and still be written as a model: a
+/// good sweep of a gimbal fits to tenths of a dB (docs/identification.md); 3 dB or 20° means the
+/// data are not an FRF of this model structure.
+pub const MAX_WEIGHTED_RMS_DB: f64 = 3.0;
+pub const MAX_WEIGHTED_RMS_DEG: f64 = 20.0;
+
 /// Parameters per bi-quad (f_N, ζ_N, f_D, ζ_D) and of the rigid body (J, T_d).
 const PER_BIQUAD: usize = 4;
 const BODY: usize = 2;
@@ -198,6 +204,22 @@ pub fn identify(frf: &[FrfPoint], base: &AxisModel, options: &FitOptions) -> Res
             format!("the fit did not converge for any bi-quad count tried ({why})"),
         ));
     };
+    // A fit that describes the data no better than this is no model of them: refuse it.
+    let (w_db, w_deg) = weighted_rms(&points, &shape, n, &sol.params);
+    if w_db > MAX_WEIGHTED_RMS_DB || w_deg > MAX_WEIGHTED_RMS_DEG {
+        let low = points.iter().filter(|p| p.coherence < 0.5).count();
+        return Err(Error::numerical(
+            "identification",
+            format!(
+                "the best fit ({n} bi-quads) still misses the FRF by {w_db:.2} dB / {w_deg:.1}° rms \
+                 (coherence-weighted; allowed at most {MAX_WEIGHTED_RMS_DB} dB / \
+                 {MAX_WEIGHTED_RMS_DEG}°): no model written; {low} of {} points have coherence \
+                 below 0.5 — check the sweep (amplitude against the noise, settling, a drifting \
+                 or saturating axis)",
+                points.len()
+            ),
+        ));
+    }
     let reason = match options.biquads {
         Some(_) => format!("{n} fixed by --biquads"),
         None => reason_for(&candidates, n),
@@ -296,16 +318,13 @@ impl Shape {
         let mut m = base.clone();
         m.inertia_kg_m2 = theta[0].exp();
         m.delay_s = theta[1];
-        m.biquads = by_pole(n, theta)
+        m.biquads = sections(n, theta)
             .into_iter()
-            .map(|i| {
-                let q = &theta[BODY + PER_BIQUAD * i..];
-                Biquad {
-                    zero_freq_hz: q[0].exp(),
-                    zero_damping: q[1],
-                    pole_freq_hz: q[2].exp(),
-                    pole_damping: q[3],
-                }
+            .map(|(z, p)| Biquad {
+                zero_freq_hz: theta[z].exp(),
+                zero_damping: theta[z + 1],
+                pole_freq_hz: theta[p].exp(),
+                pole_damping: theta[p + 1],
             })
             .collect();
         m.validate()?;
@@ -682,6 +701,20 @@ fn prominent(points: &[FrfPoint], y: &[f64], sign: f64) -> Vec<(f64, f64)> {
     out
 }
 
+/// Coherence-weighted rms error (dB, degrees) of the fit: what the fit minimized, in units a
+/// user can judge.
+fn weighted_rms(points: &[FrfPoint], shape: &Shape, n: usize, theta: &[f64]) -> (f64, f64) {
+    let (mut db, mut deg, mut w) = (0.0, 0.0, 0.0);
+    for p in points {
+        let q = (shape.response(n, theta, 2.0 * PI * p.f_hz, None) / p.response()).ln();
+        let (e_db, e_deg) = (q.re * 20.0 / std::f64::consts::LN_10, q.im.to_degrees());
+        db += p.coherence * e_db * e_db;
+        deg += p.coherence * e_deg * e_deg;
+        w += p.coherence;
+    }
+    ((db / w).sqrt(), (deg / w).sqrt())
+}
+
 fn rms_errors(points: &[FrfPoint], shape: &Shape, n: usize, theta: &[f64]) -> (f64, f64) {
     let b = band(points, shape, n, theta, 0.0, f64::INFINITY);
     (b.rms_db, b.rms_deg)
@@ -739,13 +772,17 @@ fn residual_bands(
     (whole, decades)
 }
 
-/// The bi-quads' indices in θ, by rising pole frequency (the order the model file lists them).
-fn by_pole(n: usize, theta: &[f64]) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| {
-        theta[BODY + PER_BIQUAD * a + 2].total_cmp(&theta[BODY + PER_BIQUAD * b + 2])
-    });
-    order
+/// The sections as the model file lists them: (θ index of a zero's ln f, of a pole's ln f),
+/// zeros and poles each sorted by frequency and paired in that order. Which zero shares a section
+/// with which pole does not change the product, so the fit cannot tell; this pairing (the k-th
+/// anti-resonance with the k-th resonance) is the one a collocated axis shows.
+fn sections(n: usize, theta: &[f64]) -> Vec<(usize, usize)> {
+    let sorted = |offset: usize| {
+        let mut idx: Vec<usize> = (0..n).map(|i| BODY + PER_BIQUAD * i + offset).collect();
+        idx.sort_by(|&a, &b| theta[a].total_cmp(&theta[b]));
+        idx
+    };
+    sorted(0).into_iter().zip(sorted(2)).collect()
 }
 
 /// The parameters in the model's units, with standard errors mapped from θ (ln f → f).
@@ -777,24 +814,18 @@ fn estimates(n: usize, sol: &Solution) -> Vec<Estimate> {
         entry("inertia_kg_m2".into(), 0, "kg·m²", true),
         entry("delay_s".into(), 1, "s", false),
     ];
-    for (i, b) in by_pole(n, theta).into_iter().enumerate() {
-        let k = BODY + PER_BIQUAD * b;
-        out.push(entry(format!("biquads[{i}].zero_freq_hz"), k, "Hz", true));
+    for (i, (z, p)) in sections(n, theta).into_iter().enumerate() {
+        out.push(entry(format!("biquads[{i}].zero_freq_hz"), z, "Hz", true));
         out.push(entry(
             format!("biquads[{i}].zero_damping"),
-            k + 1,
+            z + 1,
             "",
             false,
         ));
-        out.push(entry(
-            format!("biquads[{i}].pole_freq_hz"),
-            k + 2,
-            "Hz",
-            true,
-        ));
+        out.push(entry(format!("biquads[{i}].pole_freq_hz"), p, "Hz", true));
         out.push(entry(
             format!("biquads[{i}].pole_damping"),
-            k + 3,
+            p + 1,
             "",
             false,
         ));

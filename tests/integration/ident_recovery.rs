@@ -53,22 +53,24 @@ fn truth() -> AxisModel {
 /// transient biases the FRF there, which the fit then reads as 0.7 % higher frequencies and
 /// 15 % higher dampings (measured).
 fn sweep(model: &AxisModel) -> Vec<FrfPoint> {
+    sweep_in(model, SweepLoop::OpenTorque, 7.5)
+}
+
+/// The same sweep in either loop: `amplitude` Nm (open torque) or rad/s (closed speed loop).
+fn sweep_in(model: &AxisModel, sweep_loop: SweepLoop, amplitude: f64) -> Vec<FrfPoint> {
     let plan = SweepPlan {
         start_hz: 5.0,
         end_hz: 200.0,
         step_hz: 0.5,
         cycles: 25,
-        amplitude: 7.5,
+        amplitude,
         settle_cycles: 15,
     };
     let r = scenario::run(&ScenarioConfig {
         axis: Axis::Traverse,
         model: model.clone(),
         controller: parse_controller("pi:kp=0.6562,ki=19.998").unwrap(),
-        scenario: Scenario::Sweep {
-            plan,
-            sweep_loop: SweepLoop::OpenTorque,
-        },
+        scenario: Scenario::Sweep { plan, sweep_loop },
         duration_s: None,
         seed: 7,
     })
@@ -107,9 +109,7 @@ fn a_three_biquad_model_is_recovered_from_its_noisy_sweep() {
         m.delay_s,
         truth.delay_s
     );
-    let mut got = m.biquads.clone();
-    got.sort_by(|a, b| a.pole_freq_hz.total_cmp(&b.pole_freq_hz));
-    for (g, t) in got.iter().zip(&truth.biquads) {
+    for (g, t) in m.biquads.iter().zip(&truth.biquads) {
         let (ez, ep) = (
             g.zero_freq_hz / t.zero_freq_hz - 1.0,
             g.pole_freq_hz / t.pole_freq_hz - 1.0,
@@ -142,6 +142,84 @@ fn a_three_biquad_model_is_recovered_from_its_noisy_sweep() {
     assert!(
         worst_db < 1.0 && worst_deg < 5.0,
         "{worst_db} dB, {worst_deg}°"
+    );
+}
+
+/// With the speed loop closed (the table 6.1 IOC), the plant FRF is torque command → gyro rate
+/// estimated inside the loop. The torque the loop puts into the plant falls with frequency (the
+/// demand passes through C, not 7.5 Nm), so the gyro noise fed back through the loop is a
+/// larger share of the output there: coherence falls from 0.993 or more at 5–15 Hz to 0.77 near
+/// 200 Hz (0.24 at its lowest) at a 0.05 rad/s demand, and the fit, weighted by it, still finds J and the three
+/// resonances. Ten times less demand buries the FRF in that noise (coherence below 0.5 almost
+/// everywhere): refused, no model.
+#[test]
+fn a_closed_loop_sweep_identifies_the_plant_or_is_refused_when_noise_buries_it() {
+    let truth = truth();
+    let frf = sweep_in(&truth, SweepLoop::ClosedSpeed, 0.05);
+    let coherence_low = frf
+        .iter()
+        .rev()
+        .take(20)
+        .map(|p| p.coherence)
+        .fold(1.0, f64::min);
+    let coherence_high = frf.iter().take(20).map(|p| p.coherence).fold(1.0, f64::min);
+    println!(
+        "closed loop 0.05 rad/s: coherence ≥ {coherence_high:.3} over 5–15 Hz, down to {coherence_low:.3} near 200 Hz"
+    );
+    assert!(
+        coherence_high > 0.99 && coherence_low < 0.9,
+        "{coherence_high} {coherence_low}"
+    );
+    let base = AxisModel::default_for(Axis::Traverse);
+    let fit = identify(&frf, &base, &FitOptions::default()).unwrap();
+    let m = &fit.model;
+    println!(
+        "{} bi-quads, rms {:.3} dB / {:.2}°, J {:+.3} %, T_d {:+.4} ms",
+        fit.report.biquads,
+        fit.report.residual.rms_db,
+        fit.report.residual.rms_deg,
+        100.0 * (m.inertia_kg_m2 / truth.inertia_kg_m2 - 1.0),
+        1e3 * (m.delay_s - truth.delay_s)
+    );
+    assert!((m.inertia_kg_m2 / truth.inertia_kg_m2 - 1.0).abs() < 0.02);
+    assert!((m.delay_s - truth.delay_s).abs() < 2e-4);
+    // Every true anti-resonance and resonance has an identified one within 1 % (a fourth,
+    // near-cancelling section may fit the noisy top of the band).
+    let nearest = |f: f64, of: &dyn Fn(&Biquad) -> f64| {
+        m.biquads.iter().map(of).fold(f64::INFINITY, |best, g| {
+            if (g / f - 1.0).abs() < (best / f - 1.0).abs() {
+                g
+            } else {
+                best
+            }
+        })
+    };
+    for t in &truth.biquads {
+        let (z, p) = (
+            nearest(t.zero_freq_hz, &|b| b.zero_freq_hz),
+            nearest(t.pole_freq_hz, &|b| b.pole_freq_hz),
+        );
+        println!(
+            "{}/{} Hz → {z:.2}/{p:.2} Hz",
+            t.zero_freq_hz, t.pole_freq_hz
+        );
+        assert!(
+            (z / t.zero_freq_hz - 1.0).abs() < 0.01,
+            "zero {z} for {t:?}"
+        );
+        assert!(
+            (p / t.pole_freq_hz - 1.0).abs() < 0.01,
+            "pole {p} for {t:?}"
+        );
+    }
+    let buried = sweep_in(&truth, SweepLoop::ClosedSpeed, 0.005);
+    let e = identify(&buried, &base, &FitOptions::default())
+        .unwrap_err()
+        .to_string();
+    println!("0.005 rad/s: {e}");
+    assert!(
+        e.contains("no model written") && e.contains("coherence below 0.5"),
+        "{e}"
     );
 }
 

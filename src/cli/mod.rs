@@ -13,6 +13,7 @@ pub mod ident;
 pub mod mlf;
 pub mod record;
 pub mod sim;
+pub mod validate;
 
 /// Parsed command line.
 #[derive(Debug, Parser)]
@@ -113,6 +114,8 @@ pub enum Command {
     Export(export::Args),
     /// Identify an axis model (J, delay, bi-quads) from a measured FRF into a model file.
     Ident(ident::Args),
+    /// Replay a recorded session's inputs on a model and compare the simulated gyro rate.
+    Validate(validate::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -126,6 +129,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Record(a) => record::run(a),
         Command::Export(a) => export::run(a),
         Command::Ident(a) => ident::run(a),
+        Command::Validate(a) => validate::run(a),
     }
 }
 

@@ -329,3 +329,117 @@ fn ident_writes_the_model_and_refuses_bad_input() {
         );
     }
 }
+
+/// `validate`: speed steps recorded on the simulator running the true model are predicted by the
+/// true model within a few % (what is left is the recorded gyro noise, fed back through the loop
+/// on the bench and absent from the noise-free replay), and visibly worse by the shipped model,
+/// whose J and resonances are not the axis's. Then the CLI on the same session.
+#[test]
+fn validate_predicts_recorded_steps_on_the_true_model_and_not_on_another() {
+    use gimbal_bench::ident::validate;
+    use gimbal_bench::link::{Client, ClientConfig, DeviceServer, ServerConfig, in_process_pair};
+    use gimbal_bench::session::SessionReader;
+    use gimbal_bench::sim::device::SimDevice;
+    use gimbal_bench::sim::unit::UnitConfig;
+    use std::time::Duration;
+
+    let truth = truth();
+    let mut config = UnitConfig::thesis_defaults(3).unwrap();
+    config.traverse = truth.clone();
+    let (host, dev) = in_process_pair();
+    let server = DeviceServer::new(
+        SimDevice::with_config(config).unwrap(),
+        dev,
+        ServerConfig::default(),
+    )
+    .spawn();
+    let client = Client::connect(host, ClientConfig::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("steps");
+    let signals = [
+        "traverse.mode",
+        "traverse.speed_demand",
+        "traverse.torque_command",
+        "traverse.gyro_rate",
+    ];
+    let rec = crate::support::record(&client, &session, Some(&signals), None);
+    std::thread::sleep(Duration::from_millis(200));
+    crate::support::traverse_speed_step(&client, 0.2);
+    std::thread::sleep(Duration::from_millis(1200));
+    crate::support::traverse_speed_step(&client, -0.1);
+    std::thread::sleep(Duration::from_millis(1200));
+    rec.stop().unwrap();
+    drop(client);
+    let _ = server.stop();
+
+    let reader = SessionReader::open(&session).unwrap();
+    let good = validate(&reader, Axis::Traverse, &truth).unwrap();
+    let other = validate(
+        &reader,
+        Axis::Traverse,
+        &AxisModel::default_for(Axis::Traverse),
+    )
+    .unwrap();
+    for (name, v) in [("true model", &good), ("shipped model", &other)] {
+        println!(
+            "{name}: rms {:.2} %, worst {:.2} % over {} frames",
+            v.rms_pct, v.worst_pct, v.frames
+        );
+        for s in &v.steps {
+            println!(
+                "  step to {:?} rad/s, {} frames: rms {:.2} %, worst {:.2} %",
+                s.demand_rad_s, s.frames, s.rms_pct, s.worst_pct
+            );
+        }
+    }
+    let steps: Vec<_> = good
+        .steps
+        .iter()
+        .filter(|s| s.demand_rad_s.is_some_and(|d| d.abs() > 0.05))
+        .collect();
+    assert_eq!(steps.len(), 2, "{:?}", good.steps);
+    for s in &steps {
+        assert!(s.rms_pct < 3.0 && s.worst_pct < 15.0, "{s:?}");
+    }
+    assert!(
+        other.rms_pct > 2.0 * good.rms_pct,
+        "{} vs {}",
+        other.rms_pct,
+        good.rms_pct
+    );
+
+    // The CLI: the model file, the session, the same figures.
+    let model_path = dir.path().join("truth.json");
+    std::fs::write(&model_path, truth.to_json_string()).unwrap();
+    let (code, out, err) = run_bin(&[
+        "validate",
+        "--model",
+        model_path.to_str().unwrap(),
+        "--session",
+        session.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!((v["rms_pct"].as_f64().unwrap() - good.rms_pct).abs() < 1e-9);
+    let (code, _, err) = run_bin(&[
+        "validate",
+        "--model",
+        model_path.to_str().unwrap(),
+        "--session",
+        "/nonexistent",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("invalid --session"), "{err}");
+    let (code, _, err) = run_bin(&[
+        "validate",
+        "--model",
+        model_path.to_str().unwrap(),
+        "--session",
+        session.to_str().unwrap(),
+        "--axis",
+        "elevation",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("model of the elevation axis"), "{err}");
+}

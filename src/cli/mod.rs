@@ -9,9 +9,11 @@ pub mod approx;
 pub mod device;
 pub mod export;
 pub mod fracdiff;
+pub mod frf;
 pub mod mlf;
 pub mod record;
 pub mod sim;
+pub mod sweep;
 
 /// Parsed command line.
 #[derive(Debug, Parser)]
@@ -88,6 +90,10 @@ pub enum Command {
     Record(record::Args),
     /// Export a recorded session's telemetry as CSV, or its manifest as JSON.
     Export(export::Args),
+    /// Run a stepped-sine sweep on a device (port or simulator), record it, print its FRF.
+    Sweep(sweep::Args),
+    /// The FRF (torque command → gyro rate) of every sweep in a recorded session.
+    Frf(frf::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -100,6 +106,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Mlf(args) => mlf::run(args),
         Command::Record(a) => record::run(a),
         Command::Export(a) => export::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Frf(a) => frf::run(a),
     }
 }
 

@@ -174,7 +174,7 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn connect(transport: crate::link::Transport, baud: u32, what: &str) -> Result<Client> {
+pub(crate) fn connect(transport: crate::link::Transport, baud: u32, what: &str) -> Result<Client> {
     Client::connect(
         transport,
         ClientConfig {
@@ -191,7 +191,7 @@ fn connect(transport: crate::link::Transport, baud: u32, what: &str) -> Result<C
 }
 
 /// Sets `flag` on SIGINT or SIGTERM, so an interrupted recording still closes cleanly.
-fn on_interrupt(flag: Arc<AtomicBool>) {
+pub(crate) fn on_interrupt(flag: Arc<AtomicBool>) {
     use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction};
     use std::sync::OnceLock;
     static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();

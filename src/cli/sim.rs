@@ -118,16 +118,69 @@ fn base_motion(preset: &str) -> Result<BaseMotion> {
     })
 }
 
-/// Runs `sim`.
-pub fn run(args: Args) -> Result<()> {
-    let axis: Axis = args.axis.parse().map_err(|e: Error| anyhow::anyhow!(e))?;
-    if args.out.exists() && !args.force {
+/// The `--sweep KEY=VALUE,...` plan of an axis (shared with `gimbal-bench sweep`): unnamed keys
+/// keep the axis's thesis plan ([`SweepPlan::for_axis`]); checked for the servo unit's 1 kHz.
+pub(crate) fn sweep_plan(axis: Axis, text: Option<&str>) -> Result<(SweepPlan, SweepLoop)> {
+    let mut plan = SweepPlan::for_axis(axis.name())?;
+    let mut sweep_loop = SweepLoop::OpenTorque;
+    let mut settle_given = false;
+    if let Some(text) = text {
+        for (k, v) in pairs(
+            "sweep",
+            text,
+            &[
+                "start",
+                "end",
+                "step",
+                "cycles",
+                "amplitude",
+                "settle",
+                "loop",
+            ],
+        )? {
+            match k {
+                "start" => plan.start_hz = number("sweep", k, v)?,
+                "end" => plan.end_hz = number("sweep", k, v)?,
+                "step" => plan.step_hz = number("sweep", k, v)?,
+                "cycles" => {
+                    plan.cycles = v.parse().map_err(|_| {
+                        anyhow::anyhow!("invalid --sweep cycles={v}: allowed a whole number ≥ 1")
+                    })?
+                }
+                "settle" => {
+                    settle_given = true;
+                    plan.settle_cycles = v.parse().map_err(|_| {
+                        anyhow::anyhow!(
+                            "invalid --sweep settle={v}: allowed a whole number < cycles"
+                        )
+                    })?
+                }
+                "amplitude" => plan.amplitude = number("sweep", k, v)?,
+                _ => {
+                    sweep_loop = match v {
+                        "torque" => SweepLoop::OpenTorque,
+                        "speed" => SweepLoop::ClosedSpeed,
+                        _ => bail!("invalid --sweep loop={v}: allowed torque or speed"),
+                    }
+                }
+            }
+        }
+    }
+    if !settle_given && plan.cycles >= 1 && plan.settle_cycles >= plan.cycles {
         bail!(
-            "output file {} exists already: choose another --out or pass --force (nothing was overwritten)",
-            args.out.display()
+            "invalid --sweep cycles={}: allowed more than the default settle={} settling cycles, \
+             or give settle=N below cycles",
+            plan.cycles,
+            plan.settle_cycles
         );
     }
-    let mut model = match &args.model {
+    plan.validate_for(crate::sim::axis::TS)?;
+    Ok((plan, sweep_loop))
+}
+
+/// The `--model` file of `axis` (validated, and for that axis), or its shipped model.
+pub(crate) fn load_model(path: Option<&std::path::Path>, axis: Axis) -> Result<AxisModel> {
+    let model = match path {
         // Parse errors already name the file; validation errors name the field only.
         Some(path) => AxisModel::load(path).map_err(|e| {
             let msg = e.to_string();
@@ -145,6 +198,19 @@ pub fn run(args: Args) -> Result<()> {
             model.axis
         );
     }
+    Ok(model)
+}
+
+/// Runs `sim`.
+pub fn run(args: Args) -> Result<()> {
+    let axis: Axis = args.axis.parse().map_err(|e: Error| anyhow::anyhow!(e))?;
+    if args.out.exists() && !args.force {
+        bail!(
+            "output file {} exists already: choose another --out or pass --force (nothing was overwritten)",
+            args.out.display()
+        );
+    }
+    let mut model = load_model(args.model.as_deref(), axis)?;
     if let Some(p) = args.gyro_period {
         if !(p.is_finite() && (0.5e-3..=2e-3).contains(&p)) {
             bail!("invalid --gyro-period {p}: allowed a period in [0.0005, 0.002] s");
@@ -183,100 +249,56 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     let deg = std::f64::consts::PI / 180.0;
-    let scenario =
-        match args.scenario.as_str() {
-            "step" => {
-                let a = args.step.unwrap_or(10.0);
-                if !(a.is_finite() && a != 0.0) {
-                    bail!("invalid --step {a}: allowed a non-zero speed step in deg/s");
-                }
-                Scenario::Step {
-                    amplitude: a * deg,
-                    at_s: 0.1,
-                }
+    let scenario = match args.scenario.as_str() {
+        "step" => {
+            let a = args.step.unwrap_or(10.0);
+            if !(a.is_finite() && a != 0.0) {
+                bail!("invalid --step {a}: allowed a non-zero speed step in deg/s");
             }
-            "sweep" => {
-                let mut plan = SweepPlan::for_axis(axis.name())?;
-                let mut sweep_loop = SweepLoop::OpenTorque;
-                if let Some(text) = &args.sweep {
-                    for (k, v) in pairs(
-                        "sweep",
-                        text,
-                        &[
-                            "start",
-                            "end",
-                            "step",
-                            "cycles",
-                            "amplitude",
-                            "settle",
-                            "loop",
-                        ],
-                    )? {
-                        match k {
-                            "start" => plan.start_hz = number("sweep", k, v)?,
-                            "end" => plan.end_hz = number("sweep", k, v)?,
-                            "step" => plan.step_hz = number("sweep", k, v)?,
-                            "cycles" => {
-                                plan.cycles = v.parse().map_err(|_| {
-                                    anyhow::anyhow!(
-                                        "invalid --sweep cycles={v}: allowed a whole number ≥ 1"
-                                    )
-                                })?
-                            }
-                            "settle" => plan.settle_cycles = v.parse().map_err(|_| {
-                                anyhow::anyhow!(
-                                    "invalid --sweep settle={v}: allowed a whole number < cycles"
-                                )
-                            })?,
-                            "amplitude" => plan.amplitude = number("sweep", k, v)?,
-                            _ => {
-                                sweep_loop = match v {
-                                    "torque" => SweepLoop::OpenTorque,
-                                    "speed" => SweepLoop::ClosedSpeed,
-                                    _ => bail!("invalid --sweep loop={v}: allowed torque or speed"),
-                                }
-                            }
-                        }
+            Scenario::Step {
+                amplitude: a * deg,
+                at_s: 0.1,
+            }
+        }
+        "sweep" => {
+            let (plan, sweep_loop) = sweep_plan(axis, args.sweep.as_deref())?;
+            Scenario::Sweep { plan, sweep_loop }
+        }
+        "disturbance" => {
+            let (mut f, mut a) = (10.0, 1.0);
+            if let Some(text) = &args.disturbance {
+                for (k, v) in pairs("disturbance", text, &["freq", "amplitude"])? {
+                    match k {
+                        "freq" => f = number("disturbance", k, v)?,
+                        _ => a = number("disturbance", k, v)?,
                     }
                 }
-                plan.validate_for(crate::sim::axis::TS)?;
-                Scenario::Sweep { plan, sweep_loop }
             }
-            "disturbance" => {
-                let (mut f, mut a) = (10.0, 1.0);
-                if let Some(text) = &args.disturbance {
-                    for (k, v) in pairs("disturbance", text, &["freq", "amplitude"])? {
-                        match k {
-                            "freq" => f = number("disturbance", k, v)?,
-                            _ => a = number("disturbance", k, v)?,
-                        }
-                    }
-                }
-                if !(f > 0.0 && f < 500.0) {
-                    bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
-                }
-                let s = Sine::new(f, a);
-                s.validate("disturbance")?;
-                Scenario::Disturbance { sines: vec![s] }
+            if !(f > 0.0 && f < 500.0) {
+                bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
             }
-            "stewart" => Scenario::Stewart {
-                motion: base_motion(args.stewart.as_deref().unwrap_or("all"))?,
-            },
-            "track" => {
-                let trajectory = match args.track.as_deref() {
-                    None | Some("") => LosTrajectory::shipped()?,
-                    Some(path) => LosTrajectory::load(std::path::Path::new(path))?,
-                };
-                let with_base_motion = args.stewart.as_deref().map(base_motion).transpose()?;
-                Scenario::Track {
-                    trajectory: Arc::new(trajectory),
-                    with_base_motion,
-                }
+            let s = Sine::new(f, a);
+            s.validate("disturbance")?;
+            Scenario::Disturbance { sines: vec![s] }
+        }
+        "stewart" => Scenario::Stewart {
+            motion: base_motion(args.stewart.as_deref().unwrap_or("all"))?,
+        },
+        "track" => {
+            let trajectory = match args.track.as_deref() {
+                None | Some("") => LosTrajectory::shipped()?,
+                Some(path) => LosTrajectory::load(std::path::Path::new(path))?,
+            };
+            let with_base_motion = args.stewart.as_deref().map(base_motion).transpose()?;
+            Scenario::Track {
+                trajectory: Arc::new(trajectory),
+                with_base_motion,
             }
-            other => bail!(
-                "invalid --scenario '{other}': allowed step, sweep, disturbance, stewart or track"
-            ),
-        };
+        }
+        other => bail!(
+            "invalid --scenario '{other}': allowed step, sweep, disturbance, stewart or track"
+        ),
+    };
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {

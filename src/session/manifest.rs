@@ -91,6 +91,11 @@ pub struct Note {
 pub struct CommandLogEntry {
     /// Host time the command was sent, µs since the session's start.
     pub host_time_us: u64,
+    /// The command id on the wire: its ACK/NACK in `telemetry.bin` carries the same id, which
+    /// places the answer among the telemetry frames (absent in sessions recorded before
+    /// gimbal-bench logged it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cmd_id: Option<u32>,
     pub command: serde_json::Value,
     /// `{"ack": …}`, `{"nack": {"code": …, "reason": …}}` or `{"timeout": …}`.
     pub outcome: serde_json::Value,

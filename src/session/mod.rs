@@ -27,6 +27,7 @@ pub mod reader;
 pub mod recorder;
 pub mod replay;
 pub mod stream;
+pub mod sweeps;
 pub mod writer;
 
 pub use export::{Decoded, decode, write_csv};
@@ -34,7 +35,8 @@ pub use manifest::{CommandLogEntry, Manifest, Summary};
 pub use reader::{Recovery, SessionReader};
 pub use recorder::{Recorder, RecorderOptions, RecorderStatus};
 pub use replay::{Replay, ReplayPacing};
-pub use stream::{StreamDecoder, StreamStats};
+pub use stream::{StreamDecoder, StreamItem, StreamStats};
+pub use sweeps::{RecordedSweep, SessionSweeps, SweepEnd, find_sweeps};
 pub use writer::SessionWriter;
 
 /// File names inside a session folder.

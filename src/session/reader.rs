@@ -270,6 +270,7 @@ mod tests {
         let mut log = |t: u64, command: Command, outcome: Result<Reply, LinkError>| {
             w.log_command(CommandLogEntry {
                 host_time_us: t,
+                cmd_id: None,
                 command: command_json(&command),
                 outcome: outcome_json(&outcome),
                 round_trip_us: Some(100),

@@ -278,6 +278,7 @@ impl Worker {
     fn command(&mut self, rec: CommandRecord) -> Result<()> {
         let entry = CommandLogEntry {
             host_time_us: self.writer.host_time_us(rec.sent_at),
+            cmd_id: Some(rec.cmd_id),
             command: command_json(&rec.command),
             outcome: outcome_json(&rec.outcome),
             round_trip_us: Some(

@@ -8,7 +8,22 @@
 
 use serde::Serialize;
 
-use crate::link::{Decoder, DecoderStats, DeviceMsg, LayoutTracker, TelemetrySample, parse_device};
+use crate::link::{
+    Decoder, DecoderStats, DeviceMsg, Event, LayoutTracker, TelemetrySample, parse_device,
+};
+
+/// One message of a recorded stream, in stream order (see [`StreamDecoder::feed_items`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StreamItem<'a> {
+    /// A telemetry frame unpacked with its announced layout.
+    Telemetry(&'a TelemetrySample),
+    /// The device acknowledged the command with this id (the command log names it).
+    Ack { cmd_id: u32 },
+    /// The device refused the command with this id.
+    Nack { cmd_id: u32 },
+    /// A device event (sweep progress and end, watchdog, e-stop, channel configuration).
+    Event(Event),
+}
 
 /// Counters of a decoded stream.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
@@ -72,6 +87,17 @@ impl StreamDecoder {
 
     /// Feeds recorded bytes; calls `on_sample` for every telemetry frame unpacked.
     pub fn feed(&mut self, bytes: &[u8], mut on_sample: impl FnMut(&TelemetrySample)) {
+        self.feed_items(bytes, |item| {
+            if let StreamItem::Telemetry(s) = item {
+                on_sample(s);
+            }
+        });
+    }
+
+    /// Feeds recorded bytes; calls `on_item` for every message decoded, in stream order:
+    /// telemetry frames (unpacked), ACKs and NACKs (by command id) and events. Where a
+    /// command's ACK lies among the telemetry frames tells which frame first shows it applied.
+    pub fn feed_items(&mut self, bytes: &[u8], mut on_item: impl FnMut(StreamItem<'_>)) {
         self.stats.bytes += bytes.len() as u64;
         let mut rest = bytes;
         if !self.synced {
@@ -88,24 +114,30 @@ impl StreamDecoder {
                     let skip = fragment_len(&prefix);
                     self.stats.leading_fragment = skip as u64;
                     if skip == 0 {
-                        self.decode(&prefix, &mut on_sample);
+                        self.decode(&prefix, &mut on_item);
                     }
                 }
             }
         }
-        self.decode(rest, &mut on_sample);
+        self.decode(rest, &mut on_item);
     }
 
-    fn decode(&mut self, bytes: &[u8], on_sample: &mut impl FnMut(&TelemetrySample)) {
+    fn decode(&mut self, bytes: &[u8], on_item: &mut impl FnMut(StreamItem<'_>)) {
         let layouts = &mut self.layouts;
         let st = &mut self.stats;
         self.dec.feed(bytes, |f| match parse_device(&f) {
             Ok(msg) => {
+                match msg {
+                    DeviceMsg::Ack { cmd_id, .. } => on_item(StreamItem::Ack { cmd_id }),
+                    DeviceMsg::Nack { cmd_id, .. } => on_item(StreamItem::Nack { cmd_id }),
+                    DeviceMsg::Event(e) => on_item(StreamItem::Event(e)),
+                    DeviceMsg::Telemetry(_) => {}
+                }
                 let is_telemetry = matches!(msg, DeviceMsg::Telemetry(_));
                 match layouts.observe(f.seq, &msg) {
                     Some(sample) => {
                         st.telemetry += 1;
-                        on_sample(&sample);
+                        on_item(StreamItem::Telemetry(&sample));
                     }
                     None if is_telemetry => st.unknown_layout += 1,
                     None => {}

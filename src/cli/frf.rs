@@ -1,0 +1,274 @@
+//! `gimbal-bench frf`: the FRF (torque command → gyro rate, with coherence) of every sweep in a
+//! recorded session — the plan from the command log, the signals through the session reader,
+//! `analysis::frf::estimate_frf` — as a table, JSON or CSV.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args as ClapArgs;
+use serde_json::{Value, json};
+
+use crate::analysis::FrfPoint;
+use crate::error::Error;
+use crate::link::Axis;
+use crate::session::SessionReader;
+use crate::session::sweeps::{RecordedSweep, SweepEnd, find_sweeps, loop_name};
+
+/// Arguments of `frf`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// The session folder.
+    #[arg(long)]
+    pub session: PathBuf,
+    /// Only the sweeps of this axis: traverse or elevation.
+    #[arg(long)]
+    pub axis: Option<String>,
+    /// Print {sweeps: [...]} as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the last sweep's (of --axis) FRF as CSV to FILE (refused if FILE exists).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Settling cycles the estimator skips at each frequency (default: the plan `sweep` noted,
+    /// else 5, at most cycles − 1).
+    #[arg(long, value_name = "N")]
+    pub settle: Option<u32>,
+}
+
+/// A sweep with its FRF.
+pub(crate) struct Measured {
+    pub sweep: RecordedSweep,
+    pub frf: Vec<FrfPoint>,
+    pub planned: usize,
+}
+
+impl Measured {
+    /// Estimates the FRF of a recorded sweep.
+    pub(crate) fn of(sweep: RecordedSweep) -> Result<Measured> {
+        let planned = sweep.schedule()?.steps().len();
+        let frf = sweep.frf()?;
+        Ok(Measured {
+            sweep,
+            frf,
+            planned,
+        })
+    }
+
+    /// The sweep as JSON: axis, plan, loop, how it ended, and its FRF.
+    pub(crate) fn json(&self) -> Value {
+        let s = &self.sweep;
+        let mut v = json!({
+            "axis": s.axis.name(),
+            "plan": s.plan,
+            "loop": loop_name(s.sweep_loop),
+            "complete": s.end == SweepEnd::Completed,
+            "end": s.end,
+            "frequencies_completed": self.frf.len(),
+            "frequencies_planned": self.planned,
+            "settle_from": s.settle_from,
+            "start_device_time_s": s.start_time_us.map(|t| t as f64 / 1e6),
+            "samples": s.samples(),
+            "filled_samples": s.filled_samples,
+            "frf": self.frf,
+        });
+        if let Some(r) = &s.reason {
+            v["reason"] = json!(r);
+        }
+        if s.frequency_checked > 0 {
+            v["sweep_frequency_checked"] = json!(s.frequency_checked);
+            v["sweep_frequency_mismatches"] = json!(s.frequency_mismatches);
+        }
+        v
+    }
+
+    /// One line naming the sweep: axis, loop, plan, how it ended.
+    pub(crate) fn title(&self) -> String {
+        let s = &self.sweep;
+        let p = &s.plan;
+        let unit = match s.sweep_loop {
+            crate::link::SweepLoop::OpenTorque => "Nm",
+            crate::link::SweepLoop::ClosedSpeed => "rad/s",
+        };
+        format!(
+            "{} sweep, loop {}: {}–{} Hz in {} Hz steps, {} cycles ({} settling), {} {unit}: {}, \
+             {} of {} frequencies",
+            s.axis,
+            loop_name(s.sweep_loop),
+            p.start_hz,
+            p.end_hz,
+            p.step_hz,
+            p.cycles,
+            p.settle_cycles,
+            p.amplitude,
+            s.end.describe(),
+            self.frf.len(),
+            self.planned
+        )
+    }
+
+    /// A short table: every point up to 40, else about 20 evenly spaced ones and the last.
+    pub(crate) fn table(&self, out: &mut impl Write, full_hint: &str) -> std::io::Result<()> {
+        writeln!(out, "{}", self.title())?;
+        if self.frf.is_empty() {
+            return writeln!(out, "  (no frequency completed)");
+        }
+        writeln!(
+            out,
+            "  {:>8}  {:>10}  {:>11}  {:>9}",
+            "f [Hz]", "|G| [dB]", "phase [deg]", "coherence"
+        )?;
+        let n = self.frf.len();
+        let every = if n <= 40 { 1 } else { n.div_ceil(20) };
+        let mut shown = 0;
+        for (i, p) in self.frf.iter().enumerate() {
+            if i % every == 0 || i + 1 == n {
+                shown += 1;
+                writeln!(
+                    out,
+                    "  {:>8.2}  {:>10.3}  {:>11.2}  {:>9.4}",
+                    p.f_hz, p.mag_db, p.phase_deg, p.coherence
+                )?;
+            }
+        }
+        if shown < n {
+            writeln!(
+                out,
+                "  ({shown} of {n} frequencies shown; {full_hint} gives all)"
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes `f_hz,mag_db,phase_deg,coherence` rows to a new file (never overwrites).
+pub(crate) fn write_csv(path: &Path, frf: &[FrfPoint]) -> Result<()> {
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .with_context(|| format!("cannot write --csv {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(f);
+    writeln!(w, "f_hz,mag_db,phase_deg,coherence")?;
+    for p in frf {
+        writeln!(w, "{},{},{},{}", p.f_hz, p.mag_db, p.phase_deg, p.coherence)?;
+    }
+    w.flush()
+        .with_context(|| format!("cannot write --csv {}", path.display()))?;
+    Ok(())
+}
+
+/// Runs `frf`.
+pub fn run(args: Args) -> Result<()> {
+    let axis: Option<Axis> = args
+        .axis
+        .as_deref()
+        .map(|a| a.parse().map_err(|e: Error| anyhow!("invalid --axis: {e}")))
+        .transpose()?;
+    if let Some(csv) = &args.csv
+        && csv.exists()
+    {
+        bail!(
+            "invalid --csv = {}: the file exists (nothing was overwritten); allowed a new file",
+            csv.display()
+        );
+    }
+    let session = args.session.display().to_string();
+    let reader = SessionReader::open(&args.session)
+        .map_err(|e| anyhow!("invalid --session = {session}: {e:#}"))?;
+    let found = find_sweeps(&reader, args.settle).map_err(|e| {
+        if e.to_string().starts_with("invalid --settle") {
+            e
+        } else {
+            anyhow!("invalid --session = {session}: {e:#}")
+        }
+    })?;
+    let on_axes: Vec<Axis> = found.sweeps.iter().map(|s| s.axis).collect();
+    let chosen: Vec<RecordedSweep> = found
+        .sweeps
+        .into_iter()
+        .filter(|s| axis.is_none_or(|a| s.axis == a))
+        .collect();
+    if chosen.is_empty() {
+        let mut axes: Vec<&str> = on_axes.iter().map(|a| a.name()).collect();
+        axes.sort_unstable();
+        axes.dedup();
+        bail!(
+            "invalid --axis = {}: the session's sweeps are on {} only",
+            axis.map_or("?", |a| a.name()),
+            axes.join(" and ")
+        );
+    }
+    let measured = chosen
+        .into_iter()
+        .map(Measured::of)
+        .collect::<Result<Vec<_>>>()?;
+    for r in &found.remarks {
+        eprintln!("note: {r}");
+    }
+    let total = measured.len();
+    for (i, m) in measured.iter().enumerate() {
+        if let Some(reason) = &m.sweep.reason {
+            eprintln!(
+                "note: sweep {} of {total} ({}) {}: {reason}; its FRF has the {} of {} frequencies \
+                 it completed",
+                i + 1,
+                m.sweep.axis,
+                m.sweep.end.describe(),
+                m.frf.len(),
+                m.planned
+            );
+        }
+        if m.sweep.frequency_mismatches > 0 {
+            eprintln!(
+                "note: sweep {} of {total}: {} of {} samples carry a sweep_frequency other than the \
+                 logged plan's: the device did not follow that schedule",
+                i + 1,
+                m.sweep.frequency_mismatches,
+                m.sweep.frequency_checked
+            );
+        }
+    }
+    if let Some(csv) = &args.csv {
+        // The last sweep (of --axis): with several, --axis or the order chooses.
+        let last = measured.last().expect("at least one sweep");
+        if last.frf.is_empty() {
+            bail!(
+                "invalid --csv = {}: sweep {total} of {total} ({}) completed no frequency; nothing \
+                 was written",
+                csv.display(),
+                last.sweep.axis
+            );
+        }
+        write_csv(csv, &last.frf)?;
+        let line = format!(
+            "wrote {} frequencies of sweep {total} of {total} ({}) to {}",
+            last.frf.len(),
+            last.title(),
+            csv.display()
+        );
+        if args.json {
+            eprintln!("{line}");
+        } else {
+            println!("{line}");
+            return Ok(());
+        }
+    }
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        let v = json!({
+            "session": session,
+            "sweeps": measured.iter().map(Measured::json).collect::<Vec<_>>(),
+        });
+        writeln!(out, "{v}")?;
+    } else {
+        for (i, m) in measured.iter().enumerate() {
+            if i > 0 {
+                writeln!(out)?;
+            }
+            write!(out, "{}. ", i + 1)?;
+            m.table(&mut out, "--json or --csv FILE")?;
+        }
+    }
+    Ok(())
+}

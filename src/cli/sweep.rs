@@ -1,0 +1,566 @@
+//! `gimbal-bench sweep`: runs the stepped-sine sweep on a device (a serial port, or the
+//! built-in simulator served in-process at real time as the console does) through the client
+//! API, records the whole session while it runs, shows the progress on stderr, and prints the
+//! FRF (torque command → gyro rate) read back from the recorded session.
+//!
+//! Every argument is checked before anything is opened or created; the plan is checked again
+//! against the device's torque or speed limit before the session folder is created, so nothing
+//! invalid reaches a device. Ctrl-C (SIGINT, or SIGTERM) and a lost device abort the sweep,
+//! stop the axis (demand 0, mode off), close the session cleanly and exit non-zero.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, anyhow, bail};
+use clap::Args as ClapArgs;
+use crossbeam_channel::RecvTimeoutError;
+use serde_json::json;
+
+use super::frf::Measured;
+use super::record::{connect, on_interrupt};
+use crate::analysis::sweep::{SweepPlan, SweepSchedule};
+use crate::error::Error;
+use crate::link::channel::check_baud;
+use crate::link::{
+    Axis, AxisParam, AxisSignal, Capabilities, ChannelConfig, Client, Command, DEFAULT_BAUD,
+    DeviceServer, Event, GlobalSignal, Mode, Pacing, ParamId, ServerConfig, SignalId, StatusFlags,
+    SweepLoop, SweepSpec, frame_budget, in_process_pair, serial,
+};
+use crate::session::sweeps::{find_sweeps, loop_name, plan_note};
+use crate::session::{Recorder, RecorderOptions, SessionReader};
+use crate::sim::device::SimDevice;
+use crate::sim::generator::SweepLoop as SimSweepLoop;
+use crate::sim::unit::UnitConfig;
+
+/// Arguments of `sweep`.
+#[derive(Debug, ClapArgs)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["port", "sim"])))]
+pub struct Args {
+    /// Serial port of the servo unit (or the path `device --pty` printed).
+    #[arg(long)]
+    pub port: Option<String>,
+    /// Line rate of the port, 8N1.
+    #[arg(long, default_value_t = DEFAULT_BAUD)]
+    pub baud: u32,
+    /// Sweep the built-in simulator (served in-process at real time, as the console does).
+    #[arg(long)]
+    pub sim: bool,
+    /// With --sim: the swept axis's model file (JSON, docs/model-schema.md).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// With --sim: noise seed of the simulator (default 1).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Axis to sweep: traverse or elevation.
+    #[arg(long)]
+    pub axis: String,
+    /// start=HZ,end=HZ,step=HZ,cycles=N,amplitude=A[,settle=N][,loop=torque|speed] (unnamed keys: the axis's thesis plan).
+    #[arg(long)]
+    pub sweep: Option<String>,
+    /// New session folder, e.g. sessions/sweep-01 (must not exist).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Without a telemetry frame for this long the device counts as lost.
+const SILENCE: Duration = Duration::from_millis(500);
+
+/// After the device reports the sweep's end, wait at most this long for its last frame.
+const LAST_FRAME_WAIT: Duration = Duration::from_millis(500);
+
+/// The test channel: the speed loop of both axes (as `record`) and the sweep frequency, or,
+/// on a line too slow for that, the swept axis's signals the FRF needs.
+fn sweep_channel(axis: Axis, baud: u32) -> Result<ChannelConfig> {
+    let sweep_hz = SignalId::global(GlobalSignal::SweepFrequency);
+    let mut full: Vec<SignalId> = Vec::new();
+    for a in Axis::ALL {
+        for s in [
+            AxisSignal::SpeedDemand,
+            AxisSignal::GyroRate,
+            AxisSignal::SpeedError,
+            AxisSignal::TorqueCommand,
+            AxisSignal::EncoderPosition,
+            AxisSignal::Saturation,
+            AxisSignal::Mode,
+        ] {
+            full.push(SignalId::axis(a, s));
+        }
+    }
+    full.push(sweep_hz);
+    let minimal = [
+        SignalId::axis(axis, AxisSignal::TorqueCommand),
+        SignalId::axis(axis, AxisSignal::GyroRate),
+        sweep_hz,
+    ];
+    let mut last_err = String::new();
+    for ids in [&full[..], &minimal[..]] {
+        let config = ChannelConfig::new(1, ids).map_err(|e| anyhow!("test channel: {e}"))?;
+        match frame_budget(&config, baud).check(&config) {
+            Ok(_) => return Ok(config),
+            Err(e) => last_err = e,
+        }
+    }
+    bail!(
+        "invalid --baud = {baud}: the sweep needs {axis}.torque_command, {axis}.gyro_rate and \
+         sweep_frequency at 1 kHz, which does not fit the line ({last_err}); allowed a faster \
+         line, e.g. the servo unit's 921600"
+    )
+}
+
+/// What ended the monitoring of a running sweep.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Ending {
+    /// The device reported the end (completed or not).
+    Done {
+        completed: bool,
+    },
+    Interrupted,
+    Lost(&'static str),
+}
+
+/// Runs `sweep`.
+pub fn run(args: Args) -> Result<()> {
+    // Everything that can be checked without a device, before anything is opened or created.
+    let axis: Axis = args
+        .axis
+        .parse()
+        .map_err(|e: Error| anyhow!("invalid --axis: {e}"))?;
+    let (plan, sim_loop) = super::sim::sweep_plan(axis, args.sweep.as_deref()).map_err(|e| {
+        // The plan's own checks name its field (end_hz, …): say which argument holds it.
+        if e.to_string().starts_with("invalid --sweep") {
+            e
+        } else {
+            anyhow!("invalid --sweep: {e}")
+        }
+    })?;
+    if plan.cycles > u16::MAX as u32 {
+        bail!(
+            "invalid --sweep cycles={}: allowed at most {} (the StartSweep command carries a u16)",
+            plan.cycles,
+            u16::MAX
+        );
+    }
+    let sweep_loop = match sim_loop {
+        SimSweepLoop::OpenTorque => SweepLoop::OpenTorque,
+        SimSweepLoop::ClosedSpeed => SweepLoop::ClosedSpeed,
+    };
+    let schedule = plan.schedule(crate::sim::axis::TS)?;
+    check_baud(args.baud).map_err(|e| anyhow!("invalid --baud: {e}"))?;
+    let channel = sweep_channel(axis, args.baud)?;
+    if !args.sim {
+        if args.model.is_some() {
+            bail!(
+                "invalid --model with --port: allowed only with --sim (a device has its own plant)"
+            );
+        }
+        if args.seed.is_some() {
+            bail!("invalid --seed with --port: allowed only with --sim");
+        }
+    }
+    let model = match (&args.model, args.sim) {
+        (Some(path), true) => Some(super::sim::load_model(Some(path), axis)?),
+        _ => None,
+    };
+    if args.out.exists() {
+        bail!(
+            "invalid --out = {}: the session folder exists already (nothing was overwritten); \
+             allowed a new folder",
+            args.out.display()
+        );
+    }
+    let interrupted = Arc::new(AtomicBool::new(false));
+    on_interrupt(interrupted.clone());
+
+    // Connect: the simulator exactly as the console's default backend serves it (in-process,
+    // real time), or the port.
+    let mut _server = None;
+    let (client, source) = if args.sim {
+        let mut config = UnitConfig::thesis_defaults(args.seed.unwrap_or(1))?;
+        if let Some(m) = model {
+            match axis {
+                Axis::Traverse => config.traverse = m,
+                Axis::Elevation => config.elevation = m,
+            }
+        }
+        let device = SimDevice::with_config(config).map_err(|e| anyhow!("--sim: {e}"))?;
+        let (host, dev) = in_process_pair();
+        _server = Some(
+            DeviceServer::new(
+                device,
+                dev,
+                ServerConfig {
+                    pacing: Pacing::RealTime,
+                    baud: args.baud,
+                    ..ServerConfig::default()
+                },
+            )
+            .spawn(),
+        );
+        (
+            connect(host, args.baud, "the simulator")?,
+            "the simulator".to_string(),
+        )
+    } else {
+        let path = args.port.as_deref().unwrap_or_default();
+        let transport =
+            serial::open(path, args.baud).map_err(|e| anyhow!("invalid --port = {path}: {e}"))?;
+        (connect(transport, args.baud, path)?, path.to_string())
+    };
+    let result = sweep_on(
+        &client,
+        &args,
+        &source,
+        axis,
+        &plan,
+        sweep_loop,
+        &schedule,
+        &channel,
+        &interrupted,
+    );
+    // Leave the channel off: the next user of the port starts from a quiet line.
+    let _ = client.configure_channel(ChannelConfig::off());
+    client.close();
+    result
+}
+
+/// Checks the plan against the device, records, sweeps, reports.
+#[allow(clippy::too_many_arguments)]
+fn sweep_on(
+    client: &Client,
+    args: &Args,
+    source: &str,
+    axis: Axis,
+    plan: &SweepPlan,
+    sweep_loop: SweepLoop,
+    schedule: &SweepSchedule,
+    channel: &ChannelConfig,
+    interrupted: &AtomicBool,
+) -> Result<()> {
+    let hello = client.hello();
+    if hello.capabilities.0 & Capabilities::SWEEP == 0 {
+        bail!(
+            "the device on {source} does not offer frequency sweeps (its hello lacks the sweep capability)"
+        );
+    }
+    // The sine must not saturate: its amplitude within the axis's torque (or speed) limit.
+    let (limit_param, unit, what) = match sweep_loop {
+        SweepLoop::OpenTorque => (AxisParam::TorqueLimit, "Nm", "torque"),
+        SweepLoop::ClosedSpeed => (AxisParam::SpeedLimit, "rad/s", "speed"),
+    };
+    let limit = client
+        .get_param(ParamId::axis(axis, limit_param))
+        .map_err(|e| anyhow!("reading {axis}.{what}_limit from the device: {e}"))?;
+    if plan.amplitude > limit {
+        bail!(
+            "invalid --sweep amplitude={}: allowed at most the device's {axis}.{what}_limit = \
+             {limit} {unit} (the sine would saturate)",
+            plan.amplitude
+        );
+    }
+    let recorder = Recorder::start(
+        client,
+        RecorderOptions {
+            dir: args.out.clone(),
+            channel: Some(*channel),
+            duration: None,
+        },
+    )
+    .map_err(|e| anyhow!("recording --out {}: {e:#}", args.out.display()))?;
+    recorder.note(&plan_note(axis, plan, sweep_loop));
+    let out = args.out.display().to_string();
+    let n_freq = schedule.steps().len();
+    eprintln!(
+        "sweep: {axis}, loop {}, {}–{} Hz in {} Hz steps ({n_freq} frequencies), {} cycles, {} \
+         {}: {} on {source}; recording to {out}",
+        loop_name(sweep_loop),
+        plan.start_hz,
+        plan.end_hz,
+        plan.step_hz,
+        plan.cycles,
+        plan.amplitude,
+        if sweep_loop == SweepLoop::OpenTorque {
+            "Nm"
+        } else {
+            "rad/s"
+        },
+        clock(schedule.duration_s()),
+    );
+    let telemetry = client.telemetry();
+    let events = client.events();
+    if interrupted.load(Ordering::Relaxed) {
+        let _ = recorder.stop();
+        bail!(
+            "interrupted before the sweep started (nothing was sent to the axis); the session is in {out}"
+        );
+    }
+    let start = client.call(Command::StartSweep(SweepSpec {
+        axis,
+        start_hz: plan.start_hz,
+        end_hz: plan.end_hz,
+        step_hz: plan.step_hz,
+        cycles: plan.cycles as u16,
+        amplitude: plan.amplitude,
+        loop_kind: sweep_loop,
+    }));
+    if let Err(e) = start {
+        let _ = recorder.stop();
+        bail!("the device refused the sweep: {e} (the session with the refusal is in {out})");
+    }
+    let mut progress = Progress::new(schedule, std::io::stderr().is_terminal());
+    let total = schedule.total_samples();
+    let mut t0: Option<u64> = None;
+    let mut last_k: Option<u64> = None;
+    let mut last_frame = Instant::now();
+    let mut ended_at: Option<Instant> = None;
+    let mut reported: Option<Ending> = None;
+    let started = Instant::now();
+    let ending = loop {
+        match telemetry.recv_timeout(Duration::from_millis(20)) {
+            Ok(first) => {
+                for s in std::iter::once(first).chain(telemetry.try_iter()) {
+                    last_frame = Instant::now();
+                    let active = s.status.axis_has(axis, StatusFlags::SWEEP_ACTIVE);
+                    if t0.is_none() && active {
+                        t0 = Some(s.time_us);
+                    }
+                    if let Some(t0) = t0 {
+                        let k = s.time_us.saturating_sub(t0) / 1000;
+                        last_k = Some(k);
+                        if !active && reported.is_none() {
+                            // The last sample's frame shows the sweep already off the axis.
+                            reported = Some(Ending::Done {
+                                completed: k + 1 >= total,
+                            });
+                        }
+                    }
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break Ending::Lost("the link closed"),
+        }
+        for e in events.try_iter() {
+            if let Event::SweepDone { axis: a, completed } = e
+                && a == axis
+            {
+                reported = Some(Ending::Done { completed });
+            }
+        }
+        if let Some(k) = last_k {
+            progress.show(k);
+        }
+        if interrupted.load(Ordering::Relaxed) {
+            break Ending::Interrupted;
+        }
+        if !client.is_connected() {
+            break Ending::Lost("the link went silent");
+        }
+        if last_frame.elapsed() > SILENCE {
+            break Ending::Lost("telemetry stopped");
+        }
+        if !recorder.is_running() {
+            break Ending::Lost("the recording stopped");
+        }
+        if t0.is_none() && started.elapsed() > Duration::from_secs(2) {
+            break Ending::Lost(
+                "no telemetry frame showed the sweep running within 2 s of its ACK",
+            );
+        }
+        if let Some(e) = reported {
+            // The device announces the end before it sends the last frame: wait for it.
+            let at = *ended_at.get_or_insert_with(Instant::now);
+            if last_k.is_some_and(|k| k + 1 >= total) || at.elapsed() > LAST_FRAME_WAIT {
+                break e;
+            }
+        }
+    };
+    progress.finish();
+    // Stop the axis: abort (if still running), demand 0, mode off — also after a completed
+    // sweep, which leaves the axis in torque (or speed) mode.
+    let lost = matches!(ending, Ending::Lost(_));
+    let mut stop_errors = Vec::new();
+    let mut stop = |cmd: Command| {
+        let r = if lost {
+            client.submit(cmd).wait(Duration::from_millis(300))
+        } else {
+            client.call(cmd)
+        };
+        if let Err(e) = r {
+            stop_errors.push(format!("{cmd:?}: {e}"));
+        }
+    };
+    if !matches!(ending, Ending::Done { .. }) {
+        stop(Command::AbortSweep { axis });
+    }
+    stop(Command::SetDemand { axis, value: 0.0 });
+    stop(Command::SetMode {
+        axis,
+        mode: Mode::Off,
+    });
+    // Let the frames that show the axis stopped reach the recording.
+    std::thread::sleep(Duration::from_millis(if lost { 0 } else { 50 }));
+    let manifest = recorder.stop()?;
+    let summary = manifest.summary.unwrap_or_default();
+
+    // The FRF, read back from what was recorded (the same path as `gimbal-bench frf`).
+    let reader = SessionReader::open(&args.out)?;
+    let found = find_sweeps(&reader, None)?;
+    let sweep = found
+        .sweeps
+        .into_iter()
+        .next_back()
+        .ok_or_else(|| anyhow!("the session {out} holds no sweep"))?;
+    let measured = Measured::of(sweep)?;
+    let mut stdout = std::io::stdout().lock();
+    if args.json {
+        let mut v = measured.json();
+        v["session"] = json!(out);
+        v["frames"] = json!(summary.frames);
+        v["lost"] = json!(summary.lost);
+        v["crc_errors"] = json!(summary.crc_errors);
+        v["duration_s"] = json!(summary.duration_s);
+        writeln!(stdout, "{v}")?;
+    } else {
+        measured.table(
+            &mut stdout,
+            &format!("--json, or gimbal-bench frf --session {out} --csv FILE,"),
+        )?;
+        writeln!(
+            stdout,
+            "session {out}: {} frames, {} lost, {} CRC errors, {:.1} s",
+            summary.frames, summary.lost, summary.crc_errors, summary.duration_s
+        )?;
+    }
+    drop(stdout);
+    let where_ = match last_k.and_then(|k| schedule.step_at_sample(k)) {
+        Some(s) => format!("at {} Hz (frequency {} of {n_freq})", s.f_hz, s.index + 1),
+        None => "before it started".to_string(),
+    };
+    let stopped = if stop_errors.is_empty() {
+        format!("the sweep was aborted and the {axis} axis set to demand 0, mode off")
+    } else {
+        format!(
+            "stopping the {axis} axis failed ({}); the device's watchdog sets torque 0 and every \
+             axis off after 250 ms without the host",
+            stop_errors.join("; ")
+        )
+    };
+    let measured_part = format!(
+        "{} of {n_freq} frequencies measured; the session is in {out}",
+        measured.frf.len()
+    );
+    match ending {
+        Ending::Done { completed: true } if measured.frf.len() == n_freq => {
+            if !stop_errors.is_empty() {
+                eprintln!(
+                    "warning: switching the {axis} axis off failed: {}",
+                    stop_errors.join("; ")
+                );
+            }
+            Ok(())
+        }
+        Ending::Done { .. } => bail!(
+            "the device ended the sweep early {where_} ({}); {measured_part}",
+            measured
+                .sweep
+                .reason
+                .as_deref()
+                .unwrap_or("not all frequencies were recorded")
+        ),
+        Ending::Interrupted => bail!("interrupted {where_}: {stopped}; {measured_part}"),
+        Ending::Lost(why) => {
+            bail!("the device was lost {where_} ({why}): {stopped}; {measured_part}")
+        }
+    }
+}
+
+/// Progress on stderr: a bar redrawn in place on a terminal, else a line per 10 %.
+struct Progress<'a> {
+    schedule: &'a SweepSchedule,
+    tty: bool,
+    last_draw: Option<Instant>,
+    decile: u64,
+    drawn: bool,
+}
+
+impl<'a> Progress<'a> {
+    fn new(schedule: &'a SweepSchedule, tty: bool) -> Self {
+        Progress {
+            schedule,
+            tty,
+            last_draw: None,
+            decile: 0,
+            drawn: false,
+        }
+    }
+
+    fn show(&mut self, k: u64) {
+        let total = self.schedule.total_samples().max(1);
+        let done = (k + 1).min(total);
+        let Some(step) = self.schedule.step_at_sample(done - 1) else {
+            return;
+        };
+        let n = self.schedule.steps().len();
+        let left = clock((total - done) as f64 * self.schedule.sample_period());
+        let pct = done * 100 / total;
+        if self.tty {
+            if self
+                .last_draw
+                .is_some_and(|t| t.elapsed() < Duration::from_millis(100))
+                && done < total
+            {
+                return;
+            }
+            self.last_draw = Some(Instant::now());
+            const WIDTH: u64 = 30;
+            let filled = (done * WIDTH / total) as usize;
+            let bar = format!(
+                "{}{}",
+                "#".repeat(filled),
+                "-".repeat(WIDTH as usize - filled)
+            );
+            eprint!(
+                "\r\x1b[K[{bar}] {pct:3}%  {:7.2} Hz  {}/{n}  {left} left",
+                step.f_hz,
+                step.index + 1
+            );
+            let _ = std::io::stderr().flush();
+            self.drawn = true;
+        } else {
+            let decile = done * 10 / total;
+            if decile > self.decile {
+                self.decile = decile;
+                eprintln!(
+                    "sweep: {:3}% done, {} Hz (frequency {} of {n}), {left} left",
+                    decile * 10,
+                    step.f_hz,
+                    step.index + 1
+                );
+            }
+        }
+    }
+
+    fn finish(&mut self) {
+        if self.tty && self.drawn {
+            eprintln!();
+        }
+    }
+}
+
+/// Seconds as `42.0 s`, `6:09` or `1:02:03`.
+fn clock(s: f64) -> String {
+    if s < 60.0 {
+        return format!("{s:.1} s");
+    }
+    let t = s.round() as u64;
+    if t < 3600 {
+        format!("{}:{:02}", t / 60, t % 60)
+    } else {
+        format!("{}:{:02}:{:02}", t / 3600, t / 60 % 60, t % 60)
+    }
+}

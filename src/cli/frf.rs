@@ -241,9 +241,10 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
         write_csv(csv, &last.frf)?;
+        let n = last.frf.len();
         let line = format!(
-            "wrote {} frequencies of sweep {total} of {total} ({}) to {}",
-            last.frf.len(),
+            "wrote {n} {} of sweep {total} of {total} ({}) to {}",
+            if n == 1 { "frequency" } else { "frequencies" },
             last.title(),
             csv.display()
         );

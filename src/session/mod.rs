@@ -17,7 +17,8 @@
 //! most the last 100 ms (see `docs/sessions.md`).
 //!
 //! [`Recorder`] records a live [`crate::link::Client`]; [`Replay`] plays a session back
-//! through a passive client; [`export`] writes its telemetry as CSV.
+//! through a passive client; [`export`] writes its telemetry as CSV; [`sweeps`] finds the
+//! frequency sweeps it holds and their records for the FRF estimator.
 
 pub mod describe;
 pub mod export;

@@ -526,3 +526,145 @@ fn collect(frames: &[Frame], j0: usize, schedule: &SweepSchedule, sweep: &mut Re
     sweep.end = end;
     sweep.reason = reason;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 10, 20 Hz, 2 cycles (1 settling): 200 + 100 samples.
+    fn plan() -> SweepPlan {
+        SweepPlan {
+            start_hz: 10.0,
+            end_hz: 20.0,
+            step_hz: 10.0,
+            cycles: 2,
+            amplitude: 1.0,
+            settle_cycles: 1,
+        }
+    }
+
+    fn sweep() -> RecordedSweep {
+        RecordedSweep {
+            axis: Axis::Traverse,
+            plan: plan(),
+            sweep_loop: SweepLoop::OpenTorque,
+            settle_from: SettleSource::Given,
+            command_host_time_us: 0,
+            start_time_us: None,
+            end: SweepEnd::NotSeen,
+            reason: None,
+            filled_samples: 0,
+            frequency_mismatches: 0,
+            frequency_checked: 0,
+            torque_command: Vec::new(),
+            gyro_rate: Vec::new(),
+        }
+    }
+
+    /// The frames of the whole sweep from device time 5 ms: torque = the schedule, rate =
+    /// half of it; SWEEP_ACTIVE on all but the last sample's frame, then 10 idle frames.
+    fn frames(schedule: &SweepSchedule) -> Vec<Frame> {
+        let n = schedule.total_samples();
+        (0..n + 10)
+            .map(|k| {
+                let v = schedule.value_at_sample(k).map_or(0.0, |(_, v)| v);
+                let active = k + 1 < n;
+                Frame {
+                    time_us: 5000 + 1000 * k,
+                    host_us: 5000 + 1000 * k,
+                    status: StatusFlags(if active {
+                        StatusFlags::axis(Axis::Traverse, StatusFlags::SWEEP_ACTIVE)
+                    } else {
+                        0
+                    }),
+                    divider: 1,
+                    torque: [Some(v), None],
+                    gyro: [Some(0.5 * v), None],
+                    sweep_hz: schedule.value_at_sample(k).map(|(f, _)| f),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_whole_sweep_is_complete_and_its_frf_exact() {
+        let schedule = plan().schedule(1e-3).unwrap();
+        let f = frames(&schedule);
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!(s.end, SweepEnd::Completed, "{:?}", s.reason);
+        assert_eq!(s.samples(), 300);
+        assert_eq!((s.frequency_checked, s.frequency_mismatches), (300, 0));
+        let frf = s.frf().unwrap();
+        assert_eq!(frf.len(), 2);
+        assert!(
+            frf.iter()
+                .all(|p| (p.mag_db + 6.0206).abs() < 1e-3 && p.phase_deg.abs() < 1e-9)
+        );
+    }
+
+    #[test]
+    fn short_gaps_are_filled_long_ones_cut_the_record() {
+        let schedule = plan().schedule(1e-3).unwrap();
+        let mut f = frames(&schedule);
+        f.drain(50..52); // samples 50 and 51 lost: filled
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!(
+            (s.end, s.filled_samples, s.samples()),
+            (SweepEnd::Completed, 2, 300)
+        );
+        f.drain(220..223); // three more in a row, in the second frequency: cut there
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!(s.end, SweepEnd::TelemetryGap);
+        assert_eq!(s.samples(), 222);
+        assert!(
+            s.reason
+                .as_deref()
+                .unwrap()
+                .contains("3 telemetry frames are missing")
+        );
+        assert_eq!(s.frf().unwrap().len(), 1, "the first frequency is complete");
+    }
+
+    #[test]
+    fn an_early_inactive_frame_is_an_abort_and_the_end_of_the_recording_a_cut() {
+        let schedule = plan().schedule(1e-3).unwrap();
+        let mut f = frames(&schedule);
+        f[150].status = StatusFlags(0);
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::Aborted, 150));
+        assert!(s.frf().unwrap().is_empty(), "no frequency completed");
+        let f = frames(&schedule);
+        let mut s = sweep();
+        collect(&f[..250], 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::RecordingEnded, 250));
+        assert_eq!(s.frf().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn a_slower_channel_or_one_without_the_signals_is_refused_where_it_starts() {
+        let schedule = plan().schedule(1e-3).unwrap();
+        let mut f = frames(&schedule);
+        for x in &mut f[100..] {
+            x.divider = 2;
+        }
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::TelemetryGap, 100));
+        assert!(s.reason.as_deref().unwrap().contains("divider 2"));
+        let mut f = frames(&schedule);
+        f[10].gyro = [None, None];
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::TelemetryGap, 10));
+        // A frequency the schedule does not have is counted.
+        let mut f = frames(&schedule);
+        f[7].sweep_hz = Some(11.0);
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!(s.frequency_mismatches, 1);
+    }
+}

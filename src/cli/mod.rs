@@ -9,10 +9,12 @@ pub mod approx;
 pub mod device;
 pub mod export;
 pub mod fracdiff;
+pub mod frf;
 pub mod ident;
 pub mod mlf;
 pub mod record;
 pub mod sim;
+pub mod sweep;
 pub mod validate;
 
 /// Parsed command line.
@@ -116,6 +118,10 @@ pub enum Command {
     Ident(ident::Args),
     /// Replay a recorded session's inputs on a model and compare the simulated gyro rate.
     Validate(validate::Args),
+    /// Run a stepped-sine sweep on a device (port or simulator), record it, print its FRF.
+    Sweep(sweep::Args),
+    /// The FRF (torque command → gyro rate) of every sweep in a recorded session.
+    Frf(frf::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -130,6 +136,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Export(a) => export::run(a),
         Command::Ident(a) => ident::run(a),
         Command::Validate(a) => validate::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Frf(a) => frf::run(a),
     }
 }
 

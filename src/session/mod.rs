@@ -17,7 +17,8 @@
 //! most the last 100 ms (see `docs/sessions.md`).
 //!
 //! [`Recorder`] records a live [`crate::link::Client`]; [`Replay`] plays a session back
-//! through a passive client; [`export`] writes its telemetry as CSV.
+//! through a passive client; [`export`] writes its telemetry as CSV; [`sweeps`] finds the
+//! frequency sweeps it holds and their records for the FRF estimator.
 
 pub mod describe;
 pub mod export;
@@ -27,6 +28,7 @@ pub mod reader;
 pub mod recorder;
 pub mod replay;
 pub mod stream;
+pub mod sweeps;
 pub mod writer;
 
 pub use export::{Decoded, decode, write_csv};
@@ -34,7 +36,8 @@ pub use manifest::{CommandLogEntry, Manifest, Summary};
 pub use reader::{Recovery, SessionReader};
 pub use recorder::{Recorder, RecorderOptions, RecorderStatus};
 pub use replay::{Replay, ReplayPacing};
-pub use stream::{StreamDecoder, StreamStats};
+pub use stream::{StreamDecoder, StreamItem, StreamStats};
+pub use sweeps::{RecordedSweep, SessionSweeps, SweepEnd, find_sweeps};
 pub use writer::SessionWriter;
 
 /// File names inside a session folder.

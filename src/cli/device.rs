@@ -33,6 +33,10 @@ pub struct Args {
     /// One stall of the device's output, in ms, at start (0: none).
     #[arg(long, default_value_t = 0)]
     pub stall_ms: u32,
+    /// Axis model file(s) replacing the shipped model of the axis each names (repeatable:
+    /// one per axis), e.g. what `ident` wrote.
+    #[arg(long)]
+    pub model: Vec<std::path::PathBuf>,
 }
 
 fn check_rate(name: &str, v: f64, max: f64) -> Result<()> {
@@ -58,7 +62,25 @@ pub fn run(args: Args) -> Result<()> {
             args.stall_ms
         );
     }
-    let device = SimDevice::new(args.seed)?;
+    let mut config = crate::sim::unit::UnitConfig::thesis_defaults(args.seed)?;
+    let mut given = Vec::new();
+    for path in &args.model {
+        let m = crate::plant::AxisModel::load(path)
+            .map_err(|e| anyhow::anyhow!("invalid --model: {e}"))?;
+        if given.contains(&m.axis) {
+            bail!(
+                "invalid --model {}: a second {} model; allowed one model per axis",
+                path.display(),
+                m.axis
+            );
+        }
+        given.push(m.axis);
+        match m.axis {
+            crate::axis::Axis::Traverse => config.traverse = m,
+            crate::axis::Axis::Elevation => config.elevation = m,
+        }
+    }
+    let device = SimDevice::with_config(config)?;
     let port = pty::open()?;
     let mut server = DeviceServer::new(
         device,

@@ -14,8 +14,11 @@ use crate::plant::{Axis, AxisModel};
 pub struct Args {
     /// The measured FRF: the JSON `sim --json` prints for a sweep (or its `frf` array), or a
     /// CSV `f_hz,mag_db,phase_deg[,coherence]`.
+    #[arg(long, required_unless_present = "session", conflicts_with = "session")]
+    pub frf: Option<PathBuf>,
+    /// A recorded session: the FRF of its last sweep of --axis (as `frf --session` finds it).
     #[arg(long)]
-    pub frf: PathBuf,
+    pub session: Option<PathBuf>,
     /// The axis the FRF was measured on: traverse or elevation.
     #[arg(long)]
     pub axis: String,
@@ -105,7 +108,14 @@ pub fn run(args: Args) -> Result<()> {
         .as_deref()
         .map(|b| pair("band", b, "LO_HZ:HI_HZ"))
         .transpose()?;
-    let frf = load_frf(&args.frf).map_err(|e| anyhow!("invalid --frf: {e}"))?;
+    let (frf, source) = match (&args.frf, &args.session) {
+        (Some(path), _) => (
+            load_frf(path).map_err(|e| anyhow!("invalid --frf: {e}"))?,
+            path.display().to_string(),
+        ),
+        (None, Some(dir)) => session_frf(dir, axis)?,
+        (None, None) => bail!("ident needs --frf FILE or --session DIR"),
+    };
     let options = FitOptions {
         biquads: args.biquads,
         init,
@@ -119,7 +129,7 @@ pub fn run(args: Args) -> Result<()> {
     let from = format!(
         "identified {} from {} ({} points, {:.1}–{:.1} Hz; rms error {:.3} dB / {:.2}°)",
         &date[..10],
-        args.frf.display(),
+        source,
         r.points,
         r.band_hz.0,
         r.band_hz.1,
@@ -171,6 +181,40 @@ pub fn run(args: Args) -> Result<()> {
         println!("  bi-quads: {}", r.biquads_reason);
     }
     Ok(())
+}
+
+/// The FRF of the session's last sweep on `axis`, and a name for it in the model's sources.
+fn session_frf(
+    dir: &std::path::Path,
+    axis: Axis,
+) -> Result<(Vec<crate::analysis::frf::FrfPoint>, String)> {
+    let reader = crate::session::SessionReader::open(dir)
+        .map_err(|e| anyhow!("invalid --session = {}: {e:#}", dir.display()))?;
+    let found = crate::session::sweeps::find_sweeps(&reader, None)
+        .map_err(|e| anyhow!("invalid --session = {}: {e:#}", dir.display()))?;
+    let count = found.sweeps.iter().filter(|s| s.axis == axis).count();
+    let Some(sweep) = found.sweeps.into_iter().filter(|s| s.axis == axis).last() else {
+        bail!(
+            "invalid --session = {}: it holds no sweep of the {axis} axis",
+            dir.display()
+        );
+    };
+    if let Some(reason) = &sweep.reason {
+        eprintln!(
+            "note: the session's last {axis} sweep {}: {reason}",
+            sweep.end.describe()
+        );
+    }
+    let frf = sweep
+        .frf()
+        .map_err(|e| anyhow!("invalid --session = {}: {e}", dir.display()))?;
+    Ok((
+        frf,
+        format!(
+            "the last of {count} {axis} sweeps in session {}",
+            dir.display()
+        ),
+    ))
 }
 
 /// Writes the model file; a file that exists is refused unless `force`.

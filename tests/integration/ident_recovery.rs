@@ -443,3 +443,66 @@ fn validate_predicts_recorded_steps_on_the_true_model_and_not_on_another() {
     assert_ne!(code, 0);
     assert!(err.contains("model of the elevation axis"), "{err}");
 }
+
+/// The hardware path: the recovery model served by `device --pty --model`, swept by `sweep
+/// --port` (real time: a 20–190 Hz plan in 2 Hz steps, 10 cycles, about 12 s), identified by
+/// `ident --session` from the recorded session. The coarser, shorter plan than the library
+/// test's still gives J, T_d and every frequency within the tolerances.
+#[test]
+fn the_hardware_path_device_pty_sweep_port_ident_session_recovers_the_model() {
+    let truth = truth();
+    let dir = tempfile::tempdir().unwrap();
+    let model_path = dir.path().join("truth.json");
+    std::fs::write(&model_path, truth.to_json_string()).unwrap();
+    let (_device, pty) =
+        crate::support::device_pty_with(&["--model", model_path.to_str().unwrap(), "--seed", "5"]);
+    let session = dir.path().join("sweep");
+    let (code, _, err) = run_bin(&[
+        "sweep",
+        "--port",
+        &pty,
+        "--axis",
+        "traverse",
+        "--sweep",
+        "start=20,end=190,step=2,cycles=10,settle=6,amplitude=7.5",
+        "--out",
+        session.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "sweep: {err}");
+    let out = dir.path().join("id.json");
+    let (code, _, err) = run_bin(&[
+        "ident",
+        "--session",
+        session.to_str().unwrap(),
+        "--axis",
+        "traverse",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "ident: {err}");
+    let m = AxisModel::load(&out).unwrap();
+    println!(
+        "J {:+.3} %, T_d {:+.4} ms, {} bi-quads: {:?}",
+        100.0 * (m.inertia_kg_m2 / truth.inertia_kg_m2 - 1.0),
+        1e3 * (m.delay_s - truth.delay_s),
+        m.biquads.len(),
+        m.biquads
+            .iter()
+            .map(|b| (b.zero_freq_hz, b.pole_freq_hz))
+            .collect::<Vec<_>>()
+    );
+    assert!(m.sources["inertia_kg_m2"].contains("session"));
+    assert!((m.inertia_kg_m2 / truth.inertia_kg_m2 - 1.0).abs() < 0.02);
+    assert!((m.delay_s - truth.delay_s).abs() < 2e-4);
+    assert_eq!(m.biquads.len(), 3);
+    for (g, t) in m.biquads.iter().zip(&truth.biquads) {
+        assert!(
+            (g.zero_freq_hz / t.zero_freq_hz - 1.0).abs() < 0.01,
+            "{g:?} vs {t:?}"
+        );
+        assert!(
+            (g.pole_freq_hz / t.pole_freq_hz - 1.0).abs() < 0.01,
+            "{g:?} vs {t:?}"
+        );
+    }
+}

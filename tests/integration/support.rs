@@ -39,8 +39,14 @@ impl Drop for Reap {
 
 /// Starts `gimbal-bench device --pty`; returns it and the pty path from its first line.
 pub fn device_pty() -> (Reap, String) {
+    device_pty_with(&[])
+}
+
+/// `gimbal-bench device --pty` with more arguments (e.g. `--model FILE`).
+pub fn device_pty_with(extra: &[&str]) -> (Reap, String) {
     let mut child = Command::new(BIN)
         .args(["device", "--pty"])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()

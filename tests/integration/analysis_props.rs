@@ -352,7 +352,10 @@ fn indexes_and_accuracies_never_panic() {
             }
             for idx in PerformanceIndex::ALL {
                 if let Ok(v) = idx.evaluate(&t, &e) {
-                    prop_assert!(v.is_finite() && v >= 0.0, "{}: {}", idx.label(), v);
+                    // Every index integrates |e|, e² or t-weighted forms of them: ≥ 0 once time
+                    // is ≥ 0 (times before zero weigh the time-weighted ones negative).
+                    prop_assert!(v.is_finite(), "{}: {}", idx.label(), v);
+                    prop_assert!(v >= 0.0 || t[0] < 0.0, "{}: {} with t ≥ 0", idx.label(), v);
                 }
             }
             let uniform = performance_indexes_uniform(ts, &e);

@@ -248,7 +248,7 @@ fn sweep_and_frf_estimate_never_panic() {
             prop_assert!(s.value_at(0.37).is_none_or(|(_, v)| v.is_finite()));
             prop_assert!(s.value_at(f64::NAN).is_none());
             // The output is the input times a gain, with the random slice (mostly ordinary values,
-            // sometimes NaN or huge) as a small disturbance cycled along it: at most 1e-9 of the
+            // sometimes NaN or huge) as a small disturbance cycled along it: at most 1e-9, 1e-8 of the
             // 0.1 smallest amplitude when ordinary, so even a window near Nyquist, whose fit
             // amplifies it most, stays within the 1e-3 dB checked below.
             let y: Vec<f64> = u

@@ -299,7 +299,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore]
+    #[ignore = "a tool, not a test: rewrites assets/trajectories/aircraft.csv"]
     fn regenerate_shipped_trajectory() {
         let p = AircraftParams::default();
         let csv = LosTrajectory::aircraft(&p)

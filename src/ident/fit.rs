@@ -280,7 +280,7 @@ impl Shape {
             aliases: fit_aliases(base),
             torque_loop: tl
                 .enabled
-                .then(|| (2.0 * PI * tl.natural_freq_hz, tl.damping)),
+                .then_some((2.0 * PI * tl.natural_freq_hz, tl.damping)),
             delay_offset: if tl.subtract_equivalent_delay {
                 base.torque_loop_equivalent_delay_s()
             } else {

@@ -534,6 +534,16 @@ impl BenchApp {
                     sw.progress = Some((index, total, frequency_hz));
                     sw.running = true;
                 }
+                // The console does not start multisines (yet): only logged.
+                Event::MultisineProgress {
+                    axis,
+                    period,
+                    total,
+                    ..
+                } => self.log.push(
+                    LogKind::Info,
+                    format!("multisine on {axis}: period {} of {total}", period + 1),
+                ),
                 Event::SweepDone { axis, completed } => {
                     self.log.push(
                         if completed {

@@ -302,6 +302,7 @@ fn command_name(c: &Command) -> &'static str {
         Command::SetParam { .. } => "SetParam",
         Command::GetAllParams => "GetAllParams",
         Command::StartSweep(_) => "StartSweep",
+        Command::StartMultisine(_) => "StartMultisine",
         Command::AbortSweep { .. } => "AbortSweep",
         Command::ConfigureChannel(_) => "ConfigureChannel",
         Command::EStop { .. } => "EStop",
@@ -506,6 +507,36 @@ impl Client {
             }
             other => Err(LinkError::Protocol(format!(
                 "ConfigureChannel answered with {other:?}"
+            ))),
+        }
+    }
+
+    /// Starts a multisine on `axis`: the plan is checked first (an invalid one is refused here,
+    /// naming the field, and never sent), then the device must announce
+    /// [`Capabilities::MULTISINE`](super::message::Capabilities::MULTISINE) (a device without it
+    /// would answer `UnknownCommand`). Returns the duration the device acknowledged (s).
+    pub fn start_multisine(
+        &self,
+        axis: super::signals::Axis,
+        plan: &crate::analysis::MultisinePlan,
+        loop_kind: super::message::SweepLoop,
+    ) -> Result<f64, LinkError> {
+        let spec =
+            super::message::MultisineSpec::new(axis, plan, loop_kind).map_err(|e| match e {
+                crate::error::Error::Param(p) => LinkError::Param(p),
+                other => LinkError::Protocol(other.to_string()),
+            })?;
+        let caps = self.hello().capabilities;
+        if !caps.has(super::message::Capabilities::MULTISINE) {
+            return Err(LinkError::Protocol(format!(
+                "the device offers no multisine (capabilities 0x{:08x} lack bit 7): use StartSweep",
+                caps.0
+            )));
+        }
+        match self.call(Command::StartMultisine(spec))? {
+            Reply::Value(d) => Ok(d),
+            other => Err(LinkError::Protocol(format!(
+                "StartMultisine answered with {other:?}"
             ))),
         }
     }

@@ -29,6 +29,7 @@ pub mod kind {
     pub const SET_DISTURBANCE: u8 = 0x0E;
     pub const BASE_MOTION: u8 = 0x0F;
     pub const LINK_FAULTS: u8 = 0x10;
+    pub const START_MULTISINE: u8 = 0x11;
     pub const ACK: u8 = 0x80;
     pub const NACK: u8 = 0x81;
     pub const TELEMETRY: u8 = 0x82;
@@ -139,6 +140,61 @@ pub struct SweepSpec {
     pub loop_kind: SweepLoop,
 }
 
+/// A periodic Schroeder multisine on a sweep's grid (`analysis::multisine`): lines at
+/// `start_hz, start_hz + step_hz, … ≤ end_hz`, harmonics of the period `1/step_hz`; peak
+/// `amplitude`; `transient_periods` played and discarded (the first fades in), then `periods`
+/// analysed. Build it with [`MultisineSpec::new`], which refuses an invalid plan before anything
+/// is sent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MultisineSpec {
+    pub axis: Axis,
+    pub start_hz: f64,
+    pub end_hz: f64,
+    pub step_hz: f64,
+    /// Peak of the signal: Nm (open torque) or rad/s (closed speed).
+    pub amplitude: f64,
+    /// Analysed periods.
+    pub periods: u16,
+    /// Leading periods the estimator discards.
+    pub transient_periods: u16,
+    pub loop_kind: SweepLoop,
+}
+
+impl MultisineSpec {
+    /// The command's arguments for `plan` on `axis`, after checking the plan as the device
+    /// will (the error names the field and what is allowed).
+    pub fn new(
+        axis: Axis,
+        plan: &crate::analysis::MultisinePlan,
+        loop_kind: SweepLoop,
+    ) -> crate::error::Result<Self> {
+        plan.validate()?;
+        // validate() bounds both counts by u16::MAX.
+        Ok(Self {
+            axis,
+            start_hz: plan.start_hz,
+            end_hz: plan.end_hz,
+            step_hz: plan.step_hz,
+            amplitude: plan.amplitude,
+            periods: plan.periods as u16,
+            transient_periods: plan.transient_periods as u16,
+            loop_kind,
+        })
+    }
+
+    /// The plan the arguments describe (for the device to validate and schedule).
+    pub fn plan(&self) -> crate::analysis::MultisinePlan {
+        crate::analysis::MultisinePlan {
+            start_hz: self.start_hz,
+            end_hz: self.end_hz,
+            step_hz: self.step_hz,
+            amplitude: self.amplitude,
+            periods: u32::from(self.periods),
+            transient_periods: u32::from(self.transient_periods),
+        }
+    }
+}
+
 /// A sinusoidal torque disturbance (simulator only); amplitude 0 switches the slot off.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Disturbance {
@@ -193,6 +249,9 @@ pub enum Command {
     },
     GetAllParams,
     StartSweep(SweepSpec),
+    /// Starts a multisine (capability [`Capabilities::MULTISINE`]); aborted by `AbortSweep`,
+    /// ended by `SweepDone` like a sweep.
+    StartMultisine(MultisineSpec),
     AbortSweep {
         axis: Axis,
     },
@@ -225,6 +284,7 @@ impl Command {
             Command::SetParam { .. } => SET_PARAM,
             Command::GetAllParams => GET_ALL_PARAMS,
             Command::StartSweep(_) => START_SWEEP,
+            Command::StartMultisine(_) => START_MULTISINE,
             Command::AbortSweep { .. } => ABORT_SWEEP,
             Command::ConfigureChannel(_) => CONFIGURE_CHANNEL,
             Command::EStop { .. } => ESTOP,
@@ -273,6 +333,16 @@ impl Command {
                 w.f64(s.step_hz);
                 w.u16(s.cycles);
                 w.f64(s.amplitude);
+                w.u8(s.loop_kind as u8);
+            }
+            Command::StartMultisine(s) => {
+                w.u8(s.axis as u8);
+                w.f64(s.start_hz);
+                w.f64(s.end_hz);
+                w.f64(s.step_hz);
+                w.f64(s.amplitude);
+                w.u16(s.periods);
+                w.u16(s.transient_periods);
                 w.u8(s.loop_kind as u8);
             }
             Command::AbortSweep { axis } => w.u8(axis as u8),
@@ -341,11 +411,7 @@ impl Command {
                 let (start_hz, end_hz, step_hz) = (r.f64()?, r.f64()?, r.f64()?);
                 let cycles = r.u16()?;
                 let amplitude = r.f64()?;
-                let loop_kind = match r.u8()? {
-                    0 => SweepLoop::OpenTorque,
-                    1 => SweepLoop::ClosedSpeed,
-                    _ => return Err(DecodeError::BadValue("sweep loop")),
-                };
+                let loop_kind = read_sweep_loop(r)?;
                 Command::StartSweep(SweepSpec {
                     axis,
                     start_hz,
@@ -353,6 +419,23 @@ impl Command {
                     step_hz,
                     cycles,
                     amplitude,
+                    loop_kind,
+                })
+            }
+            START_MULTISINE => {
+                let axis = read_axis(r)?;
+                let (start_hz, end_hz, step_hz) = (r.f64()?, r.f64()?, r.f64()?);
+                let amplitude = r.f64()?;
+                let (periods, transient_periods) = (r.u16()?, r.u16()?);
+                let loop_kind = read_sweep_loop(r)?;
+                Command::StartMultisine(MultisineSpec {
+                    axis,
+                    start_hz,
+                    end_hz,
+                    step_hz,
+                    amplitude,
+                    periods,
+                    transient_periods,
                     loop_kind,
                 })
             }
@@ -385,6 +468,14 @@ impl Command {
 
 fn read_axis(r: &mut Reader<'_>) -> Result<Axis, DecodeError> {
     Axis::from_u8(r.u8()?).ok_or(DecodeError::BadValue("axis"))
+}
+
+fn read_sweep_loop(r: &mut Reader<'_>) -> Result<SweepLoop, DecodeError> {
+    match r.u8()? {
+        0 => Ok(SweepLoop::OpenTorque),
+        1 => Ok(SweepLoop::ClosedSpeed),
+        _ => Err(DecodeError::BadValue("sweep loop")),
+    }
 }
 
 fn read_bool(r: &mut Reader<'_>) -> Result<bool, DecodeError> {
@@ -436,6 +527,8 @@ impl Capabilities {
     pub const BASE_MOTION: u32 = 1 << 4;
     pub const LINK_FAULTS: u32 = 1 << 5;
     pub const TRUE_SIGNALS: u32 = 1 << 6;
+    /// `StartMultisine` and its `MultisineProgress` events.
+    pub const MULTISINE: u32 = 1 << 7;
     /// True when every bit of `bits` is set.
     pub fn has(self, bits: u32) -> bool {
         self.0 & bits == bits
@@ -652,7 +745,15 @@ pub enum Event {
         total: u16,
         frequency_hz: f32,
     },
-    /// The sweep on `axis` ended: `completed` false when aborted.
+    /// The multisine on `axis` started period `period` of `total` (counted from 0; the first
+    /// `transient` are discarded by the estimator). Sent when each period starts.
+    MultisineProgress {
+        axis: Axis,
+        period: u16,
+        total: u16,
+        transient: u16,
+    },
+    /// The sweep or multisine on `axis` ended: `completed` false when aborted.
     SweepDone { axis: Axis, completed: bool },
     /// The watchdog tripped (host silent) or was cleared (host back).
     Watchdog { tripped: bool },
@@ -745,6 +846,18 @@ impl<'a> DeviceMsg<'a> {
                     w.u16(index);
                     w.u16(total);
                     w.f32(frequency_hz);
+                }
+                Event::MultisineProgress {
+                    axis,
+                    period,
+                    total,
+                    transient,
+                } => {
+                    w.u8(6);
+                    w.u8(axis as u8);
+                    w.u16(period);
+                    w.u16(total);
+                    w.u16(transient);
                 }
                 Event::SweepDone { axis, completed } => {
                     w.u8(2);
@@ -839,6 +952,12 @@ impl<'a> DeviceMsg<'a> {
                 5 => Event::ChannelConfig {
                     config_id: r.u8()?,
                     config: read_config(r)?,
+                },
+                6 => Event::MultisineProgress {
+                    axis: read_axis(r)?,
+                    period: r.u16()?,
+                    total: r.u16()?,
+                    transient: r.u16()?,
                 },
                 _ => return Err(DecodeError::BadValue("event")),
             }),

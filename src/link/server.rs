@@ -8,8 +8,8 @@
 //! - [`DeviceBackend::hello`]: who it is (`DeviceKind::Simulated` for the simulator) and its
 //!   capabilities. Simulator-only commands and signals are refused for `Real` devices.
 //! - [`DeviceBackend::handle`]: motion and test commands — `SetMode`, `SetDemand`,
-//!   `SetGenerator`, `StartSweep`, `AbortSweep`, `EStop`, `Stabilization`, `SetDisturbance`,
-//!   `BaseMotion`. Return `Ok(Some(v))` to acknowledge with an applied value (e.g. a demand
+//!   `SetGenerator`, `StartSweep`, `StartMultisine`, `AbortSweep`, `EStop`, `Stabilization`,
+//!   `SetDisturbance`, `BaseMotion`. Return `Ok(Some(v))` to acknowledge with an applied value (e.g. a demand
 //!   after limiting), `Ok(None)` for a plain ACK, or a [`Nack`] with a code and a reason.
 //!   `Hello`, `Heartbeat`, parameters, `ConfigureChannel` and `SetLinkFaults` never reach it.
 //! - [`DeviceBackend::get_param`] / [`DeviceBackend::set_param`]: the server has already

@@ -144,6 +144,12 @@ pub fn command_json(c: &Command) -> Value {
             "end_hz": s.end_hz, "step_hz": s.step_hz, "cycles": s.cycles,
             "amplitude": s.amplitude, "loop": format!("{:?}", s.loop_kind),
         }),
+        Command::StartMultisine(s) => json!({
+            "type": "StartMultisine", "axis": s.axis.name(), "start_hz": s.start_hz,
+            "end_hz": s.end_hz, "step_hz": s.step_hz, "amplitude": s.amplitude,
+            "periods": s.periods, "transient_periods": s.transient_periods,
+            "loop": format!("{:?}", s.loop_kind),
+        }),
         Command::AbortSweep { axis } => json!({"type": "AbortSweep", "axis": axis.name()}),
         Command::ConfigureChannel(cfg) => json!({
             "type": "ConfigureChannel", "divider": cfg.divider,

@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 use crate::control::{Fopid, FopidParams, OutputLimits, PositionP, Saturation, SpeedLimiter};
 use crate::error::{Error, Result, check_range};
 use crate::plant::{Axis, AxisModel, AxisPlant, PlantConfig};
-use crate::sim::generator::{Generator, SweepLoop, SweepProgress, SweepRun};
+use crate::sim::generator::{
+    Excitation, Generator, MultisineProgress, MultisineRun, SweepLoop, SweepProgress, SweepRun,
+};
 use crate::sim::tracker::wrap_pi;
 
 /// Servo-unit period (s): the 1 kHz of the loops, the sweep plans and the test channel.
@@ -154,7 +156,7 @@ pub struct AxisServo {
     mode: Mode,
     demand: f64,
     generator: Option<(Generator, f64)>,
-    sweep: Option<SweepRun>,
+    sweep: Option<Excitation>,
     stabilized: bool,
     gyro_angle: f64,
     prev_encoder: f64,
@@ -348,7 +350,17 @@ impl AxisServo {
 
     /// Starts a sweep; switches to torque mode (open loop) or speed mode (closed loop).
     pub fn start_sweep(&mut self, run: SweepRun) {
-        let mode = match run.sweep_loop {
+        self.start_excitation(Excitation::Stepped(run));
+    }
+
+    /// Starts a multisine; switches modes as [`AxisServo::start_sweep`].
+    pub fn start_multisine(&mut self, run: MultisineRun) {
+        self.start_excitation(Excitation::Multisine(run));
+    }
+
+    /// Starts a stepped sine or a multisine (replacing whichever ran).
+    pub fn start_excitation(&mut self, run: Excitation) {
+        let mode = match run.sweep_loop() {
             SweepLoop::OpenTorque => Mode::Torque,
             SweepLoop::ClosedSpeed => Mode::Speed,
         };
@@ -357,18 +369,26 @@ impl AxisServo {
         self.sweep = Some(run);
     }
 
-    /// Aborts a running sweep (the axis stays in its mode with zero demand).
+    /// Aborts a running sweep or multisine (the axis stays in its mode with zero demand).
     pub fn abort_sweep(&mut self) -> bool {
         self.demand = 0.0;
         self.sweep.take().is_some()
     }
 
-    /// The running sweep's progress.
+    /// The running excitation's progress (a multisine's periods counted as steps).
     pub fn sweep_progress(&self) -> Option<SweepProgress> {
         self.sweep.as_ref().map(|s| s.progress())
     }
 
-    /// Whether a sweep runs.
+    /// The running multisine's progress; `None` when none runs (also during a stepped sine).
+    pub fn multisine_progress(&self) -> Option<MultisineProgress> {
+        match &self.sweep {
+            Some(Excitation::Multisine(r)) => Some(r.progress()),
+            _ => None,
+        }
+    }
+
+    /// Whether a sweep or a multisine runs.
     pub fn sweep_active(&self) -> bool {
         self.sweep.is_some()
     }
@@ -392,7 +412,8 @@ impl AxisServo {
     }
 
     /// One 1 kHz tick. `track` is the tracker's input for this axis (track mode), `estop`
-    /// forces the torque command to zero. Returns `Some(progress)` on the tick a sweep ends.
+    /// forces the torque command to zero. Returns `Some(progress)` on the tick a sweep or a
+    /// multisine ends.
     pub fn tick(&mut self, track: TrackInput, estop: bool) -> Option<SweepProgress> {
         let gyro = self.plant.gyro_rate_rad_s();
         let encoder = self.plant.encoder_angle_rad();
@@ -411,7 +432,7 @@ impl AxisServo {
             .as_mut()
             .and_then(|s| s.next_sample())
             .unwrap_or((0.0, 0.0));
-        let sweep_loop = self.sweep.as_ref().map(|s| s.sweep_loop);
+        let sweep_loop = self.sweep.as_ref().map(|s| s.sweep_loop());
         let mut finished = None;
         if self.sweep.as_ref().is_some_and(|s| s.is_done()) {
             finished = self.sweep.take().map(|s| s.progress());

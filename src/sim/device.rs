@@ -249,7 +249,8 @@ impl DeviceBackend for SimDevice {
                     | Capabilities::DISTURBANCE
                     | Capabilities::BASE_MOTION
                     | Capabilities::LINK_FAULTS
-                    | Capabilities::TRUE_SIGNALS,
+                    | Capabilities::TRUE_SIGNALS
+                    | Capabilities::MULTISINE,
             ),
         }
     }
@@ -354,6 +355,36 @@ impl DeviceBackend for SimDevice {
                     index: 0,
                     total,
                     frequency_hz: s.start_hz as f32,
+                });
+                Ok(Some(d))
+            }
+            Command::StartMultisine(s) => {
+                let axis = s.axis;
+                if self.unit.axis(axis).sweep_active() {
+                    return Err(refuse(
+                        NackCode::Busy,
+                        "a sweep already runs on this axis: abort it first",
+                    ));
+                }
+                let sweep_loop = match s.loop_kind {
+                    WireSweepLoop::OpenTorque => SweepLoop::OpenTorque,
+                    WireSweepLoop::ClosedSpeed => SweepLoop::ClosedSpeed,
+                };
+                let code = if self.unit.status().estop {
+                    NackCode::NotAllowed
+                } else {
+                    NackCode::OutOfRange
+                };
+                let plan = s.plan();
+                let d = self
+                    .unit
+                    .start_multisine(axis, &plan, sweep_loop)
+                    .map_err(|e| refuse(code, e))?;
+                self.events.push_back(Event::MultisineProgress {
+                    axis,
+                    period: 0,
+                    total: s.periods.saturating_add(s.transient_periods),
+                    transient: s.transient_periods,
                 });
                 Ok(Some(d))
             }
@@ -492,6 +523,13 @@ impl DeviceBackend for SimDevice {
                     index: progress.step_index.min(u16::MAX as usize) as u16,
                     total: progress.steps.min(u16::MAX as usize) as u16,
                     frequency_hz: progress.f_hz as f32,
+                },
+                UnitEvent::MultisineProgress { axis, progress } => Event::MultisineProgress {
+                    axis,
+                    period: progress.period.min(u16::MAX as u32) as u16,
+                    total: (progress.transient_periods + progress.periods).min(u16::MAX as u32)
+                        as u16,
+                    transient: progress.transient_periods.min(u16::MAX as u32) as u16,
                 },
                 UnitEvent::SweepDone { axis } => Event::SweepDone {
                     axis,

@@ -3,10 +3,11 @@
 //!
 //! - [`unit`]: the servo unit (both axes, tracker, watchdog, e-stop, disturbances)
 //! - [`axis`]: one axis's firmware loops over its plant
-//! - [`generator`]: step / ramp / sine demand generators and the frequency sweep
+//! - [`generator`]: step / ramp / sine demand generators, the stepped-sine sweep and the
+//!   periodic multisine
 //! - [`tracker`]: the video tracker model, [`trajectory`]: target LOS trajectories
 //! - [`clock`]: as-fast-as-possible and real-time pacing
-//! - [`scenario`]: headless experiments (step, sweep, disturbance, Stewart, track)
+//! - [`scenario`]: headless experiments (step, sweep or multisine, disturbance, Stewart, track)
 
 pub mod axis;
 pub mod clock;

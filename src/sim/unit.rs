@@ -9,12 +9,15 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
+use crate::analysis::multisine::MultisinePlan;
 use crate::analysis::sweep::SweepPlan;
 use crate::control::FopidParams;
 use crate::error::{Error, Result};
 use crate::plant::{Axis, AxisModel, BaseMotion, Sine};
 use crate::sim::axis::{AxisServo, LoopSettings, Mode, TS, TrackInput};
-use crate::sim::generator::{Generator, SweepLoop, SweepProgress, SweepRun};
+use crate::sim::generator::{
+    Generator, MultisineProgress, MultisineRun, SweepLoop, SweepProgress, SweepRun,
+};
 use crate::sim::tracker::{TrackerParams, VideoTracker};
 use crate::sim::trajectory::LosTrajectory;
 
@@ -67,9 +70,22 @@ pub struct UnitStatus {
 /// Things that happened, for the host.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub enum UnitEvent {
-    SweepProgress { axis: Axis, progress: SweepProgress },
-    SweepDone { axis: Axis },
-    SweepAborted { axis: Axis },
+    SweepProgress {
+        axis: Axis,
+        progress: SweepProgress,
+    },
+    /// A multisine period started (sent once per period, not every 100 ms).
+    MultisineProgress {
+        axis: Axis,
+        progress: MultisineProgress,
+    },
+    /// A sweep or a multisine completed.
+    SweepDone {
+        axis: Axis,
+    },
+    SweepAborted {
+        axis: Axis,
+    },
 }
 
 /// The simulated servo unit.
@@ -250,7 +266,28 @@ impl ServoUnit {
         Ok(d)
     }
 
-    /// Aborts an axis's sweep; whether one was running.
+    /// Starts a multisine on an axis; returns its duration (s). Refused, with the reason, for
+    /// an invalid plan and while the e-stop is active.
+    pub fn start_multisine(
+        &mut self,
+        axis: Axis,
+        plan: &MultisinePlan,
+        sweep_loop: SweepLoop,
+    ) -> Result<f64> {
+        if self.estop {
+            return Err(Error::param(
+                "multisine",
+                "start",
+                "no excitation while the e-stop is active",
+            ));
+        }
+        let run = MultisineRun::new(plan, sweep_loop, TS)?;
+        let d = run.schedule().duration_s();
+        self.axes[idx(axis)].start_multisine(run);
+        Ok(d)
+    }
+
+    /// Aborts an axis's sweep or multisine; whether one was running.
     pub fn abort_sweep(&mut self, axis: Axis) -> bool {
         let was = self.axes[idx(axis)].abort_sweep();
         if was {
@@ -318,9 +355,17 @@ impl ServoUnit {
         }
         for (k, a) in self.axes.iter_mut().enumerate() {
             let was_sweeping = a.sweep_active();
+            let period_before = a.multisine_progress().map(|p| p.period);
             let done = a.tick(inputs[k], self.estop);
             if done.is_some() {
                 self.events.push(UnitEvent::SweepDone { axis: a.axis() });
+            } else if let Some(progress) = a.multisine_progress() {
+                if Some(progress.period) != period_before {
+                    self.events.push(UnitEvent::MultisineProgress {
+                        axis: a.axis(),
+                        progress,
+                    });
+                }
             } else if was_sweeping
                 && self.ticks.is_multiple_of(100)
                 && let Some(progress) = a.sweep_progress()

@@ -58,6 +58,16 @@ fn all_commands() -> Vec<Command> {
             amplitude: 7.5,
             loop_kind: SweepLoop::OpenTorque,
         }),
+        Command::StartMultisine(MultisineSpec {
+            axis: Axis::Elevation,
+            start_hz: 10.0,
+            end_hz: 200.0,
+            step_hz: 0.25,
+            amplitude: 0.02,
+            periods: 6,
+            transient_periods: 1,
+            loop_kind: SweepLoop::ClosedSpeed,
+        }),
         Command::AbortSweep {
             axis: Axis::Elevation,
         },
@@ -88,10 +98,10 @@ fn every_command_round_trips() {
     let mut dec = Decoder::new();
     let mut out = [0u8; MAX_ENCODED];
     let cmds = all_commands();
-    // One distinct type byte per command variant: 16 of them.
+    // One distinct type byte per command variant: 17 of them.
     let mut kinds: Vec<u8> = cmds.iter().map(|c| c.kind()).collect();
     kinds.dedup();
-    assert_eq!(kinds.len(), 16);
+    assert_eq!(kinds.len(), 17);
     for (i, c) in cmds.iter().enumerate() {
         let n = encode_command(&mut enc, 1000 + i as u32, c, &mut out).unwrap();
         let mut got = None;
@@ -166,6 +176,12 @@ fn every_device_message_round_trips() {
             total: 781,
             frequency_hz: 5.75,
         }),
+        DeviceMsg::Event(Event::MultisineProgress {
+            axis: Axis::Elevation,
+            period: 3,
+            total: 7,
+            transient: 1,
+        }),
         DeviceMsg::Event(Event::SweepDone {
             axis: Axis::Elevation,
             completed: false,
@@ -219,6 +235,79 @@ fn every_device_message_round_trips() {
         });
         assert_eq!(seen, 1);
     }
+}
+
+/// The multisine's wire layout byte by byte (docs/protocol.md §4): a new command type and a new
+/// event tag, no existing layout changed, so version 1 stays; the host builds it only from a
+/// plan that validates.
+#[test]
+fn multisine_layout_and_its_host_side_check() {
+    let plan = gimbal_bench::analysis::MultisinePlan::traverse();
+    let spec = MultisineSpec::new(Axis::Traverse, &plan, SweepLoop::OpenTorque).unwrap();
+    assert_eq!(spec.plan(), plan);
+    let mut enc = Encoder::new();
+    let mut out = [0u8; MAX_ENCODED];
+    let n = encode_command(
+        &mut enc,
+        0x0102_0304,
+        &Command::StartMultisine(spec),
+        &mut out,
+    )
+    .unwrap();
+    let mut payload = Vec::new();
+    Decoder::new().feed(&out[..n], |f| {
+        assert_eq!((f.kind, kind::START_MULTISINE), (0x11, 0x11));
+        payload = f.payload.to_vec();
+    });
+    let mut want = vec![0x04, 0x03, 0x02, 0x01, 0]; // cmd_id, axis traverse
+    for v in [5.0f64, 200.0, 0.25, 7.5] {
+        want.extend_from_slice(&v.to_le_bytes());
+    }
+    want.extend_from_slice(&6u16.to_le_bytes());
+    want.extend_from_slice(&1u16.to_le_bytes());
+    want.push(0); // open torque
+    assert_eq!(payload, want);
+    // A StartSweep frame is unchanged: its layout, and its decoding, are the ones before.
+    let sweep = Command::StartSweep(SweepSpec {
+        axis: Axis::Traverse,
+        start_hz: 5.0,
+        end_hz: 200.0,
+        step_hz: 0.25,
+        cycles: 25,
+        amplitude: 7.5,
+        loop_kind: SweepLoop::OpenTorque,
+    });
+    let n = encode_command(&mut enc, 1, &sweep, &mut out).unwrap();
+    Decoder::new().feed(&out[..n], |f| {
+        assert_eq!(f.payload.len(), 4 + 1 + 24 + 2 + 8 + 1)
+    });
+    // A plan that is not a whole number of samples per period is refused before any frame.
+    let bad = gimbal_bench::analysis::MultisinePlan {
+        step_hz: 0.3,
+        ..plan
+    };
+    let e = MultisineSpec::new(Axis::Traverse, &bad, SweepLoop::OpenTorque).unwrap_err();
+    assert!(
+        e.to_string().starts_with("invalid step_hz = 0.3: allowed"),
+        "{e}"
+    );
+    // A bad loop byte or a truncated payload is malformed, not misread.
+    let mut dec = Decoder::new();
+    let n = enc
+        .encode_with(kind::START_MULTISINE, &mut out, |w| {
+            w.u32(9);
+            w.u8(0);
+            for v in [5.0, 200.0, 0.25, 7.5] {
+                w.f64(v);
+            }
+            w.u16(6);
+            w.u16(1);
+            w.u8(2);
+        })
+        .unwrap();
+    dec.feed(&out[..n], |f| {
+        assert_eq!(parse_command(&f), Err(DecodeError::BadValue("sweep loop")))
+    });
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! End-to-end over the in-process transport: the client against the device server with the
 //! test device — hello, parameters (ACK value, NACK reasons), closed-loop physics seen in
-//! telemetry, sweeps, retries with de-duplication over a faulty line, budget refusal, watchdog.
+//! telemetry, sweeps (and a multisine refused by a device without it), retries with
+//! de-duplication over a faulty line, budget refusal, watchdog.
 
 use crate::link_support::TestDevice;
 use crate::support::{assert_watchdog_trip, watchdog_trip};
@@ -192,6 +193,26 @@ fn sweep_reports_progress_and_completion() {
         }
     }
     assert_eq!(progress, vec![(0, 3, 50.0), (1, 3, 75.0), (2, 3, 100.0)]);
+    let _ = server.stop();
+}
+
+/// A device that does not announce the multisine (the test device, like firmware older than
+/// it): the client refuses `start_multisine` without sending anything; a raw `StartMultisine`
+/// is answered with a NACK, never applied.
+#[test]
+fn multisine_needs_the_capability() {
+    let (c, server) = start(DeviceKind::Simulated, Pacing::RealTime);
+    assert!(!c.hello().capabilities.has(Capabilities::MULTISINE));
+    let plan = gimbal_bench::analysis::MultisinePlan::elevation();
+    match c.start_multisine(Axis::Elevation, &plan, SweepLoop::OpenTorque) {
+        Err(LinkError::Protocol(m)) => assert!(m.contains("offers no multisine"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    let spec = MultisineSpec::new(Axis::Elevation, &plan, SweepLoop::OpenTorque).unwrap();
+    match c.call(Command::StartMultisine(spec)) {
+        Err(LinkError::Nack { code, .. }) => assert_eq!(code, NackCode::Unsupported),
+        other => panic!("{other:?}"),
+    }
     let _ = server.stop();
 }
 

@@ -14,10 +14,10 @@
 //! Every line has the same amplitude `a` and Schroeder's phase `φ_k = −π k (k − 1) / K`
 //! (k = 1 … K, K lines; Schroeder 1970): the sum sweeps the band once per period like a chirp,
 //! so its crest factor (peak / rms) stays low: 1.85 for the traverse's 781 lines and the
-//! elevation's 761 (a single sine has √2), where random phases give about 3.6. The signal is then scaled so that
-//! its largest **sample** over the period is exactly the plan's `amplitude` (the torque the
-//! stepped sine applies: the command is held between samples, so the samples are what the motor
-//! gets): `a = amplitude / max_n |Σ_k cos(2π m_k n / N + φ_k)|`. No line at DC or Nyquist, so
+//! elevation's 761 (a single sine has √2), where random phases give about 3.6. The signal is
+//! then scaled so that its largest **sample** over the period is exactly the plan's
+//! `amplitude` (the torque the stepped sine applies: the command is held between samples, so
+//! the samples are what the motor gets): `a = amplitude / max_n |Σ_k cos(2π m_k n / N + φ_k)|`. No line at DC or Nyquist, so
 //! the signal is zero-mean and its rms is `a √(K/2)`.
 //!
 //! # Start phase and fade-in

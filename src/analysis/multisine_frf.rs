@@ -124,7 +124,7 @@ pub fn estimate_multisine_frf(
     for (k, line) in schedule.lines().iter().enumerate() {
         let u_mean = spectra.iter().map(|s| s.u[k]).sum::<Complex64>() / p;
         let y_mean = spectra.iter().map(|s| s.y[k]).sum::<Complex64>() / p;
-        if !(u_mean.norm() > 0.0) {
+        if u_mean.norm().is_nan() || u_mean.norm() <= 0.0 {
             return Err(Error::numerical(
                 "multisine frequency response",
                 format!("the input has no component at {} Hz", line.f_hz),
@@ -178,7 +178,8 @@ mod tests {
     use rand_distr::{Distribution, StandardNormal};
 
     /// A second-order section with poles at radius 0.9 (transient gone within the transient
-    /// period) and a pure delay of 3 samples: `y = z⁻³ (b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²) u`.
+    /// period) and a pure delay of 3 samples:
+    /// `y = z⁻³ (b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²) u`.
     const B: [f64; 3] = [0.2, 0.3, -0.1];
     const A: [f64; 2] = [-1.2, 0.81];
     const DELAY: usize = 3;

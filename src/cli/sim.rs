@@ -7,6 +7,7 @@ use std::sync::Arc;
 use anyhow::{Context, Result, bail};
 use clap::Args as ClapArgs;
 
+use crate::analysis::multisine::MultisinePlan;
 use crate::analysis::sweep::SweepPlan;
 use crate::control::FopidParams;
 use crate::control::spec::parse_controller;
@@ -33,7 +34,7 @@ pub struct Args {
     /// Speed-step size for --scenario step, deg/s (default 10).
     #[arg(long, value_name = "AMPLITUDE")]
     pub step: Option<f64>,
-    /// Sweep settings for --scenario sweep: start=HZ,end=HZ,step=HZ,cycles=N,amplitude=NM[,settle=N][,loop=speed|torque].
+    /// Sweep settings for --scenario sweep: start=HZ,end=HZ,step=HZ,cycles=N,amplitude=NM[,settle=N][,loop=speed|torque]; excitation=multisine[,periods=P][,transient=T] for a multisine on the same grid.
     #[arg(long)]
     pub sweep: Option<String>,
     /// Torque disturbance for --scenario disturbance: freq=HZ,amplitude=NM (default 10 Hz, 1 Nm).
@@ -95,6 +96,89 @@ fn number(option: &str, key: &str, v: &str) -> Result<f64> {
         .ok()
         .filter(|x| x.is_finite())
         .ok_or_else(|| anyhow::anyhow!("invalid --{option} {key}={v}: allowed a finite number"))
+}
+
+/// The `sweep` scenario from `--sweep KEY=VALUE,...`: a stepped sine (default) or, with
+/// `excitation=multisine`, a multisine on the same grid and peak amplitude.
+fn sweep_scenario(axis: Axis, text: Option<&str>) -> Result<Scenario> {
+    const STEPPED_ONLY: [&str; 2] = ["cycles", "settle"];
+    const MULTISINE_ONLY: [&str; 2] = ["periods", "transient"];
+    let items = match text {
+        Some(t) => pairs(
+            "sweep",
+            t,
+            &[
+                "start",
+                "end",
+                "step",
+                "cycles",
+                "amplitude",
+                "settle",
+                "loop",
+                "excitation",
+                "periods",
+                "transient",
+            ],
+        )?,
+        None => Vec::new(),
+    };
+    let multisine = match items.iter().rev().find(|(k, _)| *k == "excitation") {
+        None | Some((_, "stepped")) => false,
+        Some((_, "multisine")) => true,
+        Some((_, v)) => bail!("invalid --sweep excitation={v}: allowed stepped or multisine"),
+    };
+    let whole = |k: &str, v: &str, allowed: &str| -> Result<u32> {
+        v.parse()
+            .map_err(|_| anyhow::anyhow!("invalid --sweep {k}={v}: allowed {allowed}"))
+    };
+    let mut plan = SweepPlan::for_axis(axis.name())?;
+    let mut ms = MultisinePlan::from_sweep(&plan);
+    let mut sweep_loop = SweepLoop::OpenTorque;
+    for (k, v) in items {
+        let (wrong, kind) = if multisine {
+            (STEPPED_ONLY.contains(&k), "stepped")
+        } else {
+            (MULTISINE_ONLY.contains(&k), "multisine")
+        };
+        if wrong {
+            bail!("invalid --sweep {k}={v}: allowed only with excitation={kind}");
+        }
+        match k {
+            "start" => plan.start_hz = number("sweep", k, v)?,
+            "end" => plan.end_hz = number("sweep", k, v)?,
+            "step" => plan.step_hz = number("sweep", k, v)?,
+            "amplitude" => plan.amplitude = number("sweep", k, v)?,
+            "cycles" => plan.cycles = whole(k, v, "a whole number ≥ 1")?,
+            "settle" => plan.settle_cycles = whole(k, v, "a whole number < cycles")?,
+            "periods" => ms.periods = whole(k, v, "a whole number ≥ 2")?,
+            "transient" => ms.transient_periods = whole(k, v, "a whole number ≥ 0")?,
+            "excitation" => {}
+            _ => {
+                sweep_loop = match v {
+                    "torque" => SweepLoop::OpenTorque,
+                    "speed" => SweepLoop::ClosedSpeed,
+                    _ => bail!("invalid --sweep loop={v}: allowed torque or speed"),
+                }
+            }
+        }
+    }
+    if multisine {
+        let ms = MultisinePlan {
+            start_hz: plan.start_hz,
+            end_hz: plan.end_hz,
+            step_hz: plan.step_hz,
+            amplitude: plan.amplitude,
+            ..ms
+        };
+        ms.validate_for(crate::sim::axis::TS)?;
+        Ok(Scenario::Multisine {
+            plan: ms,
+            sweep_loop,
+        })
+    } else {
+        plan.validate_for(crate::sim::axis::TS)?;
+        Ok(Scenario::Sweep { plan, sweep_loop })
+    }
 }
 
 fn base_motion(preset: &str) -> Result<BaseMotion> {
@@ -183,100 +267,53 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     let deg = std::f64::consts::PI / 180.0;
-    let scenario =
-        match args.scenario.as_str() {
-            "step" => {
-                let a = args.step.unwrap_or(10.0);
-                if !(a.is_finite() && a != 0.0) {
-                    bail!("invalid --step {a}: allowed a non-zero speed step in deg/s");
-                }
-                Scenario::Step {
-                    amplitude: a * deg,
-                    at_s: 0.1,
-                }
+    let scenario = match args.scenario.as_str() {
+        "step" => {
+            let a = args.step.unwrap_or(10.0);
+            if !(a.is_finite() && a != 0.0) {
+                bail!("invalid --step {a}: allowed a non-zero speed step in deg/s");
             }
-            "sweep" => {
-                let mut plan = SweepPlan::for_axis(axis.name())?;
-                let mut sweep_loop = SweepLoop::OpenTorque;
-                if let Some(text) = &args.sweep {
-                    for (k, v) in pairs(
-                        "sweep",
-                        text,
-                        &[
-                            "start",
-                            "end",
-                            "step",
-                            "cycles",
-                            "amplitude",
-                            "settle",
-                            "loop",
-                        ],
-                    )? {
-                        match k {
-                            "start" => plan.start_hz = number("sweep", k, v)?,
-                            "end" => plan.end_hz = number("sweep", k, v)?,
-                            "step" => plan.step_hz = number("sweep", k, v)?,
-                            "cycles" => {
-                                plan.cycles = v.parse().map_err(|_| {
-                                    anyhow::anyhow!(
-                                        "invalid --sweep cycles={v}: allowed a whole number ≥ 1"
-                                    )
-                                })?
-                            }
-                            "settle" => plan.settle_cycles = v.parse().map_err(|_| {
-                                anyhow::anyhow!(
-                                    "invalid --sweep settle={v}: allowed a whole number < cycles"
-                                )
-                            })?,
-                            "amplitude" => plan.amplitude = number("sweep", k, v)?,
-                            _ => {
-                                sweep_loop = match v {
-                                    "torque" => SweepLoop::OpenTorque,
-                                    "speed" => SweepLoop::ClosedSpeed,
-                                    _ => bail!("invalid --sweep loop={v}: allowed torque or speed"),
-                                }
-                            }
-                        }
+            Scenario::Step {
+                amplitude: a * deg,
+                at_s: 0.1,
+            }
+        }
+        "sweep" => sweep_scenario(axis, args.sweep.as_deref())?,
+        "disturbance" => {
+            let (mut f, mut a) = (10.0, 1.0);
+            if let Some(text) = &args.disturbance {
+                for (k, v) in pairs("disturbance", text, &["freq", "amplitude"])? {
+                    match k {
+                        "freq" => f = number("disturbance", k, v)?,
+                        _ => a = number("disturbance", k, v)?,
                     }
                 }
-                plan.validate_for(crate::sim::axis::TS)?;
-                Scenario::Sweep { plan, sweep_loop }
             }
-            "disturbance" => {
-                let (mut f, mut a) = (10.0, 1.0);
-                if let Some(text) = &args.disturbance {
-                    for (k, v) in pairs("disturbance", text, &["freq", "amplitude"])? {
-                        match k {
-                            "freq" => f = number("disturbance", k, v)?,
-                            _ => a = number("disturbance", k, v)?,
-                        }
-                    }
-                }
-                if !(f > 0.0 && f < 500.0) {
-                    bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
-                }
-                let s = Sine::new(f, a);
-                s.validate("disturbance")?;
-                Scenario::Disturbance { sines: vec![s] }
+            if !(f > 0.0 && f < 500.0) {
+                bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
             }
-            "stewart" => Scenario::Stewart {
-                motion: base_motion(args.stewart.as_deref().unwrap_or("all"))?,
-            },
-            "track" => {
-                let trajectory = match args.track.as_deref() {
-                    None | Some("") => LosTrajectory::shipped()?,
-                    Some(path) => LosTrajectory::load(std::path::Path::new(path))?,
-                };
-                let with_base_motion = args.stewart.as_deref().map(base_motion).transpose()?;
-                Scenario::Track {
-                    trajectory: Arc::new(trajectory),
-                    with_base_motion,
-                }
+            let s = Sine::new(f, a);
+            s.validate("disturbance")?;
+            Scenario::Disturbance { sines: vec![s] }
+        }
+        "stewart" => Scenario::Stewart {
+            motion: base_motion(args.stewart.as_deref().unwrap_or("all"))?,
+        },
+        "track" => {
+            let trajectory = match args.track.as_deref() {
+                None | Some("") => LosTrajectory::shipped()?,
+                Some(path) => LosTrajectory::load(std::path::Path::new(path))?,
+            };
+            let with_base_motion = args.stewart.as_deref().map(base_motion).transpose()?;
+            Scenario::Track {
+                trajectory: Arc::new(trajectory),
+                with_base_motion,
             }
-            other => bail!(
-                "invalid --scenario '{other}': allowed step, sweep, disturbance, stewart or track"
-            ),
-        };
+        }
+        other => bail!(
+            "invalid --scenario '{other}': allowed step, sweep, disturbance, stewart or track"
+        ),
+    };
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {

@@ -1,6 +1,6 @@
-//! Headless scenarios on the simulated servo unit — speed step, frequency sweep, torque
-//! disturbance, Stewart-platform base motion, video tracking — each recording every signal at
-//! 1 kHz and measuring what the thesis measured. The `sim` CLI subcommand and the tests call
+//! Headless scenarios on the simulated servo unit — speed step, frequency sweep (stepped sine or
+//! multisine), torque disturbance, Stewart-platform base motion, video tracking — each
+//! recording every signal at 1 kHz and measuring what the thesis measured. The `sim` CLI subcommand and the tests call
 //! these; the GUI runs the same unit live.
 
 use std::sync::Arc;
@@ -10,6 +10,8 @@ use serde::Serialize;
 use crate::analysis::accuracy::{stabilization_accuracy, tracking_accuracy};
 use crate::analysis::frf::{FrfPoint, estimate_frf};
 use crate::analysis::indexes::{PerformanceIndexes, performance_indexes_uniform};
+use crate::analysis::multisine::{MultisinePlan, MultisineSummary};
+use crate::analysis::multisine_frf::estimate_multisine_frf;
 use crate::analysis::step::{StepMetrics, step_metrics};
 use crate::analysis::sweep::SweepPlan;
 use crate::control::FopidParams;
@@ -31,6 +33,12 @@ pub enum Scenario {
         plan: SweepPlan,
         sweep_loop: SweepLoop,
     },
+    /// A periodic multisine on a sweep's grid (open torque loop, or closed speed loop); its FRF
+    /// has the stepped sine's shape.
+    Multisine {
+        plan: MultisinePlan,
+        sweep_loop: SweepLoop,
+    },
     /// Zero speed demand under torque-disturbance sines.
     Disturbance { sines: Vec<Sine> },
     /// Zero speed demand (stabilization) under base motion.
@@ -48,6 +56,7 @@ impl Scenario {
         Ok(match self {
             Scenario::Step { at_s, .. } => at_s + 1.5,
             Scenario::Sweep { plan, .. } => plan.duration_s()? + 0.1,
+            Scenario::Multisine { plan, .. } => plan.duration_s()? + 0.1,
             Scenario::Disturbance { .. } => 5.0,
             Scenario::Stewart { .. } => 20.0,
             Scenario::Track { trajectory, .. } => trajectory.duration_s(),
@@ -108,6 +117,9 @@ pub struct ScenarioResult {
     pub step: Option<StepReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frf: Option<Vec<FrfPoint>>,
+    /// The multisine's design (period, lines, line amplitude, crest factor), beside its `frf`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub multisine: Option<MultisineSummary>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stabilization_mrad: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -171,11 +183,16 @@ pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
     let mut unit = ServoUnit::new(unit_cfg)?;
     let axis = config.axis;
     let mut sweep_schedule = None;
+    let mut multisine_schedule = None;
     match &config.scenario {
         Scenario::Step { .. } => unit.set_mode(axis, Mode::Speed)?,
         Scenario::Sweep { plan, sweep_loop } => {
             unit.start_sweep(axis, plan, *sweep_loop)?;
             sweep_schedule = Some(plan.schedule(TS)?);
+        }
+        Scenario::Multisine { plan, sweep_loop } => {
+            unit.start_multisine(axis, plan, *sweep_loop)?;
+            multisine_schedule = Some(plan.schedule(TS)?);
         }
         Scenario::Disturbance { sines } => {
             unit.set_mode(axis, Mode::Speed)?;
@@ -218,6 +235,7 @@ pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
         simulated_s: n as f64 * TS,
         step: None,
         frf: None,
+        multisine: None,
         stabilization_mrad: None,
         tracking_mrad: None,
         rows: Vec::new(),
@@ -249,6 +267,14 @@ pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
             let u = col(4);
             let y: Vec<f64> = col(2).iter().map(|v| v * rad).collect();
             result.frf = Some(estimate_frf(&schedule, &u, &y)?);
+        }
+        Scenario::Multisine { .. } => {
+            let schedule = multisine_schedule
+                .ok_or_else(|| Error::Other("multisine schedule missing".into()))?;
+            let u = col(4);
+            let y: Vec<f64> = col(2).iter().map(|v| v * rad).collect();
+            result.frf = Some(estimate_multisine_frf(&schedule, &u, &y)?.points);
+            result.multisine = Some(schedule.summary());
         }
         Scenario::Disturbance { .. } | Scenario::Stewart { .. } => {
             let g: Vec<f64> = col(2).iter().map(|v| v * rad).collect();

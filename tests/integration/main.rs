@@ -28,6 +28,7 @@ mod lti_connect;
 mod lti_margins;
 mod lti_matignon;
 mod lti_response;
+mod multisine;
 mod plant_frf;
 mod plant_model;
 mod plant_nonlinear;

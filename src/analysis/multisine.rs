@@ -48,6 +48,10 @@ pub const MAX_PERIODS: u32 = u16::MAX as u32;
 /// Longest period, samples (2^20: 17.5 min at 1 kHz; the firmware holds one period in a table).
 pub const MAX_PERIOD_SAMPLES: u64 = 1 << 20;
 
+/// Most lines × samples per period: synthesizing the period and the DFT of each analysed
+/// period cost that many operations (the thesis's traverse grid: 781 × 4000 = 3.1e6).
+pub const MAX_LINE_SAMPLES: u64 = 1 << 28;
+
 /// Relative tolerance of the whole-number checks (harmonics, samples per period).
 const WHOLE_TOL: f64 = 1e-9;
 
@@ -226,6 +230,17 @@ impl MultisinePlan {
         let last = ((self.end_hz / self.step_hz) * (1.0 + WHOLE_TOL)).floor() as u64;
         // end_hz < Nyquist and the tolerance above keep the last line below N/2.
         let last = last.min((period_samples - 1) / 2);
+        let work = (last - first + 1) * period_samples;
+        if work > MAX_LINE_SAMPLES {
+            return Err(Error::param(
+                "lines × samples per period",
+                format!("{} × {period_samples} = {work}", last - first + 1),
+                format!(
+                    "at most {MAX_LINE_SAMPLES} (the period's synthesis and each period's DFT \
+                     cost that many operations): narrow the band or widen step_hz"
+                ),
+            ));
+        }
         check_positive("amplitude", self.amplitude)?;
         if !(2..=MAX_PERIODS).contains(&self.periods) {
             return Err(Error::param(
@@ -721,7 +736,7 @@ mod tests {
     #[test]
     fn invalid_plans_are_refused_by_name() {
         let base = MultisinePlan::traverse();
-        let cases: [(MultisinePlan, &str); 8] = [
+        let cases: [(MultisinePlan, &str); 9] = [
             (
                 MultisinePlan {
                     step_hz: 0.3,
@@ -771,6 +786,13 @@ mod tests {
                     ..base.clone()
                 },
                 "at most",
+            ),
+            (
+                MultisinePlan {
+                    step_hz: 0.01,
+                    ..base.clone()
+                },
+                "lines × samples per period",
             ),
             (
                 MultisinePlan {

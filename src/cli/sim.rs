@@ -7,6 +7,7 @@ use std::sync::Arc;
 use anyhow::{Context, Result, bail};
 use clap::Args as ClapArgs;
 
+use crate::analysis::multisine::MultisinePlan;
 use crate::analysis::sweep::SweepPlan;
 use crate::control::FopidParams;
 use crate::control::spec::parse_controller;
@@ -33,7 +34,7 @@ pub struct Args {
     /// Speed-step size for --scenario step, deg/s (default 10).
     #[arg(long, value_name = "AMPLITUDE")]
     pub step: Option<f64>,
-    /// Sweep settings for --scenario sweep: start=HZ,end=HZ,step=HZ,cycles=N,amplitude=NM[,settle=N][,loop=speed|torque].
+    /// Sweep settings for --scenario sweep: start=HZ,end=HZ,step=HZ,cycles=N,amplitude=NM[,settle=N][,loop=speed|torque]; excitation=multisine[,periods=P][,transient=T] for a multisine on the same grid.
     #[arg(long)]
     pub sweep: Option<String>,
     /// Torque disturbance for --scenario disturbance: freq=HZ,amplitude=NM (default 10 Hz, 1 Nm).
@@ -95,6 +96,91 @@ fn number(option: &str, key: &str, v: &str) -> Result<f64> {
         .ok()
         .filter(|x| x.is_finite())
         .ok_or_else(|| anyhow::anyhow!("invalid --{option} {key}={v}: allowed a finite number"))
+}
+
+/// The `sweep` scenario from `--sweep KEY=VALUE,...`: a stepped sine (default) or, with
+/// `excitation=multisine`, a multisine on the same grid and peak amplitude.
+fn sweep_scenario(axis: Axis, text: Option<&str>) -> Result<Scenario> {
+    const STEPPED_ONLY: [&str; 2] = ["cycles", "settle"];
+    const MULTISINE_ONLY: [&str; 2] = ["periods", "transient"];
+    let items = match text {
+        Some(t) => pairs(
+            "sweep",
+            t,
+            &[
+                "start",
+                "end",
+                "step",
+                "cycles",
+                "amplitude",
+                "settle",
+                "loop",
+                "excitation",
+                "periods",
+                "transient",
+            ],
+        )?,
+        None => Vec::new(),
+    };
+    let multisine = match items.iter().rev().find(|(k, _)| *k == "excitation") {
+        None | Some((_, "stepped")) => false,
+        Some((_, "multisine")) => true,
+        Some((_, v)) => bail!("invalid --sweep excitation={v}: allowed stepped or multisine"),
+    };
+    if !multisine {
+        // The stepped sine: the plan parser `gimbal-bench sweep` shares.
+        if let Some((k, v)) = items.iter().find(|(k, _)| MULTISINE_ONLY.contains(k)) {
+            bail!("invalid --sweep {k}={v}: allowed only with excitation=multisine");
+        }
+        let stepped: Vec<String> = items
+            .iter()
+            .filter(|(k, _)| *k != "excitation")
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        let text = (!stepped.is_empty()).then(|| stepped.join(","));
+        let (plan, sweep_loop) = sweep_plan(axis, text.as_deref())?;
+        return Ok(Scenario::Sweep { plan, sweep_loop });
+    }
+    let whole = |k: &str, v: &str, allowed: &str| -> Result<u32> {
+        v.parse()
+            .map_err(|_| anyhow::anyhow!("invalid --sweep {k}={v}: allowed {allowed}"))
+    };
+    let mut plan = SweepPlan::for_axis(axis.name())?;
+    let mut ms = MultisinePlan::from_sweep(&plan);
+    let mut sweep_loop = SweepLoop::OpenTorque;
+    for (k, v) in items {
+        if STEPPED_ONLY.contains(&k) {
+            bail!("invalid --sweep {k}={v}: allowed only with excitation=stepped");
+        }
+        match k {
+            "start" => plan.start_hz = number("sweep", k, v)?,
+            "end" => plan.end_hz = number("sweep", k, v)?,
+            "step" => plan.step_hz = number("sweep", k, v)?,
+            "amplitude" => plan.amplitude = number("sweep", k, v)?,
+            "periods" => ms.periods = whole(k, v, "a whole number ≥ 2")?,
+            "transient" => ms.transient_periods = whole(k, v, "a whole number ≥ 0")?,
+            "excitation" => {}
+            _ => {
+                sweep_loop = match v {
+                    "torque" => SweepLoop::OpenTorque,
+                    "speed" => SweepLoop::ClosedSpeed,
+                    _ => bail!("invalid --sweep loop={v}: allowed torque or speed"),
+                }
+            }
+        }
+    }
+    let ms = MultisinePlan {
+        start_hz: plan.start_hz,
+        end_hz: plan.end_hz,
+        step_hz: plan.step_hz,
+        amplitude: plan.amplitude,
+        ..ms
+    };
+    ms.validate_for(crate::sim::axis::TS)?;
+    Ok(Scenario::Multisine {
+        plan: ms,
+        sweep_loop,
+    })
 }
 
 fn base_motion(preset: &str) -> Result<BaseMotion> {
@@ -260,10 +346,7 @@ pub fn run(args: Args) -> Result<()> {
                 at_s: 0.1,
             }
         }
-        "sweep" => {
-            let (plan, sweep_loop) = sweep_plan(axis, args.sweep.as_deref())?;
-            Scenario::Sweep { plan, sweep_loop }
-        }
+        "sweep" => sweep_scenario(axis, args.sweep.as_deref())?,
         "disturbance" => {
             let (mut f, mut a) = (10.0, 1.0);
             if let Some(text) = &args.disturbance {

@@ -193,7 +193,7 @@ fn session_frf(
     let found = crate::session::sweeps::find_sweeps(&reader, None)
         .map_err(|e| anyhow!("invalid --session = {}: {e:#}", dir.display()))?;
     let count = found.sweeps.iter().filter(|s| s.axis == axis).count();
-    let Some(sweep) = found.sweeps.into_iter().filter(|s| s.axis == axis).last() else {
+    let Some(sweep) = found.sweeps.into_iter().rev().find(|s| s.axis == axis) else {
         bail!(
             "invalid --session = {}: it holds no sweep of the {axis} axis",
             dir.display()

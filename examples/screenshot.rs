@@ -1,21 +1,27 @@
 //! A tool for the docs, not a test: opens the real console window (eframe, wgpu) on the
 //! built-in simulator, in process, drives it through a short scripted session (speed mode, a
-//! speed step, a second step, a sine; or an elevation sweep), then closes it, so that the
-//! screenshots of `docs/screenshots/` can be shot while it runs (`docs/gui.md` shows how, under
-//! Xvfb). Needs a display.
+//! speed step, a second step, a sine; or an elevation sweep; or an identification), then
+//! closes it, so that the screenshots of `docs/screenshots/` can be shot while it runs
+//! (`docs/gui.md` shows how, under Xvfb). Needs a display.
 //!
 //! `cargo run --release --example screenshot [-- TAB [SECONDS]]`, TAB one of `controller`,
-//! `channel`, `sweep`, `steps` (what the window shows; default the connection view), SECONDS
-//! how long the window stays open (default 12). Exits non-zero, naming the stage, unless every
-//! scripted stage ran: a screenshot of a window that never got there would be a wrong picture.
+//! `channel`, `sweep`, `steps`, `ident`, `loop` (what the window shows; default the connection
+//! view), SECONDS how long the window stays open (default 12). `ident` and `loop` first write
+//! the FRF of a simulated sweep of a traverse axis that is not the shipped one (what
+//! `gimbal-bench sim --scenario sweep --json` writes) to a temporary file, open it in the Bode
+//! tab as "Open FRF…" does, identify it, and put the fit in use (the simulator is rebuilt on
+//! it); `loop` then shows the speed loop's Bode view. Exits non-zero, naming the stage, unless
+//! every scripted stage ran: a screenshot of a window that never got there would be a wrong
+//! picture.
 
 use eframe::egui;
 use gimbal_bench::gui::app::{BenchApp, CentralTab, SideTab};
-use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, SimFactory};
+use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, seeded_simulator};
+use gimbal_bench::gui::bode_tab::BodeView;
 use gimbal_bench::gui::commands::send_demand_now;
 use gimbal_bench::gui::controller::apply_field;
+use gimbal_bench::gui::ident_workspace::IdentRequest;
 use gimbal_bench::link::{Axis, AxisParam, Command, Generator, Mode, ParamId};
-use gimbal_bench::sim::device::SimDevice;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::{Duration, Instant};
@@ -23,10 +29,26 @@ use std::time::{Duration, Instant};
 /// The stage the step script ends in (both steps captured, the sine sent), and the sweep's.
 const STEPS_DONE: u32 = 4;
 const SWEEP_STARTED: u32 = 10;
+/// The identification script's stages: the FRF opened and identifying, the fit put in use,
+/// the simulator rebuilt on it and streaming.
+const IDENT_RUNNING: u32 = 21;
+const IDENT_USED: u32 = 22;
+const IDENT_DONE: u32 = 23;
+
+/// What the window is driven through.
+#[derive(Clone, Copy, PartialEq)]
+enum Script {
+    Steps,
+    Sweep,
+    /// Identification; `true`: end on the loop's Bode view.
+    Ident(bool),
+}
 
 struct Scripted {
     app: BenchApp,
-    sweep: bool,
+    script: Script,
+    /// The FRF file the identification script opens.
+    frf_file: Option<std::path::PathBuf>,
     start: Instant,
     stage: u32,
     run_for: Duration,
@@ -40,7 +62,11 @@ impl eframe::App for Scripted {
         eframe::App::logic(&mut self.app, ctx, frame);
         let t = self.start.elapsed();
         let a = &mut self.app;
-        if self.sweep && self.stage == 0 && a.is_connected() && a.store.len() > 200 {
+        if let Script::Ident(loop_view) = self.script {
+            ident_script(a, &mut self.stage, self.frf_file.as_deref(), loop_view);
+        }
+        let sweep = self.script == Script::Sweep;
+        if sweep && self.stage == 0 && a.is_connected() && a.store.len() > 200 {
             a.settings.axis = 1;
             let plan = a.sweep[1].plan().expect("prefilled plan");
             a.sweep[1].running = true;
@@ -62,7 +88,11 @@ impl eframe::App for Scripted {
         if self.stage == SWEEP_STARTED && a.sweep[1].progress.is_some() {
             self.sweep_progressed.store(true, Ordering::SeqCst);
         }
-        if self.stage == 0 && a.is_connected() && a.store.len() > 200 {
+        if self.script == Script::Steps
+            && self.stage == 0
+            && a.is_connected()
+            && a.store.len() > 200
+        {
             let _ = apply_field(a, ParamId::axis(Axis::Traverse, AxisParam::SpeedLimit), "5");
             a.commands[0].mode = Mode::Speed;
             a.send(
@@ -105,12 +135,101 @@ impl eframe::App for Scripted {
     }
 }
 
+/// The identification script, one stage a frame: open the FRF file and Identify (on the model
+/// in use), then Use this model (the request the button makes), then wait for the rebuilt
+/// simulator's telemetry.
+fn ident_script(a: &mut BenchApp, stage: &mut u32, frf: Option<&std::path::Path>, loop_view: bool) {
+    let Some(frf) = frf else { return };
+    if *stage == 0 && a.is_connected() && a.store.len() > 200 && a.pending_count() == 0 {
+        a.settings.central_tab = CentralTab::Bode;
+        a.settings.bode_view = BodeView::Identification;
+        if a.ident.open_frf_file(frf, Axis::Traverse).is_ok()
+            && a.ident.start_identify(a.models.get(Axis::Traverse)).is_ok()
+        {
+            *stage = IDENT_RUNNING;
+        }
+    } else if *stage == IDENT_RUNNING && !a.ident.is_running() {
+        if let Some(fit) = &a.ident.fit {
+            a.ident
+                .requests
+                .push(IdentRequest::UseModel(Box::new(fit.as_model_in_use())));
+            *stage = IDENT_USED;
+        }
+    } else if *stage == IDENT_USED
+        && a.is_connected()
+        && !a.models.get(Axis::Traverse).shipped
+        && a.store.len() > 200
+    {
+        if loop_view {
+            a.settings.bode_view = BodeView::Loop;
+        }
+        *stage = IDENT_DONE;
+    }
+}
+
+/// The FRF of a simulated sweep of a traverse axis with its own J, delay and three bi-quads,
+/// written as `gimbal-bench sim --json` writes it.
+fn write_frf(path: &std::path::Path) -> Result<(), String> {
+    use gimbal_bench::analysis::sweep::SweepPlan;
+    use gimbal_bench::plant::{AxisModel, Biquad};
+    use gimbal_bench::sim::scenario::{self, Scenario, ScenarioConfig};
+    let mut m = AxisModel::default_for(Axis::Traverse);
+    m.inertia_kg_m2 = 0.0712;
+    m.delay_s = 4.8e-3;
+    let bq = |zf, zd, pf, pd| Biquad {
+        zero_freq_hz: zf,
+        zero_damping: zd,
+        pole_freq_hz: pf,
+        pole_damping: pd,
+    };
+    m.biquads = vec![
+        bq(41.0, 0.06, 47.5, 0.05),
+        bq(96.0, 0.04, 104.0, 0.035),
+        bq(150.0, 0.07, 172.0, 0.09),
+    ];
+    let plan = SweepPlan {
+        start_hz: 5.0,
+        end_hz: 200.0,
+        step_hz: 0.5,
+        cycles: 25,
+        amplitude: 7.5,
+        settle_cycles: 15,
+    };
+    let r = scenario::run(&ScenarioConfig {
+        axis: Axis::Traverse,
+        model: m,
+        controller: gimbal_bench::control::spec::parse_controller("pi:kp=0.6562,ki=19.998")
+            .map_err(|e| e.to_string())?,
+        scenario: Scenario::Sweep {
+            plan,
+            sweep_loop: gimbal_bench::sim::generator::SweepLoop::OpenTorque,
+        },
+        duration_s: None,
+        seed: 7,
+    })
+    .map_err(|e| e.to_string())?;
+    std::fs::write(path, serde_json::to_string(&r).map_err(|e| e.to_string())?)
+        .map_err(|e| e.to_string())
+}
+
 /// Has its own `main` because winit must own the main thread.
 fn main() {
     let mut args = std::env::args().skip(1);
     let tab = args.next().unwrap_or_default();
-    if !["", "controller", "channel", "sweep", "steps"].contains(&tab.as_str()) {
-        eprintln!("screenshot: invalid TAB '{tab}': allowed controller, channel, sweep or steps");
+    if ![
+        "",
+        "controller",
+        "channel",
+        "sweep",
+        "steps",
+        "ident",
+        "loop",
+    ]
+    .contains(&tab.as_str())
+    {
+        eprintln!(
+            "screenshot: invalid TAB '{tab}': allowed controller, channel, sweep, steps, ident or loop"
+        );
         std::process::exit(2);
     }
     let secs: u64 = match args.next().map(|s| s.parse::<u64>()) {
@@ -121,7 +240,7 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let sim: SimFactory = Arc::new(|| Ok(Box::new(SimDevice::new(1).map_err(|e| e.to_string())?)));
+    let sim = seeded_simulator(1);
     let options = LaunchOptions {
         backend: Some(BackendChoice::Simulator),
         autoconnect: true,
@@ -134,7 +253,28 @@ fn main() {
             .with_position([0.0, 0.0]),
         ..Default::default()
     };
-    let sweep = tab == "sweep";
+    let script = match tab.as_str() {
+        "sweep" => Script::Sweep,
+        "ident" => Script::Ident(false),
+        "loop" => Script::Ident(true),
+        _ => Script::Steps,
+    };
+    let frf_dir =
+        std::env::temp_dir().join(format!("gimbal-bench-screenshot-{}", std::process::id()));
+    let frf_file = match script {
+        Script::Ident(_) => {
+            let p = frf_dir.join("traverse-sweep.json");
+            if let Err(e) = std::fs::create_dir_all(&frf_dir)
+                .map_err(|e| e.to_string())
+                .and_then(|_| write_frf(&p))
+            {
+                eprintln!("screenshot: cannot write the sweep's FRF: {e}");
+                std::process::exit(1);
+            }
+            Some(p)
+        }
+        _ => None,
+    };
     let reached = Arc::new(AtomicU32::new(0));
     let sweep_progressed = Arc::new(AtomicBool::new(false));
     let (r, p) = (reached.clone(), sweep_progressed.clone());
@@ -151,11 +291,13 @@ fn main() {
                     app.settings.side_tab = SideTab::Controller;
                     app.settings.central_tab = CentralTab::Steps;
                 }
+                "ident" | "loop" => app.settings.side_tab = SideTab::Controller,
                 _ => {}
             }
             Ok(Box::new(Scripted {
                 app,
-                sweep,
+                script,
+                frf_file,
                 start: Instant::now(),
                 stage: 0,
                 run_for: Duration::from_secs(secs),
@@ -170,8 +312,11 @@ fn main() {
         );
         std::process::exit(1);
     }
+    let _ = std::fs::remove_dir_all(&frf_dir);
     let stage = reached.load(Ordering::SeqCst);
-    let missed = if sweep {
+    let missed = if let Script::Ident(_) = script {
+        (stage != IDENT_DONE).then(|| format!("the identification script stopped at stage {stage} (0: no telemetry or the FRF not opened, {IDENT_RUNNING}: no fit, {IDENT_USED}: the simulator not rebuilt on it)"))
+    } else if script == Script::Sweep {
         (stage != SWEEP_STARTED)
             .then(|| "the sweep never started (no connection or telemetry)".to_string())
             .or_else(|| {

@@ -265,7 +265,7 @@ pub const MAX_UNWRAP_DEG: f64 = 1e12;
 pub fn unwrap_phase_deg(phases: &mut [f64]) {
     let mut prev: Option<f64> = None;
     for p in phases.iter_mut() {
-        if !(p.abs() <= MAX_UNWRAP_DEG) {
+        if p.is_nan() || p.abs() > MAX_UNWRAP_DEG {
             continue;
         }
         if let Some(q) = prev {

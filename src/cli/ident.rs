@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Result, anyhow, bail};
 use clap::Args as ClapArgs;
 
-use crate::ident::{FitOptions, identify, load_frf};
+use crate::ident::{FitOptions, identify, load_frf, record_sources};
 use crate::plant::{Axis, AxisModel};
 
 /// Arguments of `ident`.
@@ -116,33 +116,14 @@ pub fn run(args: Args) -> Result<()> {
     let mut model = fit.model;
     let r = &fit.report;
     let date = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
-    let from = format!(
-        "identified {} from {} ({} points, {:.1}–{:.1} Hz; rms error {:.3} dB / {:.2}°)",
-        &date[..10],
-        args.frf.display(),
-        r.points,
-        r.band_hz.0,
-        r.band_hz.1,
-        r.residual.rms_db,
-        r.residual.rms_deg
-    );
-    model.sources.retain(|k, _| !k.starts_with("biquads"));
-    for key in ["inertia_kg_m2", "delay_s", "biquads"] {
-        model.sources.insert(key.into(), from.clone());
-    }
     let base_name = args
         .base
         .as_ref()
         .map_or(format!("the shipped {axis} model"), |p| {
             p.display().to_string()
         });
-    model.sources.insert(
-        "identification".into(),
-        format!(
-            "{} bi-quads ({}); every other field from {base_name}",
-            r.biquads, r.biquads_reason
-        ),
-    );
+    let origin = args.frf.display().to_string();
+    record_sources(&mut model, r, &origin, &base_name, &date[..10]);
     write_model(&args.out, &model, args.force)?;
     if args.json {
         let out = serde_json::json!({

@@ -1,16 +1,23 @@
 //! The console's state and its frame loop: `logic` drains telemetry, events and command
-//! answers (also while the window is hidden); `ui` lays out the panels. Every command goes
-//! through [`BenchApp::send`], which submits it to the link's client and tracks its answer.
+//! answers, and polls the background work (FRF estimation, identification, file dialogs) also
+//! while the window is hidden; `ui` lays out the panels. Every command goes through
+//! [`BenchApp::send`], which submits it to the link's client and tracks its answer. The models
+//! in use are changed only through [`BenchApp::use_model`], which also rebuilds a connected
+//! simulator on them (a reconnect: the device has no command for models).
 
 use eframe::egui;
 
 use super::backend::{
     BackendChoice, Connection, LaunchOptions, SimFactory, builtin_simulator, connect_async,
 };
+use super::bode_tab::BodeView;
 use super::channel_panel::ChannelUi;
 use super::commands::AxisCommandUi;
 use super::controller::ControllerUi;
+use super::ident_workspace::{IdentRequest, IdentWorkspace};
 use super::log::{Log, LogKind};
+use super::loop_bode::LoopBode;
+use super::model_in_use::{ModelInUse, ModelRequest, ModelsInUse};
 use super::plots::PlotsUi;
 use super::step_view::StepViewUi;
 use super::sweep_panel::{FrfResult, SweepUi};
@@ -20,6 +27,7 @@ use crate::link::{
 };
 use crate::store::{CaptureState, StepCapture, TelemetryStore};
 use crossbeam_channel::Receiver;
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 /// Longest time `logic` spends draining telemetry per frame.
@@ -83,6 +91,9 @@ pub struct Settings {
     pub plots: super::plots::PlotSettings,
     pub channel_signals: Vec<u8>,
     pub channel_divider: u16,
+    /// What the Bode tab shows.
+    #[serde(default)]
+    pub bode_view: BodeView,
 }
 
 impl Default for Settings {
@@ -95,6 +106,7 @@ impl Default for Settings {
             plots: Default::default(),
             channel_signals: default_channel().iter().map(|s| s.0).collect(),
             channel_divider: 1,
+            bode_view: BodeView::default(),
         }
     }
 }
@@ -139,8 +151,23 @@ pub struct BenchApp {
     pub plots: PlotsUi,
     pub steps: StepViewUi,
     pub capture: Option<StepCapture>,
-    pub frf: Option<FrfResult>,
     frf_job: Option<Receiver<Result<FrfResult, String>>>,
+    /// The model in use of each axis: the one place the loop check, the Bode views, the
+    /// identification's base and the simulator take their model from.
+    pub models: ModelsInUse,
+    /// The identification workspace (the Bode tab).
+    pub ident: IdentWorkspace,
+    /// The speed loop's Bode plot of each axis (cached figures).
+    pub loop_bode: [LoopBode; 2],
+    /// Parameters as the device reported them on connecting, and as it holds them now
+    /// (acknowledged), by id: what changed since connecting.
+    params_at_connect: BTreeMap<u16, f64>,
+    params_now: BTreeMap<u16, f64>,
+    /// Parameters to send to a simulator rebuilt on new models, once it reports its own.
+    restore: Option<Vec<(ParamId, f64)>>,
+    /// The names of the models (traverse, elevation) the last connect built a simulator on:
+    /// what a simulated connection runs.
+    pub sim_names: [String; 2],
     /// Serial ports found at the last refresh.
     pub ports: Vec<String>,
     pub port_text: String,
@@ -195,8 +222,14 @@ impl BenchApp {
             sweep: [SweepUi::new(Axis::Traverse), SweepUi::new(Axis::Elevation)],
             steps: StepViewUi::default(),
             capture: None,
-            frf: None,
             frf_job: None,
+            models: ModelsInUse::default(),
+            ident: IdentWorkspace::default(),
+            loop_bode: Default::default(),
+            params_at_connect: BTreeMap::new(),
+            params_now: BTreeMap::new(),
+            restore: None,
+            sim_names: Default::default(),
             ports: Vec::new(),
             port_text: String::new(),
             baud: crate::link::DEFAULT_BAUD,
@@ -254,8 +287,9 @@ impl BenchApp {
             LogKind::Info,
             format!("connecting to {}", choice.describe()),
         );
+        self.sim_names = self.models.names();
         self.link = Link::Connecting(
-            connect_async(choice.clone(), self.simulator.clone()),
+            connect_async(choice.clone(), self.simulator.clone(), self.models.models()),
             choice,
         );
     }
@@ -309,6 +343,13 @@ impl BenchApp {
         self.poll_pending();
         self.poll_capture();
         self.poll_frf();
+        self.ident.poll(&mut self.log);
+        self.ident_requests();
+        if let Some((axis, path)) = self.models.poll_dialog()
+            && let Some(p) = path
+        {
+            self.load_model_file(axis, &p);
+        }
         if let Link::Connected(c) = &self.link {
             let alive = c.client.is_connected();
             if !alive && !self.lost && c.replay().is_some() {
@@ -428,6 +469,8 @@ impl BenchApp {
                 // A replay cannot be asked: its parameters come from the session's log.
                 let replayed = c.replay().map(|r| (r.parameters.clone(), r.from_s));
                 self.link = Link::Connected(c);
+                self.params_at_connect.clear();
+                self.params_now.clear();
                 self.store.clear();
                 self.frames = 0;
                 self.estop_engaged = false;
@@ -454,6 +497,12 @@ impl BenchApp {
                     LogKind::Error,
                     format!("cannot connect to {}: {e}", choice.describe()),
                 );
+                if self.restore.take().is_some() {
+                    self.log.push(
+                        LogKind::Error,
+                        "the parameters of the previous simulated gimbal were not restored",
+                    );
+                }
                 self.link = Link::Disconnected;
             }
         }
@@ -628,6 +677,7 @@ impl BenchApp {
         match (purpose, reply) {
             (Purpose::Params, Reply::Params(list)) => self.params_known(&list),
             (Purpose::Param(_), Reply::Param(id, v)) => {
+                self.params_now.insert(id.0, v);
                 if let Some(axis) = id.axis_of() {
                     self.controller[axis as usize].acknowledged(id, v, false);
                     self.commands[axis as usize].param_known(id, v);
@@ -650,12 +700,155 @@ impl BenchApp {
         }
     }
 
-    /// The device's whole parameter set (or a replay's): fills every panel.
+    /// The device's whole parameter set (or a replay's): fills every panel. A simulator just
+    /// rebuilt on new models is then sent the parameters changed on its predecessor.
     fn params_known(&mut self, list: &[(crate::link::ParamId, f64)]) {
+        let first = self.params_at_connect.is_empty();
         for &(id, v) in list {
+            if first {
+                self.params_at_connect.insert(id.0, v);
+            }
+            self.params_now.insert(id.0, v);
             if let Some(axis) = id.axis_of() {
                 self.controller[axis as usize].acknowledged(id, v, true);
                 self.commands[axis as usize].param_known(id, v);
+            }
+        }
+        let Some(restore) = self.restore.take() else {
+            return;
+        };
+        let differ: Vec<(ParamId, f64)> = restore
+            .into_iter()
+            .filter(|(id, v)| self.params_now.get(&id.0) != Some(v))
+            .collect();
+        if differ.is_empty() {
+            return;
+        }
+        self.log.push(
+            LogKind::Info,
+            format!(
+                "restoring on the rebuilt simulator {} changed on the previous one",
+                parameters(differ.len())
+            ),
+        );
+        for (id, v) in differ {
+            if let Some(axis) = id.axis_of()
+                && let Some(f) = self.controller[axis as usize].fields.get_mut(&id.0)
+            {
+                f.text = format!("{v}");
+            }
+            self.send(Command::SetParam { id, value: v }, Purpose::Param(id));
+        }
+    }
+
+    /// Parameters the device holds at values other than those it reported on connecting.
+    fn changed_params(&self) -> Vec<(ParamId, f64)> {
+        self.params_now
+            .iter()
+            .filter(|(id, v)| self.params_at_connect.get(id) != Some(v))
+            .map(|(&id, &v)| (ParamId(id), v))
+            .collect()
+    }
+
+    /// Makes `m` the model in use of its axis: the loop check, the Bode views and the next
+    /// identification take it from now on. A connected simulator is rebuilt on it (the
+    /// protocol has no command to change a device's model, so the simulator is reconnected:
+    /// telemetry restarts, mode Off, and the parameters changed on the old one are sent to the
+    /// new one through the link); a hardware device or a replay is not changed by a model.
+    pub fn use_model(&mut self, m: ModelInUse) {
+        let axis = m.axis();
+        let name = m.name.clone();
+        self.models.set(m);
+        let on_sim = matches!(&self.link, Link::Connected(c) if c.is_simulated());
+        let sim_chosen = self.settings.backend == BackendChoice::Simulator;
+        if on_sim {
+            let changed = self.changed_params();
+            let [t, e] = self.models.names();
+            self.log.push(
+                LogKind::Info,
+                format!(
+                    "model in use for the {axis} axis: {name}; reconnecting the simulator with it \
+                     (traverse: {t}, elevation: {e}): the simulated gimbal is rebuilt, its \
+                     telemetry restarts in mode Off{}",
+                    if changed.is_empty() {
+                        String::new()
+                    } else {
+                        format!(
+                            ", and {} changed on it sent again",
+                            parameters(changed.len())
+                        )
+                    }
+                ),
+            );
+            self.connect();
+            self.restore = Some(changed);
+        } else if matches!(self.link, Link::Connecting(..)) && sim_chosen {
+            self.log.push(
+                LogKind::Info,
+                format!("model in use for the {axis} axis: {name}; connecting the simulator again with it"),
+            );
+            self.connect();
+        } else if matches!(self.link, Link::Disconnected) && sim_chosen {
+            self.log.push(
+                LogKind::Info,
+                format!("model in use for the {axis} axis: {name}; the simulator is built on it at the next connect"),
+            );
+        } else {
+            self.log.push(
+                LogKind::Info,
+                format!(
+                    "model in use for the {axis} axis: {name}; used for the closed-loop check and \
+                     the plots only (a hardware device or a replay is not changed by a model)"
+                ),
+            );
+        }
+    }
+
+    /// Loads a model file as the model in use of `axis` (what the Load model… dialog returns).
+    pub fn load_model_file(&mut self, axis: Axis, path: &std::path::Path) {
+        match ModelInUse::from_file(axis, path) {
+            Ok(m) => self.use_model(m),
+            Err(e) => self
+                .log
+                .push(LogKind::Error, format!("model not loaded: {e}")),
+        }
+    }
+
+    /// What a "Model in use" row asked for.
+    pub fn model_request(&mut self, r: ModelRequest) {
+        match r {
+            ModelRequest::Load(axis) => self.models.open_dialog(axis),
+            ModelRequest::UseShipped(axis) => self.use_model(ModelInUse::shipped(axis)),
+        }
+    }
+
+    /// Carries out what the identification workspace asked for (after `logic`'s polls and
+    /// after each `ui` pass, so a click takes effect in its own frame).
+    fn ident_requests(&mut self) {
+        for r in std::mem::take(&mut self.ident.requests) {
+            self.ident_request(r);
+        }
+    }
+
+    fn ident_request(&mut self, r: IdentRequest) {
+        match r {
+            IdentRequest::UseModel(m) => self.use_model(*m),
+            IdentRequest::Model(r) => self.model_request(r),
+            IdentRequest::Renamed {
+                axis,
+                revision,
+                name,
+            } => {
+                let old_name = self.models.get(axis).name.clone();
+                if self.models.rename(axis, revision, &name) {
+                    if self.sim_names[axis as usize] == old_name {
+                        self.sim_names[axis as usize] = name.clone();
+                    }
+                    self.log.push(
+                        LogKind::Info,
+                        format!("the model in use for the {axis} axis is now called {name}"),
+                    );
+                }
             }
         }
     }
@@ -723,8 +916,12 @@ impl BenchApp {
                         f.points.len()
                     ),
                 );
-                self.frf = Some(f);
+                let at =
+                    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
+                let origin = format!("the {} sweep at {} UTC", f.axis, &at[11..19]);
+                self.ident.set_frf(f.axis, f.points, origin);
                 self.settings.central_tab = CentralTab::Bode;
+                self.settings.bode_view = BodeView::Identification;
             }
             Err(e) => self.log.push(LogKind::Error, format!("FRF: {e}")),
         }
@@ -805,16 +1002,17 @@ impl BenchApp {
                 ui.selectable_value(
                     &mut self.settings.central_tab,
                     CentralTab::Bode,
-                    "Bode (sweep FRF)",
+                    "Bode: identification and loop",
                 );
             });
             ui.separator();
             match self.settings.central_tab {
                 CentralTab::Plots => super::plots::show(self, ui),
                 CentralTab::Steps => super::step_view::show(self, ui),
-                CentralTab::Bode => super::sweep_panel::show_bode(self, ui),
+                CentralTab::Bode => super::bode_tab::show(self, ui),
             }
         });
+        self.ident_requests();
     }
 }
 
@@ -822,7 +1020,10 @@ impl eframe::App for BenchApp {
     fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
         self.tick();
         // Keep draining while a device streams, even with no input events (rerun's pattern).
-        if !matches!(self.link, Link::Disconnected) || self.frf_job.is_some() {
+        if !matches!(self.link, Link::Disconnected)
+            || self.frf_job.is_some()
+            || self.ident.is_running()
+        {
             ctx.request_repaint_after(Duration::from_millis(16));
         }
     }
@@ -845,6 +1046,11 @@ impl eframe::App for BenchApp {
     fn on_exit(&mut self) {
         self.disconnect();
     }
+}
+
+/// "1 parameter", "3 parameters".
+fn parameters(n: usize) -> String {
+    format!("{n} parameter{}", if n == 1 { "" } else { "s" })
 }
 
 /// A command in words for the log.

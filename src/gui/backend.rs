@@ -7,25 +7,42 @@ use crate::link::{
     LinkError, Nack, ParamId, ServerConfig, ServerHandle, SignalId, StatusFlags, Transport,
     in_process_pair,
 };
+use crate::plant::AxisModel;
 use crossbeam_channel::{Receiver, bounded};
 use std::path::PathBuf;
 use std::sync::Arc;
 
-/// Makes a fresh simulated servo unit (one per connection), or says why it cannot.
-pub type SimFactory = Arc<dyn Fn() -> Result<Box<dyn DeviceBackend>, String> + Send + Sync>;
+/// Makes a fresh simulated servo unit (one per connection) on the given axis models (traverse,
+/// elevation: the console's models in use), or says why it cannot.
+pub type SimFactory =
+    Arc<dyn Fn(&[AxisModel; 2]) -> Result<Box<dyn DeviceBackend>, String> + Send + Sync>;
 
-/// The built-in simulator: the thesis's gimbal ([`crate::sim::device::SimDevice`]) with a
-/// fresh seed per connection. Tests may inject another device through
-/// [`LaunchOptions::simulator`].
+/// The built-in simulator: the thesis's gimbal ([`crate::sim::device::SimDevice`], its
+/// controllers and loop settings) on the models given, with a fresh seed per connection. Tests
+/// may inject another device through [`LaunchOptions::simulator`].
 pub fn builtin_simulator() -> Option<SimFactory> {
-    Some(Arc::new(|| {
+    Some(Arc::new(|models: &[AxisModel; 2]| {
         let seed = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(1, |d| d.as_nanos() as u64);
-        crate::sim::device::SimDevice::new(seed)
-            .map(|d| Box::new(d) as Box<dyn DeviceBackend>)
-            .map_err(|e| format!("building the simulated gimbal: {e}"))
+        simulated_gimbal(seed, models)
     }))
+}
+
+/// The built-in simulator with a fixed seed (tests, the screenshot tool).
+pub fn seeded_simulator(seed: u64) -> SimFactory {
+    Arc::new(move |models: &[AxisModel; 2]| simulated_gimbal(seed, models))
+}
+
+/// The thesis's simulated gimbal on `models`.
+fn simulated_gimbal(seed: u64, models: &[AxisModel; 2]) -> Result<Box<dyn DeviceBackend>, String> {
+    let mut config = crate::sim::unit::UnitConfig::thesis_defaults(seed)
+        .map_err(|e| format!("building the simulated gimbal: {e}"))?;
+    config.traverse = models[0].clone();
+    config.elevation = models[1].clone();
+    crate::sim::device::SimDevice::with_config(config)
+        .map(|d| Box::new(d) as Box<dyn DeviceBackend>)
+        .map_err(|e| format!("building the simulated gimbal: {e}"))
 }
 
 /// Which device to talk to.
@@ -141,6 +158,12 @@ pub struct Connection {
 }
 
 impl Connection {
+    /// True when the device is the in-process simulator (built on the models given to
+    /// [`connect`]).
+    pub fn is_simulated(&self) -> bool {
+        self.server.is_some()
+    }
+
     /// The replay behind this connection, if it is one.
     pub fn replay(&self) -> Option<&crate::session::replay::Replay> {
         self.replay.as_ref()
@@ -161,12 +184,13 @@ impl Connection {
 pub fn connect_async(
     choice: BackendChoice,
     simulator: Option<SimFactory>,
+    models: [AxisModel; 2],
 ) -> Receiver<Result<Connection, String>> {
     let (tx, rx) = bounded(1);
     let spawned = std::thread::Builder::new()
         .name("connect".into())
         .spawn(move || {
-            let _ = tx.send(connect(&choice, simulator));
+            let _ = tx.send(connect(&choice, simulator, &models));
         });
     if let Err(e) = spawned {
         let (tx2, rx2) = bounded(1);
@@ -176,10 +200,11 @@ pub fn connect_async(
     rx
 }
 
-/// Connects now (blocking; call from a background thread).
+/// Connects now (blocking; call from a background thread); a simulator is built on `models`.
 pub fn connect(
     choice: &BackendChoice,
     simulator: Option<SimFactory>,
+    models: &[AxisModel; 2],
 ) -> Result<Connection, String> {
     let (transport, server, baud): (Transport, Option<ServerHandle<DynBackend>>, u32) = match choice
     {
@@ -190,7 +215,8 @@ pub fn connect(
             })?;
             let (host, device) = in_process_pair();
             let server =
-                DeviceServer::new(DynBackend(make()?), device, ServerConfig::default()).spawn();
+                DeviceServer::new(DynBackend(make(models)?), device, ServerConfig::default())
+                    .spawn();
             (host, Some(server), DEFAULT_BAUD)
         }
         BackendChoice::Serial { port, baud } => {

@@ -1,6 +1,6 @@
 //! The connection bar: backend choice (simulator, serial port, session), connect and
-//! disconnect, the device's hello, link health, stabilization, and the E-STOP (always
-//! visible; key Escape).
+//! disconnect, the device's hello (and, on the simulator, the models it runs on), link health,
+//! stabilization, and the E-STOP (always visible; key Escape).
 
 use eframe::egui;
 
@@ -86,6 +86,12 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             hello.kind, hello.firmware, hello.protocol_version
         ))
         .on_hover_text(c.description.clone());
+        if c.is_simulated() {
+            let [t, e] = &app.sim_names;
+            ui.separator();
+            ui.label(format!("simulating traverse: {t} · elevation: {e}"))
+                .on_hover_text("The models in use the simulated gimbal was built on (\"Use this model\" rebuilds it)");
+        }
         ui.separator();
         ui.monospace(format!(
             "{:6.0} frames/s  lost {}  CRC errors {}  RTT {:.1} ms (mean {:.1}, max {:.1})",

@@ -1,14 +1,17 @@
 //! The speed controller of one axis: structure, Kp, Ki, Kd, λ, μ, realization, order and ORA
 //! band. Each field is checked against the parameter table as it is typed (a refused value
 //! is never sent, the reason is shown); the value the device acknowledged is shown beside
-//! the value typed, and a NACK shows its reason. The closed loop is checked on the axis
-//! model before a change is applied, and each realized fractional term is shown against its
-//! exact operator. Presets save and load as JSON.
+//! the value typed, and a NACK shows its reason. The closed loop is checked on the axis's model
+//! in use (named on the check's line, with Load model… / Use shipped model) before a change is
+//! applied, and each realized fractional term is shown against its exact operator. Presets
+//! save and load as JSON.
 
 use eframe::egui;
 
 use super::app::{BenchApp, Purpose};
 use super::log::LogKind;
+use super::loop_bode::{check_text, verdict_word};
+use super::model_in_use::{ModelInUse, show_row};
 use crate::control::FopidParams;
 use crate::control::realization::{
     Term, TermComparison, TermPoint, compare_terms, log_frequencies,
@@ -46,8 +49,8 @@ pub struct ControllerUi {
     /// Sets the user confirmed although the loop check was red.
     pub last_preset: Option<std::path::PathBuf>,
     dialog: Option<crossbeam_channel::Receiver<DialogResult>>,
-    /// The closed-loop check of the typed values, and the texts it was computed for.
-    check: Cached<LoopCheck>,
+    /// The closed-loop check of the typed values, the texts and the model revision it is of.
+    check: Option<(Vec<String>, u64, Result<LoopCheck, String>)>,
     /// The typed terms' realizations against the exact operators, and the texts they are of.
     terms: Cached<Vec<TermComparison>>,
     /// Changes held back because the check was red, until the user confirms or cancels.
@@ -105,20 +108,28 @@ impl ControllerUi {
         Ok(p)
     }
 
-    /// The closed-loop check of the typed values on the axis's model (recomputed only when a
-    /// typed value changes).
-    pub fn loop_check(&mut self) -> Result<LoopCheck, String> {
-        let texts: Vec<String> = self.fields.values().map(|f| f.text.clone()).collect();
-        if self.check.as_ref().is_none_or(|(t, _)| *t != texts) {
-            let model = crate::plant::AxisModel::default_for(self.axis);
+    /// The typed texts of every field (what cached figures are keyed on).
+    pub fn typed_texts(&self) -> Vec<String> {
+        self.fields.values().map(|f| f.text.clone()).collect()
+    }
+
+    /// The closed-loop check of the typed values on `model`, the axis's model in use
+    /// (recomputed only when a typed value or the model changes).
+    pub fn loop_check(&mut self, model: &ModelInUse) -> Result<LoopCheck, String> {
+        let texts = self.typed_texts();
+        let stale = self
+            .check
+            .as_ref()
+            .is_none_or(|(t, rev, _)| *t != texts || *rev != model.revision);
+        if stale {
             let result = self
                 .candidate()
-                .and_then(|p| check_speed_loop(&model, &p).map_err(|e| e.to_string()));
-            self.check = Some((texts, result));
+                .and_then(|p| check_speed_loop(&model.model, &p).map_err(|e| e.to_string()));
+            self.check = Some((texts, model.revision, result));
         }
         self.check
             .as_ref()
-            .map_or_else(|| Err("not computed".to_string()), |(_, r)| r.clone())
+            .map_or_else(|| Err("not computed".to_string()), |(_, _, r)| r.clone())
     }
 
     /// The typed fractional terms as the servo unit realizes them at 1 ms, against the exact
@@ -368,6 +379,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         to_send = Vec::new();
     }
     if let Some(held) = app.controller[i].pending_red.clone() {
+        let model_name = app.models.get(axis).name.clone();
         let mut decided = None;
         egui::Window::new("Unstable closed loop")
             .collapsible(false)
@@ -375,7 +387,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
             .show(ui.ctx(), |ui| {
                 ui.label(format!(
-                    "The speed loop of the {axis} axis is unstable on its model with these values."
+                    "The speed loop of the {axis} axis is unstable on {model_name} with these values."
                 ));
                 ui.label("Apply them to the device anyway?");
                 ui.horizontal(|ui| {
@@ -419,28 +431,25 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     poll_dialog(app, i);
 }
 
-/// Draws the closed-loop check of the typed values; returns its verdict (None when the values
-/// do not form a valid controller).
+/// Draws the model in use and the closed-loop check of the typed values on it; returns the
+/// check's verdict (None when the values do not form a valid controller).
 fn show_loop_check(app: &mut BenchApp, ui: &mut egui::Ui, i: usize) -> Option<Verdict> {
-    match app.controller[i].loop_check() {
+    let axis = Axis::ALL[i];
+    if let Some(r) = show_row(ui, axis, app.models.get(axis)) {
+        app.model_request(r);
+    }
+    let model = app.models.get(axis);
+    match app.controller[i].loop_check(model) {
         Ok(c) => {
-            let (color, word) = match c.verdict {
-                Verdict::Green => (Color32::from_rgb(90, 190, 110), "GREEN"),
-                Verdict::Amber => (Color32::from_rgb(220, 170, 50), "AMBER"),
-                Verdict::Red => (Color32::from_rgb(235, 90, 80), "RED"),
-            };
+            let (color, word) = verdict_word(c.verdict);
             ui.horizontal_wrapped(|ui| {
-                ui.label(RichText::new(format!("Closed loop on the model: {word}")).color(color).strong());
-                ui.label(format!(
-                    "{} · GM {:.1} dB at {:.1} Hz · PM {:.1}° at {:.1} Hz · Ms {:.2}",
-                    if c.stable { "stable" } else { "UNSTABLE" },
-                    c.gain_margin_db,
-                    c.gain_margin_hz,
-                    c.phase_margin_deg,
-                    c.crossover_hz,
-                    c.ms
-                ))
-                .on_hover_text("Stability from a simulated speed step on the axis model; margins and Ms from the realized discrete controller times the plant's sampled-data response. Green: GM >= 6 dB, PM >= 40°, Ms <= 2.");
+                ui.label(
+                    RichText::new(format!("Closed loop on {}: {word}", model.name))
+                        .color(color)
+                        .strong(),
+                );
+                ui.label(check_text(&c))
+                .on_hover_text("Stability from a simulated speed step on the model in use; margins and Ms from the realized discrete controller times the plant's sampled-data response (the Bode tab's speed-loop view plots them). Green: GM >= 6 dB, PM >= 40°, Ms <= 2.");
             });
             Some(c.verdict)
         }
@@ -495,19 +504,10 @@ fn term_plot(
     y_label: &str,
     x_label: Option<&str>,
 ) {
-    let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| {
-        let f = 10f64.powf(m.value);
-        if f < 1.0 {
-            format!("{f:.2}")
-        } else {
-            format!("{f:.0}")
-        }
-    };
-    let mut plot = Plot::new(id)
+    let mut plot = super::freq_axis::frequency_axis(Plot::new(id), None, y_label)
         .height(if x_label.is_some() { 100.0 } else { 120.0 })
         .link_axis(group, [true, false])
         .y_axis_label(y_label)
-        .x_axis_formatter(fmt)
         .allow_scroll(false);
     if let Some(x) = x_label {
         plot = plot.x_axis_label(x);

@@ -4,23 +4,33 @@
 //! Data: device → link (client thread: decoder, telemetry channel) → [`app::BenchApp::tick`]
 //! drains it into the [`crate::store::TelemetryStore`] → the views. Commands: a view calls
 //! [`app::BenchApp::send`] → client → device → ACK/NACK → the view shows the acknowledged value.
+//! Models: one model in use per axis ([`model_in_use`]), changed only by
+//! [`app::BenchApp::use_model`]; the loop check, the Bode tab ([`bode_tab`]: identification
+//! workspace and loop Bode) and the simulated gimbal all read it.
 //! See `docs/gui.md` for the window and its keys.
 
 use eframe::egui;
 
 pub mod app;
 pub mod backend;
+pub mod bode_tab;
 pub mod channel_panel;
 pub mod commands;
 pub mod connection_bar;
 pub mod controller;
+pub mod freq_axis;
+pub mod ident_job;
+pub mod ident_view;
+pub mod ident_workspace;
 pub mod log;
+pub mod loop_bode;
+pub mod model_in_use;
 pub mod plots;
 pub mod step_view;
 pub mod sweep_panel;
 
 pub use app::BenchApp;
-pub use backend::{BackendChoice, LaunchOptions, SimFactory, builtin_simulator};
+pub use backend::{BackendChoice, LaunchOptions, SimFactory, builtin_simulator, seeded_simulator};
 
 /// Opens the console window and runs it until closed.
 pub fn run(options: LaunchOptions) -> anyhow::Result<()> {

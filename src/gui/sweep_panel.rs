@@ -1,6 +1,7 @@
 //! The frequency sweep of one axis: parameters prefilled per axis (tables 4.1, 4.2), the
 //! estimated duration, start and abort, a progress bar; when the sweep completes, the FRF
-//! (torque command → gyro rate) is estimated off the UI thread and opens as a Bode plot.
+//! (torque command → gyro rate) is estimated off the UI thread and opens in the Bode tab's
+//! identification workspace.
 
 use eframe::egui;
 
@@ -10,7 +11,6 @@ use crate::link::{Axis, AxisSignal, Command, SignalId, SweepLoop, SweepSpec};
 use crate::store::TelemetryStore;
 use crossbeam_channel::Receiver;
 use egui::Color32;
-use egui_plot::{Legend, Line, Plot};
 
 /// A finished FRF.
 #[derive(Debug, Clone)]
@@ -208,47 +208,4 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     if abort {
         app.send(Command::AbortSweep { axis }, Purpose::Plain);
     }
-}
-
-/// The Bode plot of the last FRF (magnitude and phase against log frequency).
-pub fn show_bode(app: &mut BenchApp, ui: &mut egui::Ui) {
-    let Some(frf) = &app.frf else {
-        ui.weak("No FRF yet: run a sweep (side panel, Sweep); it opens here when it completes.");
-        return;
-    };
-    ui.label(format!(
-        "FRF of the {} sweep: torque command to gyro rate, {} frequencies",
-        frf.axis,
-        frf.points.len()
-    ));
-    let mag: Vec<[f64; 2]> = frf
-        .points
-        .iter()
-        .map(|p| [p.f_hz.log10(), p.mag_db])
-        .collect();
-    let ph: Vec<[f64; 2]> = frf
-        .points
-        .iter()
-        .map(|p| [p.f_hz.log10(), p.phase_deg])
-        .collect();
-    let fmt = |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| {
-        format!("{:.3}", 10f64.powf(m.value))
-    };
-    let h = (ui.available_height() / 2.0 - 8.0).max(120.0);
-    let group = egui::Id::unique("bode_x");
-    Plot::new("bode_mag")
-        .height(h)
-        .legend(Legend::default())
-        .link_axis(group, [true, false])
-        .x_axis_label("frequency (Hz, log)")
-        .y_axis_label("magnitude (dB, rad/s per Nm)")
-        .x_axis_formatter(fmt)
-        .show(ui, |p| p.line(Line::new("|G|", mag)));
-    Plot::new("bode_phase")
-        .height(h)
-        .link_axis(group, [true, false])
-        .x_axis_label("frequency (Hz, log)")
-        .y_axis_label("phase (deg)")
-        .x_axis_formatter(fmt)
-        .show(ui, |p| p.line(Line::new("phase of G", ph)));
 }

@@ -280,7 +280,7 @@ impl Shape {
             aliases: fit_aliases(base),
             torque_loop: tl
                 .enabled
-                .then(|| (2.0 * PI * tl.natural_freq_hz, tl.damping)),
+                .then_some((2.0 * PI * tl.natural_freq_hz, tl.damping)),
             delay_offset: if tl.subtract_equivalent_delay {
                 base.torque_loop_equivalent_delay_s()
             } else {
@@ -385,6 +385,44 @@ impl Shape {
         }
         sum * hold
     }
+}
+
+/// The sampled response of `model` at `f_hz` as the fit evaluates it (the command held over
+/// each tick of `ts`, the rate read at the tick, the fit's number of aliases): what a residual
+/// of an identified model against its FRF is taken on.
+pub fn model_response(model: &AxisModel, f_hz: f64, ts: f64) -> Complex64 {
+    model.sampled_frequency_response(2.0 * PI * f_hz, ts, 0.0, fit_aliases(model))
+}
+
+/// Writes where the identified numbers came from into `model.sources` (what `ident` and the
+/// console put in a model file): J, the delay and the bi-quads identified on `date`
+/// (YYYY-MM-DD) from `frf_origin` with the fit's residual, every other field from `base_name`.
+pub fn record_sources(
+    model: &mut AxisModel,
+    report: &FitReport,
+    frf_origin: &str,
+    base_name: &str,
+    date: &str,
+) {
+    let from = format!(
+        "identified {date} from {frf_origin} ({} points, {:.1}–{:.1} Hz; rms error {:.3} dB / {:.2}°)",
+        report.points,
+        report.band_hz.0,
+        report.band_hz.1,
+        report.residual.rms_db,
+        report.residual.rms_deg
+    );
+    model.sources.retain(|k, _| !k.starts_with("biquads"));
+    for key in ["inertia_kg_m2", "delay_s", "biquads"] {
+        model.sources.insert(key.into(), from.clone());
+    }
+    model.sources.insert(
+        "identification".into(),
+        format!(
+            "{} bi-quads ({}); every other field from {base_name}",
+            report.biquads, report.biquads_reason
+        ),
+    );
 }
 
 /// Aliases summed in the fit: with the torque loop on, the terms fall as 1/m⁴ and 6 leave

@@ -13,4 +13,4 @@ pub mod fit;
 pub mod lm;
 
 pub use data::{load_frf, parse_frf};
-pub use fit::{Fit, FitOptions, FitReport, identify};
+pub use fit::{Fit, FitOptions, FitReport, identify, model_response, record_sources};

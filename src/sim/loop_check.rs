@@ -9,6 +9,7 @@
 //! they describe what the device would run, not the ideal operator. Margins alone cannot
 //! prove stability with a delay and a fractional controller; the simulation can.
 
+use num_complex::Complex64;
 use serde::Serialize;
 
 use crate::control::{Fopid, FopidParams};
@@ -46,14 +47,86 @@ pub struct LoopCheck {
     pub verdict: Verdict,
 }
 
+/// Aliases summed in the plant's sampled-data response of the check.
+const LOOP_ALIASES: usize = 20;
+
+/// The speed loop as the check sees it: the realized discrete controller (the servo unit's
+/// [`Fopid`] at [`TS`]) times the plant's sampled-data response (zero-order hold, delay,
+/// bi-quads, sensor errors off). The check's margins and Ms, and any Bode plot of the loop that
+/// should agree with them, are taken from here.
+#[derive(Debug, Clone)]
+pub struct SpeedLoop {
+    fopid: Fopid,
+    plant: AxisModel,
+}
+
+impl SpeedLoop {
+    /// The loop of `controller` on `model` (the controller validated and realized first).
+    pub fn new(model: &AxisModel, controller: &FopidParams) -> Result<Self> {
+        controller.validate()?;
+        Ok(Self {
+            fopid: Fopid::new(controller.clone(), TS)?,
+            plant: model.without_sensor_errors(),
+        })
+    }
+
+    /// The realized controller C at `w` (rad/s).
+    pub fn controller(&self, w: f64) -> Complex64 {
+        self.fopid.freq_response(w)
+    }
+
+    /// The plant's sampled-data response P at `w` (rad/s).
+    pub fn plant(&self, w: f64) -> Complex64 {
+        self.plant
+            .sampled_frequency_response(w, TS, 0.0, LOOP_ALIASES)
+    }
+
+    /// The open loop L = C·P at `w` (rad/s).
+    pub fn open_loop(&self, w: f64) -> Complex64 {
+        self.controller(w) * self.plant(w)
+    }
+}
+
+/// One frequency of the loop's Bode plot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopPoint {
+    pub f_hz: f64,
+    /// Open loop L = C·P.
+    pub open_loop: Complex64,
+    /// Closed loop T = L / (1 + L): speed demand → gyro rate.
+    pub closed_loop: Complex64,
+    /// Sensitivity S = 1 / (1 + L): what of a disturbance (or the demand, as error) remains.
+    pub sensitivity: Complex64,
+}
+
+/// The open loop, closed loop and sensitivity of `controller` on `model` at `f_hz`, from the
+/// same [`SpeedLoop`] as [`check_speed_loop`], so the figures agree with the check's.
+pub fn loop_bode(
+    model: &AxisModel,
+    controller: &FopidParams,
+    f_hz: &[f64],
+) -> Result<Vec<LoopPoint>> {
+    let lp = SpeedLoop::new(model, controller)?;
+    let one = Complex64::new(1.0, 0.0);
+    Ok(f_hz
+        .iter()
+        .map(|&f| {
+            let l = lp.open_loop(2.0 * std::f64::consts::PI * f);
+            LoopPoint {
+                f_hz: f,
+                open_loop: l,
+                closed_loop: l / (one + l),
+                sensitivity: one / (one + l),
+            }
+        })
+        .collect())
+}
+
 /// Checks the speed loop of `controller` on `model`.
 pub fn check_speed_loop(model: &AxisModel, controller: &FopidParams) -> Result<LoopCheck> {
-    controller.validate()?;
-    let fopid = Fopid::new(controller.clone(), TS)?;
-    let plant = model.without_sensor_errors();
-    let l = FnResponse::new(|w| {
-        fopid.freq_response(w) * plant.sampled_frequency_response(w, TS, 0.0, 20)
-    });
+    let lp = SpeedLoop::new(model, controller)?;
+    let plant = &lp.plant;
+    let l = FnResponse::new(|w| lp.open_loop(w));
     let opts = GridOptions::new(
         2.0 * std::f64::consts::PI * 0.05,
         0.999 * std::f64::consts::PI / TS,
@@ -61,7 +134,7 @@ pub fn check_speed_loop(model: &AxisModel, controller: &FopidParams) -> Result<L
     )?;
     let m = stability_margins(&l, &opts)?;
     let ms = peak_sensitivity(&l, &opts)?.value;
-    let decay = simulated_decay(&plant, controller)?;
+    let decay = simulated_decay(plant, controller)?;
     let stable = decay.is_finite() && decay < 0.5;
     let hz = |w: f64| w / (2.0 * std::f64::consts::PI);
     let verdict = if !stable {
@@ -140,5 +213,28 @@ mod tests {
         eprintln!("Kp x10: {h:?}");
         assert!(!h.stable && h.verdict == Verdict::Red, "{h:?}");
         assert!(h.gain_margin_db < 0.0, "{h:?}");
+    }
+
+    #[test]
+    fn the_loop_bode_agrees_with_the_check() {
+        let model = AxisModel::default_for(Axis::Traverse);
+        let foc = FopidParams::pi_lambda(0.6395, 19.6296, -0.9799);
+        let c = check_speed_loop(&model, &foc).unwrap();
+        let p = loop_bode(&model, &foc, &[c.crossover_hz, c.gain_margin_hz]).unwrap();
+        // |L| = 1 at the gain crossover, its phase is 180° + PM below zero there; at the phase
+        // crossover |L| is the gain margin below 0 dB.
+        let db = |z: Complex64| 20.0 * z.norm().log10();
+        assert!(db(p[0].open_loop).abs() < 0.01, "{:?}", p[0]);
+        let ph = p[0].open_loop.arg().to_degrees();
+        assert!((ph + 180.0 - c.phase_margin_deg).abs() < 0.1, "{ph} {c:?}");
+        assert!(
+            (db(p[1].open_loop) + c.gain_margin_db).abs() < 0.05,
+            "{:?}",
+            p[1]
+        );
+        for q in &p {
+            let one = Complex64::new(1.0, 0.0);
+            assert!((q.closed_loop + q.sensitivity - one).norm() < 1e-12);
+        }
     }
 }

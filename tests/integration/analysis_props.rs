@@ -170,7 +170,7 @@ fn frf_never_panics() {
         unwrap_phase_deg(&mut ph);
         let mut last: Option<f64> = None;
         for (a, b) in y.iter().zip(&ph) {
-            if !(a.abs() <= MAX_UNWRAP_DEG) {
+            if a.is_nan() || a.abs() > MAX_UNWRAP_DEG {
                 prop_assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()));
                 continue;
             }

@@ -7,20 +7,17 @@
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use gimbal_bench::gui::app::{BenchApp, SideTab};
-use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, SimFactory};
+use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, SimFactory, seeded_simulator};
 use gimbal_bench::gui::log::LogKind;
 use gimbal_bench::link::{Axis, AxisParam, AxisSignal, ParamId, SignalId};
-use gimbal_bench::sim::device::SimDevice;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 fn harness() -> Harness<'static, BenchApp> {
-    let sim: SimFactory = Arc::new(|| Ok(Box::new(SimDevice::new(1).map_err(|e| e.to_string())?)));
-    harness_for(BackendChoice::Simulator, Some(sim))
+    harness_for(BackendChoice::Simulator, Some(seeded_simulator(1)))
 }
 
 /// The app, connecting at once to `backend`, in a window of the screenshots' size.
-fn harness_for(
+pub(crate) fn harness_for(
     backend: BackendChoice,
     simulator: Option<SimFactory>,
 ) -> Harness<'static, BenchApp> {
@@ -39,10 +36,24 @@ fn harness_for(
 }
 
 /// Steps the live app (`run()` would never settle while plots repaint) until `cond` holds.
-fn step_until(h: &mut Harness<'static, BenchApp>, what: &str, cond: impl Fn(&BenchApp) -> bool) {
+pub(crate) fn step_until(
+    h: &mut Harness<'static, BenchApp>,
+    what: &str,
+    cond: impl Fn(&BenchApp) -> bool,
+) {
+    step_until_within(h, what, Duration::from_secs(10), cond)
+}
+
+/// [`step_until`] with its own time limit.
+pub(crate) fn step_until_within(
+    h: &mut Harness<'static, BenchApp>,
+    what: &str,
+    limit: Duration,
+    cond: impl Fn(&BenchApp) -> bool,
+) {
     let start = Instant::now();
     while !cond(h.state()) {
-        if start.elapsed() > Duration::from_secs(10) {
+        if start.elapsed() > limit {
             let log: Vec<String> = h
                 .state()
                 .log
@@ -56,7 +67,7 @@ fn step_until(h: &mut Harness<'static, BenchApp>, what: &str, cond: impl Fn(&Ben
     }
 }
 
-fn connected(h: &mut Harness<'static, BenchApp>) {
+pub(crate) fn connected(h: &mut Harness<'static, BenchApp>) {
     step_until(h, "connection and channel config", |a| {
         a.is_connected() && a.channel.applied.is_some()
     });
@@ -252,7 +263,7 @@ fn estop_sets_torque_command_to_zero() {
 #[test]
 fn an_unstable_change_waits_for_confirmation() {
     let (mut h, kp) = on_the_controller_tab();
-    h.get_by_label("Closed loop on the model: GREEN");
+    h.get_by_label("Closed loop on shipped traverse model: GREEN");
     // Ten times Kp: the check simulates the loop on the traverse model and finds it unstable.
     h.state_mut().controller[0]
         .fields
@@ -261,7 +272,7 @@ fn an_unstable_change_waits_for_confirmation() {
         .text = "6.395".into();
     h.step();
     h.step();
-    h.get_by_label("Closed loop on the model: RED");
+    h.get_by_label("Closed loop on shipped traverse model: RED");
     h.get_by_label("Apply all").click();
     h.step();
     h.step();

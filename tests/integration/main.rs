@@ -19,6 +19,7 @@ mod controller;
 mod differint;
 mod doc_paths;
 mod gui_app;
+mod gui_ident;
 mod ident_recovery;
 mod link_codec;
 mod link_doc;

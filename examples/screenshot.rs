@@ -9,8 +9,9 @@
 //! view), SECONDS how long the window stays open (default 12). `ident` and `loop` first write
 //! the FRF of a simulated sweep of a traverse axis that is not the shipped one (what
 //! `gimbal-bench sim --scenario sweep --json` writes) to a temporary file, open it in the Bode
-//! tab as "Open FRF…" does, identify it, and put the fit in use (the simulator is rebuilt on
-//! it); `loop` then shows the speed loop's Bode view. Exits non-zero, naming the stage, unless
+//! tab as "Open FRF…" does and identify it (`ident` ends there, the fit beside the shipped
+//! model); `loop` also puts the fit in use (the simulator is rebuilt on it) and shows the speed
+//! loop's Bode view. Exits non-zero, naming the stage, unless
 //! every scripted stage ran: a screenshot of a window that never got there would be a wrong
 //! picture.
 
@@ -147,6 +148,11 @@ fn ident_script(a: &mut BenchApp, stage: &mut u32, frf: Option<&std::path::Path>
             && a.ident.start_identify(a.models.get(Axis::Traverse)).is_ok()
         {
             *stage = IDENT_RUNNING;
+        }
+    } else if *stage == IDENT_RUNNING && !a.ident.is_running() && !loop_view {
+        // `ident` shows the fit beside the shipped model still in use.
+        if a.ident.fit.is_some() {
+            *stage = IDENT_DONE;
         }
     } else if *stage == IDENT_RUNNING && !a.ident.is_running() {
         if let Some(fit) = &a.ident.fit {
@@ -315,7 +321,7 @@ fn main() {
     let _ = std::fs::remove_dir_all(&frf_dir);
     let stage = reached.load(Ordering::SeqCst);
     let missed = if let Script::Ident(_) = script {
-        (stage != IDENT_DONE).then(|| format!("the identification script stopped at stage {stage} (0: no telemetry or the FRF not opened, {IDENT_RUNNING}: no fit, {IDENT_USED}: the simulator not rebuilt on it)"))
+        (stage != IDENT_DONE).then(|| format!("the identification script stopped at stage {stage} (0: no telemetry or the FRF not opened, {IDENT_RUNNING}: no fit, {IDENT_USED}: the simulator not rebuilt on the fit)"))
     } else if script == Script::Sweep {
         (stage != SWEEP_STARTED)
             .then(|| "the sweep never started (no connection or telemetry)".to_string())

@@ -1022,7 +1022,8 @@ impl eframe::App for BenchApp {
         // Keep draining while a device streams, even with no input events (rerun's pattern).
         if !matches!(self.link, Link::Disconnected)
             || self.frf_job.is_some()
-            || self.ident.is_running()
+            || self.ident.is_waiting()
+            || self.models.is_waiting()
         {
             ctx.request_repaint_after(Duration::from_millis(16));
         }

@@ -53,9 +53,15 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 ui.spinner();
                 ui.label("connecting…");
             }
-            Link::Connected(_) => {
+            Link::Connected(c) => {
+                let simulated = c.is_simulated();
                 if ui.button("Disconnect").clicked() {
                     app.disconnect();
+                } else if simulated {
+                    let [t, e] = &app.sim_names;
+                    ui.separator();
+                    ui.label(format!("simulating traverse: {t} · elevation: {e}"))
+                        .on_hover_text("The models in use the simulated gimbal was built on (\"Use this model\" rebuilds it)");
                 }
             }
         }
@@ -86,12 +92,6 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             hello.kind, hello.firmware, hello.protocol_version
         ))
         .on_hover_text(c.description.clone());
-        if c.is_simulated() {
-            let [t, e] = &app.sim_names;
-            ui.separator();
-            ui.label(format!("simulating traverse: {t} · elevation: {e}"))
-                .on_hover_text("The models in use the simulated gimbal was built on (\"Use this model\" rebuilds it)");
-        }
         ui.separator();
         ui.monospace(format!(
             "{:6.0} frames/s  lost {}  CRC errors {}  RTT {:.1} ms (mean {:.1}, max {:.1})",
@@ -116,25 +116,44 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             );
         }
         ui.separator();
-        if app.recorder.is_some() {
-            let status = app.recorder.as_ref().map(|r| r.status());
-            let dir = app.recorder.as_ref().map(|r| r.dir().display().to_string()).unwrap_or_default();
-            if ui.button(RichText::new("Stop recording").color(Color32::from_rgb(235, 90, 80))).clicked() {
-                app.stop_recording();
-            }
-            if let Some(st) = status {
-                ui.label(format!("REC {dir} · {} frames", st.stream.telemetry));
-            }
-        } else {
-            if app.record_name.is_empty() {
-                app.record_name = format!("bench-{}", humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string().replace(':', "-"));
-            }
-            let l = ui.label("session");
-            ui.add(egui::TextEdit::singleline(&mut app.record_name).desired_width(205.0))
-                .labelled_by(l.id);
-            // A replay is a recording already (and cannot be asked for its parameters).
-            let live = app.connection().is_some_and(|c| c.replay().is_none());
-            if ui
+        record_controls(app, ui);
+    });
+    ui.add_space(2.0);
+}
+
+/// Record / Stop recording with the session's name or status.
+fn record_controls(app: &mut BenchApp, ui: &mut egui::Ui) {
+    if app.recorder.is_some() {
+        let status = app.recorder.as_ref().map(|r| r.status());
+        let dir = app
+            .recorder
+            .as_ref()
+            .map(|r| r.dir().display().to_string())
+            .unwrap_or_default();
+        if ui
+            .button(RichText::new("Stop recording").color(Color32::from_rgb(235, 90, 80)))
+            .clicked()
+        {
+            app.stop_recording();
+        }
+        if let Some(st) = status {
+            ui.label(format!("REC {dir} · {} frames", st.stream.telemetry));
+        }
+    } else {
+        if app.record_name.is_empty() {
+            app.record_name = format!(
+                "bench-{}",
+                humantime::format_rfc3339_seconds(std::time::SystemTime::now())
+                    .to_string()
+                    .replace(':', "-")
+            );
+        }
+        let l = ui.label("session");
+        ui.add(egui::TextEdit::singleline(&mut app.record_name).desired_width(205.0))
+            .labelled_by(l.id);
+        // A replay is a recording already (and cannot be asked for its parameters).
+        let live = app.connection().is_some_and(|c| c.replay().is_none());
+        if ui
                 .add_enabled(live, egui::Button::new("Record"))
                 .on_hover_text("Records every byte received, the parameters and the command log into sessions/<name> (crash-safe)")
                 .on_disabled_hover_text("Connect to a device to record (a replay is a recording already)")
@@ -142,9 +161,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             {
                 app.start_recording();
             }
-        }
-    });
-    ui.add_space(2.0);
+    }
 }
 
 fn backend_choice(app: &mut BenchApp, ui: &mut egui::Ui) {

@@ -91,9 +91,13 @@ fn controls(ws: &mut IdentWorkspace, models: &ModelsInUse, log: &mut Log, ui: &m
         ui.selectable_value(&mut file_axis, Axis::Elevation, "elevation");
         if file_axis != before {
             ws.file_axis = Some(file_axis);
-            // An FRF already shown is re-assigned to the axis chosen (its fit no longer holds).
-            if let Some(f) = ws.frf.take() {
+            // An FRF file shown is re-assigned to the axis chosen (its fit no longer holds); a
+            // sweep's axis is known and stays.
+            if let Some(f) = ws.frf.take_if(|f| f.from_file) {
                 ws.set_frf(file_axis, f.points, f.origin);
+                if let Some(g) = &mut ws.frf {
+                    g.from_file = true;
+                }
                 log.push(
                     LogKind::Info,
                     format!("the FRF shown is taken as of the {file_axis} axis"),
@@ -165,6 +169,7 @@ fn pairs_editor(ws: &mut IdentWorkspace, ui: &mut egui::Ui) {
     }
     let mut remove = None;
     let mut edited = false;
+    let h = ui.spacing().interact_size.y;
     egui::Grid::new("ident_pairs")
         .num_columns(4)
         .spacing([8.0, 4.0])
@@ -178,15 +183,15 @@ fn pairs_editor(ws: &mut IdentWorkspace, ui: &mut egui::Ui) {
             }
             for (i, p) in ws.pairs.iter_mut().enumerate() {
                 ui.label(format!("{}", i + 1));
-                let z = ui.add(
-                    egui::TextEdit::singleline(&mut p.zero)
-                        .desired_width(70.0)
-                        .id_salt(("zero", i)),
+                // Sized: a grid cell offers only last frame's column width.
+                let z = ui.add_sized(
+                    [80.0, h],
+                    egui::TextEdit::singleline(&mut p.zero).id_salt(("zero", i)),
                 );
-                let q = ui.add(
-                    egui::TextEdit::singleline(&mut p.pole)
-                        .desired_width(70.0)
-                        .id_salt(("pole", i)),
+                // Sized: a grid cell offers only last frame's column width.
+                let q = ui.add_sized(
+                    [80.0, h],
+                    egui::TextEdit::singleline(&mut p.pole).id_salt(("pole", i)),
                 );
                 edited |= z.changed() || q.changed();
                 if ui
@@ -350,12 +355,24 @@ pub fn shown_estimate(p: &crate::ident::fit::Estimate) -> (String, String, Strin
     let name = match p.name.as_str() {
         "inertia_kg_m2" => "J".to_string(),
         "delay_s" => "delay".to_string(),
-        n => n
-            .replace("biquads[", "bq ")
-            .replace("].zero_freq_hz", " zero")
-            .replace("].pole_freq_hz", " pole")
-            .replace("].zero_damping", " ζ zero")
-            .replace("].pole_damping", " ζ pole"),
+        // biquads[0].zero_freq_hz → "bq 1 zero": numbered from 1, as the pairs are.
+        n => match n
+            .strip_prefix("biquads[")
+            .and_then(|r| r.split_once("]."))
+            .and_then(|(k, field)| Some((k.parse::<usize>().ok()?, field)))
+        {
+            Some((k, field)) => {
+                let what = match field {
+                    "zero_freq_hz" => "zero",
+                    "pole_freq_hz" => "pole",
+                    "zero_damping" => "ζ zero",
+                    "pole_damping" => "ζ pole",
+                    other => other,
+                };
+                format!("bq {} {what}", k + 1)
+            }
+            None => n.to_string(),
+        },
     };
     let sig = |x: f64| format!("{:.5}", x * scale);
     let value = format!("{} {unit}", sig(p.value)).trim_end().to_string();

@@ -32,6 +32,8 @@ pub struct FrfData {
     pub origin: String,
     /// Unique per FRF shown (caches key on it).
     pub revision: u64,
+    /// True for an FRF read from a file (whose axis the user states); false for a sweep's.
+    pub from_file: bool,
 }
 
 /// A model's response over a band, for drawing.
@@ -190,6 +192,7 @@ impl IdentWorkspace {
             points,
             origin,
             revision: next_revision(),
+            from_file: false,
         });
         self.fit = None;
         self.error = None;
@@ -202,12 +205,21 @@ impl IdentWorkspace {
         let points = crate::ident::load_frf(path).map_err(|e| e.to_string())?;
         let n = points.len();
         self.set_frf(axis, points, file_name(path));
+        if let Some(f) = &mut self.frf {
+            f.from_file = true;
+        }
         Ok(n)
     }
 
     /// True while an identification runs.
     pub fn is_running(&self) -> bool {
         self.running.is_some()
+    }
+
+    /// True while something will arrive without user input (an identification, a dialog's
+    /// answer): the app keeps repainting.
+    pub fn is_waiting(&self) -> bool {
+        self.running.is_some() || self.open_dialog.is_some() || self.save_dialog.is_some()
     }
 
     /// Seconds the running identification has taken so far.
@@ -599,6 +611,7 @@ mod tests {
             points: frf_of(&AxisModel::default_for(PlantAxis::Traverse)),
             origin: "test".into(),
             revision: 1,
+            from_file: true,
         });
         ws.add_pair();
         ws.move_marker(0, Marker::Pole, 33.0);

@@ -155,6 +155,7 @@ pub fn show(cx: LoopContext<'_>, ui: &mut egui::Ui) {
                     .color(Color32::GRAY)
                     .style(LineStyle::dashed_loose()),
             );
+            // (frequency, level, legend name, on-plot label, label below the point?)
             let mut marks = Vec::new();
             if c.crossover_hz.is_finite() {
                 marks.push((
@@ -164,6 +165,8 @@ pub fn show(cx: LoopContext<'_>, ui: &mut egui::Ui) {
                         "gain crossover {:.1} Hz: PM {:.1}°",
                         c.crossover_hz, c.phase_margin_deg
                     ),
+                    format!("PM {:.1}°", c.phase_margin_deg),
+                    true,
                 ));
             }
             if c.gain_margin_hz.is_finite() && c.gain_margin_db.is_finite() {
@@ -174,24 +177,33 @@ pub fn show(cx: LoopContext<'_>, ui: &mut egui::Ui) {
                         "phase crossover {:.1} Hz: GM {:.1} dB",
                         c.gain_margin_hz, c.gain_margin_db
                     ),
+                    format!("GM {:.1} dB", c.gain_margin_db),
+                    false,
                 ));
             }
             marks.push((
                 ms_at,
                 20.0 * c.ms.log10(),
-                format!("Ms {:.2} at {:.1} Hz", c.ms, ms_at),
+                format!("peak of S at {:.1} Hz: Ms {:.2}", ms_at, c.ms),
+                format!("Ms {:.2}", c.ms),
+                false,
             ));
-            for (f, y, label) in marks {
+            for (f, y, name, label, below) in marks {
                 p.points(
-                    Points::new(label.clone(), vec![[x(f), y]])
+                    Points::new(name.clone(), vec![[x(f), y]])
                         .shape(MarkerShape::Diamond)
                         .radius(6.0)
                         .color(MARK),
                 );
+                let (dy, anchor) = if below {
+                    (-4.0, egui::Align2::LEFT_TOP)
+                } else {
+                    (4.0, egui::Align2::CENTER_BOTTOM)
+                };
                 p.text(
-                    Text::new(label.clone(), PlotPoint::new(x(f), y + 3.0), label)
+                    Text::new(name, PlotPoint::new(x(f), y + dy), label)
                         .color(MARK)
-                        .anchor(egui::Align2::CENTER_BOTTOM),
+                        .anchor(anchor),
                 );
             }
         });
@@ -201,6 +213,7 @@ pub fn show(cx: LoopContext<'_>, ui: &mut egui::Ui) {
         .link_axis(group, [true, false])
         .link_cursor(group, [true, false])
         .y_axis_label("phase of L (°)")
+        .y_grid_spacer(degree_marks)
         .show(ui, |p| {
             p.line(
                 Line::new(
@@ -269,6 +282,21 @@ pub fn show(cx: LoopContext<'_>, ui: &mut egui::Ui) {
                 );
             }
         });
+}
+
+/// A phase grid on multiples of 90°, labelled (and stronger) at multiples of 180°.
+fn degree_marks(input: egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
+    let (lo, hi) = input.bounds;
+    if !(lo.is_finite() && hi.is_finite()) || hi - lo > 1e5 {
+        return Vec::new();
+    }
+    let (a, b) = ((lo / 90.0).floor() as i64, (hi / 90.0).ceil() as i64);
+    (a..=b)
+        .map(|k| egui_plot::GridMark {
+            value: 90.0 * k as f64,
+            step_size: if k % 2 == 0 { 180.0 } else { 90.0 },
+        })
+        .collect()
 }
 
 /// The check's colour and word.

@@ -156,6 +156,11 @@ impl ModelsInUse {
         self.dialog = Some((axis, rx));
     }
 
+    /// True while the model-file dialog is open.
+    pub fn is_waiting(&self) -> bool {
+        self.dialog.is_some()
+    }
+
     /// The file the dialog returned, when it has (`Some((axis, None))`: cancelled).
     pub fn poll_dialog(&mut self) -> Option<(Axis, Option<PathBuf>)> {
         let (axis, rx) = self.dialog.as_ref()?;

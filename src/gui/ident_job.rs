@@ -1,6 +1,8 @@
-//! One identification running off the UI thread: `ident::identify` on a worker thread, its
-//! result on a channel that the app polls each frame (in `logic`), with the time it has taken
-//! so far for the spinner. Dropping the job abandons the result (the thread finishes alone).
+//! One identification running off the UI thread: `ident::identify` on a worker thread, then,
+//! on the same thread, what the workspace draws of the fit (its curve over the FRF's band and
+//! its residual at each point); the result arrives on a channel that the app polls each frame
+//! (in `logic`), with the time taken so far for the spinner. Dropping the job abandons the
+//! result (the thread finishes alone).
 
 use crate::analysis::FrfPoint;
 use crate::ident::{Fit, FitOptions, identify};
@@ -8,10 +10,22 @@ use crate::plant::AxisModel;
 use crossbeam_channel::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
 
+use super::frf_curves::{Curve, Residual, curve, residuals};
+
+/// A finished identification and what is drawn of it.
+#[derive(Debug, Clone)]
+pub struct Identified {
+    pub fit: Fit,
+    /// Fit minus measurement at each FRF point.
+    pub residuals: Vec<Residual>,
+    /// The fit's response over the FRF's band.
+    pub curve: Curve,
+}
+
 /// An identification in flight.
 #[derive(Debug)]
 pub struct IdentJob {
-    rx: Receiver<Result<Fit, String>>,
+    rx: Receiver<Result<Identified, String>>,
     started: Instant,
 }
 
@@ -22,7 +36,13 @@ impl IdentJob {
         let spawned = std::thread::Builder::new()
             .name("identify".into())
             .spawn(move || {
-                let r = identify(&frf, &base, &options).map_err(|e| e.to_string());
+                let r = identify(&frf, &base, &options)
+                    .map(|fit| Identified {
+                        residuals: residuals(&fit.model, &frf),
+                        curve: curve(&fit.model, &frf),
+                        fit,
+                    })
+                    .map_err(|e| e.to_string());
                 let _ = tx.send(r);
             });
         if let Err(e) = spawned {
@@ -45,7 +65,7 @@ impl IdentJob {
     }
 
     /// The result, once there is one.
-    pub fn poll(&self) -> Option<Result<Fit, String>> {
+    pub fn poll(&self) -> Option<Result<Identified, String>> {
         match self.rx.try_recv() {
             Ok(r) => Some(r),
             Err(TryRecvError::Empty) => None,

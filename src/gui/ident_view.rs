@@ -11,7 +11,8 @@
 use eframe::egui;
 
 use super::freq_axis::frequency_axis;
-use super::ident_workspace::{Curve, IdentRequest, IdentWorkspace, Marker, measured_db_at};
+use super::frf_curves::{Curve, Residual, measured_db_at};
+use super::ident_workspace::{IdentRequest, IdentWorkspace, Marker};
 use super::log::{Log, LogKind};
 use super::model_in_use::{ModelsInUse, show_row};
 use crate::link::Axis;
@@ -594,7 +595,7 @@ fn plots(ws: &mut IdentWorkspace, models: &ModelsInUse, ui: &mut egui::Ui) {
             "ident_res_db",
             "residual (dB)",
             "dB",
-            (|r: &super::ident_workspace::Residual| r.db) as fn(&_) -> f64,
+            (|r: &Residual| r.db) as fn(&_) -> f64,
         ),
         ("ident_res_deg", "residual (°)", "°", |r| r.deg),
     ] {

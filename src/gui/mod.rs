@@ -19,6 +19,7 @@ pub mod commands;
 pub mod connection_bar;
 pub mod controller;
 pub mod freq_axis;
+pub mod frf_curves;
 pub mod ident_job;
 pub mod ident_view;
 pub mod ident_workspace;

@@ -15,5 +15,5 @@ pub mod lm;
 pub mod validate;
 
 pub use data::{load_frf, parse_frf};
-pub use fit::{Fit, FitOptions, FitReport, identify};
+pub use fit::{Fit, FitOptions, FitReport, identify, model_response, record_sources};
 pub use validate::{Validation, validate};

@@ -20,6 +20,7 @@ mod differint;
 mod doc_paths;
 mod frf_cli;
 mod gui_app;
+mod gui_ident;
 mod ident_recovery;
 mod link_codec;
 mod link_doc;

@@ -326,13 +326,35 @@ fn biquads_are_dragged_edited_removed_and_a_saved_model_is_never_replaced_unaske
     let o = h.state().ident.fit_options().unwrap();
     assert_eq!(o.biquads, Some(2));
     assert_eq!(o.init.as_ref().map(|v| v[0]), Some((41.0, 47.5)));
+    // Two sections cannot describe this three-section axis (3.5 dB rms left): the fit is
+    // refused by name and the previous one stays on screen, as `ident` writes no model.
     identify(&mut h);
+    let refused = h.state().ident.error.clone().unwrap_or_default();
+    assert!(
+        refused.contains("still misses the FRF") && refused.contains("no model written"),
+        "{refused}"
+    );
+    assert_eq!(h.state().ident.fit.as_ref().unwrap().fit.report.biquads, 3);
+    // A third pair added back: three pairs, count fixed, the typed pair as its start.
+    h.get_by_label("Add bi-quad").click();
+    h.step();
+    assert_eq!(h.state().ident.pairs.len(), 3);
+    let o = h.state().ident.fit_options().unwrap();
+    assert_eq!(o.biquads, Some(3));
+    assert_eq!(o.init.as_ref().map(|v| v[0]), Some((41.0, 47.5)));
+    identify(&mut h);
+    assert!(
+        h.state().ident.error.is_none(),
+        "{:?}",
+        h.state().ident.error
+    );
     let r = &h.state().ident.fit.as_ref().unwrap().fit.report;
     assert_eq!(
-        r.biquads, 2,
+        r.biquads, 3,
         "the count given is kept: {}",
         r.biquads_reason
     );
+    assert!(r.biquads_reason.contains("fixed"), "{}", r.biquads_reason);
     // A typed non-number is refused by name and nothing runs.
     h.state_mut().ident.pairs[1].zero = "ninety".into();
     h.step();
@@ -349,7 +371,7 @@ fn biquads_are_dragged_edited_removed_and_a_saved_model_is_never_replaced_unaske
     let app = h.state_mut();
     app.ident.save_model(&out, false, &mut app.log);
     let saved = AxisModel::load(&out).unwrap();
-    assert_eq!(saved.biquads.len(), 2);
+    assert_eq!(saved.biquads.len(), 3);
     assert!(saved.sources["inertia_kg_m2"].contains("from sweep.json"));
     assert!(saved.sources["identification"].contains("shipped traverse model"));
     let first = std::fs::read(&out).unwrap();

@@ -417,6 +417,40 @@ fn plots(ws: &mut IdentWorkspace, models: &ModelsInUse, ui: &mut egui::Ui) {
                 .collect::<Vec<_>>(),
         )
     };
+    // The measured points (doubtful ones apart), the model in use and the fit, in magnitude or
+    // phase: what the two plots share.
+    let measured_and_models = |p: &mut egui_plot::PlotUi<'_>, phase: bool| {
+        let y = |q: &crate::analysis::FrfPoint| if phase { q.phase_deg } else { q.mag_db };
+        p.points(
+            Points::new(
+                "measured",
+                good.iter().map(|q| pt(q.f_hz, y(q))).collect::<Vec<_>>(),
+            )
+            .radius(1.8)
+            .color(MEASURED),
+        );
+        if !doubtful.is_empty() {
+            p.points(
+                Points::new(
+                    format!("measured, coherence < {LOW_COHERENCE}"),
+                    doubtful
+                        .iter()
+                        .map(|q| pt(q.f_hz, y(q)))
+                        .collect::<Vec<_>>(),
+                )
+                .radius(2.2)
+                .color(DOUBTFUL),
+            );
+        }
+        p.line(
+            curve_line(&base_curve, format!("in use: {}", base.name), phase)
+                .color(IN_USE)
+                .style(LineStyle::dashed_loose()),
+        );
+        if let Some(c) = &fit_curve {
+            p.line(curve_line(c, format!("fit: {fit_name}"), phase).color(FITTED));
+        }
+    };
     // Markers of the starting pairs, on the measured magnitude.
     let markers: Vec<(usize, Marker, f64, f64)> = ws
         .pairs
@@ -471,37 +505,7 @@ fn plots(ws: &mut IdentWorkspace, models: &ModelsInUse, ui: &mut egui::Ui) {
         .allow_drag(allow_pan)
         .y_axis_label("magnitude (dB)")
         .show(ui, |p| {
-            p.points(
-                Points::new(
-                    "measured",
-                    good.iter()
-                        .map(|q| pt(q.f_hz, q.mag_db))
-                        .collect::<Vec<_>>(),
-                )
-                .radius(1.8)
-                .color(MEASURED),
-            );
-            if !doubtful.is_empty() {
-                p.points(
-                    Points::new(
-                        format!("measured, coherence < {LOW_COHERENCE}"),
-                        doubtful
-                            .iter()
-                            .map(|q| pt(q.f_hz, q.mag_db))
-                            .collect::<Vec<_>>(),
-                    )
-                    .radius(2.2)
-                    .color(DOUBTFUL),
-                );
-            }
-            p.line(
-                curve_line(&base_curve, format!("in use: {}", base.name), false)
-                    .color(IN_USE)
-                    .style(LineStyle::dashed_loose()),
-            );
-            if let Some(c) = &fit_curve {
-                p.line(curve_line(c, format!("fit: {fit_name}"), false).color(FITTED));
-            }
+            measured_and_models(p, false);
             let mut screen = Vec::new();
             for &(i, which, f, db) in &markers {
                 let at = PlotPoint::new(f.log10(), db);
@@ -557,39 +561,7 @@ fn plots(ws: &mut IdentWorkspace, models: &ModelsInUse, ui: &mut egui::Ui) {
         .link_axis(group, [true, false])
         .link_cursor(group, [true, false])
         .y_axis_label("phase (°)")
-        .show(ui, |p| {
-            p.points(
-                Points::new(
-                    "measured",
-                    good.iter()
-                        .map(|q| pt(q.f_hz, q.phase_deg))
-                        .collect::<Vec<_>>(),
-                )
-                .radius(1.8)
-                .color(MEASURED),
-            );
-            if !doubtful.is_empty() {
-                p.points(
-                    Points::new(
-                        format!("measured, coherence < {LOW_COHERENCE}"),
-                        doubtful
-                            .iter()
-                            .map(|q| pt(q.f_hz, q.phase_deg))
-                            .collect::<Vec<_>>(),
-                    )
-                    .radius(2.2)
-                    .color(DOUBTFUL),
-                );
-            }
-            p.line(
-                curve_line(&base_curve, format!("in use: {}", base.name), true)
-                    .color(IN_USE)
-                    .style(LineStyle::dashed_loose()),
-            );
-            if let Some(c) = &fit_curve {
-                p.line(curve_line(c, format!("fit: {fit_name}"), true).color(FITTED));
-            }
-        });
+        .show(ui, |p| measured_and_models(p, true));
     for (id, label, unit, pick) in [
         (
             "ident_res_db",

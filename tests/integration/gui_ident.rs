@@ -24,7 +24,7 @@ use gimbal_bench::gui::ident_workspace::Marker;
 use gimbal_bench::gui::log::LogKind;
 use gimbal_bench::gui::loop_bode::check_text;
 use gimbal_bench::link::{AxisParam, ParamId};
-use gimbal_bench::plant::{Axis, AxisModel, Biquad};
+use gimbal_bench::plant::{Axis, AxisModel};
 use gimbal_bench::sim::generator::SweepLoop;
 use gimbal_bench::sim::loop_check::{Verdict, check_speed_loop};
 use gimbal_bench::sim::scenario::{self, Scenario, ScenarioConfig};
@@ -34,33 +34,9 @@ use crate::gui_app::{connected, harness_for, step_until, step_until_within};
 /// An identification in the test profile takes a few seconds (about 0.3–1 s in release).
 const IDENT_LIMIT: Duration = Duration::from_secs(120);
 
-/// The axis to identify: the shipped traverse model with its own J, delay and three bi-quads.
+/// The axis to identify (`support::recovery_model`).
 fn truth() -> AxisModel {
-    let mut m = AxisModel::default_for(Axis::Traverse);
-    m.inertia_kg_m2 = 0.0712;
-    m.delay_s = 4.8e-3;
-    m.biquads = vec![
-        Biquad {
-            zero_freq_hz: 41.0,
-            zero_damping: 0.06,
-            pole_freq_hz: 47.5,
-            pole_damping: 0.05,
-        },
-        Biquad {
-            zero_freq_hz: 96.0,
-            zero_damping: 0.04,
-            pole_freq_hz: 104.0,
-            pole_damping: 0.035,
-        },
-        Biquad {
-            zero_freq_hz: 150.0,
-            zero_damping: 0.07,
-            pole_freq_hz: 172.0,
-            pole_damping: 0.09,
-        },
-    ];
-    m.validate().unwrap();
-    m
+    crate::support::recovery_model()
 }
 
 /// Its open-loop torque sweep on the simulator (noise on), 5–200 Hz in 1 Hz steps.

@@ -17,34 +17,9 @@ use gimbal_bench::sim::scenario::{self, Scenario, ScenarioConfig};
 
 use crate::support::run_bin;
 
-/// The model to recover: everything but J, the delay and the bi-quads is the shipped traverse
-/// model's (noise, bias and quantization on, cable coupling on).
+/// The model to recover (`support::recovery_model`).
 fn truth() -> AxisModel {
-    let mut m = AxisModel::default_for(Axis::Traverse);
-    m.inertia_kg_m2 = 0.0712;
-    m.delay_s = 4.8e-3;
-    m.biquads = vec![
-        Biquad {
-            zero_freq_hz: 41.0,
-            zero_damping: 0.06,
-            pole_freq_hz: 47.5,
-            pole_damping: 0.05,
-        },
-        Biquad {
-            zero_freq_hz: 96.0,
-            zero_damping: 0.04,
-            pole_freq_hz: 104.0,
-            pole_damping: 0.035,
-        },
-        Biquad {
-            zero_freq_hz: 150.0,
-            zero_damping: 0.07,
-            pole_freq_hz: 172.0,
-            pole_damping: 0.09,
-        },
-    ];
-    m.validate().unwrap();
-    m
+    crate::support::recovery_model()
 }
 
 /// An open-loop torque sweep of `model` on the simulator, 5–200 Hz in 0.5 Hz steps, the

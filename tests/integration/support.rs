@@ -216,3 +216,35 @@ pub fn assert_watchdog_trip(trip: &WatchdogTrip, watchdog: Duration) {
         trip.wall
     );
 }
+
+/// The identification tests' axis: the shipped traverse model with its own J (0.0712 kg·m²),
+/// delay (4.8 ms) and three bi-quads (41/47.5, 96/104, 150/172 Hz), none of them the shipped
+/// ones; everything else (noise, bias, quantization, cable coupling) the shipped model's.
+pub fn recovery_model() -> gimbal_bench::plant::AxisModel {
+    use gimbal_bench::plant::{Axis, AxisModel, Biquad};
+    let mut m = AxisModel::default_for(Axis::Traverse);
+    m.inertia_kg_m2 = 0.0712;
+    m.delay_s = 4.8e-3;
+    m.biquads = vec![
+        Biquad {
+            zero_freq_hz: 41.0,
+            zero_damping: 0.06,
+            pole_freq_hz: 47.5,
+            pole_damping: 0.05,
+        },
+        Biquad {
+            zero_freq_hz: 96.0,
+            zero_damping: 0.04,
+            pole_freq_hz: 104.0,
+            pole_damping: 0.035,
+        },
+        Biquad {
+            zero_freq_hz: 150.0,
+            zero_damping: 0.07,
+            pole_freq_hz: 172.0,
+            pole_damping: 0.09,
+        },
+    ];
+    m.validate().unwrap();
+    m
+}

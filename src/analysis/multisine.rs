@@ -167,27 +167,7 @@ impl MultisinePlan {
 
     /// Checks the plan and resolves it to whole samples.
     fn grid(&self, ts: f64) -> Result<Grid> {
-        check_positive("sample period ts (s)", ts)?;
-        let nyquist = 0.5 / ts;
-        check_positive("start_hz", self.start_hz)?;
-        if !(self.end_hz.is_finite() && self.end_hz > self.start_hz) {
-            return Err(Error::param(
-                "end_hz",
-                self.end_hz,
-                format!("a finite frequency above start_hz = {}", self.start_hz),
-            ));
-        }
-        if self.end_hz >= nyquist {
-            return Err(Error::param(
-                "end_hz",
-                self.end_hz,
-                format!(
-                    "below the Nyquist frequency {nyquist} Hz of the {} Hz rate",
-                    1.0 / ts
-                ),
-            ));
-        }
-        check_positive("step_hz", self.step_hz)?;
+        crate::analysis::sweep::check_band(self.start_hz, self.end_hz, self.step_hz, ts)?;
         let n_exact = 1.0 / (self.step_hz * ts);
         let n = n_exact.round();
         if !((n_exact - n).abs() <= WHOLE_TOL * n_exact && n >= 2.0) {

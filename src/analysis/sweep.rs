@@ -116,27 +116,7 @@ impl SweepPlan {
 
     /// Validates the plan for a generator running at sample period `ts` (s).
     pub fn validate_for(&self, ts: f64) -> Result<()> {
-        check_positive("sample period ts (s)", ts)?;
-        let nyquist = 0.5 / ts;
-        check_positive("start_hz", self.start_hz)?;
-        if !(self.end_hz.is_finite() && self.end_hz > self.start_hz) {
-            return Err(Error::param(
-                "end_hz",
-                self.end_hz,
-                format!("a finite frequency above start_hz = {}", self.start_hz),
-            ));
-        }
-        if self.end_hz >= nyquist {
-            return Err(Error::param(
-                "end_hz",
-                self.end_hz,
-                format!(
-                    "below the Nyquist frequency {nyquist} Hz of the {} Hz rate",
-                    1.0 / ts
-                ),
-            ));
-        }
-        check_positive("step_hz", self.step_hz)?;
+        check_band(self.start_hz, self.end_hz, self.step_hz, ts)?;
         let steps = (self.end_hz - self.start_hz) / self.step_hz;
         if steps + 1.0 > MAX_SWEEP_STEPS as f64 {
             return Err(Error::param(
@@ -401,6 +381,33 @@ impl Iterator for SweepGenerator<'_> {
             value,
         })
     }
+}
+
+/// The frequency band of a sweep or multisine plan at sample period `ts`: `ts` > 0,
+/// 0 < start_hz < end_hz < Nyquist, step_hz > 0. Each error names the field.
+pub(crate) fn check_band(start_hz: f64, end_hz: f64, step_hz: f64, ts: f64) -> Result<()> {
+    check_positive("sample period ts (s)", ts)?;
+    let nyquist = 0.5 / ts;
+    check_positive("start_hz", start_hz)?;
+    if !(end_hz.is_finite() && end_hz > start_hz) {
+        return Err(Error::param(
+            "end_hz",
+            end_hz,
+            format!("a finite frequency above start_hz = {start_hz}"),
+        ));
+    }
+    if end_hz >= nyquist {
+        return Err(Error::param(
+            "end_hz",
+            end_hz,
+            format!(
+                "below the Nyquist frequency {nyquist} Hz of the {} Hz rate",
+                1.0 / ts
+            ),
+        ));
+    }
+    check_positive("step_hz", step_hz)?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -47,3 +47,4 @@ mod sim_report;
 mod sim_stabilization;
 mod special_functions;
 mod sweep_cli;
+mod tune_agreement;

@@ -1,0 +1,134 @@
+//! The loop's frequency-domain figures for thousands of candidates: the plant's sampled-data
+//! response is computed once on a log grid, so a candidate costs only its realized
+//! controller's response on that grid. Gain and phase margins are read from the grid with
+//! linear interpolation in log ω (python-control's conventions, as `lti::margins`), Ms and the
+//! controller's high-frequency gain are grid maxima. The final check of every result uses the
+//! console's exact loop check (`sim::loop_check`); a test keeps the two within a small
+//! tolerance.
+
+use std::f64::consts::PI;
+
+use num_complex::Complex64;
+use serde::Serialize;
+
+use crate::control::Fopid;
+use crate::error::Result;
+use crate::lti::GridOptions;
+use crate::plant::AxisModel;
+use crate::sim::axis::TS;
+
+/// Aliases summed in the plant's sampled response (as the loop check).
+const ALIASES: usize = 20;
+
+/// Grid density of the search (the exact check uses 200 per decade).
+pub const POINTS_PER_DECADE: usize = 100;
+
+/// The plant's sampled-data response on the search grid.
+#[derive(Debug, Clone)]
+pub struct PlantGrid {
+    /// rad/s, ascending.
+    pub w: Vec<f64>,
+    pub plant: Vec<Complex64>,
+}
+
+/// A candidate's figures on the grid.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GridMargins {
+    pub gain_margin_db: f64,
+    pub gain_margin_hz: f64,
+    pub phase_margin_deg: f64,
+    pub crossover_hz: f64,
+    pub ms: f64,
+    /// Largest |C| (dB) at and above the high-frequency bound's frequency (−∞ if none).
+    pub hf_gain_db: f64,
+}
+
+impl PlantGrid {
+    /// The grid of the loop check (0.05 Hz to just below Nyquist) for `model` without its
+    /// sensor errors.
+    pub fn new(model: &AxisModel) -> Result<Self> {
+        let opts = GridOptions::new(2.0 * PI * 0.05, 0.999 * PI / TS, POINTS_PER_DECADE)?;
+        let w = opts.grid(None)?;
+        let m = model.without_sensor_errors();
+        let plant = w
+            .iter()
+            .map(|&w| m.sampled_frequency_response(w, TS, 0.0, ALIASES))
+            .collect();
+        Ok(Self { w, plant })
+    }
+
+    /// The open loop C·P on the grid.
+    pub fn open_loop(&self, c: &Fopid) -> Vec<Complex64> {
+        self.w
+            .iter()
+            .zip(&self.plant)
+            .map(|(&w, &p)| c.freq_response(w) * p)
+            .collect()
+    }
+
+    /// Margins, Ms and the controller's gain from `hf_hz` on.
+    pub fn margins(&self, c: &Fopid, hf_hz: Option<f64>) -> GridMargins {
+        let hz = |w: f64| w / (2.0 * PI);
+        let mut hf = f64::NEG_INFINITY;
+        let mut l = Vec::with_capacity(self.w.len());
+        for (&w, &p) in self.w.iter().zip(&self.plant) {
+            let cw = c.freq_response(w);
+            if hf_hz.is_some_and(|f| hz(w) >= f) {
+                hf = hf.max(20.0 * cw.norm().log10());
+            }
+            l.push(cw * p);
+        }
+        let (mut gm, mut gm_w) = (f64::INFINITY, f64::NAN);
+        let (mut pm, mut pm_w) = (f64::INFINITY, f64::NAN);
+        let mut ms = 0.0f64;
+        let one = Complex64::new(1.0, 0.0);
+        for i in 0..l.len() {
+            let s = (one + l[i]).norm();
+            ms = ms.max(if s > 0.0 { 1.0 / s } else { f64::INFINITY });
+            if i == 0 {
+                continue;
+            }
+            let (a, b) = (l[i - 1], l[i]);
+            let (wa, wb) = (self.w[i - 1].ln(), self.w[i].ln());
+            // Phase crossover: Im L changes sign on the negative real axis.
+            if a.im.signum() != b.im.signum() && a.im != 0.0 {
+                let t = a.im / (a.im - b.im);
+                let re = a.re + t * (b.re - a.re);
+                if re < 0.0 {
+                    let mag = (a.norm().ln() * (1.0 - t) + b.norm().ln() * t).exp();
+                    let g = 1.0 / mag;
+                    if g.ln().abs() < gm.ln().abs() {
+                        gm = g;
+                        gm_w = (wa + t * (wb - wa)).exp();
+                    }
+                }
+            }
+            // Gain crossover: |L| crosses 1.
+            let (la, lb) = (a.norm().ln(), b.norm().ln());
+            if (la > 0.0) != (lb > 0.0) {
+                let t = la / (la - lb);
+                // Interpolate the phase along the shorter way round.
+                let (pa, mut pb) = (a.arg(), b.arg());
+                if pb - pa > PI {
+                    pb -= 2.0 * PI;
+                } else if pa - pb > PI {
+                    pb += 2.0 * PI;
+                }
+                let ph = (pa + t * (pb - pa)).to_degrees();
+                let m = ph.rem_euclid(360.0) - 180.0;
+                if m.abs() < pm.abs() {
+                    pm = m;
+                    pm_w = (wa + t * (wb - wa)).exp();
+                }
+            }
+        }
+        GridMargins {
+            gain_margin_db: 20.0 * gm.log10(),
+            gain_margin_hz: hz(gm_w),
+            phase_margin_deg: pm,
+            crossover_hz: hz(pm_w),
+            ms,
+            hf_gain_db: hf,
+        }
+    }
+}

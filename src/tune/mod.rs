@@ -1,0 +1,17 @@
+//! Optimal tuning of the speed controller (thesis 5.3.2): a problem (model, scenario,
+//! structure, realization, cost or frequency-domain specifications, bounds, constraints,
+//! robust variants), bounded global optimizers, a lean linear loop for evaluating thousands of
+//! candidates, and the full simulator for the robust variants and the final check of every
+//! result.
+
+pub mod evaluate;
+pub mod linear;
+pub mod margins;
+pub mod problem;
+pub mod robust;
+pub mod specs;
+
+pub use evaluate::{Evaluator, Score, SimPath, VariantScore, full_run};
+pub use linear::LinearLoop;
+pub use problem::{Constraints, Objective, Param, ParamBounds, Problem, RobustMode, TuneScenario};
+pub use specs::Specs;

@@ -1,6 +1,7 @@
 //! `gimbal-bench frf`: the FRF (torque command → gyro rate, with coherence) of every sweep in a
-//! recorded session — the plan from the command log, the signals through the session reader,
-//! `analysis::frf::estimate_frf` — as a table, JSON or CSV.
+//! recorded session — stepped sines and multisines, the plan from the command log, the signals
+//! through the session reader, `analysis::frf::estimate_frf` or
+//! `analysis::multisine_frf::estimate_multisine_frf` — as a table, JSON or CSV.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -13,7 +14,7 @@ use crate::analysis::FrfPoint;
 use crate::error::Error;
 use crate::link::Axis;
 use crate::session::SessionReader;
-use crate::session::sweeps::{RecordedSweep, SweepEnd, find_sweeps, loop_name};
+use crate::session::sweeps::{RecordedSweep, SweepEnd, SweepExcitation, find_sweeps, loop_name};
 
 /// Arguments of `frf`.
 #[derive(Debug, ClapArgs)]
@@ -30,8 +31,9 @@ pub struct Args {
     /// Write the last sweep's (of --axis) FRF as CSV to FILE (refused if FILE exists).
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
-    /// Settling cycles the estimator skips at each frequency (default: the plan `sweep` noted,
-    /// else 5, at most cycles − 1).
+    /// Settling cycles the estimator skips at each frequency of a stepped sweep (default: the
+    /// plan `sweep` noted, else 5, at most cycles − 1; a multisine's transient periods are its
+    /// command's).
     #[arg(long, value_name = "N")]
     pub settle: Option<u32>,
 }
@@ -46,7 +48,7 @@ pub(crate) struct Measured {
 impl Measured {
     /// Estimates the FRF of a recorded sweep.
     pub(crate) fn of(sweep: RecordedSweep) -> Result<Measured> {
-        let planned = sweep.schedule()?.steps().len();
+        let planned = sweep.schedule()?.points();
         let frf = sweep.frf()?;
         Ok(Measured {
             sweep,
@@ -60,7 +62,8 @@ impl Measured {
         let s = &self.sweep;
         let mut v = json!({
             "axis": s.axis.name(),
-            "plan": s.plan,
+            "excitation": s.excitation.name(),
+            "plan": s.excitation.plan_json(),
             "loop": loop_name(s.sweep_loop),
             "complete": s.end == SweepEnd::Completed,
             "end": s.end,
@@ -85,10 +88,30 @@ impl Measured {
     /// One line naming the sweep: axis, loop, plan, how it ended.
     pub(crate) fn title(&self) -> String {
         let s = &self.sweep;
-        let p = &s.plan;
         let unit = match s.sweep_loop {
             crate::link::SweepLoop::OpenTorque => "Nm",
             crate::link::SweepLoop::ClosedSpeed => "rad/s",
+        };
+        let p = match &s.excitation {
+            SweepExcitation::Stepped(p) => p,
+            SweepExcitation::Multisine(p) => {
+                return format!(
+                    "{} multisine, loop {}: {}–{} Hz in {} Hz lines, {} transient + {} analysed \
+                     periods of {} s, peak {} {unit}: {}, {} of {} frequencies",
+                    s.axis,
+                    loop_name(s.sweep_loop),
+                    p.start_hz,
+                    p.end_hz,
+                    p.step_hz,
+                    p.transient_periods,
+                    p.periods,
+                    1.0 / p.step_hz,
+                    p.amplitude,
+                    s.end.describe(),
+                    self.frf.len(),
+                    self.planned
+                );
+            }
         };
         format!(
             "{} sweep, loop {}: {}–{} Hz in {} Hz steps, {} cycles ({} settling), {} {unit}: {}, \

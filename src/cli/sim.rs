@@ -98,9 +98,40 @@ fn number(option: &str, key: &str, v: &str) -> Result<f64> {
         .ok_or_else(|| anyhow::anyhow!("invalid --{option} {key}={v}: allowed a finite number"))
 }
 
-/// The `sweep` scenario from `--sweep KEY=VALUE,...`: a stepped sine (default) or, with
-/// `excitation=multisine`, a multisine on the same grid and peak amplitude.
+/// The `sweep` scenario from `--sweep KEY=VALUE,...` ([`parse_sweep`]).
 fn sweep_scenario(axis: Axis, text: Option<&str>) -> Result<Scenario> {
+    Ok(match parse_sweep(axis, text)? {
+        (SweepRequest::Stepped(plan), sweep_loop) => Scenario::Sweep { plan, sweep_loop },
+        (SweepRequest::Multisine(plan), sweep_loop) => Scenario::Multisine { plan, sweep_loop },
+    })
+}
+
+/// The excitation `--sweep` asks for.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum SweepRequest {
+    /// `excitation=stepped` (the default).
+    Stepped(SweepPlan),
+    /// `excitation=multisine`: on the same grid and peak amplitude.
+    Multisine(MultisinePlan),
+}
+
+/// `--sweep KEY=VALUE,...` of an axis, shared by `sim --scenario sweep` and `sweep`: a stepped
+/// sine (default, [`sweep_plan`]) or, with `excitation=multisine`, a multisine on the same grid
+/// and peak amplitude (`periods`, `transient`). Unnamed keys keep the axis's thesis plan;
+/// checked for the servo unit's 1 kHz. Every error is one line naming `--sweep`, the key and
+/// what is allowed.
+pub(crate) fn parse_sweep(axis: Axis, text: Option<&str>) -> Result<(SweepRequest, SweepLoop)> {
+    parse_sweep_keys(axis, text).map_err(|e| {
+        // The plans' own checks name their field (end_hz, …): say which argument holds it.
+        if e.to_string().starts_with("invalid --sweep") {
+            e
+        } else {
+            anyhow::anyhow!("invalid --sweep: {e}")
+        }
+    })
+}
+
+fn parse_sweep_keys(axis: Axis, text: Option<&str>) -> Result<(SweepRequest, SweepLoop)> {
     const STEPPED_ONLY: [&str; 2] = ["cycles", "settle"];
     const MULTISINE_ONLY: [&str; 2] = ["periods", "transient"];
     let items = match text {
@@ -128,7 +159,6 @@ fn sweep_scenario(axis: Axis, text: Option<&str>) -> Result<Scenario> {
         Some((_, v)) => bail!("invalid --sweep excitation={v}: allowed stepped or multisine"),
     };
     if !multisine {
-        // The stepped sine: the plan parser `gimbal-bench sweep` shares.
         if let Some((k, v)) = items.iter().find(|(k, _)| MULTISINE_ONLY.contains(k)) {
             bail!("invalid --sweep {k}={v}: allowed only with excitation=multisine");
         }
@@ -139,7 +169,7 @@ fn sweep_scenario(axis: Axis, text: Option<&str>) -> Result<Scenario> {
             .collect();
         let text = (!stepped.is_empty()).then(|| stepped.join(","));
         let (plan, sweep_loop) = sweep_plan(axis, text.as_deref())?;
-        return Ok(Scenario::Sweep { plan, sweep_loop });
+        return Ok((SweepRequest::Stepped(plan), sweep_loop));
     }
     let whole = |k: &str, v: &str, allowed: &str| -> Result<u32> {
         v.parse()
@@ -177,10 +207,7 @@ fn sweep_scenario(axis: Axis, text: Option<&str>) -> Result<Scenario> {
         ..ms
     };
     ms.validate_for(crate::sim::axis::TS)?;
-    Ok(Scenario::Multisine {
-        plan: ms,
-        sweep_loop,
-    })
+    Ok((SweepRequest::Multisine(ms), sweep_loop))
 }
 
 fn base_motion(preset: &str) -> Result<BaseMotion> {
@@ -204,9 +231,9 @@ fn base_motion(preset: &str) -> Result<BaseMotion> {
     })
 }
 
-/// The `--sweep KEY=VALUE,...` plan of an axis (shared with `gimbal-bench sweep`): unnamed keys
-/// keep the axis's thesis plan ([`SweepPlan::for_axis`]); checked for the servo unit's 1 kHz.
-pub(crate) fn sweep_plan(axis: Axis, text: Option<&str>) -> Result<(SweepPlan, SweepLoop)> {
+/// The stepped-sine keys of `--sweep` ([`parse_sweep`]): unnamed keys keep the axis's thesis
+/// plan ([`SweepPlan::for_axis`]); checked for the servo unit's 1 kHz.
+fn sweep_plan(axis: Axis, text: Option<&str>) -> Result<(SweepPlan, SweepLoop)> {
     let mut plan = SweepPlan::for_axis(axis.name())?;
     let mut sweep_loop = SweepLoop::OpenTorque;
     let mut settle_given = false;

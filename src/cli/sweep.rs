@@ -1,12 +1,16 @@
-//! `gimbal-bench sweep`: runs the stepped-sine sweep on a device (a serial port, or the
-//! built-in simulator served in-process at real time as the console does) through the client
-//! API, records the whole session while it runs, shows the progress on stderr, and prints the
-//! FRF (torque command → gyro rate) read back from the recorded session.
+//! `gimbal-bench sweep`: runs the stepped-sine sweep — or, with `excitation=multisine`, the
+//! periodic multisine (`StartMultisine`) — on a device (a serial port, or the built-in
+//! simulator served in-process at real time as the console does) through the client API,
+//! records the whole session while it runs, shows the progress on stderr, and prints the FRF
+//! (torque command → gyro rate) read back from the recorded session
+//! ([`crate::session::sweeps`], which reads both kinds).
 //!
-//! Every argument is checked before anything is opened or created; the plan is checked again
-//! against the device's torque or speed limit before the session folder is created, so nothing
-//! invalid reaches a device. Ctrl-C (SIGINT, or SIGTERM) and a lost device abort the sweep,
-//! stop the axis (demand 0, mode off), close the session cleanly and exit non-zero.
+//! Every argument is checked before anything is opened or created (`--sweep` by the parser
+//! `sim` uses); the plan's peak is checked again against the device's torque or speed limit,
+//! and a multisine against the device's capabilities, before the session folder is created, so
+//! nothing invalid reaches a device. Ctrl-C (SIGINT, or SIGTERM) and a lost device abort the
+//! excitation (AbortSweep stops either kind), stop the axis (demand 0, mode off), close the
+//! session cleanly and exit non-zero.
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -20,8 +24,8 @@ use crossbeam_channel::RecvTimeoutError;
 use serde_json::json;
 
 use super::frf::Measured;
+use super::sim::SweepRequest;
 use super::record::{connect, on_interrupt};
-use crate::analysis::sweep::{SweepPlan, SweepSchedule};
 use crate::error::Error;
 use crate::link::channel::check_baud;
 use crate::link::{
@@ -29,7 +33,9 @@ use crate::link::{
     DeviceServer, Event, GlobalSignal, Mode, Pacing, ParamId, ServerConfig, SignalId, StatusFlags,
     SweepLoop, SweepSpec, frame_budget, in_process_pair, serial,
 };
-use crate::session::sweeps::{find_sweeps, loop_name, plan_note};
+use crate::session::sweeps::{
+    RecordedSchedule, SweepExcitation, find_sweeps, loop_name, plan_note,
+};
 use crate::session::{Recorder, RecorderOptions, SessionReader};
 use crate::sim::device::SimDevice;
 use crate::sim::generator::SweepLoop as SimSweepLoop;
@@ -57,7 +63,7 @@ pub struct Args {
     /// Axis to sweep: traverse or elevation.
     #[arg(long)]
     pub axis: String,
-    /// start=HZ,end=HZ,step=HZ,cycles=N,amplitude=A[,settle=N][,loop=torque|speed] (unnamed keys: the axis's thesis plan).
+    /// start=HZ,end=HZ,step=HZ,cycles=N,amplitude=A[,settle=N][,loop=torque|speed]; excitation=multisine[,periods=P][,transient=T] for a multisine on the same grid and peak (unnamed keys: the axis's thesis plan).
     #[arg(long)]
     pub sweep: Option<String>,
     /// New session folder, e.g. sessions/sweep-01 (must not exist).
@@ -131,26 +137,28 @@ pub fn run(args: Args) -> Result<()> {
         .axis
         .parse()
         .map_err(|e: Error| anyhow!("invalid --axis: {e}"))?;
-    let (plan, sim_loop) = super::sim::sweep_plan(axis, args.sweep.as_deref()).map_err(|e| {
-        // The plan's own checks name its field (end_hz, …): say which argument holds it.
-        if e.to_string().starts_with("invalid --sweep") {
-            e
-        } else {
-            anyhow!("invalid --sweep: {e}")
+    let (request, sim_loop) = super::sim::parse_sweep(axis, args.sweep.as_deref())?;
+    let excitation = match request {
+        SweepRequest::Stepped(plan) => {
+            if plan.cycles > u16::MAX as u32 {
+                bail!(
+                    "invalid --sweep cycles={}: allowed at most {} (the StartSweep command \
+                     carries a u16)",
+                    plan.cycles,
+                    u16::MAX
+                );
+            }
+            SweepExcitation::Stepped(plan)
         }
-    })?;
-    if plan.cycles > u16::MAX as u32 {
-        bail!(
-            "invalid --sweep cycles={}: allowed at most {} (the StartSweep command carries a u16)",
-            plan.cycles,
-            u16::MAX
-        );
-    }
+        SweepRequest::Multisine(plan) => SweepExcitation::Multisine(plan),
+    };
     let sweep_loop = match sim_loop {
         SimSweepLoop::OpenTorque => SweepLoop::OpenTorque,
         SimSweepLoop::ClosedSpeed => SweepLoop::ClosedSpeed,
     };
-    let schedule = plan.schedule(crate::sim::axis::TS)?;
+    let schedule = excitation
+        .schedule()
+        .map_err(|e| anyhow!("invalid --sweep: {e}"))?;
     check_baud(args.baud).map_err(|e| anyhow!("invalid --baud: {e}"))?;
     let channel = sweep_channel(axis, args.baud)?;
     if !args.sim {
@@ -217,7 +225,7 @@ pub fn run(args: Args) -> Result<()> {
         &args,
         &source,
         axis,
-        &plan,
+        &excitation,
         sweep_loop,
         &schedule,
         &channel,
@@ -236,9 +244,9 @@ fn sweep_on(
     args: &Args,
     source: &str,
     axis: Axis,
-    plan: &SweepPlan,
+    excitation: &SweepExcitation,
     sweep_loop: SweepLoop,
-    schedule: &SweepSchedule,
+    schedule: &RecordedSchedule,
     channel: &ChannelConfig,
     interrupted: &AtomicBool,
 ) -> Result<()> {
@@ -248,6 +256,18 @@ fn sweep_on(
             "the device on {source} does not offer frequency sweeps (its hello lacks the sweep capability)"
         );
     }
+    if matches!(excitation, SweepExcitation::Multisine(_))
+        && !hello.capabilities.has(Capabilities::MULTISINE)
+    {
+        bail!(
+            "invalid --sweep excitation=multisine: the device on {source} does not offer the \
+             multisine (its hello lacks capability bit 7); allowed excitation=stepped"
+        );
+    }
+    let amplitude = match excitation {
+        SweepExcitation::Stepped(p) => p.amplitude,
+        SweepExcitation::Multisine(p) => p.amplitude,
+    };
     // The sine must not saturate: its amplitude within the axis's torque (or speed) limit.
     let (limit_param, unit, what) = match sweep_loop {
         SweepLoop::OpenTorque => (AxisParam::TorqueLimit, "Nm", "torque"),
@@ -256,11 +276,15 @@ fn sweep_on(
     let limit = client
         .get_param(ParamId::axis(axis, limit_param))
         .map_err(|e| anyhow!("reading {axis}.{what}_limit from the device: {e}"))?;
-    if plan.amplitude > limit {
+    if amplitude > limit {
         bail!(
-            "invalid --sweep amplitude={}: allowed at most the device's {axis}.{what}_limit = \
-             {limit} {unit} (the sine would saturate)",
-            plan.amplitude
+            "invalid --sweep amplitude={amplitude}: allowed at most the device's \
+             {axis}.{what}_limit = {limit} {unit} (the {} would saturate)",
+            match excitation {
+                SweepExcitation::Stepped(_) => "sine",
+                // Its amplitude is its largest sample.
+                SweepExcitation::Multisine(_) => "multisine's peak",
+            }
         );
     }
     let recorder = Recorder::start(
@@ -272,25 +296,49 @@ fn sweep_on(
         },
     )
     .map_err(|e| anyhow!("recording --out {}: {e:#}", args.out.display()))?;
-    recorder.note(&plan_note(axis, plan, sweep_loop));
     let out = args.out.display().to_string();
-    let n_freq = schedule.steps().len();
-    eprintln!(
-        "sweep: {axis}, loop {}, {}–{} Hz in {} Hz steps ({n_freq} frequencies), {} cycles, {} \
-         {}: {} on {source}; recording to {out}",
-        loop_name(sweep_loop),
-        plan.start_hz,
-        plan.end_hz,
-        plan.step_hz,
-        plan.cycles,
-        plan.amplitude,
-        if sweep_loop == SweepLoop::OpenTorque {
-            "Nm"
-        } else {
-            "rad/s"
-        },
-        clock(schedule.duration_s()),
-    );
+    let n_freq = schedule.points();
+    let unit_of_loop = if sweep_loop == SweepLoop::OpenTorque {
+        "Nm"
+    } else {
+        "rad/s"
+    };
+    match (excitation, schedule) {
+        (SweepExcitation::Stepped(plan), _) => {
+            recorder.note(&plan_note(axis, plan, sweep_loop));
+            eprintln!(
+                "sweep: {axis}, loop {}, {}–{} Hz in {} Hz steps ({n_freq} frequencies), {} \
+                 cycles, {} {unit_of_loop}: {} on {source}; recording to {out}",
+                loop_name(sweep_loop),
+                plan.start_hz,
+                plan.end_hz,
+                plan.step_hz,
+                plan.cycles,
+                plan.amplitude,
+                clock(schedule.duration_s()),
+            );
+        }
+        // No plan note: `StartMultisine` carries all six numbers of the plan, periods and
+        // transient periods included, and the command log keeps them.
+        (SweepExcitation::Multisine(plan), RecordedSchedule::Multisine(ms)) => eprintln!(
+            "sweep: {axis}, loop {}, multisine {}–{} Hz in {} Hz lines ({n_freq} lines, crest \
+             factor {:.2}), {} transient + {} analysed periods of {} s, peak {} {unit_of_loop}: \
+             {} on {source}; recording to {out}",
+            loop_name(sweep_loop),
+            plan.start_hz,
+            plan.end_hz,
+            plan.step_hz,
+            ms.crest_factor(),
+            plan.transient_periods,
+            plan.periods,
+            ms.period_s(),
+            plan.amplitude,
+            clock(schedule.duration_s()),
+        ),
+        (SweepExcitation::Multisine(_), RecordedSchedule::Stepped(_)) => {
+            bail!("internal: a multisine with a stepped schedule")
+        }
+    }
     let telemetry = client.telemetry();
     let events = client.events();
     if interrupted.load(Ordering::Relaxed) {
@@ -299,20 +347,30 @@ fn sweep_on(
             "interrupted before the sweep started (nothing was sent to the axis); the session is in {out}"
         );
     }
-    let start = client.call(Command::StartSweep(SweepSpec {
-        axis,
-        start_hz: plan.start_hz,
-        end_hz: plan.end_hz,
-        step_hz: plan.step_hz,
-        cycles: plan.cycles as u16,
-        amplitude: plan.amplitude,
-        loop_kind: sweep_loop,
-    }));
+    let start = match excitation {
+        SweepExcitation::Stepped(plan) => client
+            .call(Command::StartSweep(SweepSpec {
+                axis,
+                start_hz: plan.start_hz,
+                end_hz: plan.end_hz,
+                step_hz: plan.step_hz,
+                cycles: plan.cycles as u16,
+                amplitude: plan.amplitude,
+                loop_kind: sweep_loop,
+            }))
+            .map(|_| ()),
+        SweepExcitation::Multisine(plan) => client
+            .start_multisine(axis, plan, sweep_loop)
+            .map(|_| ()),
+    };
     if let Err(e) = start {
         let _ = recorder.stop();
-        bail!("the device refused the sweep: {e} (the session with the refusal is in {out})");
+        bail!(
+            "the device refused the {}: {e} (the session with the refusal is in {out})",
+            excitation.name_in_words()
+        );
     }
-    let mut progress = Progress::new(schedule, std::io::stderr().is_terminal());
+    let mut progress = Progress::of(schedule, std::io::stderr().is_terminal());
     let total = schedule.total_samples();
     let mut t0: Option<u64> = None;
     let mut last_k: Option<u64> = None;
@@ -437,9 +495,15 @@ fn sweep_on(
         )?;
     }
     drop(stdout);
-    let where_ = match last_k.and_then(|k| schedule.step_at_sample(k)) {
-        Some(s) => format!("at {} Hz (frequency {} of {n_freq})", s.f_hz, s.index + 1),
-        None => "before it started".to_string(),
+    let where_ = match (last_k, schedule) {
+        (None, _) => "before it started".to_string(),
+        (Some(k), RecordedSchedule::Stepped(sch)) => match sch.step_at_sample(k) {
+            Some(s) => format!("at {} Hz (frequency {} of {n_freq})", s.f_hz, s.index + 1),
+            None => "before it started".to_string(),
+        },
+        (Some(k), RecordedSchedule::Multisine(_)) => {
+            format!("at the multisine's {}", schedule.position(k))
+        }
     };
     let stopped = if stop_errors.is_empty() {
         format!("the sweep was aborted and the {axis} axis set to demand 0, mode off")
@@ -454,6 +518,7 @@ fn sweep_on(
         "{} of {n_freq} frequencies measured; the session is in {out}",
         measured.frf.len()
     );
+    let what = excitation.name_in_words();
     match ending {
         Ending::Done { completed: true } if measured.frf.len() == n_freq => {
             if !stop_errors.is_empty() {
@@ -465,7 +530,7 @@ fn sweep_on(
             Ok(())
         }
         Ending::Done { .. } => bail!(
-            "the device ended the sweep early {where_} ({}); {measured_part}",
+            "the device ended the {what} early {where_} ({}); {measured_part}",
             measured
                 .sweep
                 .reason
@@ -479,9 +544,15 @@ fn sweep_on(
     }
 }
 
-/// Progress on stderr: a bar redrawn in place on a terminal, else a line per 10 %.
+/// What a progress display says about a sample: (in the bar, in a line).
+type Label<'a> = Box<dyn Fn(u64) -> Option<(String, String)> + 'a>;
+
+/// Progress on stderr over `total` samples at `ts` (s): a bar redrawn in place on a terminal,
+/// else a line per 10 %, each naming where the excitation is through `label`.
 struct Progress<'a> {
-    schedule: &'a SweepSchedule,
+    total: u64,
+    ts: f64,
+    label: Label<'a>,
     tty: bool,
     last_draw: Option<Instant>,
     decile: u64,
@@ -489,9 +560,11 @@ struct Progress<'a> {
 }
 
 impl<'a> Progress<'a> {
-    fn new(schedule: &'a SweepSchedule, tty: bool) -> Self {
+    fn new(total: u64, ts: f64, label: Label<'a>, tty: bool) -> Self {
         Progress {
-            schedule,
+            total,
+            ts,
+            label,
             tty,
             last_draw: None,
             decile: 0,
@@ -499,14 +572,40 @@ impl<'a> Progress<'a> {
         }
     }
 
+    /// The progress of a schedule: a stepped sine's frequency, a multisine's period.
+    fn of(schedule: &'a RecordedSchedule, tty: bool) -> Self {
+        let label: Label<'a> = match schedule {
+            RecordedSchedule::Stepped(s) => Box::new(move |k| {
+                let step = s.step_at_sample(k)?;
+                let n = s.steps().len();
+                Some((
+                    format!("{:7.2} Hz  {}/{n}", step.f_hz, step.index + 1),
+                    format!("{} Hz (frequency {} of {n})", step.f_hz, step.index + 1),
+                ))
+            }),
+            RecordedSchedule::Multisine(s) => Box::new(move |k| {
+                let p = s.period_at_sample(k)? + 1;
+                let n = s.total_periods();
+                Some((
+                    format!("period {p}/{n}"),
+                    format!("multisine period {p} of {n}"),
+                ))
+            }),
+        };
+        let ts = match schedule {
+            RecordedSchedule::Stepped(s) => s.sample_period(),
+            RecordedSchedule::Multisine(s) => s.sample_period(),
+        };
+        Self::new(schedule.total_samples(), ts, label, tty)
+    }
+
     fn show(&mut self, k: u64) {
-        let total = self.schedule.total_samples().max(1);
+        let total = self.total.max(1);
         let done = (k + 1).min(total);
-        let Some(step) = self.schedule.step_at_sample(done - 1) else {
+        let Some((in_bar, in_line)) = (self.label)(done - 1) else {
             return;
         };
-        let n = self.schedule.steps().len();
-        let left = clock((total - done) as f64 * self.schedule.sample_period());
+        let left = clock((total - done) as f64 * self.ts);
         let pct = done * 100 / total;
         if self.tty {
             if self
@@ -524,23 +623,14 @@ impl<'a> Progress<'a> {
                 "#".repeat(filled),
                 "-".repeat(WIDTH as usize - filled)
             );
-            eprint!(
-                "\r\x1b[K[{bar}] {pct:3}%  {:7.2} Hz  {}/{n}  {left} left",
-                step.f_hz,
-                step.index + 1
-            );
+            eprint!("\r\x1b[K[{bar}] {pct:3}%  {in_bar}  {left} left");
             let _ = std::io::stderr().flush();
             self.drawn = true;
         } else {
             let decile = done * 10 / total;
             if decile > self.decile {
                 self.decile = decile;
-                eprintln!(
-                    "sweep: {:3}% done, {} Hz (frequency {} of {n}), {left} left",
-                    decile * 10,
-                    step.f_hz,
-                    step.index + 1
-                );
+                eprintln!("sweep: {:3}% done, {in_line}, {left} left", decile * 10);
             }
         }
     }

@@ -37,7 +37,9 @@ pub use reader::{Recovery, SessionReader};
 pub use recorder::{Recorder, RecorderOptions, RecorderStatus};
 pub use replay::{Replay, ReplayPacing};
 pub use stream::{StreamDecoder, StreamItem, StreamStats};
-pub use sweeps::{RecordedSweep, SessionSweeps, SweepEnd, find_sweeps};
+pub use sweeps::{
+    RecordedSchedule, RecordedSweep, SessionSweeps, SweepEnd, SweepExcitation, find_sweeps,
+};
 pub use writer::SessionWriter;
 
 /// File names inside a session folder.

@@ -1,39 +1,49 @@
 //! The frequency sweeps of a recorded session, read back for identification: which sweeps were
-//! run (the `StartSweep` commands of the command log, with the plan, axis and loop they carried),
-//! where each one's sample 0 lies in the recorded telemetry, and the torque command and gyro
-//! rate of the swept axis over the sweep, ready for [`estimate_frf`].
+//! run — the `StartSweep` (stepped sine) and `StartMultisine` (periodic multisine) commands of
+//! the command log, with the plan, axis and loop they carried — where each one's sample 0 lies
+//! in the recorded telemetry, and the torque command and gyro rate of the swept axis over the
+//! excitation, ready for [`estimate_frf`] or [`estimate_multisine_frf`]. Both kinds are one
+//! [`RecordedSweep`], its [`SweepExcitation`] saying which; [`RecordedSweep::frf`] picks the
+//! estimator (a multisine's coherence is the estimate's, see
+//! [`crate::analysis::multisine_frf`]).
 //!
 //! # Finding sample 0
 //! The device applies a command between two ticks of its 1 kHz loop and answers at once, so in
-//! the recorded byte stream the `StartSweep` ACK lies between the last telemetry frame before
-//! the sweep and the first frame of it. The command log keeps each command's wire id
-//! (`cmd_id`), and the ACK in `telemetry.bin` carries the same id: sample 0 of the schedule is
-//! the first telemetry frame after that ACK whose status shows SWEEP_ACTIVE on the axis. (The
-//! simulator draws sample 0 in the first tick after the command, so that is the very next
-//! frame; a device that starts a tick or a few later is followed, up to
-//! [`START_SEARCH_FRAMES`] frames.) Sample k is then the frame at device time
+//! the recorded byte stream the start command's ACK lies between the last telemetry frame
+//! before the excitation and the first frame of it. The command log keeps each command's wire
+//! id (`cmd_id`), and the ACK in `telemetry.bin` carries the same id: sample 0 of the schedule
+//! is the first telemetry frame after that ACK whose status shows SWEEP_ACTIVE on the axis (a
+//! multisine sets the same bit). (The simulator draws sample 0 in the first tick after the
+//! command, so that is the very next frame; a device that starts a tick or a few later is
+//! followed, up to [`START_SEARCH_FRAMES`] frames.) Sample k is then the frame at device time
 //! `time_us(sample 0) + k ms`. Where the recording carries the `sweep_frequency` signal, every
-//! sample's frequency is checked against the schedule (`frequency_mismatches`).
+//! sample's frequency is checked against the schedule (`frequency_mismatches`): the stepped
+//! sine's current frequency, or during a multisine its fundamental 1/period, which the device
+//! reports for every sample of it.
 //!
 //! Sessions recorded before the command log held the wire id fall back on host time: the
 //! first rising edge of SWEEP_ACTIVE on the axis in the chunks recorded from 25 ms before the
 //! command was sent (a chunk spans at most 20 ms).
 //!
 //! # The end of a sweep
-//! The simulator takes the sweep off the axis in the tick of its last sample, so that frame
-//! already shows SWEEP_ACTIVE cleared; any earlier frame without it means the sweep was stopped
+//! The simulator takes the excitation off the axis in the tick of its last sample, so that
+//! frame already shows SWEEP_ACTIVE cleared; any earlier frame without it means it was stopped
 //! (AbortSweep, e-stop, the host watchdog): [`SweepEnd::Aborted`] with the samples before it.
 //! A recording that ends first gives [`SweepEnd::RecordingEnded`]; missing frames are filled
 //! by linear interpolation when at most [`MAX_FILLED_GAP`] in a row are missing (counted in
 //! `filled_samples`), and a longer gap, a test channel without the two signals or at a divider
 //! other than 1 end the usable record ([`SweepEnd::TelemetryGap`]). Either way the FRF has the
-//! frequencies whose analysis window the record covers.
+//! frequencies whose analysis window the record covers: for a stepped sine each frequency's
+//! own, for a multisine all lines or none (it needs the transient periods and two analysed
+//! ones; the analysed periods the record covers are used).
 //!
 //! # Settling allowance
 //! The wire's `StartSweep` has no settling allowance (it only matters to the estimator).
 //! `gimbal-bench sweep` writes its plan, settle cycles included, as a session note
 //! ([`plan_note`]); without one the default is [`DEFAULT_SETTLE_CYCLES`], at most cycles − 1
-//! (as the console's sweep panel does), unless the caller gives one.
+//! (as the console's sweep panel does), unless the caller gives one. A `StartMultisine`
+//! carries its transient periods (the multisine's settling) and analysed periods itself, so
+//! it needs no note ([`SettleSource::Command`]) and a caller's settle does not apply to it.
 
 use std::collections::HashMap;
 
@@ -41,6 +51,8 @@ use anyhow::{Result, bail};
 use serde::Serialize;
 
 use crate::analysis::frf::{FrfPoint, estimate_frf};
+use crate::analysis::multisine::{MultisinePlan, MultisineSchedule};
+use crate::analysis::multisine_frf::estimate_multisine_frf;
 use crate::analysis::sweep::{
     DEFAULT_SETTLE_CYCLES, SERVO_SAMPLE_PERIOD_S, SweepPlan, SweepSchedule,
 };
@@ -115,14 +127,131 @@ pub enum SettleSource {
     Given,
     /// [`DEFAULT_SETTLE_CYCLES`], at most cycles − 1.
     Default,
+    /// The command itself: a multisine's transient periods travel in `StartMultisine`.
+    Command,
+}
+
+/// What a recorded sweep played: the plan of its start command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SweepExcitation {
+    /// `StartSweep`: a stepped sine, with the settling allowance of `settle_from`.
+    Stepped(SweepPlan),
+    /// `StartMultisine`: a periodic multisine (transient and analysed periods from the command).
+    Multisine(MultisinePlan),
+}
+
+impl SweepExcitation {
+    /// `stepped` or `multisine`, as the CLI and JSON name it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SweepExcitation::Stepped(_) => "stepped",
+            SweepExcitation::Multisine(_) => "multisine",
+        }
+    }
+
+    /// `sweep` or `multisine`, for messages.
+    pub fn name_in_words(&self) -> &'static str {
+        match self {
+            SweepExcitation::Stepped(_) => "sweep",
+            SweepExcitation::Multisine(_) => "multisine",
+        }
+    }
+
+    /// The plan as JSON (a [`SweepPlan`] or a [`MultisinePlan`]).
+    pub fn plan_json(&self) -> serde_json::Value {
+        match self {
+            SweepExcitation::Stepped(p) => serde_json::json!(p),
+            SweepExcitation::Multisine(p) => serde_json::json!(p),
+        }
+    }
+
+    /// The sample-exact schedule at the servo unit's 1 kHz.
+    pub fn schedule(&self) -> crate::error::Result<RecordedSchedule> {
+        Ok(match self {
+            SweepExcitation::Stepped(p) => {
+                RecordedSchedule::Stepped(p.schedule(SERVO_SAMPLE_PERIOD_S)?)
+            }
+            SweepExcitation::Multisine(p) => {
+                RecordedSchedule::Multisine(p.schedule(SERVO_SAMPLE_PERIOD_S)?)
+            }
+        })
+    }
+}
+
+/// The schedule of a recorded sweep, either kind.
+#[derive(Debug, Clone)]
+pub enum RecordedSchedule {
+    Stepped(SweepSchedule),
+    Multisine(MultisineSchedule),
+}
+
+impl RecordedSchedule {
+    /// Samples of the whole excitation.
+    pub fn total_samples(&self) -> u64 {
+        match self {
+            RecordedSchedule::Stepped(s) => s.total_samples(),
+            RecordedSchedule::Multisine(s) => s.total_samples(),
+        }
+    }
+
+    /// Duration of the whole excitation (s).
+    pub fn duration_s(&self) -> f64 {
+        match self {
+            RecordedSchedule::Stepped(s) => s.duration_s(),
+            RecordedSchedule::Multisine(s) => s.duration_s(),
+        }
+    }
+
+    /// FRF points a complete record gives: the stepped sine's frequencies, the multisine's lines.
+    pub fn points(&self) -> usize {
+        match self {
+            RecordedSchedule::Stepped(s) => s.steps().len(),
+            RecordedSchedule::Multisine(s) => s.lines().len(),
+        }
+    }
+
+    /// Sample k as the device reports it: (`sweep_frequency`, value) — the stepped sine's
+    /// frequency, or a multisine's fundamental 1/period.
+    pub fn value_at_sample(&self, k: u64) -> Option<(f64, f64)> {
+        match self {
+            RecordedSchedule::Stepped(s) => s.value_at_sample(k),
+            RecordedSchedule::Multisine(s) => {
+                s.value_at_sample(k).map(|v| (s.fundamental_hz(), v))
+            }
+        }
+    }
+
+    /// The stepped schedule, if it is one.
+    pub fn stepped(&self) -> Option<&SweepSchedule> {
+        match self {
+            RecordedSchedule::Stepped(s) => Some(s),
+            RecordedSchedule::Multisine(_) => None,
+        }
+    }
+
+    /// Where sample k lies, in words: "12.5 Hz, frequency 31 of 781" or "period 3 of 7".
+    pub fn position(&self, k: u64) -> String {
+        match self {
+            RecordedSchedule::Stepped(s) => {
+                let (hz, step) = s.step_at_sample(k).map_or((0.0, 0), |s| (s.f_hz, s.index));
+                format!("{hz} Hz, frequency {} of {}", step + 1, s.steps().len())
+            }
+            RecordedSchedule::Multisine(s) => format!(
+                "period {} of {}",
+                s.period_at_sample(k).map_or(0, |p| p + 1),
+                s.total_periods()
+            ),
+        }
+    }
 }
 
 /// One sweep of a session, with the record of its swept axis.
 #[derive(Debug, Clone)]
 pub struct RecordedSweep {
     pub axis: Axis,
-    /// The plan of the `StartSweep` command, with the settling allowance of `settle_from`.
-    pub plan: SweepPlan,
+    /// The plan of the start command; a stepped one with the settling allowance of
+    /// `settle_from`.
+    pub excitation: SweepExcitation,
     pub sweep_loop: SweepLoop,
     pub settle_from: SettleSource,
     /// Host time the command was sent (µs since the session's start).
@@ -145,8 +274,13 @@ pub struct RecordedSweep {
 
 impl RecordedSweep {
     /// The plan's schedule at the servo unit's 1 kHz.
-    pub fn schedule(&self) -> crate::error::Result<SweepSchedule> {
-        self.plan.schedule(SERVO_SAMPLE_PERIOD_S)
+    pub fn schedule(&self) -> crate::error::Result<RecordedSchedule> {
+        self.excitation.schedule()
+    }
+
+    /// Whether it was a multisine.
+    pub fn is_multisine(&self) -> bool {
+        matches!(self.excitation, SweepExcitation::Multisine(_))
     }
 
     /// Samples recorded from sample 0 on.
@@ -155,14 +289,27 @@ impl RecordedSweep {
     }
 
     /// The FRF, torque command → gyro rate, of the frequencies whose analysis window the record
-    /// covers (empty if not even the first one's).
+    /// covers (empty if not even the first one's): a stepped sine's by [`estimate_frf`], a
+    /// multisine's by [`estimate_multisine_frf`] over the analysed periods recorded (all lines,
+    /// or none with fewer than two).
     pub fn frf(&self) -> crate::error::Result<Vec<FrfPoint>> {
-        let schedule = self.schedule()?;
-        let first = schedule.steps().first().map_or(0, |s| s.end_sample());
-        if (self.samples() as u64) < first {
-            return Ok(Vec::new());
+        match self.schedule()? {
+            RecordedSchedule::Stepped(schedule) => {
+                let first = schedule.steps().first().map_or(0, |s| s.end_sample());
+                if (self.samples() as u64) < first {
+                    return Ok(Vec::new());
+                }
+                estimate_frf(&schedule, &self.torque_command, &self.gyro_rate)
+            }
+            RecordedSchedule::Multisine(schedule) => {
+                let need = schedule.transient_samples() + 2 * schedule.period_samples();
+                if (self.samples() as u64) < need {
+                    return Ok(Vec::new());
+                }
+                estimate_multisine_frf(&schedule, &self.torque_command, &self.gyro_rate)
+                    .map(|f| f.points)
+            }
         }
-        estimate_frf(&schedule, &self.torque_command, &self.gyro_rate)
     }
 }
 
@@ -193,30 +340,34 @@ impl Frame {
     }
 }
 
-/// A `StartSweep` of the command log.
+/// A `StartSweep` or `StartMultisine` of the command log.
 #[derive(Debug, Clone)]
 struct Started {
     axis: Axis,
-    plan: SweepPlan,
+    excitation: SweepExcitation,
     sweep_loop: SweepLoop,
     host_time_us: u64,
     cmd_id: Option<u32>,
 }
 
-/// Reads every sweep of a session: the `StartSweep` commands the device acknowledged (or whose
-/// answer was lost), located in the telemetry as the module docs describe. `settle` overrides
-/// the settling allowance of every sweep. Fails if the session has no sweep at all, or if
-/// `settle` is not below a sweep's cycles.
+/// Reads every sweep of a session: the `StartSweep` and `StartMultisine` commands the device
+/// acknowledged (or whose answer was lost), located in the telemetry as the module docs
+/// describe. `settle` overrides the settling allowance of every stepped sweep (a multisine's
+/// transient periods are its command's). Fails if the session has no sweep at all, or if
+/// `settle` is not below a stepped sweep's cycles.
 pub fn find_sweeps(reader: &SessionReader, settle: Option<u32>) -> Result<SessionSweeps> {
     let mut out = SessionSweeps::default();
     let mut started = Vec::new();
     for entry in &reader.commands {
-        if entry.command.get("type").and_then(|t| t.as_str()) != Some("StartSweep") {
-            continue;
-        }
+        let kind = entry.command.get("type").and_then(|t| t.as_str());
+        let what = match kind {
+            Some("StartSweep") => "sweep",
+            Some("StartMultisine") => "multisine",
+            _ => continue,
+        };
         if let Some(nack) = entry.outcome.get("nack") {
             out.remarks.push(format!(
-                "a sweep started at {:.3} s was refused by the device: {}",
+                "a {what} started at {:.3} s was refused by the device: {}",
                 entry.host_time_us as f64 / 1e6,
                 nack.get("reason").and_then(|r| r.as_str()).unwrap_or("?")
             ));
@@ -225,14 +376,18 @@ pub fn find_sweeps(reader: &SessionReader, settle: Option<u32>) -> Result<Sessio
         match parse_start(entry) {
             Some(s) => started.push(s),
             None => out.remarks.push(format!(
-                "the StartSweep logged at {:.3} s could not be read: {}",
+                "the {} logged at {:.3} s could not be read: {}",
+                kind.unwrap_or("?"),
                 entry.host_time_us as f64 / 1e6,
                 entry.command
             )),
         }
     }
     if started.is_empty() {
-        bail!("the session holds no sweep (no StartSweep the device accepted in its command log)");
+        bail!(
+            "the session holds no sweep (no StartSweep or StartMultisine the device accepted in \
+             its command log)"
+        );
     }
     let notes: Vec<(u64, Axis, SweepLoop, SweepPlan)> = reader
         .manifest
@@ -244,32 +399,31 @@ pub fn find_sweeps(reader: &SessionReader, settle: Option<u32>) -> Result<Sessio
     let mut next_index = [0usize; 2];
     let mut matched_starts: Vec<(Axis, usize)> = Vec::new();
     for s in started {
-        let mut plan = s.plan.clone();
-        let settle_from = if let Some(n) = settle {
-            if n >= plan.cycles {
-                bail!(
-                    "invalid --settle = {n}: allowed a whole number below cycles = {} of the {} \
-                     sweep started at {:.3} s",
-                    plan.cycles,
-                    s.axis,
-                    s.host_time_us as f64 / 1e6
-                );
+        let (excitation, settle_from) = match &s.excitation {
+            SweepExcitation::Multisine(p) => {
+                if settle.is_some() {
+                    out.remarks.push(format!(
+                        "--settle does not apply to the {} multisine started at {:.3} s: its {} \
+                         transient periods travel in its command",
+                        s.axis,
+                        s.host_time_us as f64 / 1e6,
+                        p.transient_periods
+                    ));
+                }
+                (s.excitation.clone(), SettleSource::Command)
             }
-            plan.settle_cycles = n;
-            SettleSource::Given
-        } else if let Some(p) = note_for(&notes, &s) {
-            plan.settle_cycles = p.settle_cycles.min(plan.cycles.saturating_sub(1));
-            SettleSource::Note
-        } else {
-            plan.settle_cycles = DEFAULT_SETTLE_CYCLES.min(plan.cycles.saturating_sub(1));
-            SettleSource::Default
+            SweepExcitation::Stepped(p) => {
+                let (plan, from) = settled(p.clone(), settle, &notes, &s)?;
+                (SweepExcitation::Stepped(plan), from)
+            }
         };
-        let schedule = match plan.schedule(SERVO_SAMPLE_PERIOD_S) {
+        let schedule = match excitation.schedule() {
             Ok(sch) => sch,
             Err(e) => {
                 out.remarks.push(format!(
-                    "the {} sweep started at {:.3} s has a plan this tool cannot schedule: {e}",
+                    "the {} {} started at {:.3} s has a plan this tool cannot schedule: {e}",
                     s.axis,
+                    s.excitation.name(),
                     s.host_time_us as f64 / 1e6
                 ));
                 continue;
@@ -280,7 +434,7 @@ pub fn find_sweeps(reader: &SessionReader, settle: Option<u32>) -> Result<Sessio
         let start = locate_start(&frames, &acks, &s, from);
         let mut sweep = RecordedSweep {
             axis: s.axis,
-            plan,
+            excitation,
             sweep_loop: s.sweep_loop,
             settle_from,
             command_host_time_us: s.host_time_us,
@@ -317,26 +471,68 @@ pub fn find_sweeps(reader: &SessionReader, settle: Option<u32>) -> Result<Sessio
     Ok(out)
 }
 
+/// A stepped plan with its settling allowance: the caller's, the plan note's, or the default.
+fn settled(
+    mut plan: SweepPlan,
+    settle: Option<u32>,
+    notes: &[(u64, Axis, SweepLoop, SweepPlan)],
+    s: &Started,
+) -> Result<(SweepPlan, SettleSource)> {
+    let from = if let Some(n) = settle {
+        if n >= plan.cycles {
+            bail!(
+                "invalid --settle = {n}: allowed a whole number below cycles = {} of the {} \
+                 sweep started at {:.3} s",
+                plan.cycles,
+                s.axis,
+                s.host_time_us as f64 / 1e6
+            );
+        }
+        plan.settle_cycles = n;
+        SettleSource::Given
+    } else if let Some(p) = note_for(notes, s, &plan) {
+        plan.settle_cycles = p.settle_cycles.min(plan.cycles.saturating_sub(1));
+        SettleSource::Note
+    } else {
+        plan.settle_cycles = DEFAULT_SETTLE_CYCLES.min(plan.cycles.saturating_sub(1));
+        SettleSource::Default
+    };
+    Ok((plan, from))
+}
+
+/// A start command of the log, as `session::describe` wrote it.
 fn parse_start(e: &CommandLogEntry) -> Option<Started> {
     let c = &e.command;
     let num = |k: &str| c.get(k).and_then(|v| v.as_f64());
+    let whole = |k: &str| u32::try_from(c.get(k)?.as_u64()?).ok();
     let axis: Axis = c.get("axis")?.as_str()?.parse().ok()?;
     let sweep_loop = match c.get("loop")?.as_str()? {
         "OpenTorque" => SweepLoop::OpenTorque,
         "ClosedSpeed" => SweepLoop::ClosedSpeed,
         _ => return None,
     };
-    let cycles = u32::try_from(c.get("cycles")?.as_u64()?).ok()?;
-    Some(Started {
-        axis,
-        plan: SweepPlan {
+    let excitation = match c.get("type")?.as_str()? {
+        "StartSweep" => SweepExcitation::Stepped(SweepPlan {
             start_hz: num("start_hz")?,
             end_hz: num("end_hz")?,
             step_hz: num("step_hz")?,
-            cycles,
+            cycles: whole("cycles")?,
             amplitude: num("amplitude")?,
             settle_cycles: 0,
-        },
+        }),
+        "StartMultisine" => SweepExcitation::Multisine(MultisinePlan {
+            start_hz: num("start_hz")?,
+            end_hz: num("end_hz")?,
+            step_hz: num("step_hz")?,
+            amplitude: num("amplitude")?,
+            periods: whole("periods")?,
+            transient_periods: whole("transient_periods")?,
+        }),
+        _ => return None,
+    };
+    Some(Started {
+        axis,
+        excitation,
         sweep_loop,
         host_time_us: e.host_time_us,
         cmd_id: e.cmd_id,
@@ -355,21 +551,23 @@ fn parse_note(text: &str) -> Option<(Axis, SweepLoop, SweepPlan)> {
     Some((axis, sweep_loop, plan))
 }
 
-/// The plan note written for this sweep: same axis, loop and wire plan, nearest in host time.
+/// The plan note written for this stepped sweep (wire plan `wire`): same axis, loop and wire
+/// plan, nearest in host time.
 fn note_for<'a>(
     notes: &'a [(u64, Axis, SweepLoop, SweepPlan)],
     s: &Started,
+    wire: &SweepPlan,
 ) -> Option<&'a SweepPlan> {
     notes
         .iter()
         .filter(|(_, a, l, p)| {
             *a == s.axis
                 && *l == s.sweep_loop
-                && p.start_hz == s.plan.start_hz
-                && p.end_hz == s.plan.end_hz
-                && p.step_hz == s.plan.step_hz
-                && p.cycles == s.plan.cycles
-                && p.amplitude == s.plan.amplitude
+                && p.start_hz == wire.start_hz
+                && p.end_hz == wire.end_hz
+                && p.step_hz == wire.step_hz
+                && p.cycles == wire.cycles
+                && p.amplitude == wire.amplitude
         })
         .min_by_key(|(t, ..)| t.abs_diff(s.host_time_us))
         .map(|(_, _, _, p)| p)
@@ -434,7 +632,7 @@ fn locate_start(
 }
 
 /// Collects the samples of the sweep whose sample 0 is frame `j0`.
-fn collect(frames: &[Frame], j0: usize, schedule: &SweepSchedule, sweep: &mut RecordedSweep) {
+fn collect(frames: &[Frame], j0: usize, schedule: &RecordedSchedule, sweep: &mut RecordedSweep) {
     let axis = sweep.axis;
     let ai = axis as usize;
     let n = schedule.total_samples();
@@ -472,13 +670,10 @@ fn collect(frames: &[Frame], j0: usize, schedule: &SweepSchedule, sweep: &mut Re
         // The last sample's frame shows the sweep already taken off the axis.
         if !f.active(axis) && k + 1 < n {
             end = SweepEnd::Aborted;
-            let (hz, step) = schedule
-                .step_at_sample(k)
-                .map_or((0.0, 0), |s| (s.f_hz, s.index));
             reason = Some(format!(
-                "the device stopped the sweep at sample {k} of {n} ({hz} Hz, frequency {} of {})",
-                step + 1,
-                schedule.steps().len()
+                "the device stopped the {} at sample {k} of {n} ({})",
+                sweep.excitation.name_in_words(),
+                schedule.position(k)
             ));
             break;
         }
@@ -504,10 +699,10 @@ fn collect(frames: &[Frame], j0: usize, schedule: &SweepSchedule, sweep: &mut Re
             }
             sweep.filled_samples += gap;
         }
-        if let (Some(hz), Some(step)) = (f.sweep_hz, schedule.step_at_sample(k)) {
+        if let (Some(hz), Some((want, _))) = (f.sweep_hz, schedule.value_at_sample(k)) {
             sweep.frequency_checked += 1;
             // u16 with a 0.01 Hz LSB: the recorded value is within half an LSB.
-            if (hz - step.f_hz).abs() > 0.0051 {
+            if (hz - want).abs() > 0.0051 {
                 sweep.frequency_mismatches += 1;
             }
         }
@@ -519,8 +714,9 @@ fn collect(frames: &[Frame], j0: usize, schedule: &SweepSchedule, sweep: &mut Re
         reason = None;
     } else if end == SweepEnd::RecordingEnded {
         reason = Some(format!(
-            "the recording ends after {} of the sweep's {n} samples",
-            u.len()
+            "the recording ends after {} of the {}'s {n} samples",
+            u.len(),
+            sweep.excitation.name_in_words()
         ));
     }
     sweep.end = end;
@@ -546,7 +742,7 @@ mod tests {
     fn sweep() -> RecordedSweep {
         RecordedSweep {
             axis: Axis::Traverse,
-            plan: plan(),
+            excitation: SweepExcitation::Stepped(plan()),
             sweep_loop: SweepLoop::OpenTorque,
             settle_from: SettleSource::Given,
             command_host_time_us: 0,
@@ -563,7 +759,7 @@ mod tests {
 
     /// The frames of the whole sweep from device time 5 ms: torque = the schedule, rate =
     /// half of it; SWEEP_ACTIVE on all but the last sample's frame, then 10 idle frames.
-    fn frames(schedule: &SweepSchedule) -> Vec<Frame> {
+    fn frames(schedule: &RecordedSchedule) -> Vec<Frame> {
         let n = schedule.total_samples();
         (0..n + 10)
             .map(|k| {
@@ -588,7 +784,7 @@ mod tests {
 
     #[test]
     fn a_whole_sweep_is_complete_and_its_frf_exact() {
-        let schedule = plan().schedule(1e-3).unwrap();
+        let schedule = RecordedSchedule::Stepped(plan().schedule(1e-3).unwrap());
         let f = frames(&schedule);
         let mut s = sweep();
         collect(&f, 0, &schedule, &mut s);
@@ -605,7 +801,7 @@ mod tests {
 
     #[test]
     fn short_gaps_are_filled_long_ones_cut_the_record() {
-        let schedule = plan().schedule(1e-3).unwrap();
+        let schedule = RecordedSchedule::Stepped(plan().schedule(1e-3).unwrap());
         let mut f = frames(&schedule);
         f.drain(50..52); // samples 50 and 51 lost: filled
         let mut s = sweep();
@@ -630,7 +826,7 @@ mod tests {
 
     #[test]
     fn an_early_inactive_frame_is_an_abort_and_the_end_of_the_recording_a_cut() {
-        let schedule = plan().schedule(1e-3).unwrap();
+        let schedule = RecordedSchedule::Stepped(plan().schedule(1e-3).unwrap());
         let mut f = frames(&schedule);
         f[150].status = StatusFlags(0);
         let mut s = sweep();
@@ -646,7 +842,7 @@ mod tests {
 
     #[test]
     fn a_slower_channel_or_one_without_the_signals_is_refused_where_it_starts() {
-        let schedule = plan().schedule(1e-3).unwrap();
+        let schedule = RecordedSchedule::Stepped(plan().schedule(1e-3).unwrap());
         let mut f = frames(&schedule);
         for x in &mut f[100..] {
             x.divider = 2;
@@ -666,5 +862,71 @@ mod tests {
         let mut s = sweep();
         collect(&f, 0, &schedule, &mut s);
         assert_eq!(s.frequency_mismatches, 1);
+    }
+
+    /// 20–30 Hz in 1 Hz lines, 1 s periods: one transient and three analysed, 4000 samples.
+    fn multisine() -> RecordedSweep {
+        RecordedSweep {
+            excitation: SweepExcitation::Multisine(MultisinePlan {
+                start_hz: 20.0,
+                end_hz: 30.0,
+                step_hz: 1.0,
+                amplitude: 1.0,
+                periods: 3,
+                transient_periods: 1,
+            }),
+            settle_from: SettleSource::Command,
+            ..sweep()
+        }
+    }
+
+    #[test]
+    fn a_multisine_is_collected_checked_against_its_fundamental_and_its_frf_exact() {
+        let mut s = multisine();
+        let schedule = s.schedule().unwrap();
+        assert_eq!((schedule.total_samples(), schedule.points()), (4000, 11));
+        let f = frames(&schedule);
+        // The device reports the fundamental for every sample of a multisine.
+        assert!(f[..4000].iter().all(|x| x.sweep_hz == Some(1.0)));
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!(s.end, SweepEnd::Completed, "{:?}", s.reason);
+        assert_eq!((s.frequency_checked, s.frequency_mismatches), (4000, 0));
+        let frf = s.frf().unwrap();
+        assert_eq!(frf.len(), 11);
+        for (p, hz) in frf.iter().zip(20..=30) {
+            assert_eq!(p.f_hz, hz as f64);
+            assert!((p.mag_db + 6.0206).abs() < 1e-6, "{p:?}");
+            assert!(p.phase_deg.abs() < 1e-6 && (p.coherence - 1.0).abs() < 1e-9, "{p:?}");
+        }
+        // A stepped sine's frequency in the record is a mismatch.
+        let mut f = frames(&schedule);
+        f[1234].sweep_hz = Some(21.0);
+        let mut s = multisine();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!(s.frequency_mismatches, 1);
+    }
+
+    #[test]
+    fn an_aborted_multisine_keeps_the_periods_it_covered() {
+        let schedule = multisine().schedule().unwrap();
+        // Stopped in the last analysed period: two analysed periods remain, every line.
+        let mut f = frames(&schedule);
+        f[3500].status = StatusFlags(0);
+        let mut s = multisine();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::Aborted, 3500));
+        assert!(
+            s.reason.as_deref().unwrap().contains("multisine at sample 3500 of 4000 (period 4 of 4)"),
+            "{:?}",
+            s.reason
+        );
+        assert_eq!(s.frf().unwrap().len(), 11);
+        // Stopped in the second analysed period: one is not enough for the noise estimate.
+        let mut f = frames(&schedule);
+        f[2500].status = StatusFlags(0);
+        let mut s = multisine();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::Aborted, 2500));
+        assert!(s.frf().unwrap().is_empty());
     }
 }

@@ -80,3 +80,42 @@ fn watchdog_stops_the_simulated_unit_when_the_heartbeat_stops() {
     );
     assert_eq!(unit.axis(Axis::Elevation).mode(), Mode::Off);
 }
+
+/// docs/protocol.md: the device acknowledges `StartSweep` with a Value, the sweep's duration
+/// (s), as it does `StartMultisine`.
+#[test]
+fn start_sweep_is_acknowledged_with_the_sweep_duration() {
+    use gimbal_bench::analysis::sweep::SweepPlan;
+    use gimbal_bench::link::{Reply, SweepLoop, SweepSpec};
+    let (host, dev) = in_process_pair();
+    let _server =
+        DeviceServer::new(SimDevice::new(3).unwrap(), dev, ServerConfig::default()).spawn();
+    let c = Client::connect(host, ClientConfig::default()).unwrap();
+    // 10 Hz and 20 Hz, 4 cycles each: 0.4 s + 0.2 s.
+    let plan = SweepPlan {
+        start_hz: 10.0,
+        end_hz: 20.0,
+        step_hz: 10.0,
+        cycles: 4,
+        amplitude: 0.5,
+        settle_cycles: 0,
+    };
+    let reply = c
+        .call(Command::StartSweep(SweepSpec {
+            axis: WireAxis::Traverse,
+            start_hz: plan.start_hz,
+            end_hz: plan.end_hz,
+            step_hz: plan.step_hz,
+            cycles: plan.cycles as u16,
+            amplitude: plan.amplitude,
+            loop_kind: SweepLoop::OpenTorque,
+        }))
+        .unwrap();
+    match reply {
+        Reply::Value(d) => {
+            assert!((d - 0.6).abs() < 1e-12, "{d}");
+            assert!((d - plan.duration_s().unwrap()).abs() < 1e-12);
+        }
+        other => panic!("StartSweep answered with {other:?}"),
+    }
+}

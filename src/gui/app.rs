@@ -583,16 +583,20 @@ impl BenchApp {
                     sw.progress = Some((index, total, frequency_hz));
                     sw.running = true;
                 }
-                // The console does not start multisines (yet): only logged.
                 Event::MultisineProgress {
                     axis,
                     period,
                     total,
-                    ..
-                } => self.log.push(
-                    LogKind::Info,
-                    format!("multisine on {axis}: period {} of {total}", period + 1),
-                ),
+                    transient,
+                } => {
+                    self.log.push(
+                        LogKind::Info,
+                        format!("multisine on {axis}: period {} of {total}", period + 1),
+                    );
+                    let sw = &mut self.sweep[axis as usize];
+                    sw.multisine_progress = Some((period, total, transient));
+                    sw.running = true;
+                }
                 Event::SweepDone { axis, completed } => {
                     self.log.push(
                         if completed {
@@ -601,7 +605,15 @@ impl BenchApp {
                             LogKind::Nack
                         },
                         format!(
-                            "sweep on {axis} {}",
+                            "{} on {axis} {}",
+                            if matches!(
+                                self.sweep[axis as usize].started,
+                                Some(super::sweep_panel::PanelPlan::Multisine(_))
+                            ) {
+                                "multisine"
+                            } else {
+                                "sweep"
+                            },
                             if completed { "completed" } else { "aborted" }
                         ),
                     );
@@ -921,14 +933,15 @@ impl BenchApp {
                 self.log.push(
                     LogKind::Info,
                     format!(
-                        "FRF of the {} sweep: {} frequencies",
+                        "FRF of the {} {}: {} frequencies",
                         f.axis,
+                        f.excitation,
                         f.points.len()
                     ),
                 );
                 let at =
                     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
-                let origin = format!("the {} sweep at {} UTC", f.axis, &at[11..19]);
+                let origin = format!("the {} {} at {} UTC", f.axis, f.excitation, &at[11..19]);
                 self.ident.set_frf(f.axis, f.points, origin);
                 self.settings.central_tab = CentralTab::Bode;
                 self.settings.bode_view = BodeView::Identification;
@@ -1076,6 +1089,18 @@ pub fn describe(cmd: &Command) -> String {
         Command::StartSweep(s) => format!(
             "start sweep on {}: {}–{} Hz step {} Hz, {} cycles, {} ({:?})",
             s.axis, s.start_hz, s.end_hz, s.step_hz, s.cycles, s.amplitude, s.loop_kind
+        ),
+        Command::StartMultisine(s) => format!(
+            "start multisine on {}: {}–{} Hz in {} Hz lines, {} transient + {} analysed periods, \
+             peak {} ({:?})",
+            s.axis,
+            s.start_hz,
+            s.end_hz,
+            s.step_hz,
+            s.transient_periods,
+            s.periods,
+            s.amplitude,
+            s.loop_kind
         ),
         Command::AbortSweep { axis } => format!("abort sweep on {axis}"),
         Command::ConfigureChannel(c) => {

@@ -1,13 +1,21 @@
-//! The frequency sweep of one axis: parameters prefilled per axis (tables 4.1, 4.2), the
-//! estimated duration, start and abort, a progress bar; when the sweep completes, the FRF
-//! (torque command → gyro rate) is estimated off the UI thread and opens in the Bode tab's
-//! identification workspace.
+//! The frequency sweep of one axis: a stepped sine or a periodic multisine on the same grid,
+//! parameters prefilled per axis (tables 4.1, 4.2), the estimated duration, start and abort, a
+//! progress bar; when the excitation completes, the FRF (torque command → gyro rate) is
+//! estimated off the UI thread from the recorded store data — `estimate_frf` for the stepped
+//! sine, `estimate_multisine_frf` for the multisine — and opens in the Bode tab's
+//! identification workspace. Start goes the console's one way: the view submits the command
+//! through the client (`BenchApp::send`), the device's ACK or NACK comes back to the view.
 
 use eframe::egui;
 
 use super::app::{BenchApp, Purpose};
-use crate::analysis::{FrfPoint, SweepPlan, estimate_frf};
-use crate::link::{Axis, AxisSignal, Command, SignalId, SweepLoop, SweepSpec};
+use crate::analysis::multisine::{
+    DEFAULT_PERIODS, DEFAULT_TRANSIENT_PERIODS, MAX_PERIODS, MultisinePlan,
+};
+use crate::analysis::{FrfPoint, SweepPlan, estimate_frf, estimate_multisine_frf};
+use crate::link::{
+    Axis, AxisSignal, Capabilities, Command, MultisineSpec, SignalId, SweepLoop, SweepSpec,
+};
 use crate::store::TelemetryStore;
 use crossbeam_channel::Receiver;
 use egui::Color32;
@@ -17,23 +25,81 @@ use egui::Color32;
 pub struct FrfResult {
     pub axis: Axis,
     pub points: Vec<FrfPoint>,
+    /// `sweep` (the stepped sine) or `multisine`, for the log and the FRF's origin.
+    pub excitation: &'static str,
+}
+
+/// Which excitation the panel runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExcitationKind {
+    /// `StartSweep`: one frequency after another.
+    Stepped,
+    /// `StartMultisine`: every line of the grid at once, periodic.
+    Multisine,
+}
+
+/// The plan of either kind, checked.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PanelPlan {
+    Stepped(SweepPlan),
+    Multisine(MultisinePlan),
+}
+
+impl PanelPlan {
+    /// Duration at the servo unit's 1 kHz (s).
+    pub fn duration_s(&self) -> Result<f64, String> {
+        match self {
+            PanelPlan::Stepped(p) => p.duration_s(),
+            PanelPlan::Multisine(p) => p.duration_s(),
+        }
+        .map_err(|e| e.to_string())
+    }
 }
 
 /// The sweep panel of one axis.
 #[derive(Debug, Clone)]
 pub struct SweepUi {
     pub axis: Axis,
+    pub excitation: ExcitationKind,
     pub start: String,
     pub end: String,
     pub step: String,
     pub cycles: String,
     pub amplitude: String,
+    /// Multisine: analysed periods.
+    pub periods: String,
+    /// Multisine: leading periods played and discarded.
+    pub transient: String,
     pub running: bool,
-    /// (index, total, frequency) of the last progress event.
+    /// (index, total, frequency) of the last progress event of a stepped sine.
     pub progress: Option<(u16, u16, f32)>,
+    /// (period, total, transient) of the last `MultisineProgress` event, counted from 0.
+    pub multisine_progress: Option<(u16, u16, u16)>,
+    /// The plan last sent: the one the FRF is estimated with, whatever the fields say now.
+    pub started: Option<PanelPlan>,
     /// Device time of the first telemetry frame with the sweep active.
     pub record_start_s: Option<f64>,
     pub error: Option<String>,
+}
+
+/// A field as a number, or the message naming it.
+fn num(name: &str, s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .map_err(|_| format!("invalid {name} = \"{}\": not a number", s.trim()))
+}
+
+/// A field as a whole number in `range`, or the message naming it and what is allowed.
+fn whole(name: &str, s: &str, range: std::ops::RangeInclusive<u32>) -> Result<u32, String> {
+    let v = num(name, s)?;
+    if v.fract() != 0.0 || !(*range.start() as f64..=*range.end() as f64).contains(&v) {
+        return Err(format!(
+            "invalid {name} = {v}: allowed an integer in [{}, {}]",
+            range.start(),
+            range.end()
+        ));
+    }
+    Ok(v as u32)
 }
 
 impl SweepUi {
@@ -45,31 +111,26 @@ impl SweepUi {
         };
         SweepUi {
             axis,
+            excitation: ExcitationKind::Stepped,
             start: p.start_hz.to_string(),
             end: p.end_hz.to_string(),
             step: p.step_hz.to_string(),
             cycles: p.cycles.to_string(),
             amplitude: p.amplitude.to_string(),
+            periods: DEFAULT_PERIODS.to_string(),
+            transient: DEFAULT_TRANSIENT_PERIODS.to_string(),
             running: false,
             progress: None,
+            multisine_progress: None,
+            started: None,
             record_start_s: None,
             error: None,
         }
     }
 
-    /// The plan typed, checked (the error names the field and what is allowed).
+    /// The stepped-sine plan typed, checked (the error names the field and what is allowed).
     pub fn plan(&self) -> Result<SweepPlan, String> {
-        let num = |name: &str, s: &str| -> Result<f64, String> {
-            s.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("invalid {name} = \"{}\": not a number", s.trim()))
-        };
-        let cycles = num("cycles", &self.cycles)?;
-        if cycles.fract() != 0.0 || !(1.0..=65535.0).contains(&cycles) {
-            return Err(format!(
-                "invalid cycles = {cycles}: allowed an integer in [1, 65535]"
-            ));
-        }
+        let cycles = whole("cycles", &self.cycles, 1..=u16::MAX as u32)?;
         let mut plan = match self.axis {
             Axis::Traverse => SweepPlan::traverse(),
             Axis::Elevation => SweepPlan::elevation(),
@@ -77,24 +138,49 @@ impl SweepUi {
         plan.start_hz = num("start (Hz)", &self.start)?;
         plan.end_hz = num("end (Hz)", &self.end)?;
         plan.step_hz = num("step (Hz)", &self.step)?;
-        plan.cycles = cycles as u32;
+        plan.cycles = cycles;
         plan.amplitude = num("amplitude (Nm)", &self.amplitude)?;
         plan.settle_cycles = plan.settle_cycles.min(plan.cycles.saturating_sub(1));
         plan.validate().map_err(|e| e.to_string())?;
         Ok(plan)
     }
 
-    /// Starts the FRF estimation of the completed sweep on a background thread.
+    /// The multisine plan typed, checked (the error names the field and what is allowed).
+    pub fn multisine_plan(&self) -> Result<MultisinePlan, String> {
+        let plan = MultisinePlan {
+            start_hz: num("start (Hz)", &self.start)?,
+            end_hz: num("end (Hz)", &self.end)?,
+            step_hz: num("step (Hz)", &self.step)?,
+            amplitude: num("amplitude (Nm)", &self.amplitude)?,
+            periods: whole("periods", &self.periods, 2..=MAX_PERIODS)?,
+            transient_periods: whole("transient periods", &self.transient, 0..=MAX_PERIODS)?,
+        };
+        plan.validate().map_err(|e| e.to_string())?;
+        Ok(plan)
+    }
+
+    /// The plan of the selected excitation, checked.
+    pub fn panel_plan(&self) -> Result<PanelPlan, String> {
+        match self.excitation {
+            ExcitationKind::Stepped => self.plan().map(PanelPlan::Stepped),
+            ExcitationKind::Multisine => self.multisine_plan().map(PanelPlan::Multisine),
+        }
+    }
+
+    /// Starts the FRF estimation of the completed excitation on a background thread: the plan
+    /// started, the torque command and gyro rate the store holds from its sample 0 on.
     pub fn start_frf(
         &self,
         store: &TelemetryStore,
     ) -> Result<Receiver<Result<FrfResult, String>>, String> {
-        let plan = self.plan()?;
+        let plan = match &self.started {
+            Some(p) => p.clone(),
+            None => self.panel_plan()?,
+        };
         let t0 = self
             .record_start_s
             .ok_or("no telemetry frame showed the sweep running")?;
-        let schedule = plan.schedule(1e-3).map_err(|e| e.to_string())?;
-        let t1 = t0 + schedule.duration_s();
+        let t1 = t0 + plan.duration_s()?;
         let u_key = SignalId::axis(self.axis, AxisSignal::TorqueCommand).0;
         let y_key = SignalId::axis(self.axis, AxisSignal::GyroRate).0;
         let (_, u) = store.window(u_key, t0 - 0.5e-3, t1);
@@ -105,9 +191,25 @@ impl SweepUi {
         let axis = self.axis;
         let (tx, rx) = crossbeam_channel::bounded(1);
         std::thread::spawn(move || {
-            let r = estimate_frf(&schedule, &u, &y)
-                .map(|points| FrfResult { axis, points })
-                .map_err(|e| e.to_string());
+            let r = match plan {
+                PanelPlan::Stepped(p) => p
+                    .schedule(1e-3)
+                    .and_then(|s| estimate_frf(&s, &u, &y))
+                    .map(|points| FrfResult {
+                        axis,
+                        points,
+                        excitation: "sweep",
+                    }),
+                PanelPlan::Multisine(p) => p
+                    .schedule(1e-3)
+                    .and_then(|s| estimate_multisine_frf(&s, &u, &y))
+                    .map(|f| FrfResult {
+                        axis,
+                        points: f.points,
+                        excitation: "multisine",
+                    }),
+            }
+            .map_err(|e| e.to_string());
             let _ = tx.send(r);
         });
         Ok(rx)
@@ -119,58 +221,91 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     let i = app.settings.axis.min(1);
     let axis = Axis::ALL[i];
     ui.heading(format!("Frequency sweep — {axis}"));
-    ui.label("Stepped sine into the open torque input; FRF from torque command to gyro rate.");
     let sw = &mut app.sweep[i];
+    ui.horizontal(|ui| {
+        ui.label("excitation");
+        ui.radio_value(&mut sw.excitation, ExcitationKind::Stepped, "stepped sine");
+        ui.radio_value(&mut sw.excitation, ExcitationKind::Multisine, "multisine");
+    });
+    let multisine = sw.excitation == ExcitationKind::Multisine;
+    ui.label(if multisine {
+        "Periodic Schroeder multisine (every line of the grid at once, peak = amplitude) into \
+         the open torque input; FRF from torque command to gyro rate over the analysed periods."
+    } else {
+        "Stepped sine into the open torque input; FRF from torque command to gyro rate."
+    });
     egui::Grid::new(("sweep", i)).num_columns(2).show(ui, |ui| {
-        for (label, text) in [
+        let mut fields = vec![
             ("start (Hz)", &mut sw.start),
             ("end (Hz)", &mut sw.end),
             ("step (Hz)", &mut sw.step),
-            ("cycles per step", &mut sw.cycles),
-            ("amplitude (Nm)", &mut sw.amplitude),
-        ] {
+        ];
+        if multisine {
+            fields.push(("peak amplitude (Nm)", &mut sw.amplitude));
+            fields.push(("periods (analysed)", &mut sw.periods));
+            fields.push(("transient periods", &mut sw.transient));
+        } else {
+            fields.push(("cycles per step", &mut sw.cycles));
+            fields.push(("amplitude (Nm)", &mut sw.amplitude));
+        }
+        for (label, text) in fields {
             let l = ui.label(label);
             ui.add(egui::TextEdit::singleline(text).desired_width(80.0))
                 .labelled_by(l.id);
             ui.end_row();
         }
     });
-    let plan = sw.plan();
-    match &plan {
-        Ok(p) => match p.duration_s() {
-            Ok(d) => {
-                ui.label(format!(
-                    "estimated duration: {:.0} s ({:.1} min)",
-                    d,
-                    d / 60.0
-                ));
-            }
-            Err(e) => {
-                ui.colored_label(Color32::from_rgb(235, 90, 80), e.to_string());
-            }
-        },
+    let plan = sw.panel_plan();
+    match plan.as_ref().map_err(String::clone).and_then(|p| {
+        let d = p.duration_s()?;
+        Ok((p, d))
+    }) {
+        Ok((p, d)) => {
+            let detail = match p {
+                PanelPlan::Stepped(_) => String::new(),
+                PanelPlan::Multisine(m) => format!(
+                    ", {} transient + {} analysed periods of {} s",
+                    m.transient_periods,
+                    m.periods,
+                    1.0 / m.step_hz
+                ),
+            };
+            ui.label(format!(
+                "estimated duration: {:.0} s ({:.1} min){detail}",
+                d,
+                d / 60.0
+            ));
+        }
         Err(e) => {
             ui.colored_label(Color32::from_rgb(235, 90, 80), e);
         }
     }
+    // A device without the multisine would answer UnknownCommand: say so, send nothing.
+    let lacks_multisine = multisine
+        && app
+            .connection()
+            .is_some_and(|c| !c.hello.capabilities.has(Capabilities::MULTISINE));
+    if lacks_multisine {
+        ui.colored_label(
+            Color32::from_rgb(235, 90, 80),
+            "the device does not offer the multisine (its hello lacks capability bit 7): choose \
+             the stepped sine",
+        );
+    }
+    let sw = &app.sweep[i];
     let running = sw.running;
     let mut start = None;
     let mut abort = false;
     ui.horizontal(|ui| {
         if ui
-            .add_enabled(plan.is_ok() && !running, egui::Button::new("Start sweep"))
+            .add_enabled(
+                plan.is_ok() && !running && !lacks_multisine,
+                egui::Button::new("Start sweep"),
+            )
             .clicked()
             && let Ok(p) = &plan
         {
-            start = Some(SweepSpec {
-                axis,
-                start_hz: p.start_hz,
-                end_hz: p.end_hz,
-                step_hz: p.step_hz,
-                cycles: p.cycles.min(u16::MAX as u32) as u16,
-                amplitude: p.amplitude,
-                loop_kind: SweepLoop::OpenTorque,
-            });
+            start = Some(p.clone());
         }
         if ui
             .add_enabled(running, egui::Button::new("Abort sweep"))
@@ -179,8 +314,22 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             abort = true;
         }
     });
-    let sw = &app.sweep[i];
-    if let Some((k, n, f)) = sw.progress {
+    if let Some((k, n, transient)) = sw.multisine_progress.filter(|_| multisine) {
+        let frac = if n > 0 {
+            (k as f32 + if running { 0.0 } else { 1.0 }) / n as f32
+        } else {
+            0.0
+        };
+        let phase = if k < transient {
+            "transient"
+        } else {
+            "analysed"
+        };
+        ui.add(
+            egui::ProgressBar::new(frac.clamp(0.0, 1.0))
+                .text(format!("period {} of {n} ({phase})", k as u32 + 1)),
+        );
+    } else if let Some((k, n, f)) = sw.progress.filter(|_| !multisine) {
         let frac = if n > 0 {
             (k as f32 + if running { 0.0 } else { 1.0 }) / n as f32
         } else {
@@ -197,13 +346,35 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             format!("device refused: {e}"),
         );
     }
-    if let Some(s) = start {
+    if let Some(p) = start {
+        let cmd = match &p {
+            PanelPlan::Stepped(p) => Ok(Command::StartSweep(SweepSpec {
+                axis,
+                start_hz: p.start_hz,
+                end_hz: p.end_hz,
+                step_hz: p.step_hz,
+                cycles: p.cycles.min(u16::MAX as u32) as u16,
+                amplitude: p.amplitude,
+                loop_kind: SweepLoop::OpenTorque,
+            })),
+            // The same check as the device's; the plan passed it already.
+            PanelPlan::Multisine(m) => MultisineSpec::new(axis, m, SweepLoop::OpenTorque)
+                .map(Command::StartMultisine)
+                .map_err(|e| e.to_string()),
+        };
         let sw = &mut app.sweep[i];
-        sw.error = None;
-        sw.progress = None;
-        sw.record_start_s = None;
-        sw.running = true;
-        app.send(Command::StartSweep(s), Purpose::Sweep(axis));
+        match cmd {
+            Ok(cmd) => {
+                sw.error = None;
+                sw.progress = None;
+                sw.multisine_progress = None;
+                sw.record_start_s = None;
+                sw.started = Some(p);
+                sw.running = true;
+                app.send(cmd, Purpose::Sweep(axis));
+            }
+            Err(e) => sw.error = Some(e),
+        }
     }
     if abort {
         app.send(Command::AbortSweep { axis }, Purpose::Plain);

@@ -6,7 +6,9 @@
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use gimbal_bench::gui::app::{BenchApp, SideTab};
+use gimbal_bench::gui::app::{BenchApp, CentralTab, SideTab};
+use gimbal_bench::gui::bode_tab::BodeView;
+use gimbal_bench::gui::sweep_panel::ExcitationKind;
 use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, SimFactory, seeded_simulator};
 use gimbal_bench::gui::log::LogKind;
 use gimbal_bench::link::{Axis, AxisParam, AxisSignal, ParamId, SignalId};
@@ -232,6 +234,115 @@ fn sweep_starts_reports_progress_and_aborts() {
 }
 
 #[test]
+fn a_multisine_from_the_sweep_panel_opens_its_frf_in_the_bode_tab() {
+    let mut h = harness();
+    connected(&mut h);
+    step_until(&mut h, "no pending", |a| a.pending_count() == 0);
+    h.state_mut().settings.side_tab = SideTab::Sweep;
+    h.state_mut().settings.axis = 1;
+    h.step();
+    h.get_by_label("multisine").click();
+    h.step();
+    assert_eq!(h.state().sweep[1].excitation, ExcitationKind::Multisine);
+    // 20–60 Hz in 1 Hz lines: a 1 s period, one transient and three analysed periods.
+    {
+        let sw = &mut h.state_mut().sweep[1];
+        sw.start = "20".into();
+        sw.end = "60".into();
+        sw.step = "1".into();
+        sw.amplitude = "1".into();
+        sw.periods = "3".into();
+        sw.transient = "1".into();
+    }
+    h.step();
+    h.get_by_label_contains("estimated duration: 4 s (0.1 min), 1 transient + 3 analysed");
+    let sent = |h: &Harness<'static, BenchApp>| {
+        h.state()
+            .log
+            .entries()
+            .filter(|e| e.kind == LogKind::Sent)
+            .count()
+    };
+    // Invalid fields are named with what is allowed, and nothing is sent.
+    for (field, text, msg) in [
+        (
+            0,
+            "1",
+            "invalid periods = 1: allowed an integer in [2, 65535]",
+        ),
+        (1, "x", "invalid transient periods = \"x\": not a number"),
+        (
+            2,
+            "0.3",
+            "invalid step_hz = 0.3: allowed a line spacing whose period 1/step_hz is a whole",
+        ),
+    ] {
+        let before = sent(&h);
+        {
+            let sw = &mut h.state_mut().sweep[1];
+            match field {
+                0 => sw.periods = text.into(),
+                1 => sw.transient = text.into(),
+                _ => sw.step = text.into(),
+            }
+        }
+        h.step();
+        h.get_by_label_contains(msg);
+        h.get_by_label("Start sweep").click();
+        h.run_steps(2);
+        assert_eq!(sent(&h), before, "{msg}: nothing invalid may be sent");
+        assert!(!h.state().sweep[1].running);
+        let sw = &mut h.state_mut().sweep[1];
+        (sw.periods, sw.transient, sw.step) = ("3".into(), "1".into(), "1".into());
+    }
+    h.step();
+    h.get_by_label("Start sweep").click();
+    step_until(&mut h, "multisine progress", |a| {
+        a.sweep[1].multisine_progress.is_some_and(|p| p.0 >= 1)
+    });
+    assert_eq!(h.state().sweep[1].multisine_progress.unwrap().1, 4);
+    assert!(h.state().sweep[1].progress.is_none());
+    step_until_within(&mut h, "the multisine's FRF", Duration::from_secs(20), |a| {
+        a.ident.frf.is_some()
+    });
+    let app = h.state();
+    let log: Vec<&str> = app.log.entries().map(|e| e.text.as_str()).collect();
+    assert!(
+        log.iter().any(|e| e.starts_with(
+            "start multisine on elevation: 20–60 Hz in 1 Hz lines, 1 transient + 3 analysed"
+        )),
+        "{log:?}"
+    );
+    assert!(log.contains(&"multisine on elevation completed"), "{log:?}");
+    assert!(log.contains(&"FRF of the elevation multisine: 41 frequencies"), "{log:?}");
+    let frf = app.ident.frf.as_ref().unwrap();
+    assert_eq!(frf.axis, Axis::Elevation);
+    assert!(frf.origin.starts_with("the elevation multisine at "), "{}", frf.origin);
+    let hz: Vec<f64> = frf.points.iter().map(|p| p.f_hz).collect();
+    assert_eq!(hz, (20..=60).map(f64::from).collect::<Vec<_>>());
+    for p in &frf.points {
+        assert!(p.coherence > 0.99, "{p:?}");
+    }
+    // The simulated axis's response, sampled at 1 kHz, to a few tenths of a dB and degrees.
+    let model = gimbal_bench::plant::AxisModel::default_for(gimbal_bench::plant::Axis::Elevation);
+    let (mut worst_db, mut worst_deg) = (0.0f64, 0.0f64);
+    for p in &frf.points {
+        let want = model.sampled_frequency_response(2.0 * std::f64::consts::PI * p.f_hz, 1e-3, 0.0, 20);
+        let got = num_complex::Complex64::from_polar(
+            10f64.powf(p.mag_db / 20.0),
+            p.phase_deg.to_radians(),
+        );
+        let r = got / want;
+        worst_db = worst_db.max((20.0 * r.norm().log10()).abs());
+        worst_deg = worst_deg.max(r.arg().to_degrees().abs());
+    }
+    println!("console multisine vs the sampled model: worst {worst_db:.3} dB, {worst_deg:.3}°");
+    assert!(worst_db < 0.05 && worst_deg < 0.5, "{worst_db} dB, {worst_deg}°");
+    assert_eq!(app.settings.central_tab, CentralTab::Bode);
+    assert_eq!(app.settings.bode_view, BodeView::Identification);
+}
+
+#[test]
 fn estop_sets_torque_command_to_zero() {
     let mut h = harness();
     connected(&mut h);
@@ -405,4 +516,76 @@ fn the_realization_is_shown_against_the_exact_operator() {
     assert!(now[0].worst_db < 1.0, "ORA worst {} dB", now[0].worst_db);
     h.step();
     h.get_by_label(&label(&now[0]));
+}
+
+/// The simulator with the multisine hidden from its hello (a device of an older firmware).
+struct WithoutMultisine(Box<dyn gimbal_bench::link::DeviceBackend>);
+
+impl gimbal_bench::link::DeviceBackend for WithoutMultisine {
+    fn hello(&self) -> gimbal_bench::link::Hello {
+        let mut h = self.0.hello();
+        h.capabilities.0 &= !gimbal_bench::link::Capabilities::MULTISINE;
+        h
+    }
+    fn handle(
+        &mut self,
+        cmd: &gimbal_bench::link::Command,
+    ) -> Result<Option<f64>, gimbal_bench::link::Nack> {
+        self.0.handle(cmd)
+    }
+    fn get_param(&self, id: ParamId) -> Option<f64> {
+        self.0.get_param(id)
+    }
+    fn set_param(&mut self, id: ParamId, value: f64) -> Result<f64, gimbal_bench::link::Nack> {
+        self.0.set_param(id, value)
+    }
+    fn tick(&mut self) {
+        self.0.tick()
+    }
+    fn signal(&self, id: SignalId) -> f64 {
+        self.0.signal(id)
+    }
+    fn supports_signal(&self, id: SignalId) -> bool {
+        self.0.supports_signal(id)
+    }
+    fn status(&self) -> gimbal_bench::link::StatusFlags {
+        self.0.status()
+    }
+    fn poll_event(&mut self) -> Option<gimbal_bench::link::Event> {
+        self.0.poll_event()
+    }
+    fn watchdog_tripped(&mut self) {
+        self.0.watchdog_tripped()
+    }
+}
+
+#[test]
+fn a_device_without_the_multisine_is_sent_none() {
+    let factory: SimFactory = std::sync::Arc::new(|models| {
+        let inner = seeded_simulator(1)(models)?;
+        Ok(Box::new(WithoutMultisine(inner)) as Box<dyn gimbal_bench::link::DeviceBackend>)
+    });
+    let mut h = harness_for(BackendChoice::Simulator, Some(factory));
+    connected(&mut h);
+    step_until(&mut h, "no pending", |a| a.pending_count() == 0);
+    h.state_mut().settings.side_tab = SideTab::Sweep;
+    h.step();
+    h.get_by_label("multisine").click();
+    h.step();
+    h.get_by_label_contains("the device does not offer the multisine");
+    let sent = |h: &Harness<'static, BenchApp>| {
+        h.state()
+            .log
+            .entries()
+            .filter(|e| e.kind == LogKind::Sent)
+            .count()
+    };
+    let before = sent(&h);
+    h.get_by_label("Start sweep").click();
+    h.run_steps(3);
+    assert_eq!(sent(&h), before);
+    // The stepped sine is still offered.
+    h.get_by_label("stepped sine").click();
+    h.step();
+    assert!(h.query_by_label_contains("does not offer the multisine").is_none());
 }

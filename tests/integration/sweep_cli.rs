@@ -2,7 +2,8 @@
 //! pseudo-terminal (`device --pty` + `sweep --port`) against `sim --scenario sweep` with the
 //! same plan and seed (and the analytic sampled response); Ctrl-C and a lost device mid-sweep
 //! (non-zero exit, the session closed and readable, the axis stopped); and every bad input
-//! refused with one stderr line before anything is created.
+//! refused with one stderr line before anything is created. The multisine (`excitation=
+//! multisine`) the same way: against `sim`, read back by `frf --session`, and interrupted.
 
 use std::f64::consts::PI;
 use std::io::{BufRead, BufReader};
@@ -315,7 +316,7 @@ fn check_stopped_session(session: &Path, stop_commands: bool) {
     );
     let frf = s.frf().unwrap();
     assert!(
-        !frf.is_empty() && frf.len() < schedule.steps().len(),
+        !frf.is_empty() && frf.len() < schedule.points(),
         "{}",
         frf.len()
     );
@@ -539,4 +540,153 @@ fn bad_input_is_refused_with_one_line_before_anything_is_created() {
         &["--out", "exists already", "nothing was overwritten"],
     );
     assert_eq!(std::fs::read_to_string(out.join("keep")).unwrap(), "x");
+}
+
+/// A short multisine: 20–60 Hz in 5 Hz lines (a 0.2 s period), one transient and three
+/// analysed periods, peak 1 Nm (0.8 s at real time).
+const MULTISINE: &str = "start=20,end=60,step=5,amplitude=1,excitation=multisine,periods=3,transient=1";
+
+#[test]
+fn a_multisine_on_the_simulator_matches_sim_and_frf_reads_it_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let model = clean_model_file(dir, Axis::Elevation);
+    let m = model.to_str().unwrap();
+    let started = std::time::Instant::now();
+    let (v, session) = sweep_json(
+        dir,
+        "ms",
+        &["--sim", "--model", m, "--axis", "elevation", "--sweep", MULTISINE],
+    );
+    println!("sweep --sim multisine: {:.2} s wall", started.elapsed().as_secs_f64());
+    assert_eq!(v["excitation"], "multisine");
+    assert_eq!(v["complete"], true, "{v}");
+    assert_eq!(v["settle_from"], "command");
+    assert_eq!(
+        (v["plan"]["periods"].as_u64(), v["plan"]["transient_periods"].as_u64()),
+        (Some(3), Some(1))
+    );
+    assert_eq!(v["frequencies_planned"], 9);
+    // Every sample's sweep_frequency is the fundamental, 5 Hz.
+    assert_eq!(v["sweep_frequency_checked"], 800);
+    assert_eq!(v["sweep_frequency_mismatches"], 0);
+    let frf = v["frf"].as_array().unwrap();
+    let hz: Vec<f64> = frf.iter().map(|p| p["f_hz"].as_f64().unwrap()).collect();
+    assert_eq!(hz, [20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0]);
+    // Sample 0 where the device drew it: the torque command is the schedule, sample for sample.
+    check_alignment(&session, true);
+    let r = SessionReader::open(&session).unwrap();
+    let found = find_sweeps(&r, None).unwrap();
+    assert!(found.sweeps[0].is_multisine());
+    // No plan note: the command carries the whole plan.
+    assert!(
+        !r.manifest.notes.iter().any(|n| n.text.starts_with("sweep plan ")),
+        "{:?}",
+        r.manifest.notes
+    );
+    // `sim` with the same plan, noise-free: the wire's quantization only.
+    let sim = sim_frf(dir, "elevation", &["--model", m, "--sweep", MULTISINE]);
+    let (db, deg) = worst_difference(frf, &sim);
+    println!("multisine sweep --sim vs sim (noise-free model): worst {db:.2e} dB, {deg:.2e}°");
+    assert!(db < 2e-3 && deg < 2e-2, "{db} dB, {deg}°");
+    // `frf --session` reads the same FRF back; --settle does not apply to it and says so.
+    let s = session.to_str().unwrap();
+    let back = json_of(&["frf", "--session", s, "--json"]);
+    assert_eq!(back["sweeps"][0]["frf"], v["frf"]);
+    let (code, out, err) = run_bin(&["frf", "--session", s, "--settle", "3"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("--settle does not apply to the elevation multisine"), "{err}");
+    assert!(
+        out.starts_with(
+            "1. elevation multisine, loop torque: 20–60 Hz in 5 Hz lines, 1 transient + 3 \
+             analysed periods of 0.2 s, peak 1 Nm: completed, 9 of 9 frequencies"
+        ),
+        "{out}"
+    );
+}
+
+#[test]
+fn ctrl_c_mid_multisine_aborts_it_and_keeps_the_periods_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("interrupted-ms");
+    // 1 s periods, one transient and eight analysed: 9 s.
+    let plan = "start=20,end=60,step=1,amplitude=1,excitation=multisine,periods=8,transient=1";
+    let (mut child, stderr) = sweep_until(
+        &["--sim", "--axis", "elevation", "--sweep", plan, "--json"],
+        &session,
+        50,
+    );
+    interrupt(&child);
+    let (code, out, last) = finish(&mut child, &stderr);
+    assert_eq!(code, 1, "{last}");
+    assert!(
+        last.starts_with("error: interrupted at the multisine's period "),
+        "{last}"
+    );
+    assert!(
+        last.contains("aborted and the elevation axis set to demand 0, mode off"),
+        "{last}"
+    );
+    let v: Value = serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{e}: {out}"));
+    assert_eq!((v["complete"].as_bool(), v["end"].as_str()), (Some(false), Some("aborted")));
+    // Half-way: the transient and at least three analysed periods, so every line.
+    assert!(v["samples"].as_u64().unwrap() >= 4500, "{v}");
+    assert_eq!(v["frf"].as_array().unwrap().len(), 41);
+    let r = SessionReader::open(&session).unwrap();
+    assert!(r.recovery.closed_cleanly && r.recovery.is_clean(), "{:?}", r.recovery);
+    let kinds: Vec<&str> = r
+        .commands
+        .iter()
+        .map(|c| c.command["type"].as_str().unwrap())
+        .collect();
+    let n = kinds.len();
+    assert_eq!(
+        &kinds[n - 4..],
+        ["StartMultisine", "AbortSweep", "SetDemand", "SetMode"],
+        "{kinds:?}"
+    );
+}
+
+#[test]
+fn multisine_input_is_refused_with_one_line_naming_the_key() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("s");
+    let o = out.to_str().unwrap();
+    for (sweep, needles) in [
+        (
+            "excitation=multisine,cycles=10",
+            &["--sweep cycles=10", "only with excitation=stepped"][..],
+        ),
+        (
+            "periods=3",
+            &["--sweep periods=3", "only with excitation=multisine"][..],
+        ),
+        (
+            "excitation=chirp",
+            &["--sweep excitation=chirp", "stepped or multisine"][..],
+        ),
+        (
+            "excitation=multisine,step=0.3",
+            &["--sweep", "step_hz = 0.3", "whole number of samples"][..],
+        ),
+        (
+            "excitation=multisine,periods=1",
+            &["--sweep", "periods = 1", "[2, 65535]"][..],
+        ),
+        (
+            "excitation=multisine,transient=-1",
+            &["--sweep transient=-1", "whole number"][..],
+        ),
+        // The peak against the device's torque limit, before the session is created.
+        (
+            "excitation=multisine,amplitude=40",
+            &["--sweep amplitude=40", "torque_limit", "multisine's peak"][..],
+        ),
+    ] {
+        refused(
+            &["--sim", "--axis", "elevation", "--sweep", sweep, "--out", o],
+            needles,
+        );
+        assert!(!out.exists(), "{sweep}: the session folder was created");
+    }
 }

@@ -481,3 +481,66 @@ fn the_hardware_path_device_pty_sweep_port_ident_session_recovers_the_model() {
         );
     }
 }
+
+/// The multisine path: `sweep --sim --model` with `excitation=multisine` (20–190 Hz in 1 Hz
+/// lines, one transient and four analysed 1 s periods: 5 s at real time), then `ident
+/// --session` on that session: the same tolerances as the stepped sine's hardware path.
+#[test]
+fn a_multisine_session_identifies_the_model_through_ident_session() {
+    let truth = truth();
+    let dir = tempfile::tempdir().unwrap();
+    let model_path = dir.path().join("truth.json");
+    std::fs::write(&model_path, truth.to_json_string()).unwrap();
+    let session = dir.path().join("multisine");
+    let (code, _, err) = run_bin(&[
+        "sweep",
+        "--sim",
+        "--model",
+        model_path.to_str().unwrap(),
+        "--seed",
+        "5",
+        "--axis",
+        "traverse",
+        "--sweep",
+        "start=20,end=190,step=1,amplitude=7.5,excitation=multisine,periods=4,transient=1",
+        "--out",
+        session.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "sweep: {err}");
+    let out = dir.path().join("id.json");
+    let (code, _, err) = run_bin(&[
+        "ident",
+        "--session",
+        session.to_str().unwrap(),
+        "--axis",
+        "traverse",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "ident: {err}");
+    let m = AxisModel::load(&out).unwrap();
+    println!(
+        "multisine: J {:+.3} %, T_d {:+.4} ms, {} bi-quads: {:?}",
+        100.0 * (m.inertia_kg_m2 / truth.inertia_kg_m2 - 1.0),
+        1e3 * (m.delay_s - truth.delay_s),
+        m.biquads.len(),
+        m.biquads
+            .iter()
+            .map(|b| (b.zero_freq_hz, b.pole_freq_hz))
+            .collect::<Vec<_>>()
+    );
+    assert!(m.sources["inertia_kg_m2"].contains("session"));
+    assert!((m.inertia_kg_m2 / truth.inertia_kg_m2 - 1.0).abs() < 0.02);
+    assert!((m.delay_s - truth.delay_s).abs() < 2e-4);
+    assert_eq!(m.biquads.len(), 3);
+    for (g, t) in m.biquads.iter().zip(&truth.biquads) {
+        assert!(
+            (g.zero_freq_hz / t.zero_freq_hz - 1.0).abs() < 0.01,
+            "{g:?} vs {t:?}"
+        );
+        assert!(
+            (g.pole_freq_hz / t.pole_freq_hz - 1.0).abs() < 0.01,
+            "{g:?} vs {t:?}"
+        );
+    }
+}

@@ -24,8 +24,8 @@ use crossbeam_channel::RecvTimeoutError;
 use serde_json::json;
 
 use super::frf::Measured;
-use super::sim::SweepRequest;
 use super::record::{connect, on_interrupt};
+use super::sim::SweepRequest;
 use crate::error::Error;
 use crate::link::channel::check_baud;
 use crate::link::{
@@ -359,9 +359,9 @@ fn sweep_on(
                 loop_kind: sweep_loop,
             }))
             .map(|_| ()),
-        SweepExcitation::Multisine(plan) => client
-            .start_multisine(axis, plan, sweep_loop)
-            .map(|_| ()),
+        SweepExcitation::Multisine(plan) => {
+            client.start_multisine(axis, plan, sweep_loop).map(|_| ())
+        }
     };
     if let Err(e) = start {
         let _ = recorder.stop();

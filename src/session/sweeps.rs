@@ -215,9 +215,7 @@ impl RecordedSchedule {
     pub fn value_at_sample(&self, k: u64) -> Option<(f64, f64)> {
         match self {
             RecordedSchedule::Stepped(s) => s.value_at_sample(k),
-            RecordedSchedule::Multisine(s) => {
-                s.value_at_sample(k).map(|v| (s.fundamental_hz(), v))
-            }
+            RecordedSchedule::Multisine(s) => s.value_at_sample(k).map(|v| (s.fundamental_hz(), v)),
         }
     }
 
@@ -896,7 +894,10 @@ mod tests {
         for (p, hz) in frf.iter().zip(20..=30) {
             assert_eq!(p.f_hz, hz as f64);
             assert!((p.mag_db + 6.0206).abs() < 1e-6, "{p:?}");
-            assert!(p.phase_deg.abs() < 1e-6 && (p.coherence - 1.0).abs() < 1e-9, "{p:?}");
+            assert!(
+                p.phase_deg.abs() < 1e-6 && (p.coherence - 1.0).abs() < 1e-9,
+                "{p:?}"
+            );
         }
         // A stepped sine's frequency in the record is a mismatch.
         let mut f = frames(&schedule);
@@ -916,7 +917,10 @@ mod tests {
         collect(&f, 0, &schedule, &mut s);
         assert_eq!((s.end, s.samples()), (SweepEnd::Aborted, 3500));
         assert!(
-            s.reason.as_deref().unwrap().contains("multisine at sample 3500 of 4000 (period 4 of 4)"),
+            s.reason
+                .as_deref()
+                .unwrap()
+                .contains("multisine at sample 3500 of 4000 (period 4 of 4)"),
             "{:?}",
             s.reason
         );

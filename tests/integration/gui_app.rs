@@ -7,10 +7,10 @@
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use gimbal_bench::gui::app::{BenchApp, CentralTab, SideTab};
-use gimbal_bench::gui::bode_tab::BodeView;
-use gimbal_bench::gui::sweep_panel::ExcitationKind;
 use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, SimFactory, seeded_simulator};
+use gimbal_bench::gui::bode_tab::BodeView;
 use gimbal_bench::gui::log::LogKind;
+use gimbal_bench::gui::sweep_panel::ExcitationKind;
 use gimbal_bench::link::{Axis, AxisParam, AxisSignal, ParamId, SignalId};
 use std::time::{Duration, Instant};
 
@@ -302,9 +302,12 @@ fn a_multisine_from_the_sweep_panel_opens_its_frf_in_the_bode_tab() {
     });
     assert_eq!(h.state().sweep[1].multisine_progress.unwrap().1, 4);
     assert!(h.state().sweep[1].progress.is_none());
-    step_until_within(&mut h, "the multisine's FRF", Duration::from_secs(20), |a| {
-        a.ident.frf.is_some()
-    });
+    step_until_within(
+        &mut h,
+        "the multisine's FRF",
+        Duration::from_secs(20),
+        |a| a.ident.frf.is_some(),
+    );
     let app = h.state();
     let log: Vec<&str> = app.log.entries().map(|e| e.text.as_str()).collect();
     assert!(
@@ -314,10 +317,17 @@ fn a_multisine_from_the_sweep_panel_opens_its_frf_in_the_bode_tab() {
         "{log:?}"
     );
     assert!(log.contains(&"multisine on elevation completed"), "{log:?}");
-    assert!(log.contains(&"FRF of the elevation multisine: 41 frequencies"), "{log:?}");
+    assert!(
+        log.contains(&"FRF of the elevation multisine: 41 frequencies"),
+        "{log:?}"
+    );
     let frf = app.ident.frf.as_ref().unwrap();
     assert_eq!(frf.axis, Axis::Elevation);
-    assert!(frf.origin.starts_with("the elevation multisine at "), "{}", frf.origin);
+    assert!(
+        frf.origin.starts_with("the elevation multisine at "),
+        "{}",
+        frf.origin
+    );
     let hz: Vec<f64> = frf.points.iter().map(|p| p.f_hz).collect();
     assert_eq!(hz, (20..=60).map(f64::from).collect::<Vec<_>>());
     for p in &frf.points {
@@ -327,7 +337,8 @@ fn a_multisine_from_the_sweep_panel_opens_its_frf_in_the_bode_tab() {
     let model = gimbal_bench::plant::AxisModel::default_for(gimbal_bench::plant::Axis::Elevation);
     let (mut worst_db, mut worst_deg) = (0.0f64, 0.0f64);
     for p in &frf.points {
-        let want = model.sampled_frequency_response(2.0 * std::f64::consts::PI * p.f_hz, 1e-3, 0.0, 20);
+        let want =
+            model.sampled_frequency_response(2.0 * std::f64::consts::PI * p.f_hz, 1e-3, 0.0, 20);
         let got = num_complex::Complex64::from_polar(
             10f64.powf(p.mag_db / 20.0),
             p.phase_deg.to_radians(),
@@ -337,7 +348,10 @@ fn a_multisine_from_the_sweep_panel_opens_its_frf_in_the_bode_tab() {
         worst_deg = worst_deg.max(r.arg().to_degrees().abs());
     }
     println!("console multisine vs the sampled model: worst {worst_db:.3} dB, {worst_deg:.3}°");
-    assert!(worst_db < 0.05 && worst_deg < 0.5, "{worst_db} dB, {worst_deg}°");
+    assert!(
+        worst_db < 0.05 && worst_deg < 0.5,
+        "{worst_db} dB, {worst_deg}°"
+    );
     assert_eq!(app.settings.central_tab, CentralTab::Bode);
     assert_eq!(app.settings.bode_view, BodeView::Identification);
 }
@@ -587,5 +601,8 @@ fn a_device_without_the_multisine_is_sent_none() {
     // The stepped sine is still offered.
     h.get_by_label("stepped sine").click();
     h.step();
-    assert!(h.query_by_label_contains("does not offer the multisine").is_none());
+    assert!(
+        h.query_by_label_contains("does not offer the multisine")
+            .is_none()
+    );
 }

@@ -544,7 +544,8 @@ fn bad_input_is_refused_with_one_line_before_anything_is_created() {
 
 /// A short multisine: 20–60 Hz in 5 Hz lines (a 0.2 s period), one transient and three
 /// analysed periods, peak 1 Nm (0.8 s at real time).
-const MULTISINE: &str = "start=20,end=60,step=5,amplitude=1,excitation=multisine,periods=3,transient=1";
+const MULTISINE: &str =
+    "start=20,end=60,step=5,amplitude=1,excitation=multisine,periods=3,transient=1";
 
 #[test]
 fn a_multisine_on_the_simulator_matches_sim_and_frf_reads_it_back() {
@@ -556,14 +557,28 @@ fn a_multisine_on_the_simulator_matches_sim_and_frf_reads_it_back() {
     let (v, session) = sweep_json(
         dir,
         "ms",
-        &["--sim", "--model", m, "--axis", "elevation", "--sweep", MULTISINE],
+        &[
+            "--sim",
+            "--model",
+            m,
+            "--axis",
+            "elevation",
+            "--sweep",
+            MULTISINE,
+        ],
     );
-    println!("sweep --sim multisine: {:.2} s wall", started.elapsed().as_secs_f64());
+    println!(
+        "sweep --sim multisine: {:.2} s wall",
+        started.elapsed().as_secs_f64()
+    );
     assert_eq!(v["excitation"], "multisine");
     assert_eq!(v["complete"], true, "{v}");
     assert_eq!(v["settle_from"], "command");
     assert_eq!(
-        (v["plan"]["periods"].as_u64(), v["plan"]["transient_periods"].as_u64()),
+        (
+            v["plan"]["periods"].as_u64(),
+            v["plan"]["transient_periods"].as_u64()
+        ),
         (Some(3), Some(1))
     );
     assert_eq!(v["frequencies_planned"], 9);
@@ -580,7 +595,10 @@ fn a_multisine_on_the_simulator_matches_sim_and_frf_reads_it_back() {
     assert!(found.sweeps[0].is_multisine());
     // No plan note: the command carries the whole plan.
     assert!(
-        !r.manifest.notes.iter().any(|n| n.text.starts_with("sweep plan ")),
+        !r.manifest
+            .notes
+            .iter()
+            .any(|n| n.text.starts_with("sweep plan ")),
         "{:?}",
         r.manifest.notes
     );
@@ -595,7 +613,10 @@ fn a_multisine_on_the_simulator_matches_sim_and_frf_reads_it_back() {
     assert_eq!(back["sweeps"][0]["frf"], v["frf"]);
     let (code, out, err) = run_bin(&["frf", "--session", s, "--settle", "3"]);
     assert_eq!(code, 0, "{err}");
-    assert!(err.contains("--settle does not apply to the elevation multisine"), "{err}");
+    assert!(
+        err.contains("--settle does not apply to the elevation multisine"),
+        "{err}"
+    );
     assert!(
         out.starts_with(
             "1. elevation multisine, loop torque: 20–60 Hz in 5 Hz lines, 1 transient + 3 \
@@ -628,12 +649,19 @@ fn ctrl_c_mid_multisine_aborts_it_and_keeps_the_periods_recorded() {
         "{last}"
     );
     let v: Value = serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{e}: {out}"));
-    assert_eq!((v["complete"].as_bool(), v["end"].as_str()), (Some(false), Some("aborted")));
+    assert_eq!(
+        (v["complete"].as_bool(), v["end"].as_str()),
+        (Some(false), Some("aborted"))
+    );
     // Half-way: the transient and at least three analysed periods, so every line.
     assert!(v["samples"].as_u64().unwrap() >= 4500, "{v}");
     assert_eq!(v["frf"].as_array().unwrap().len(), 41);
     let r = SessionReader::open(&session).unwrap();
-    assert!(r.recovery.closed_cleanly && r.recovery.is_clean(), "{:?}", r.recovery);
+    assert!(
+        r.recovery.closed_cleanly && r.recovery.is_clean(),
+        "{:?}",
+        r.recovery
+    );
     let kinds: Vec<&str> = r
         .commands
         .iter()

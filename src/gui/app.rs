@@ -678,8 +678,12 @@ impl BenchApp {
         for (what, purpose, r) in done {
             match r {
                 Ok(reply) => {
-                    self.log
-                        .push(LogKind::Ack, format!("{what}{}", reply_text(&reply)));
+                    // A start's value is the excitation's duration, not an applied setting.
+                    let text = match (purpose, &reply) {
+                        (Purpose::Sweep(_), Reply::Value(d)) => format!(" → runs {d:.1} s"),
+                        _ => reply_text(&reply),
+                    };
+                    self.log.push(LogKind::Ack, format!("{what}{text}"));
                     self.on_ack(purpose, reply);
                 }
                 Err(e) => {

@@ -219,14 +219,6 @@ impl RecordedSchedule {
         }
     }
 
-    /// The stepped schedule, if it is one.
-    pub fn stepped(&self) -> Option<&SweepSchedule> {
-        match self {
-            RecordedSchedule::Stepped(s) => Some(s),
-            RecordedSchedule::Multisine(_) => None,
-        }
-    }
-
     /// Where sample k lies, in words: "12.5 Hz, frequency 31 of 781" or "period 3 of 7".
     pub fn position(&self, k: u64) -> String {
         match self {

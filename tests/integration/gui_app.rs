@@ -316,6 +316,12 @@ fn a_multisine_from_the_sweep_panel_opens_its_frf_in_the_bode_tab() {
         )),
         "{log:?}"
     );
+    // The ACK's value is the duration the device will play.
+    assert!(
+        log.iter()
+            .any(|e| e.starts_with("start multisine on elevation") && e.ends_with(" → runs 4.0 s")),
+        "{log:?}"
+    );
     assert!(log.contains(&"multisine on elevation completed"), "{log:?}");
     assert!(
         log.contains(&"FRF of the elevation multisine: 41 frequencies"),

@@ -23,5 +23,6 @@ pub mod plant;
 pub mod session;
 pub mod sim;
 pub mod store;
+pub mod tune;
 
 pub use error::{Error, Result};

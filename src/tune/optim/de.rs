@@ -25,6 +25,8 @@ pub const MIN_BUDGET: usize = 20;
 const POP_PER_DIM: usize = 18;
 const POP_MIN: usize = 4;
 const POP_MAX: usize = 500;
+const SAMPLE_FRACTION: f64 = 0.2;
+const SAMPLE_MAX: usize = 2000;
 const MEMORY: usize = 6;
 const P_BEST: f64 = 0.11;
 const ARCHIVE_RATE: f64 = 2.6;
@@ -32,7 +34,7 @@ const ARCHIVE_RATE: f64 = 2.6;
 /// Fraction of the budget left to the Nelder–Mead polish.
 pub const POLISH_FRACTION: f64 = 0.1;
 /// Polish runs advanced together.
-const POLISH_RUNS: usize = 4;
+const POLISH_RUNS: usize = 2;
 
 pub(crate) fn run<F: Fn(&[f64]) -> f64 + Sync>(r: &mut Run<'_, F>, seed: u64) -> Outcome {
     let bounds = r.bounds;
@@ -44,12 +46,23 @@ pub(crate) fn run<F: Fn(&[f64]) -> f64 + Sync>(r: &mut Run<'_, F>, seed: u64) ->
         .min(de_budget / 10)
         .clamp(POP_MIN, POP_MAX);
 
-    let mut pop = latin_hypercube(bounds, n_init, &mut rng);
-    let mut cost = r.evaluate(&mut pop);
-    pop.truncate(cost.len());
-    if !r.end_iteration() || pop.len() < POP_MIN {
+    // The first population: the best of a Latin hypercube a fifth of the budget large, so that a
+    // small deep basin is likely sampled near its bottom at least once (a tenth missed the 1 %
+    // basin of the two-basin test for 2 seeds in 20 at 3000 evaluations; a fifth, none).
+    let n_sample =
+        ((SAMPLE_FRACTION * r.budget() as f64) as usize).clamp(n_init, SAMPLE_MAX.max(n_init));
+    let mut sample = latin_hypercube(bounds, n_sample, &mut rng);
+    let sample_cost = r.evaluate(&mut sample);
+    if !r.end_iteration() || sample_cost.len() < POP_MIN {
         return r.finish(Vec::new());
     }
+    let best = argsort(&sample_cost);
+    let mut pop: Vec<Vec<f64>> = best
+        .iter()
+        .take(n_init)
+        .map(|&i| sample[i].clone())
+        .collect();
+    let mut cost: Vec<f64> = best.iter().take(n_init).map(|&i| sample_cost[i]).collect();
 
     // Memories of successful F and CR; None is L-SHADE's "terminal" CR (then CR = 0).
     let mut m_f = [0.5; MEMORY];
@@ -248,8 +261,8 @@ fn lehmer(w: &[f64], s: &[f64]) -> Option<f64> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::Optimizer;
     use super::super::testfns::*;
+    use super::super::{Bounds, Optimizer};
 
     const OPT: Optimizer = Optimizer::De;
 
@@ -349,13 +362,24 @@ mod tests {
 
     /// DE against the thesis's GA and the global search: lower mean best cost over 5 seeds at
     /// the same budget (the thesis's 5000 evaluations) on 4-D Rastrigin and 4-D Rosenbrock.
+    /// The Rastrigin is the shifted one: on the plain one the global search's first point, the
+    /// box centre, is the optimum (cost exactly 0, which nothing can beat); there DE is only
+    /// required to beat the GA.
     #[test]
     fn beats_ga_and_global_search_at_the_same_budget() {
-        let cases: [(&str, &(dyn Fn(&[f64]) -> f64 + Sync), _); 2] = [
-            ("rastrigin 4-D", &rastrigin, rastrigin_box(4)),
-            ("rosenbrock 4-D", &rosenbrock, rosenbrock_box(4)),
+        type Case<'a> = (&'a str, &'a (dyn Fn(&[f64]) -> f64 + Sync), Bounds, bool);
+        let cases: [Case; 3] = [
+            (
+                "shifted rastrigin 4-D",
+                &rastrigin_shifted,
+                rastrigin_box(4),
+                true,
+            ),
+            ("rosenbrock 4-D", &rosenbrock, rosenbrock_box(4), true),
+            ("plain rastrigin 4-D", &rastrigin, rastrigin_box(4), false),
         ];
-        for (name, f, b) in cases {
+        let mut means = Vec::new();
+        for (name, f, b, vs_gs) in cases {
             let mean = |o| mean_cost(o, f, &b, 5000, 5);
             let (de, ga, gs) = (
                 mean(OPT),
@@ -363,10 +387,11 @@ mod tests {
                 mean(Optimizer::GlobalSearch),
             );
             eprintln!("{name}: mean best cost de {de:.3e}, ga {ga:.3e}, global-search {gs:.3e}");
-            assert!(
-                de < ga && de < gs,
-                "{name}: de {de}, ga {ga}, global-search {gs}"
-            );
+            means.push((name, de, ga, gs, vs_gs));
+        }
+        for (name, de, ga, gs, vs_gs) in means {
+            assert!(de < ga, "{name}: de {de}, ga {ga}");
+            assert!(!vs_gs || de < gs, "{name}: de {de}, global-search {gs}");
         }
     }
 }

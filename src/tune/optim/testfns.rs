@@ -16,6 +16,15 @@ pub fn rastrigin_box(n: usize) -> Bounds {
     Bounds::new(vec![-5.12; n], vec![5.12; n]).unwrap()
 }
 
+/// Rastrigin moved so that its optimum is [`RASTRIGIN_SHIFT`] instead of the box centre: the
+/// global search evaluates the centre, which would otherwise hand it the optimum outright.
+pub fn rastrigin_shifted(x: &[f64]) -> f64 {
+    let y: Vec<f64> = x.iter().zip(RASTRIGIN_SHIFT).map(|(v, s)| v - s).collect();
+    rastrigin(&y)
+}
+
+pub const RASTRIGIN_SHIFT: [f64; 4] = [1.23, -2.34, 0.56, -3.45];
+
 pub fn rosenbrock(x: &[f64]) -> f64 {
     x.windows(2)
         .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
@@ -86,6 +95,41 @@ pub fn check_finds(
         assert!(bounds.contains(&out.x));
         assert!(out.evaluations <= budget);
     }
+}
+
+/// Runs `opt` for `seeds` and asserts that at least `need` of them find `x_opt` and `f_opt`
+/// within the tolerances, and that none ends above `ceiling`.
+#[allow(clippy::too_many_arguments)]
+pub fn check_finds_some(
+    opt: Optimizer,
+    f: &(dyn Fn(&[f64]) -> f64 + Sync),
+    bounds: &Bounds,
+    budget: usize,
+    seeds: std::ops::Range<u64>,
+    need: usize,
+    x_opt: &[f64],
+    f_opt: f64,
+    (x_tol, f_tol): (f64, f64),
+    ceiling: f64,
+) {
+    let mut found = 0;
+    let mut costs = Vec::new();
+    for seed in seeds {
+        let out = minimize(opt, &f, bounds, &Options { budget, seed }, &()).unwrap();
+        let dx = out
+            .x
+            .iter()
+            .zip(x_opt)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        found += usize::from(dx <= x_tol && (out.cost - f_opt).abs() <= f_tol);
+        costs.push(out.cost);
+        assert!(bounds.contains(&out.x) && out.evaluations <= budget);
+    }
+    assert!(
+        found >= need && costs.iter().all(|&c| c <= ceiling),
+        "{opt}: {found} found (want ≥ {need}), costs {costs:?} (want all ≤ {ceiling})"
+    );
 }
 
 fn bits(o: &Outcome) -> Vec<u64> {

@@ -8,6 +8,10 @@
 //! A mutant outside the box is repaired to the midpoint between its parent and the bound, which
 //! keeps optima on a bound reachable without piling points onto it.
 //!
+//! The first population is the best of a Latin hypercube a fifth of the budget large (at most
+//! 2000 points): a small deep basin far from the centre is then likely sampled near its bottom,
+//! where a population of 18 × dimension alone would straddle it.
+//!
 //! The last [`POLISH_FRACTION`] of the budget refines the best members with bounded Nelder–Mead
 //! in lockstep (as the global search does), restarted smaller each time it converges: DE gets
 //! into the right basin fast but closes in on the minimum slowly, a simplex the reverse.

@@ -285,11 +285,14 @@ pub trait Monitor: Sync {
 /// No monitoring.
 impl Monitor for () {}
 
+/// A progress callback of a [`CancelFlag`].
+pub type ProgressFn = Box<dyn Fn(&Progress) + Send + Sync>;
+
 /// A ready-made monitor: a cancel flag any thread may raise, and an optional progress callback.
 #[derive(Default)]
 pub struct CancelFlag {
     flag: AtomicBool,
-    on_progress: Option<Box<dyn Fn(&Progress) + Send + Sync>>,
+    on_progress: Option<ProgressFn>,
 }
 
 impl CancelFlag {
@@ -643,6 +646,58 @@ mod tests {
                 .collect();
             strata.sort();
             assert_eq!(strata, (0..10).collect::<Vec<_>>());
+        }
+    }
+
+    mod prop {
+        use super::super::*;
+        use proptest::prelude::*;
+        use std::sync::atomic::{AtomicBool, AtomicUsize};
+
+        fn boxes() -> impl Strategy<Value = Bounds> {
+            proptest::collection::vec(
+                (-100.0f64..100.0, prop_oneof![Just(0.0), 1e-6f64..50.0]),
+                1..5,
+            )
+            .prop_map(|v| Bounds {
+                lo: v.iter().map(|p| p.0).collect(),
+                hi: v.iter().map(|p| p.0 + p.1).collect(),
+            })
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(48))]
+
+            /// Any box, budget and seed: every point evaluated inside the box, the result inside,
+            /// the evaluations counted by the objective equal to those reported and ≤ the budget.
+            #[test]
+            fn inside_bounds_and_within_budget(
+                b in boxes(),
+                opt in 0usize..3,
+                budget in 20usize..600,
+                seed in any::<u64>(),
+                nan_above in -1.0f64..1.5,
+            ) {
+                let opt = Optimizer::ALL[opt];
+                let count = AtomicUsize::new(0);
+                let outside = AtomicBool::new(false);
+                let f = |x: &[f64]| {
+                    count.fetch_add(1, Ordering::Relaxed);
+                    if !b.contains(x) {
+                        outside.store(true, Ordering::Relaxed);
+                    }
+                    // Non-finite on part of the box, multimodal elsewhere.
+                    let u = (x[0] - b.lo[0]) / (b.hi[0] - b.lo[0]).max(1e-300);
+                    if u > nan_above { f64::NAN } else { x.iter().map(|v| v.sin() + 0.01 * v * v).sum() }
+                };
+                let out = minimize(opt, &f, &b, &Options { budget, seed }, &()).unwrap();
+                let n = count.load(Ordering::Relaxed);
+                prop_assert!(!outside.load(Ordering::Relaxed));
+                prop_assert!(b.contains(&out.x));
+                prop_assert_eq!(n, out.evaluations);
+                prop_assert!(n <= budget);
+                prop_assert!(!out.cost.is_nan());
+            }
         }
     }
 }

@@ -151,6 +151,17 @@ mod tests {
     #[test]
     fn finds_rastrigin_2d_and_4d() {
         let f = rastrigin;
+        let s = &RASTRIGIN_SHIFT[..2];
+        check_finds(
+            OPT,
+            &rastrigin_shifted,
+            &rastrigin_box(2),
+            3000,
+            0..3,
+            s,
+            0.0,
+            (1e-4, 1e-6),
+        );
         check_finds(
             OPT,
             &f,

@@ -106,9 +106,7 @@ pub(crate) fn run<F: Fn(&[f64]) -> f64 + Sync>(r: &mut Run<'_, F>, seed: u64) ->
     }
     // Runs cut off by the budget or a cancellation still report where they got to.
     for nm in &active {
-        if nm.best().1.is_finite() {
-            merge(bounds, &mut known, nm);
-        }
+        merge(bounds, &mut known, nm);
     }
     let mut basins: Vec<Basin> = known.into_iter().map(|k| k.basin).collect();
     basins.sort_by(|a, b| a.cost.total_cmp(&b.cost));
@@ -117,6 +115,10 @@ pub(crate) fn run<F: Fn(&[f64]) -> f64 + Sync>(r: &mut Run<'_, F>, seed: u64) ->
 
 fn merge(bounds: &Bounds, known: &mut Vec<Known>, nm: &NelderMead) {
     let (x, cost) = nm.best();
+    if !cost.is_finite() {
+        // Never got a feasible point (or was cut off before its first): no minimum to record.
+        return;
+    }
     let radius = bounds.relative_distance(&nm.start, x);
     match known
         .iter_mut()

@@ -7,6 +7,7 @@
 pub mod evaluate;
 pub mod linear;
 pub mod margins;
+pub mod optim;
 pub mod problem;
 pub mod robust;
 pub mod specs;

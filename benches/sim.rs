@@ -14,26 +14,15 @@
 use std::hint::black_box;
 
 use criterion::measurement::{Measurement, ValueFormatter};
+
+#[path = "support/cpu.rs"]
+mod cpu;
+use cpu::CpuTime;
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use gimbal_bench::plant::{Axis, AxisModel, BaseMotion};
 use gimbal_bench::sim::axis::TrackInput;
 use gimbal_bench::sim::generator::Generator;
 use gimbal_bench::sim::{AxisServo, LoopSettings, Mode, ServoUnit, UnitConfig};
-
-/// CPU time of the calling thread, ns.
-fn thread_cpu_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant the kernel knows.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-/// Criterion measurement: the benchmark thread's CPU time.
-struct CpuTime;
 
 /// Prints CPU time in µs, and a throughput of `Elements(1000)` (ticks of one simulated
 /// second) as the real-time factor.
@@ -59,30 +48,6 @@ impl ValueFormatter for CpuFormatter {
 
     fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
         "ns"
-    }
-}
-
-impl Measurement for CpuTime {
-    type Intermediate = u64;
-    type Value = u64;
-
-    fn start(&self) -> u64 {
-        thread_cpu_ns()
-    }
-    fn end(&self, i: u64) -> u64 {
-        thread_cpu_ns().saturating_sub(i)
-    }
-    fn add(&self, a: &u64, b: &u64) -> u64 {
-        a + b
-    }
-    fn zero(&self) -> u64 {
-        0
-    }
-    fn to_f64(&self, v: &u64) -> f64 {
-        *v as f64
-    }
-    fn formatter(&self) -> &dyn ValueFormatter {
-        &CpuFormatter
     }
 }
 
@@ -151,7 +116,7 @@ fn cpu(c: &mut Criterion<CpuTime>) {
 criterion_group!(benches, wall);
 criterion_group! {
     name = cpu_benches;
-    config = Criterion::default().with_measurement(CpuTime);
+    config = Criterion::default().with_measurement(CpuTime { formatter: &CpuFormatter });
     targets = cpu
 }
 criterion_main!(benches, cpu_benches);

@@ -15,6 +15,7 @@ pub mod mlf;
 pub mod record;
 pub mod sim;
 pub mod sweep;
+pub mod tune;
 pub mod validate;
 
 /// Parsed command line.
@@ -122,6 +123,8 @@ pub enum Command {
     Sweep(sweep::Args),
     /// The FRF (torque command → gyro rate) of every sweep in a recorded session.
     Frf(frf::Args),
+    /// Optimal tuning of an axis's speed controller on a model (cost or specifications, constraints, robust).
+    Tune(Box<tune::Args>),
 }
 
 /// Runs a parsed subcommand.
@@ -138,6 +141,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Validate(a) => validate::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Frf(a) => frf::run(a),
+        Command::Tune(a) => tune::run(*a),
     }
 }
 

@@ -210,7 +210,7 @@ fn parse_sweep_keys(axis: Axis, text: Option<&str>) -> Result<(SweepRequest, Swe
     Ok((SweepRequest::Multisine(ms), sweep_loop))
 }
 
-fn base_motion(preset: &str) -> Result<BaseMotion> {
+pub(crate) fn base_motion(preset: &str) -> Result<BaseMotion> {
     let all = BaseMotion::table_7_6();
     let still = BaseMotion::still();
     Ok(match preset {
@@ -374,23 +374,9 @@ pub fn run(args: Args) -> Result<()> {
             }
         }
         "sweep" => sweep_scenario(axis, args.sweep.as_deref())?,
-        "disturbance" => {
-            let (mut f, mut a) = (10.0, 1.0);
-            if let Some(text) = &args.disturbance {
-                for (k, v) in pairs("disturbance", text, &["freq", "amplitude"])? {
-                    match k {
-                        "freq" => f = number("disturbance", k, v)?,
-                        _ => a = number("disturbance", k, v)?,
-                    }
-                }
-            }
-            if !(f > 0.0 && f < 500.0) {
-                bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
-            }
-            let s = Sine::new(f, a);
-            s.validate("disturbance")?;
-            Scenario::Disturbance { sines: vec![s] }
-        }
+        "disturbance" => Scenario::Disturbance {
+            sines: disturbance_sines(args.disturbance.as_deref())?,
+        },
         "stewart" => Scenario::Stewart {
             motion: base_motion(args.stewart.as_deref().unwrap_or("all"))?,
         },
@@ -445,4 +431,23 @@ fn write_new(path: &std::path::Path, result: &scenario::ScenarioResult, force: b
         .and_then(|_| w.flush())
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
+}
+
+/// The torque-disturbance sine of `--disturbance freq=HZ,amplitude=NM` (default 10 Hz, 1 Nm).
+pub(crate) fn disturbance_sines(text: Option<&str>) -> Result<Vec<Sine>> {
+    let (mut f, mut a) = (10.0, 1.0);
+    if let Some(text) = text {
+        for (k, v) in pairs("disturbance", text, &["freq", "amplitude"])? {
+            match k {
+                "freq" => f = number("disturbance", k, v)?,
+                _ => a = number("disturbance", k, v)?,
+            }
+        }
+    }
+    if !(f > 0.0 && f < 500.0) {
+        bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
+    }
+    let s = Sine::new(f, a);
+    s.validate("disturbance")?;
+    Ok(vec![s])
 }

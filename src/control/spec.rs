@@ -206,6 +206,87 @@ pub fn parse_controller(spec: &str) -> Result<FopidParams> {
     Ok(p)
 }
 
+/// Prints `p` as a SPEC that [`parse_controller`] reads back to the same parameters: every
+/// gain at full precision (Rust prints the shortest text that parses back to the same f64) and
+/// every realization key. Refuses what the grammar cannot say (two different realizations of
+/// the terms, a prewarped Tustin, output limits, a transfer time other than the default), so
+/// a printed SPEC never means a different controller.
+pub fn format_controller(p: &FopidParams) -> Result<String> {
+    let (i, d) = (&p.integral, &p.derivative);
+    if p.structure.has_derivative() && i != d {
+        return Err(Error::param(
+            "controller realization",
+            "different for the integral and the derivative",
+            "one realization for both terms (the SPEC grammar has one method, order, band)",
+        ));
+    }
+    if p.limits.is_some() {
+        return Err(Error::param(
+            "controller limits",
+            "set",
+            "none (the servo unit applies its torque limit)",
+        ));
+    }
+    if p.transfer_time != FopidParams::default().transfer_time {
+        return Err(Error::param(
+            "controller transfer_time",
+            p.transfer_time,
+            format!(
+                "the default {} s (not in the SPEC grammar)",
+                FopidParams::default().transfer_time
+            ),
+        ));
+    }
+    let mut out = match p.structure {
+        Structure::Pi => format!("pi:kp={},ki={}", p.kp, p.ki),
+        Structure::Pid => format!("pid:kp={},ki={},kd={}", p.kp, p.ki, p.kd),
+        Structure::PiLambda => format!("fopid:kp={},ki={},lambda={}", p.kp, p.ki, p.lambda),
+        Structure::PiLambdaDmu => format!(
+            "fopid:kp={},ki={},lambda={},kd={},mu={}",
+            p.kp, p.ki, p.lambda, p.kd, p.mu
+        ),
+    };
+    if p.form == Form::Parallel {
+        out.push_str(",form=parallel");
+    }
+    out.push_str(&format!(",method={},order={}", i.method, i.order));
+    if let Some(r) = i.rule {
+        out.push_str(&format!(",rule={}", r.name()));
+    }
+    if let Some((wb, wh)) = i.band {
+        out.push_str(&format!(",wb={wb},wh={wh}"));
+    }
+    let disc = match i.discretization {
+        Discretization::Tustin => "tustin",
+        Discretization::Zoh => "zoh",
+        Discretization::Matched => "matched",
+        other => {
+            return Err(Error::param(
+                "controller discretize",
+                format!("{other:?}"),
+                "tustin, zoh or matched (what the SPEC grammar can say)",
+            ));
+        }
+    };
+    if disc != "tustin" {
+        out.push_str(&format!(",discretize={disc}"));
+    }
+    if p.derivative_filter != 0.0 {
+        out.push_str(&format!(",tf={}", p.derivative_filter));
+    }
+    match p.anti_windup {
+        AntiWindup::Clamp => {}
+        AntiWindup::None => out.push_str(",aw=none"),
+        AntiWindup::BackCalculation { tracking_gain } => {
+            out.push_str(&format!(",aw=backcalc:{tracking_gain}"))
+        }
+    }
+    if !i.exact_integer {
+        out.push_str(",exact=false");
+    }
+    Ok(out)
+}
+
 fn parse_rule(s: &str) -> Result<Rule> {
     Ok(match s {
         "euler" => Rule::Euler,
@@ -239,6 +320,30 @@ mod tests {
         assert_eq!((pi.structure, pi.lambda), (Structure::Pi, -1.0));
         let d = parse_controller("fopid:kp=0.5,ki=10,lambda=-0.9,kd=0.01,mu=0.5,tf=0.001").unwrap();
         assert_eq!(d.structure, Structure::PiLambdaDmu);
+    }
+
+    #[test]
+    fn printed_specs_read_back_to_the_same_controller() {
+        for spec in [
+            "fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5",
+            "pi:kp=0.6562,ki=19.998",
+            "pid:kp=0.5,ki=10,kd=0.01,tf=0.002,aw=none",
+            "fopid:kp=0.5,ki=10,lambda=-0.9,kd=0.01,mu=0.5,tf=0.001,method=oustaloup,order=4,wb=0.1,wh=1000,discretize=zoh",
+            "fopid:kp=0.1234567890123,ki=3,lambda=-0.5,method=cfe,rule=al-alaoui,order=3,aw=backcalc:50,form=parallel",
+            "fopid:kp=1,ki=2,lambda=-1,exact=false,method=pse,rule=tustin,order=8",
+        ] {
+            let p = parse_controller(spec).unwrap();
+            let text = format_controller(&p).unwrap();
+            assert_eq!(parse_controller(&text).unwrap(), p, "{spec} → {text}");
+        }
+        let mut p = parse_controller("pi:kp=1,ki=2").unwrap();
+        p.limits = Some(crate::control::OutputLimits::symmetric(5.0));
+        assert!(
+            format_controller(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("limits")
+        );
     }
 
     #[test]

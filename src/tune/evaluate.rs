@@ -114,10 +114,10 @@ impl Evaluator {
         let mut variants = Vec::new();
         for v in models {
             let excursion = problem.scenario.max_excursion_rad();
-            // Exact for this scenario on this variant: the model's own nonlinear parts off, no
-            // sensor errors that would change the cost.
-            let exact = super::linear::not_linear_reason(&v.model, excursion).is_none()
-                && !sensor_errors_on(&v.model);
+            // The search runs the linear loop wherever the variant is linear: its sensor errors
+            // (noise, bias, quantization) are left out there, so the search is deterministic;
+            // the final check of every result runs the full simulator on the model as given.
+            let exact = super::linear::not_linear_reason(&v.model, excursion).is_none();
             let lin_model = v.model.linear().without_sensor_errors();
             let linear = LinearLoop::new(&lin_model, None, None, None, f64::INFINITY)?;
             let scenario_demand = match (exact, problem.scenario.linear_demand()) {
@@ -183,8 +183,16 @@ impl Evaluator {
     pub fn score(&self, params: &FopidParams) -> Result<Score> {
         let c = &self.problem.constraints;
         let mut out = Vec::with_capacity(self.variants.len());
+        // Realized once (the variants share the torque limit of the nominal model's actuator
+        // unless a variant changed it).
+        let proto = self.variants[0].linear.controller(params)?;
         for v in &self.variants {
-            out.push(self.score_variant(v, params, c)?);
+            let ctl = if v.linear.torque_max() == self.variants[0].linear.torque_max() {
+                proto.clone()
+            } else {
+                v.linear.controller(params)?
+            };
+            out.push(self.score_variant(v, params, ctl, c)?);
         }
         let costs = out.iter().map(|v| v.cost);
         let cost = match self.problem.robust {
@@ -202,9 +210,10 @@ impl Evaluator {
         &self,
         v: &Prepared,
         params: &FopidParams,
+        mut controller: crate::control::Fopid,
         c: &Constraints,
     ) -> Result<VariantScore> {
-        let mut controller = v.linear.controller(params)?;
+        let fresh = controller.clone();
         let margins = v
             .grid
             .as_ref()
@@ -256,11 +265,18 @@ impl Evaluator {
             Some(s) => Specs::error(s),
             None => scenario_cost,
         };
+        // Stability: with both margins constrained, a loop whose margins hold and whose
+        // scenario did not diverge is taken as stable in the search (the exact check of the
+        // result simulates it); otherwise the loop check's own test, on the linear loop.
+        let by_margins = c.gm_db.is_some() && c.pm_deg.is_some() && margins.is_some();
         let stable = !diverged
-            && (!c.stable || {
-                let mut ctl = v.linear.controller(params)?;
-                decay_stable(&v.linear, &mut ctl, &v.decay_demand)
-            });
+            && (!c.stable
+                || if by_margins {
+                    margins.is_some_and(|m| m.gain_margin_db > 0.0 && m.phase_margin_deg > 0.0)
+                } else {
+                    let mut ctl = fresh.clone();
+                    decay_stable(&v.linear, &mut ctl, &v.decay_demand)
+                });
         let mut violation = 0.0;
         if c.stable && !stable {
             violation += 10.0;
@@ -311,10 +327,6 @@ fn shortfall(by: f64, scale: f64) -> f64 {
 
 fn index_of(index: PerformanceIndex, t: &[f64], e: &[f64]) -> f64 {
     index.evaluate(t, e).unwrap_or(f64::INFINITY)
-}
-
-fn sensor_errors_on(m: &AxisModel) -> bool {
-    m.gyro.noise.enabled || m.gyro.bias.enabled || m.gyro.quantization.enabled
 }
 
 /// The loop check's stability test on the linear loop: the error's envelope over the last

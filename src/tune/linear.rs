@@ -35,6 +35,10 @@ pub struct LinearLoop {
     g_old: Vec<f64>,
     /// Gyro rate row.
     c: Vec<f64>,
+    /// The same plant in real modal form (2 × 2 blocks for complex pole pairs, 1 × 1 for real
+    /// poles): some 5 multiply-adds a state and tick instead of n/2 + 3. `None` when the modes
+    /// are not distinct enough to separate (repeated poles): the dense rows are used then.
+    modal: Option<Modal>,
     /// Whole ticks of delay.
     m: usize,
     torque_max: f64,
@@ -163,6 +167,10 @@ impl LinearLoop {
                 }
             }
         }
+        let g_new: Vec<f64> = idx.iter().map(|&i| g_new_full[i]).collect();
+        let g_old: Vec<f64> = idx.iter().map(|&i| g_old_full[i]).collect();
+        let c: Vec<f64> = idx.iter().map(|&i| ss.c[i]).collect();
+        let modal = Modal::new(n, &phi_k, &g_new, &g_old, &c);
         let torque_max = torque_limit.unwrap_or(model.actuator.torque_limit_nm);
         let speed_max = speed_limit.unwrap_or(model.actuator.speed_limit_rad_s);
         let accel_max = accel_limit.unwrap_or(model.actuator.accel_limit_rad_s2);
@@ -170,9 +178,10 @@ impl LinearLoop {
             n,
             phi: phi_k,
             row_len,
-            g_new: idx.iter().map(|&i| g_new_full[i]).collect(),
-            g_old: idx.iter().map(|&i| g_old_full[i]).collect(),
-            c: idx.iter().map(|&i| ss.c[i]).collect(),
+            g_new,
+            g_old,
+            c,
+            modal,
             m: m as usize,
             torque_max: torque_max.min(model.actuator.torque_limit_nm),
             speed_max,
@@ -180,9 +189,22 @@ impl LinearLoop {
         })
     }
 
-    /// States kept (for the notes: the multiply-adds a tick are about n²/2 + 3n).
+    /// States kept.
     pub fn states(&self) -> usize {
         self.n
+    }
+
+    /// Whether the plant runs in modal form (else dense rows).
+    pub fn is_modal(&self) -> bool {
+        self.modal.is_some()
+    }
+
+    /// The same loop on the dense rows (for the test that both forms agree).
+    pub fn dense(&self) -> Self {
+        Self {
+            modal: None,
+            ..self.clone()
+        }
     }
 
     /// The torque limit the loop saturates at (Nm).
@@ -246,17 +268,159 @@ impl LinearLoop {
             } else {
                 0.0
             };
-            for (r, out) in xn[..n].iter_mut().enumerate() {
-                let row = &self.phi[r * n..r * n + self.row_len[r]];
-                let mut acc = self.g_new[r] * u_new + self.g_old[r] * u_old;
-                for (a, b) in row.iter().zip(&x[..row.len()]) {
-                    acc += a * b;
+            y = match &self.modal {
+                Some(md) => md.step(&mut x, u_new, u_old),
+                None => {
+                    for (r, out) in xn[..n].iter_mut().enumerate() {
+                        let row = &self.phi[r * n..r * n + self.row_len[r]];
+                        let mut acc = self.g_new[r] * u_new + self.g_old[r] * u_old;
+                        for (a, b) in row.iter().zip(&x[..row.len()]) {
+                            acc += a * b;
+                        }
+                        *out = acc;
+                    }
+                    x[..n].copy_from_slice(&xn[..n]);
+                    self.c.iter().zip(&x[..n]).map(|(c, v)| c * v).sum()
                 }
-                *out = acc;
-            }
-            x[..n].copy_from_slice(&xn[..n]);
-            y = self.c.iter().zip(&x[..n]).map(|(c, v)| c * v).sum();
+            };
         }
         out
+    }
+}
+
+/// A plant `x⁺ = Φ x + g_new u_new + g_old u_old`, `y = c x` in real modal coordinates: Φ
+/// becomes block diagonal (a 2 × 2 block per complex pole pair, a 1 × 1 per real pole).
+#[derive(Debug, Clone)]
+struct Modal {
+    /// Per 2 × 2 block: [m11, m12, m21, m22, gn1, gn2, go1, go2, c1, c2].
+    pairs: Vec<[f64; 10]>,
+    /// Per real mode: [m, gn, go, c].
+    reals: Vec<[f64; 4]>,
+}
+
+impl Modal {
+    /// The modal form of the dense system, or `None` when its eigenvectors do not separate the
+    /// modes cleanly (repeated or nearly repeated poles): the transformed Φ must be block
+    /// diagonal to 1e-10 of its largest entry and the transformation well conditioned.
+    fn new(n: usize, phi: &[f64], g_new: &[f64], g_old: &[f64], c: &[f64]) -> Option<Self> {
+        use nalgebra::DMatrix;
+        use num_complex::Complex64;
+        let a = DMatrix::from_row_slice(n, n, phi);
+        let eig = a.complex_eigenvalues();
+        let ac = a.map(|v| Complex64::new(v, 0.0));
+        // Columns of T: (Re v, Im v) per complex pair with Im λ > 0, v per real λ.
+        let mut cols: Vec<Vec<f64>> = Vec::new();
+        let mut kinds: Vec<bool> = Vec::new(); // true = pair
+        for lam in eig.iter() {
+            if lam.im < -1e-12 * lam.norm().max(1.0) {
+                continue;
+            }
+            let real = lam.im.abs() <= 1e-12 * lam.norm().max(1.0);
+            // Inverse iteration beside λ: the solution is dominated by λ's eigenvector.
+            let shift = *lam + Complex64::new(1e-9 * lam.norm().max(1.0), 0.0);
+            let m = &ac - DMatrix::<Complex64>::identity(n, n) * shift;
+            let lu = m.lu();
+            let mut v = nalgebra::DVector::<Complex64>::from_fn(n, |i, _| {
+                Complex64::new(1.0 + 0.37 * i as f64, 0.11 * i as f64)
+            });
+            for _ in 0..3 {
+                v = lu.solve(&v)?;
+                let norm = v.norm();
+                if !norm.is_finite() || norm == 0.0 {
+                    return None;
+                }
+                v /= Complex64::new(norm, 0.0);
+            }
+            if real {
+                // Rotate so the vector is real.
+                let k = (0..n).max_by(|&i, &j| v[i].norm().total_cmp(&v[j].norm()))?;
+                let ph = v[k] / v[k].norm();
+                cols.push(v.iter().map(|z| (z / ph).re).collect());
+                kinds.push(false);
+            } else {
+                cols.push(v.iter().map(|z| z.re).collect());
+                cols.push(v.iter().map(|z| z.im).collect());
+                kinds.push(true);
+            }
+        }
+        if cols.len() != n {
+            return None;
+        }
+        let t = DMatrix::from_fn(n, n, |i, j| cols[j][i]);
+        let svd = t.clone().svd(false, false);
+        let (smax, smin) = (svd.singular_values.max(), svd.singular_values.min());
+        if !(smin > 0.0 && smax / smin < 1e8) {
+            return None;
+        }
+        let ti = t.clone().try_inverse()?;
+        let pm = &ti * &a * &t;
+        let gn = &ti * nalgebra::DVector::from_column_slice(g_new);
+        let go = &ti * nalgebra::DVector::from_column_slice(g_old);
+        let cm = nalgebra::RowDVector::from_row_slice(c) * &t;
+        // Block diagonal?
+        let scale = pm.amax();
+        // Block index of every modal coordinate.
+        let mut block = Vec::with_capacity(n);
+        for (b, &pair) in kinds.iter().enumerate() {
+            block.push(b);
+            if pair {
+                block.push(b);
+            }
+        }
+        for i in 0..n {
+            for j in 0..n {
+                if block[i] != block[j] && pm[(i, j)].abs() > 1e-10 * scale {
+                    return None;
+                }
+            }
+        }
+        let mut out = Modal {
+            pairs: Vec::new(),
+            reals: Vec::new(),
+        };
+        let mut k = 0;
+        for &pair in &kinds {
+            if pair {
+                out.pairs.push([
+                    pm[(k, k)],
+                    pm[(k, k + 1)],
+                    pm[(k + 1, k)],
+                    pm[(k + 1, k + 1)],
+                    gn[k],
+                    gn[k + 1],
+                    go[k],
+                    go[k + 1],
+                    cm[k],
+                    cm[k + 1],
+                ]);
+                k += 2;
+            } else {
+                out.reals.push([pm[(k, k)], gn[k], go[k], cm[k]]);
+                k += 1;
+            }
+        }
+        Some(out)
+    }
+
+    /// One tick: the modal states live in `x` (pairs first, then reals); returns the output
+    /// after the tick.
+    #[inline]
+    fn step(&self, x: &mut [f64; NX], u_new: f64, u_old: f64) -> f64 {
+        let mut y = 0.0;
+        let np = self.pairs.len();
+        for (b, s) in self.pairs.iter().zip(x.chunks_exact_mut(2)) {
+            let (a, c) = (s[0], s[1]);
+            let p = b[0] * a + b[1] * c + b[4] * u_new + b[6] * u_old;
+            let q = b[2] * a + b[3] * c + b[5] * u_new + b[7] * u_old;
+            s[0] = p;
+            s[1] = q;
+            y += b[8] * p + b[9] * q;
+        }
+        for (b, s) in self.reals.iter().zip(x[2 * np..].iter_mut()) {
+            let v = b[0] * *s + b[1] * u_new + b[2] * u_old;
+            *s = v;
+            y += b[3] * v;
+        }
+        y
     }
 }

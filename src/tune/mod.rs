@@ -10,6 +10,7 @@ pub mod margins;
 pub mod optim;
 pub mod problem;
 pub mod robust;
+pub mod run;
 pub mod specs;
 
 pub use evaluate::{Evaluator, Score, SimPath, VariantScore, full_run};

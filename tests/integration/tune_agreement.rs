@@ -124,6 +124,29 @@ proptest! {
 }
 
 #[test]
+fn the_modal_plant_is_the_dense_one() {
+    // The shipped models' poles are distinct: the linear loop runs them in modal form, and
+    // that gives the dense rows' record.
+    let s = TuneScenario::step_default();
+    for m in linear_models() {
+        let lin = LinearLoop::new(&m, None, None, None, s.max_excursion_rad()).unwrap();
+        assert!(lin.is_modal(), "{}: no modal form", m.axis);
+        let dense = lin.dense();
+        let demand = lin.limited_demand(&s.linear_demand().unwrap()).unwrap();
+        let p = FopidParams::pi_lambda(0.9, 15.0, -0.8);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        lin.run(&mut lin.controller(&p).unwrap(), &demand, &mut a);
+        dense.run(&mut dense.controller(&p).unwrap(), &demand, &mut b);
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f64, f64::max);
+        assert!(worst < 1e-12, "{}: {worst:e}", m.axis);
+    }
+}
+
+#[test]
 fn the_full_run_is_sims_scenario_with_noise_on() {
     // The shipped model as given (gyro noise, bias, quantization on): the tuner's full run and
     // `sim --scenario step` see the same error, and so the same ITSE.

@@ -426,14 +426,19 @@ fn print_table(out: &mut impl Write, r: &TuneResult) -> Result<()> {
         for v in &rb.variants {
             writeln!(
                 out,
-                "  {:<4} {:<36} {:.6e}  GM {:5.1} dB  PM {:5.1}°  Ms {:.2}{}",
+                "  {:<4} {:<36} {:.6e}  GM {:5.1} dB  PM {:5.1}°  Ms {:.2}{}{}",
                 if v.pass { "ok" } else { "FAIL" },
                 v.name,
                 v.cost,
                 v.loop_check.gain_margin_db,
                 v.loop_check.phase_margin_deg,
                 v.loop_check.ms,
-                if v.saturated { "  saturated" } else { "" }
+                if v.saturated { "  saturated" } else { "" },
+                if v.failed.is_empty() {
+                    String::new()
+                } else {
+                    format!("  failed: {}", v.failed.join(", "))
+                }
             )?;
         }
     }

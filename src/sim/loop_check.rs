@@ -47,6 +47,10 @@ pub struct LoopCheck {
     pub verdict: Verdict,
 }
 
+/// The simulated step's error must fall below this fraction of its peak for the loop to count
+/// as stable.
+pub const STABLE_DECAY: f64 = 0.5;
+
 /// Aliases summed in the plant's sampled-data response of the check.
 const LOOP_ALIASES: usize = 20;
 
@@ -135,7 +139,7 @@ pub fn check_speed_loop(model: &AxisModel, controller: &FopidParams) -> Result<L
     let m = stability_margins(&l, &opts)?;
     let ms = peak_sensitivity(&l, &opts)?.value;
     let decay = simulated_decay(plant, controller)?;
-    let stable = decay.is_finite() && decay < 0.5;
+    let stable = decay.is_finite() && decay < STABLE_DECAY;
     let hz = |w: f64| w / (2.0 * std::f64::consts::PI);
     let verdict = if !stable {
         Verdict::Red
@@ -156,9 +160,10 @@ pub fn check_speed_loop(model: &AxisModel, controller: &FopidParams) -> Result<L
     })
 }
 
-/// Simulates a 1 °/s speed step for 3 s; returns max |e| over the last 0.5 s divided by the
+/// The check's stability test on the full simulator (also the tuner's for a nonlinear plant):
+/// simulates a 1 °/s speed step for 3 s; returns max |e| over the last 0.5 s divided by the
 /// peak |e| after the step (∞ when the loop diverged).
-fn simulated_decay(model: &AxisModel, controller: &FopidParams) -> Result<f64> {
+pub fn simulated_decay(model: &AxisModel, controller: &FopidParams) -> Result<f64> {
     let mut axis = AxisServo::new(model, controller.clone(), LoopSettings::default(), 0)?;
     axis.set_mode(Mode::Speed);
     let step = 1f64.to_radians();

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::plant::{Axis, AxisModel};
 use crate::sim::axis::{AxisServo, LoopSettings, Mode, TS, TrackInput};
 use crate::sim::generator::Generator;
+use crate::sim::loop_check::{STABLE_DECAY, simulated_decay};
 
 use super::linear::LinearLoop;
 use super::margins::{GridMargins, PlantGrid};
@@ -21,6 +22,12 @@ use super::specs::{SpecResult, Specs};
 /// The objective of an infeasible candidate: above any feasible cost, growing with how far the
 /// constraints are missed so the search is led back.
 pub const PENALTY: f64 = 1e3;
+
+/// How far the search's grid margins may be from the exact loop check's (gain margin dB, phase
+/// margin degrees, relative Ms): tested in `tests/integration/tune_agreement.rs`.
+pub const GRID_GM_DB: f64 = 0.05;
+pub const GRID_PM_DEG: f64 = 0.2;
+pub const GRID_MS_REL: f64 = 0.005;
 
 /// Which path simulated a variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -89,6 +96,9 @@ struct Prepared {
     grid: Option<PlantGrid>,
     /// The loop check's stability test: a 1 °/s step held 3 s, limited.
     decay_demand: Vec<f64>,
+    /// Friction, backlash or reachable end-stops: stability is then tested on the full
+    /// simulator (a limit cycle of stick-slip shows only there), as the loop check does.
+    nonlinear: bool,
 }
 
 /// Scores candidates of one problem (built once; `score` is called from many threads).
@@ -131,7 +141,9 @@ impl Evaluator {
             } else {
                 None
             };
+            let nonlinear = super::linear::not_linear_reason(&v.model, 0.1).is_some();
             variants.push(Prepared {
+                nonlinear,
                 name: v.name,
                 model: v.model,
                 linear,
@@ -271,7 +283,10 @@ impl Evaluator {
         let by_margins = c.gm_db.is_some() && c.pm_deg.is_some() && margins.is_some();
         let stable = !diverged
             && (!c.stable
-                || if by_margins {
+                || if v.nonlinear {
+                    let d = simulated_decay(&v.model.without_sensor_errors(), params)?;
+                    d.is_finite() && d < STABLE_DECAY
+                } else if by_margins {
                     margins.is_some_and(|m| m.gain_margin_db > 0.0 && m.phase_margin_deg > 0.0)
                 } else {
                     let mut ctl = fresh.clone();
@@ -285,14 +300,16 @@ impl Evaluator {
             violation += 10.0;
         }
         if let Some(m) = margins {
+            // The grid figures are within these of the exact check's (tune_agreement.rs):
+            // the search keeps that far from each edge so its best candidates pass the check.
             if let Some(req) = c.gm_db {
-                violation += shortfall(req - m.gain_margin_db, req.max(1.0));
+                violation += shortfall(req + GRID_GM_DB - m.gain_margin_db, req.max(1.0));
             }
             if let Some(req) = c.pm_deg {
-                violation += shortfall(req - m.phase_margin_deg, req.max(1.0));
+                violation += shortfall(req + GRID_PM_DEG - m.phase_margin_deg, req.max(1.0));
             }
             if let Some(req) = c.ms {
-                violation += shortfall(m.ms - req, req);
+                violation += shortfall(m.ms - req * (1.0 - GRID_MS_REL), req);
             }
             if let Some(h) = c.hf_gain {
                 violation += shortfall(m.hf_gain_db - h.db, 20.0);
@@ -342,7 +359,7 @@ fn decay_stable(lin: &LinearLoop, c: &mut crate::control::Fopid, demand: &[f64])
     let last = e[e.len().saturating_sub(tail)..]
         .iter()
         .fold(0.0f64, |a, v| a.max(v.abs()));
-    peak > 0.0 && last / peak < 0.5
+    peak > 0.0 && last / peak < STABLE_DECAY
 }
 
 /// A full-simulator run of one axis.

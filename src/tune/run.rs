@@ -121,6 +121,8 @@ pub struct VariantReport {
     pub saturated: bool,
     /// The enabled constraints hold on this variant.
     pub pass: bool,
+    /// The constraints that failed on it.
+    pub failed: Vec<&'static str>,
 }
 
 /// Robust mode's figures for `best`.
@@ -185,16 +187,77 @@ pub fn tune(problem: &Problem, options: &TuneOptions, monitor: &dyn Monitor) -> 
         }
         v
     };
-    let outcome = optim::minimize(
+    // The faces where the realization changes: λ = −1 exactly is the integer integrator and
+    // μ = 1 the integer derivative (`exact_integer`), a different controller from the
+    // approximation of s^−0.9999, so a point the box's interior never reaches. Each such face
+    // in the box is searched as its own problem with a share of the budget.
+    let faces = integer_faces(problem);
+    let face_budget = if faces.is_empty() {
+        0
+    } else {
+        (options.budget / 5 / faces.len()).max(options.optimizer.min_budget())
+    };
+    let main_budget = options.budget.saturating_sub(face_budget * faces.len());
+    if main_budget < options.optimizer.min_budget() {
+        return Err(Error::param(
+            "budget",
+            options.budget,
+            format!(
+                "at least {} evaluations for this problem (its integer faces are searched too)",
+                options.optimizer.min_budget() * (faces.len() + 1) * 5
+            ),
+        ));
+    }
+    let mut outcome = optim::minimize(
         options.optimizer,
         &f,
         &bounds,
         &Options {
-            budget: options.budget,
+            budget: main_budget,
             seed: options.seed,
         },
-        monitor,
+        &Offset {
+            inner: monitor,
+            offset: 0,
+            budget: options.budget,
+        },
     )?;
+    for (k, (i, v)) in faces.iter().enumerate() {
+        if outcome.cancelled {
+            break;
+        }
+        let mut lo = bounds.lo.clone();
+        let mut hi = bounds.hi.clone();
+        lo[*i] = *v;
+        hi[*i] = *v;
+        let face = optim::minimize(
+            options.optimizer,
+            &f,
+            &Bounds::new(lo, hi)?,
+            &Options {
+                budget: face_budget,
+                seed: options.seed.wrapping_add(1 + k as u64),
+            },
+            &Offset {
+                inner: monitor,
+                offset: outcome.evaluations,
+                budget: options.budget,
+            },
+        )?;
+        outcome.evaluations += face.evaluations;
+        outcome.cancelled |= face.cancelled;
+        outcome.basins.extend(face.basins);
+        if face.cost < outcome.cost {
+            outcome.cost = face.cost;
+            outcome.x = face.x;
+        }
+        // The history goes on from the best so far.
+        let best = outcome.history.last().copied().unwrap_or(f64::INFINITY);
+        outcome
+            .history
+            .extend(face.history.iter().map(|h| h.min(best)));
+    }
+    outcome.basins.sort_by(|a, b| a.cost.total_cmp(&b.cost));
     let mut candidates = feasible.into_inner().unwrap_or_default();
     // Sorted by cost, then by the point's bits: the order does not depend on the threads.
     candidates.sort_by(|a, b| {
@@ -278,6 +341,45 @@ pub fn tune(problem: &Problem, options: &TuneOptions, monitor: &dyn Monitor) -> 
     })
 }
 
+/// Progress of one part of a run as progress of the whole.
+struct Offset<'a> {
+    inner: &'a dyn Monitor,
+    offset: usize,
+    budget: usize,
+}
+
+impl Monitor for Offset<'_> {
+    fn progress(&self, p: &optim::Progress) {
+        self.inner.progress(&optim::Progress {
+            evaluations: p.evaluations + self.offset,
+            budget: self.budget,
+            ..p.clone()
+        });
+    }
+    fn cancelled(&self) -> bool {
+        self.inner.cancelled()
+    }
+}
+
+/// The integer faces of the box: (parameter index, value) for λ = −1 and μ = 1 when the box
+/// holds them and the realization is exact there.
+fn integer_faces(problem: &Problem) -> Vec<(usize, f64)> {
+    use super::problem::Param;
+    let b = &problem.bounds;
+    let mut out = Vec::new();
+    for (i, p) in b.params.iter().enumerate() {
+        let (v, exact) = match p {
+            Param::Lambda => (-1.0, problem.template.integral.exact_integer),
+            Param::Mu => (1.0, problem.template.derivative.exact_integer),
+            _ => continue,
+        };
+        if exact && b.lo[i] <= v && v <= b.hi[i] && b.lo[i] < b.hi[i] {
+            out.push((i, v));
+        }
+    }
+    out
+}
+
 type Checked = (
     ConstraintReport,
     CostReport,
@@ -326,6 +428,7 @@ fn final_check(
                     loop_check: lc,
                     saturated: s.saturated,
                     pass: checks.iter().all(|k| k.pass),
+                    failed: checks.iter().filter(|k| !k.pass).map(|k| k.name).collect(),
                 });
             }
             let costs: Vec<f64> = variants.iter().map(|v| v.cost).collect();

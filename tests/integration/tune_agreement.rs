@@ -9,6 +9,7 @@ use gimbal_bench::plant::{Axis, AxisModel};
 use gimbal_bench::sim::axis::TS;
 use gimbal_bench::sim::loop_check::check_speed_loop;
 use gimbal_bench::sim::scenario::{self, ScenarioConfig};
+use gimbal_bench::tune::evaluate::{GRID_GM_DB, GRID_MS_REL, GRID_PM_DEG};
 use gimbal_bench::tune::margins::PlantGrid;
 use gimbal_bench::tune::{LinearLoop, TuneScenario, full_run};
 use proptest::prelude::*;
@@ -212,13 +213,44 @@ fn grid_margins_agree_with_the_loop_check() {
         let lin = LinearLoop::new(&model.linear(), None, None, None, 1.0).unwrap();
         let g = grid.margins(&lin.controller(&p).unwrap(), Some(100.0));
         eprintln!("{axis} {p:?}\n exact {exact:?}\n grid {g:?}");
-        assert!((g.gain_margin_db - exact.gain_margin_db).abs() < 0.05, "GM");
-        assert!(
-            (g.phase_margin_deg - exact.phase_margin_deg).abs() < 0.2,
-            "PM"
-        );
-        assert!((g.ms - exact.ms).abs() < 0.005 * exact.ms, "Ms");
+        assert_grid_agrees(&g, &exact);
         assert!((g.crossover_hz - exact.crossover_hz).abs() < 0.005 * exact.crossover_hz);
         assert!(g.hf_gain_db.is_finite());
+    }
+}
+
+fn assert_grid_agrees(
+    g: &gimbal_bench::tune::margins::GridMargins,
+    exact: &gimbal_bench::sim::loop_check::LoopCheck,
+) {
+    assert!(
+        (g.gain_margin_db - exact.gain_margin_db).abs() < GRID_GM_DB,
+        "GM {g:?} {exact:?}"
+    );
+    assert!(
+        (g.phase_margin_deg - exact.phase_margin_deg).abs() < GRID_PM_DEG,
+        "PM {g:?} {exact:?}"
+    );
+    assert!(
+        (g.ms - exact.ms).abs() < GRID_MS_REL * exact.ms,
+        "Ms {g:?} {exact:?}"
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, failure_persistence: None, .. ProptestConfig::default() })]
+    /// Over a box wider than the thesis's (Kp to 4: lightly damped loops whose sensitivity
+    /// peaks sharply at a resonance), the search's grid figures stay within the tolerances the
+    /// search keeps from each constraint's edge, wherever the exact check finds the loop stable.
+    #[test]
+    fn grid_margins_agree_over_the_box(kp in 0.1f64..4.0, ki in 0.0f64..20.0, lambda in -1.0f64..-0.05, axis in 0usize..2) {
+        let model = AxisModel::default_for(Axis::ALL[axis]);
+        let p = FopidParams::pi_lambda(kp, ki, lambda);
+        let exact = check_speed_loop(&model, &p).unwrap();
+        prop_assume!(exact.stable && exact.ms < 10.0);
+        let grid = PlantGrid::new(&model).unwrap();
+        let lin = LinearLoop::new(&model.linear(), None, None, None, 1.0).unwrap();
+        let g = grid.margins(&lin.controller(&p).unwrap(), None);
+        assert_grid_agrees(&g, &exact);
     }
 }

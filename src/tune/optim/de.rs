@@ -5,8 +5,9 @@
 //! parents, binomial crossover, F and CR drawn around a memory of the values that recently
 //! improved (so the step sizes adapt to the landscape instead of being tuned per problem), and
 //! the population shrinking linearly from 18 × dimension to 4 (explore first, converge last).
-//! A mutant outside the box is repaired to the midpoint between its parent and the bound, which
-//! keeps optima on a bound reachable without piling points onto it.
+//! A mutant outside the box is repaired, at random, onto the bound or to the midpoint between
+//! its parent and the bound: the faces of the box get explored (a tuning optimum often lies on
+//! one) without the population piling onto them.
 //!
 //! The first population is the best of a Latin hypercube a fifth of the budget large (at most
 //! 2000 points): a small deep basin far from the centre is then likely sampled near its bottom,
@@ -113,11 +114,19 @@ pub(crate) fn run<F: Fn(&[f64]) -> f64 + Sync>(r: &mut Run<'_, F>, seed: u64) ->
                         return x[j];
                     }
                     let v = x[j] + f * (pop[pbest][j] - x[j]) + f * (pop[r1][j] - x2[j]);
-                    // Midpoint repair towards the parent.
-                    if v < bounds.lo[j] {
-                        0.5 * (bounds.lo[j] + x[j])
-                    } else if v > bounds.hi[j] {
-                        0.5 * (bounds.hi[j] + x[j])
+                    // Repair: half the time onto the bound itself, half the time to the
+                    // midpoint towards the parent. The bound lets DE explore the box's faces
+                    // (a tuning optimum often lies on one, and a realization may change there:
+                    // λ = −1 exactly is the integer integrator), the midpoint keeps it from
+                    // piling the population onto them.
+                    let out_lo = v < bounds.lo[j];
+                    if out_lo || v > bounds.hi[j] {
+                        let b = if out_lo { bounds.lo[j] } else { bounds.hi[j] };
+                        if rng.random::<f64>() < 0.5 {
+                            b
+                        } else {
+                            0.5 * (b + x[j])
+                        }
                     } else {
                         v
                     }

@@ -225,17 +225,16 @@ pub fn problem(args: &Args) -> Result<Problem> {
         other => bail!("invalid --scenario {other}: allowed step, disturbance or stewart"),
     };
     let bounds = match &args.bounds {
-        Some(b) => ParamBounds::parse(structure, b).map_err(|e| anyhow!("invalid --{e}"))?,
+        Some(b) => ParamBounds::parse(structure, b).map_err(|e| anyhow!("{e}"))?,
         None => ParamBounds::defaults(structure),
     };
-    let constraints =
-        Constraints::parse(&args.constraints).map_err(|e| anyhow!("invalid --{e}"))?;
+    let constraints = Constraints::parse(&args.constraints).map_err(|e| anyhow!("{e}"))?;
     let robust = args
         .robust
         .as_deref()
         .map(|r| r.parse::<RobustMode>())
         .transpose()
-        .map_err(|e| anyhow!("invalid --{e}"))?;
+        .map_err(|e| anyhow!("{e}"))?;
     let p = Problem {
         axis,
         model,
@@ -256,10 +255,7 @@ pub fn problem(args: &Args) -> Result<Problem> {
 /// Runs `tune`.
 pub fn run(args: Args) -> Result<()> {
     let problem = problem(&args)?;
-    let optimizer: Optimizer = args
-        .optimizer
-        .parse()
-        .map_err(|e: Error| anyhow!("invalid --{e}"))?;
+    let optimizer: Optimizer = args.optimizer.parse().map_err(|e: Error| anyhow!("{e}"))?;
     if args.budget < optimizer.min_budget() || args.budget > 1_000_000 {
         bail!(
             "invalid --budget {}: allowed [{}, 1000000] evaluations for {optimizer}",

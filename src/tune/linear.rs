@@ -59,6 +59,8 @@ pub struct LinearRun {
 }
 
 /// Why a model (or scenario) needs the full simulator: `None` when the linear loop is exact.
+/// `max_excursion_rad` is the farthest the scenario can turn the axis from 0, signed (its
+/// direction), or ∞ when unknown.
 pub fn not_linear_reason(model: &AxisModel, max_excursion_rad: f64) -> Option<String> {
     if model.friction.enabled {
         return Some("friction is on".into());
@@ -67,13 +69,20 @@ pub fn not_linear_reason(model: &AxisModel, max_excursion_rad: f64) -> Option<St
         return Some("backlash is on".into());
     }
     if model.end_stops.enabled {
-        let reach = model
-            .end_stops
-            .lower_deg
-            .abs()
-            .min(model.end_stops.upper_deg.abs())
-            .to_radians();
-        if max_excursion_rad >= reach {
+        // The axis starts at 0 rad: a positive excursion meets the upper stop, a negative one
+        // the lower (an unknown one, ∞, meets both).
+        let (lo, hi) = (
+            model.end_stops.lower_deg.to_radians(),
+            model.end_stops.upper_deg.to_radians(),
+        );
+        let reached = if max_excursion_rad.is_infinite() {
+            true
+        } else if max_excursion_rad >= 0.0 {
+            max_excursion_rad >= hi
+        } else {
+            max_excursion_rad <= lo
+        };
+        if reached {
             return Some(format!(
                 "the end-stops ({}°, {}°) are within the scenario's reach",
                 model.end_stops.lower_deg, model.end_stops.upper_deg

@@ -261,15 +261,15 @@ impl TuneScenario {
         }
     }
 
-    /// How far the axis can turn in the scenario, generously (rad): for the end-stop check of
-    /// the linear loop.
+    /// How far the axis can turn from 0 in the scenario, signed, with a margin for overshoot
+    /// (rad; ∞ when the scenario has no bound): for the end-stop check of the linear loop.
     pub fn max_excursion_rad(&self) -> f64 {
         match self {
             TuneScenario::Step {
                 amplitude_rad_s,
+                at_s,
                 duration_s,
-                ..
-            } => 2.0 * amplitude_rad_s.abs() * duration_s,
+            } => 1.3 * amplitude_rad_s * (duration_s - at_s),
             _ => f64::INFINITY,
         }
     }

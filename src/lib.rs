@@ -21,6 +21,7 @@ pub mod link;
 pub mod lti;
 pub mod plant;
 pub mod session;
+pub mod shaping;
 pub mod sim;
 pub mod store;
 pub mod tune;

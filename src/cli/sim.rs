@@ -49,6 +49,9 @@ pub struct Args {
     /// Speed controller SPEC, e.g. fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5 (docs/cli/sim.md).
     #[arg(long)]
     pub controller: Option<String>,
+    /// Loop-shaping filters and observer between the controller and the torque saturation, e.g. notch:f=40,width=8,depth=-20;observer:cutoff=20 (docs/filters.md).
+    #[arg(long, allow_hyphen_values = true)]
+    pub filters: Option<String>,
     /// Simulated duration, s (default per scenario).
     #[arg(long)]
     pub duration: Option<f64>,
@@ -400,14 +403,22 @@ pub fn run(args: Args) -> Result<()> {
     {
         bail!("invalid --duration {d}: allowed a number of seconds > 0");
     }
-    let result = scenario::run(&ScenarioConfig {
-        axis,
-        model,
-        controller,
-        scenario,
-        duration_s: args.duration,
-        seed: args.seed,
-    })?;
+    let shaping = match &args.filters {
+        Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
+            .map_err(|e| anyhow::anyhow!("invalid --filters: {e}"))?,
+        None => crate::shaping::Shaping::none(),
+    };
+    let result = scenario::run_shaped(
+        &ScenarioConfig {
+            axis,
+            model,
+            controller,
+            scenario,
+            duration_s: args.duration,
+            seed: args.seed,
+        },
+        &shaping,
+    )?;
     write_new(&args.out, &result, args.force)?;
     if args.json {
         println!("{}", serde_json::to_string(&result)?);

@@ -82,6 +82,9 @@ pub struct Args {
     /// Simulated seconds (default: step 1.6, disturbance 5, stewart 20).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Loop-shaping filters and observer in the loop while tuning, as `sim --filters` (docs/filters.md).
+    #[arg(long, allow_hyphen_values = true)]
+    pub filters: Option<String>,
     /// Parameter bounds, e.g. kp=0:2,ki=0:20,lambda=-1:0 (unnamed: the thesis's).
     #[arg(long, allow_hyphen_values = true)]
     pub bounds: Option<String>,
@@ -235,7 +238,13 @@ pub fn problem(args: &Args) -> Result<Problem> {
         .map(|r| r.parse::<RobustMode>())
         .transpose()
         .map_err(|e| anyhow!("{e}"))?;
+    let shaping = match &args.filters {
+        Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
+            .map_err(|e| anyhow!("invalid --filters: {e}"))?,
+        None => crate::shaping::Shaping::none(),
+    };
     let p = Problem {
+        shaping,
         axis,
         model,
         model_name,

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::control::{Fopid, FopidParams, OutputLimits, PositionP, Saturation, SpeedLimiter};
 use crate::error::{Error, Result, check_range};
 use crate::plant::{Axis, AxisModel, AxisPlant, PlantConfig};
+use crate::shaping::{Shaping, ShapingRuntime};
 use crate::sim::generator::{
     Excitation, Generator, MultisineProgress, MultisineRun, SweepLoop, SweepProgress, SweepRun,
 };
@@ -133,6 +134,8 @@ pub struct AxisSignals {
     pub base_rate: f64,
     pub sweep_freq_hz: f64,
     pub sweep_value: f64,
+    /// The disturbance observer's estimate (Nm; 0 without one).
+    pub disturbance_estimate: f64,
 }
 
 /// What the tracker tells one axis.
@@ -163,6 +166,8 @@ pub struct AxisServo {
     saturated_prev: bool,
     t: f64,
     signals: AxisSignals,
+    /// Filters and disturbance observer between the speed controller and the saturation.
+    shaping: ShapingRuntime,
 }
 
 impl AxisServo {
@@ -201,6 +206,7 @@ impl AxisServo {
             saturated_prev: false,
             t: 0.0,
             signals: AxisSignals::default(),
+            shaping: ShapingRuntime::new(&Shaping::none(), TS)?,
         })
     }
 
@@ -273,6 +279,7 @@ impl AxisServo {
         }
         self.mode = mode;
         self.controller.reset();
+        self.shaping.reset();
         self.speed_limiter.reset(self.signals.gyro_rate);
         self.generator = None;
         self.demand = match mode {
@@ -340,6 +347,17 @@ impl AxisServo {
         }
         self.generator = generator.map(|g| (g, self.t));
         Ok(())
+    }
+
+    /// Replaces the loop-shaping filters and observer while running (the filters bumplessly;
+    /// see `shaping::ShapingRuntime::set`). On error nothing changes.
+    pub fn set_shaping(&mut self, shaping: &Shaping) -> Result<()> {
+        self.shaping.set(shaping)
+    }
+
+    /// The loop shaping in force.
+    pub fn shaping(&self) -> Shaping {
+        self.shaping.shaping()
     }
 
     /// Replaces the speed controller's parameters while running (bumpless).
@@ -500,6 +518,9 @@ impl AxisServo {
         let controller_saturated = matches!(self.mode, Mode::Speed | Mode::Position | Mode::Track)
             && terms.output != terms.unsaturated;
         self.saturated_prev = saturated || controller_saturated;
+        if matches!(self.mode, Mode::Speed | Mode::Position | Mode::Track) {
+            self.shaping.applied(torque);
+        }
         self.plant.step(torque);
         self.t += TS;
 
@@ -519,6 +540,8 @@ impl AxisServo {
         let u = self
             .controller
             .update_with_saturation(error, self.saturated_prev);
+        let u = self.shaping.command(u, rate);
+        s.disturbance_estimate = self.shaping.estimate();
         let terms = self.controller.terms();
         s.speed_demand = demand;
         s.speed_error = error;

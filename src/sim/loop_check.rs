@@ -16,6 +16,7 @@ use crate::control::{Fopid, FopidParams};
 use crate::error::Result;
 use crate::lti::{FnResponse, GridOptions, peak_sensitivity, stability_margins};
 use crate::plant::AxisModel;
+use crate::shaping::{Shaping, ShapingRuntime};
 use crate::sim::axis::{AxisServo, LoopSettings, Mode, TS, TrackInput};
 
 /// Traffic-light summary.
@@ -62,15 +63,27 @@ const LOOP_ALIASES: usize = 20;
 pub struct SpeedLoop {
     fopid: Fopid,
     plant: AxisModel,
+    shaping: ShapingRuntime,
 }
 
 impl SpeedLoop {
     /// The loop of `controller` on `model` (the controller validated and realized first).
     pub fn new(model: &AxisModel, controller: &FopidParams) -> Result<Self> {
+        Self::with_shaping(model, controller, &Shaping::none())
+    }
+
+    /// The loop with the filters and the observer of `shaping` between the controller and the
+    /// plant.
+    pub fn with_shaping(
+        model: &AxisModel,
+        controller: &FopidParams,
+        shaping: &Shaping,
+    ) -> Result<Self> {
         controller.validate()?;
         Ok(Self {
             fopid: Fopid::new(controller.clone(), TS)?,
             plant: model.without_sensor_errors(),
+            shaping: ShapingRuntime::new(shaping, TS)?,
         })
     }
 
@@ -79,10 +92,13 @@ impl SpeedLoop {
         self.fopid.freq_response(w)
     }
 
-    /// The plant's sampled-data response P at `w` (rad/s).
+    /// The plant's sampled-data response P at `w` (rad/s), as the controller's output sees
+    /// it: through the filters, with the observer closed around it.
     pub fn plant(&self, w: f64) -> Complex64 {
-        self.plant
-            .sampled_frequency_response(w, TS, 0.0, LOOP_ALIASES)
+        let p = self
+            .plant
+            .sampled_frequency_response(w, TS, 0.0, LOOP_ALIASES);
+        self.shaping.shaped_plant(p, w)
     }
 
     /// The open loop L = C·P at `w` (rad/s).
@@ -110,7 +126,17 @@ pub fn loop_bode(
     controller: &FopidParams,
     f_hz: &[f64],
 ) -> Result<Vec<LoopPoint>> {
-    let lp = SpeedLoop::new(model, controller)?;
+    loop_bode_shaped(model, controller, &Shaping::none(), f_hz)
+}
+
+/// [`loop_bode`] with the filters and the observer of `shaping` in the loop.
+pub fn loop_bode_shaped(
+    model: &AxisModel,
+    controller: &FopidParams,
+    shaping: &Shaping,
+    f_hz: &[f64],
+) -> Result<Vec<LoopPoint>> {
+    let lp = SpeedLoop::with_shaping(model, controller, shaping)?;
     let one = Complex64::new(1.0, 0.0);
     Ok(f_hz
         .iter()
@@ -128,7 +154,17 @@ pub fn loop_bode(
 
 /// Checks the speed loop of `controller` on `model`.
 pub fn check_speed_loop(model: &AxisModel, controller: &FopidParams) -> Result<LoopCheck> {
-    let lp = SpeedLoop::new(model, controller)?;
+    check_speed_loop_shaped(model, controller, &Shaping::none())
+}
+
+/// [`check_speed_loop`] with the filters and the observer of `shaping` in the loop (in the
+/// margins and in the simulated step alike).
+pub fn check_speed_loop_shaped(
+    model: &AxisModel,
+    controller: &FopidParams,
+    shaping: &Shaping,
+) -> Result<LoopCheck> {
+    let lp = SpeedLoop::with_shaping(model, controller, shaping)?;
     let plant = &lp.plant;
     let l = FnResponse::new(|w| lp.open_loop(w));
     let opts = GridOptions::new(
@@ -138,7 +174,7 @@ pub fn check_speed_loop(model: &AxisModel, controller: &FopidParams) -> Result<L
     )?;
     let m = stability_margins(&l, &opts)?;
     let ms = peak_sensitivity(&l, &opts)?.value;
-    let decay = simulated_decay(plant, controller)?;
+    let decay = simulated_decay_shaped(plant, controller, shaping)?;
     let stable = decay.is_finite() && decay < STABLE_DECAY;
     let hz = |w: f64| w / (2.0 * std::f64::consts::PI);
     let verdict = if !stable {
@@ -164,7 +200,17 @@ pub fn check_speed_loop(model: &AxisModel, controller: &FopidParams) -> Result<L
 /// simulates a 1 °/s speed step for 3 s; returns max |e| over the last 0.5 s divided by the
 /// peak |e| after the step (∞ when the loop diverged).
 pub fn simulated_decay(model: &AxisModel, controller: &FopidParams) -> Result<f64> {
+    simulated_decay_shaped(model, controller, &Shaping::none())
+}
+
+/// [`simulated_decay`] with `shaping` in the loop.
+pub fn simulated_decay_shaped(
+    model: &AxisModel,
+    controller: &FopidParams,
+    shaping: &Shaping,
+) -> Result<f64> {
     let mut axis = AxisServo::new(model, controller.clone(), LoopSettings::default(), 0)?;
+    axis.set_shaping(shaping)?;
     axis.set_mode(Mode::Speed);
     let step = 1f64.to_radians();
     axis.set_demand(step)?;

@@ -17,6 +17,7 @@ use crate::analysis::sweep::SweepPlan;
 use crate::control::FopidParams;
 use crate::error::{Error, Result, check_positive};
 use crate::plant::{Axis, AxisModel, BaseMotion, Sine};
+use crate::shaping::Shaping;
 use crate::sim::axis::{AxisSignals, Mode, TS};
 use crate::sim::clock::{Clock, Pacing};
 use crate::sim::generator::{Generator, SweepLoop};
@@ -157,6 +158,11 @@ pub const MAX_DURATION_S: f64 = 3600.0;
 
 /// Runs a scenario as fast as possible.
 pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
+    run_shaped(config, &Shaping::none())
+}
+
+/// [`run`] with the loop-shaping filters and observer of `shaping` on the axis under test.
+pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<ScenarioResult> {
     let duration = match config.duration_s {
         Some(d) => check_positive("duration", d)?,
         None => config.scenario.default_duration()?,
@@ -182,6 +188,7 @@ pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
     }
     let mut unit = ServoUnit::new(unit_cfg)?;
     let axis = config.axis;
+    unit.set_shaping(axis, shaping)?;
     let mut sweep_schedule = None;
     let mut multisine_schedule = None;
     match &config.scenario {

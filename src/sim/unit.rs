@@ -311,6 +311,11 @@ impl ServoUnit {
             .set_torque_disturbance(sines)
     }
 
+    /// The loop-shaping filters and observer of `axis` (bumpless; on error nothing changes).
+    pub fn set_shaping(&mut self, axis: Axis, shaping: &crate::shaping::Shaping) -> Result<()> {
+        self.axes[idx(axis)].set_shaping(shaping)
+    }
+
     /// Simulator only: base motion of the Stewart platform (both axes).
     pub fn set_base_motion(&mut self, motion: &BaseMotion) -> Result<()> {
         for a in &mut self.axes {

@@ -9,9 +9,10 @@ use crate::analysis::signal::uniform_times;
 use crate::control::FopidParams;
 use crate::error::{Error, Result};
 use crate::plant::{Axis, AxisModel};
+use crate::shaping::{Shaping, ShapingRuntime};
 use crate::sim::axis::{AxisServo, LoopSettings, Mode, TS, TrackInput};
 use crate::sim::generator::Generator;
-use crate::sim::loop_check::{STABLE_DECAY, simulated_decay};
+use crate::sim::loop_check::{STABLE_DECAY, simulated_decay_shaped};
 
 use super::linear::LinearLoop;
 use super::margins::{GridMargins, PlantGrid};
@@ -137,7 +138,7 @@ impl Evaluator {
             let decay_demand =
                 linear.limited_demand(&vec![1f64.to_radians(); (3.0 / TS) as usize])?;
             let grid = if want_grid {
-                Some(PlantGrid::new(&v.model)?)
+                Some(PlantGrid::with_shaping(&v.model, &problem.shaping)?)
             } else {
                 None
             };
@@ -238,7 +239,8 @@ impl Evaluator {
         let (error, saturated, diverged, peak, path) = match &v.scenario_demand {
             Some(d) => {
                 let mut e = Vec::new();
-                let run = v.linear.run(&mut controller, d, &mut e);
+                let mut rt = ShapingRuntime::new(&self.problem.shaping, TS)?;
+                let run = v.linear.run_shaped(&mut controller, &mut rt, d, &mut e);
                 (
                     e,
                     run.saturated,
@@ -248,10 +250,11 @@ impl Evaluator {
                 )
             }
             None => {
-                let r = full_run(
+                let r = full_run_shaped(
                     self.problem.axis,
                     &v.model,
                     params,
+                    &self.problem.shaping,
                     &self.problem.scenario,
                     self.problem.seed,
                 )?;
@@ -284,13 +287,18 @@ impl Evaluator {
         let stable = !diverged
             && (!c.stable
                 || if v.nonlinear {
-                    let d = simulated_decay(&v.model.without_sensor_errors(), params)?;
+                    let d = simulated_decay_shaped(
+                        &v.model.without_sensor_errors(),
+                        params,
+                        &self.problem.shaping,
+                    )?;
                     d.is_finite() && d < STABLE_DECAY
                 } else if by_margins {
                     margins.is_some_and(|m| m.gain_margin_db > 0.0 && m.phase_margin_deg > 0.0)
                 } else {
                     let mut ctl = fresh.clone();
-                    decay_stable(&v.linear, &mut ctl, &v.decay_demand)
+                    let mut rt = ShapingRuntime::new(&self.problem.shaping, TS)?;
+                    decay_stable(&v.linear, &mut ctl, &mut rt, &v.decay_demand)
                 });
         let mut violation = 0.0;
         if c.stable && !stable {
@@ -348,9 +356,14 @@ fn index_of(index: PerformanceIndex, t: &[f64], e: &[f64]) -> f64 {
 
 /// The loop check's stability test on the linear loop: the error's envelope over the last
 /// 0.5 s of a 3 s step below half its peak.
-fn decay_stable(lin: &LinearLoop, c: &mut crate::control::Fopid, demand: &[f64]) -> bool {
+fn decay_stable(
+    lin: &LinearLoop,
+    c: &mut crate::control::Fopid,
+    shaping: &mut ShapingRuntime,
+    demand: &[f64],
+) -> bool {
     let mut e = Vec::new();
-    let run = lin.run(c, demand, &mut e);
+    let run = lin.run_shaped(c, shaping, demand, &mut e);
     if run.diverged {
         return false;
     }
@@ -381,11 +394,24 @@ pub fn full_run(
     scenario: &TuneScenario,
     seed: u64,
 ) -> Result<FullRun> {
+    full_run_shaped(axis, model, params, &Shaping::none(), scenario, seed)
+}
+
+/// [`full_run`] with loop-shaping filters and observer on the axis.
+pub fn full_run_shaped(
+    axis: Axis,
+    model: &AxisModel,
+    params: &FopidParams,
+    shaping: &Shaping,
+    scenario: &TuneScenario,
+    seed: u64,
+) -> Result<FullRun> {
     let axis_seed = match axis {
         Axis::Traverse => seed.wrapping_mul(2),
         Axis::Elevation => seed.wrapping_mul(2).wrapping_add(1),
     };
     let mut servo = AxisServo::new(model, params.clone(), LoopSettings::default(), axis_seed)?;
+    servo.set_shaping(shaping)?;
     servo.set_mode(Mode::Speed);
     match scenario {
         TuneScenario::Step { .. } => {}

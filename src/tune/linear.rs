@@ -20,6 +20,7 @@ use crate::control::{Fopid, FopidParams, OutputLimits, SpeedLimiter};
 use crate::error::{Error, Result};
 use crate::plant::AxisModel;
 use crate::plant::discretize::{ContinuousModel, NX, U_COMMAND, X_LOS_ANGLE};
+use crate::shaping::{Shaping, ShapingRuntime};
 use crate::sim::axis::TS;
 
 /// The sampled speed loop of one axis on the linear plant.
@@ -239,6 +240,19 @@ impl LinearLoop {
     /// Runs the closed loop from rest on the limited `demand` (rad/s per tick), writing the
     /// speed error of every tick to `error` (cleared first). A run that diverges stops there.
     pub fn run(&self, controller: &mut Fopid, demand: &[f64], error: &mut Vec<f64>) -> LinearRun {
+        let mut none = ShapingRuntime::new(&Shaping::none(), TS).expect("no shaping is valid");
+        self.run_shaped(controller, &mut none, demand, error)
+    }
+
+    /// [`LinearLoop::run`] with loop-shaping filters and observer (`shaping`, at rest or where a
+    /// previous run left it) between the controller and the saturation, as `sim::axis` has them.
+    pub fn run_shaped(
+        &self,
+        controller: &mut Fopid,
+        shaping: &mut ShapingRuntime,
+        demand: &[f64],
+        error: &mut Vec<f64>,
+    ) -> LinearRun {
         let n = self.n;
         let mut x = [0.0f64; NX];
         let mut xn = [0.0f64; NX];
@@ -259,9 +273,11 @@ impl LinearLoop {
                 break;
             }
             error.push(e);
-            let request = controller.update_with_saturation(e, saturated_prev);
+            let c_out = controller.update_with_saturation(e, saturated_prev);
+            let request = shaping.command(c_out, y);
             let terms = controller.terms();
             let u = request.clamp(-self.torque_max, self.torque_max);
+            shaping.applied(u);
             let sat = request.abs() > self.torque_max || terms.output != terms.unsaturated;
             saturated_prev = sat;
             out.saturated |= sat;

@@ -15,6 +15,7 @@ use crate::control::Fopid;
 use crate::error::Result;
 use crate::lti::GridOptions;
 use crate::plant::AxisModel;
+use crate::shaping::{Shaping, ShapingRuntime};
 use crate::sim::axis::TS;
 
 /// Aliases summed in the plant's sampled response (as the loop check).
@@ -55,10 +56,17 @@ impl PlantGrid {
     /// The grid of the loop check (0.05 Hz to just below Nyquist) for `model` without its
     /// sensor errors.
     pub fn new(model: &AxisModel) -> Result<Self> {
+        Self::with_shaping(model, &Shaping::none())
+    }
+
+    /// The grid of the plant as the controller's output sees it through `shaping` (filters,
+    /// and the observer closed around the plant): fixed for every candidate, so computed here.
+    pub fn with_shaping(model: &AxisModel, shaping: &Shaping) -> Result<Self> {
+        let rt = ShapingRuntime::new(shaping, TS)?;
         let opts = GridOptions::new(2.0 * PI * 0.05, 0.999 * PI / TS, POINTS_PER_DECADE)?;
         let w = opts.grid(None)?;
         let m = model.without_sensor_errors();
-        let at = |w: f64| m.sampled_frequency_response(w, TS, 0.0, ALIASES);
+        let at = |w: f64| rt.shaped_plant(m.sampled_frequency_response(w, TS, 0.0, ALIASES), w);
         let plant = w.iter().map(|&w| at(w)).collect();
         let mut fine_w = Vec::with_capacity(w.len() * REFINE);
         for pair in w.windows(2) {

@@ -13,7 +13,7 @@ pub mod robust;
 pub mod run;
 pub mod specs;
 
-pub use evaluate::{Evaluator, Score, SimPath, VariantScore, full_run};
+pub use evaluate::{Evaluator, Score, SimPath, VariantScore, full_run, full_run_shaped};
 pub use linear::LinearLoop;
 pub use problem::{Constraints, Objective, Param, ParamBounds, Problem, RobustMode, TuneScenario};
 pub use specs::Specs;

@@ -505,6 +505,8 @@ pub struct Problem {
     pub robust: Option<RobustMode>,
     /// Noise seed of the full simulator's runs (as `sim --seed`).
     pub seed: u64,
+    /// Loop-shaping filters and observer in the loop while tuning (fixed; `shaping`).
+    pub shaping: crate::shaping::Shaping,
 }
 
 impl Problem {
@@ -525,6 +527,7 @@ impl Problem {
             constraints: Constraints::default(),
             robust: None,
             seed: 1,
+            shaping: crate::shaping::Shaping::none(),
         }
     }
 
@@ -565,6 +568,7 @@ impl Problem {
         if let Objective::Specs { specs } = &self.objective {
             specs.validate()?;
         }
+        self.shaping.validate(TS)?;
         // The template must realize with mid-box values.
         let mid: Vec<f64> = self
             .bounds

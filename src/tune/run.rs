@@ -18,7 +18,7 @@ use crate::control::spec::format_controller;
 use crate::error::{Error, Result};
 use crate::lti::frequency::logspace;
 use crate::sim::axis::TS;
-use crate::sim::loop_check::{LoopCheck, Verdict, check_speed_loop};
+use crate::sim::loop_check::{LoopCheck, Verdict, check_speed_loop_shaped};
 use crate::sim::scenario::{self, ScenarioConfig};
 
 use super::evaluate::{Evaluator, PENALTY, SimPath};
@@ -396,7 +396,7 @@ fn final_check(
 ) -> Result<Checked> {
     let c = &problem.constraints;
     let (value, saturated, peak) = sim_cost(problem, params)?;
-    let lc = check_speed_loop(&problem.model, params)?;
+    let lc = check_speed_loop_shaped(&problem.model, params, &problem.shaping)?;
     let hf = match c.hf_gain {
         Some(h) => hf_gain_db(params, h.hz)?,
         None => f64::NAN,
@@ -419,7 +419,7 @@ fn final_check(
             let models = VariantSet::default().variants(&problem.model)?;
             let mut variants = Vec::new();
             for (v, s) in models.iter().zip(&score.variants) {
-                let lc = check_speed_loop(&v.model, params)?;
+                let lc = check_speed_loop_shaped(&v.model, params, &problem.shaping)?;
                 let checks = constraint_checks(problem, &lc, s.saturated, hf);
                 variants.push(VariantReport {
                     name: v.name.clone(),
@@ -527,14 +527,17 @@ fn constraint_checks(
 /// `sim`'s scenario for `params` on the problem's model and seed: the cost (the objective's
 /// index of the scored speed error), whether it saturated, the peak torque.
 pub fn sim_cost(problem: &Problem, params: &FopidParams) -> Result<(f64, bool, f64)> {
-    let r = scenario::run(&ScenarioConfig {
-        axis: problem.axis,
-        model: problem.model.clone(),
-        controller: params.clone(),
-        scenario: problem.scenario.to_sim(),
-        duration_s: Some(problem.scenario.duration_s()),
-        seed: problem.seed,
-    })?;
+    let r = scenario::run_shaped(
+        &ScenarioConfig {
+            axis: problem.axis,
+            model: problem.model.clone(),
+            controller: params.clone(),
+            scenario: problem.scenario.to_sim(),
+            duration_s: Some(problem.scenario.duration_s()),
+            seed: problem.seed,
+        },
+        &problem.shaping,
+    )?;
     let rad = std::f64::consts::PI / 180.0;
     let k0 = problem.scenario.first_scored();
     let e: Vec<f64> = r.rows[k0..].iter().map(|row| row[3] * rad).collect();

@@ -38,6 +38,7 @@ mod plant_sensors;
 mod session_cli;
 mod session_e2e;
 mod session_library;
+mod shaping;
 mod sim_cli;
 mod sim_frf;
 mod sim_link;

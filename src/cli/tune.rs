@@ -85,6 +85,9 @@ pub struct Args {
     /// Loop-shaping filters and observer in the loop while tuning, as `sim --filters` (docs/filters.md).
     #[arg(long, allow_hyphen_values = true)]
     pub filters: Option<String>,
+    /// Tune every notch of --filters too: its centre within ±20 % and its depth in [-40, -6] dB (bounds keys notch1_f, notch1_depth, …).
+    #[arg(long, requires = "filters")]
+    pub tune_filters: bool,
     /// Parameter bounds, e.g. kp=0:2,ki=0:20,lambda=-1:0 (unnamed: the thesis's).
     #[arg(long, allow_hyphen_values = true)]
     pub bounds: Option<String>,
@@ -227,10 +230,21 @@ pub fn problem(args: &Args) -> Result<Problem> {
         },
         other => bail!("invalid --scenario {other}: allowed step, disturbance or stewart"),
     };
-    let bounds = match &args.bounds {
-        Some(b) => ParamBounds::parse(structure, b).map_err(|e| anyhow!("{e}"))?,
-        None => ParamBounds::defaults(structure),
+    let shaping = match &args.filters {
+        Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
+            .map_err(|e| anyhow!("invalid --filters: {e}"))?,
+        None => crate::shaping::Shaping::none(),
     };
+    if args.tune_filters && !shaping.filters.iter().any(|f| f.kind_name() == "notch") {
+        bail!("invalid --tune-filters: allowed only with a notch in --filters (it tunes notches)");
+    }
+    let bounds = ParamBounds::parse_with(
+        structure,
+        &shaping,
+        args.tune_filters,
+        args.bounds.as_deref().unwrap_or(""),
+    )
+    .map_err(|e| anyhow!("{e}"))?;
     let constraints = Constraints::parse(&args.constraints).map_err(|e| anyhow!("{e}"))?;
     let robust = args
         .robust
@@ -238,11 +252,6 @@ pub fn problem(args: &Args) -> Result<Problem> {
         .map(|r| r.parse::<RobustMode>())
         .transpose()
         .map_err(|e| anyhow!("{e}"))?;
-    let shaping = match &args.filters {
-        Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
-            .map_err(|e| anyhow!("invalid --filters: {e}"))?,
-        None => crate::shaping::Shaping::none(),
-    };
     let p = Problem {
         shaping,
         axis,
@@ -452,6 +461,9 @@ fn print_table(out: &mut impl Write, r: &TuneResult) -> Result<()> {
         "{} evaluations in {:.2} s by {}, seed {}; {} candidate(s) given to the exact check",
         r.evaluations, r.wall_s, r.optimizer, r.seed, r.candidates_checked
     )?;
+    if let Some(f) = &r.filters {
+        writeln!(out, "filters {f}")?;
+    }
     if let Some(n) = &r.note {
         writeln!(out, "note: {n}")?;
     }

@@ -106,6 +106,8 @@ struct Prepared {
 #[derive(Debug, Clone)]
 pub struct Evaluator {
     problem: Problem,
+    /// The problem's loop shaping, designed once.
+    shaping_rt: ShapingRuntime,
     variants: Vec<Prepared>,
     times: Vec<f64>,
 }
@@ -138,7 +140,11 @@ impl Evaluator {
             let decay_demand =
                 linear.limited_demand(&vec![1f64.to_radians(); (3.0 / TS) as usize])?;
             let grid = if want_grid {
-                Some(PlantGrid::with_shaping(&v.model, &problem.shaping)?)
+                Some(if problem.tunes_shaping() {
+                    PlantGrid::new(&v.model)?
+                } else {
+                    PlantGrid::with_shaping(&v.model, &problem.shaping)?
+                })
             } else {
                 None
             };
@@ -155,6 +161,7 @@ impl Evaluator {
         }
         let n = problem.scenario.ticks() - problem.scenario.first_scored();
         Ok(Self {
+            shaping_rt: ShapingRuntime::new(&problem.shaping, TS)?,
             problem: problem.clone(),
             variants,
             times: uniform_times(TS, n),
@@ -186,7 +193,15 @@ impl Evaluator {
     /// The penalized objective at the box point `x` (∞-safe: a controller that cannot be
     /// realized scores as the worst infeasible one).
     pub fn objective(&self, x: &[f64]) -> f64 {
-        match self.problem.params_at(x).and_then(|p| self.score(&p)) {
+        let scored = self.problem.params_at(x).and_then(|p| {
+            let sh = if self.problem.tunes_shaping() {
+                self.problem.shaping_at(x)?
+            } else {
+                self.problem.shaping.clone()
+            };
+            self.score_with(&p, &sh)
+        });
+        match scored {
             Ok(s) => s.objective(),
             Err(_) => PENALTY * 1e9,
         }
@@ -194,6 +209,12 @@ impl Evaluator {
 
     /// Scores the controller `params` on every variant.
     pub fn score(&self, params: &FopidParams) -> Result<Score> {
+        self.score_with(params, &self.problem.shaping)
+    }
+
+    /// Scores the controller `params` with the loop shaping `shaping` (the problem's, or a
+    /// candidate's when the filters are tuned too).
+    pub fn score_with(&self, params: &FopidParams, shaping: &Shaping) -> Result<Score> {
         let c = &self.problem.constraints;
         let mut out = Vec::with_capacity(self.variants.len());
         // Realized once (the variants share the torque limit of the nominal model's actuator
@@ -205,7 +226,7 @@ impl Evaluator {
             } else {
                 v.linear.controller(params)?
             };
-            out.push(self.score_variant(v, params, ctl, c)?);
+            out.push(self.score_variant(v, params, shaping, ctl, c)?);
         }
         let costs = out.iter().map(|v| v.cost);
         let cost = match self.problem.robust {
@@ -223,23 +244,34 @@ impl Evaluator {
         &self,
         v: &Prepared,
         params: &FopidParams,
+        shaping: &Shaping,
         mut controller: crate::control::Fopid,
         c: &Constraints,
     ) -> Result<VariantScore> {
         let fresh = controller.clone();
+        // Designed once per candidate (the problem's own once per evaluator), cloned per run.
+        let rt_proto = if *shaping == self.problem.shaping {
+            self.shaping_rt.clone()
+        } else {
+            ShapingRuntime::new(shaping, TS)?
+        };
+        // The grid holds the shaped plant unless the shaping is tuned (then it is applied here).
+        let candidate_rt = self.problem.tunes_shaping().then(|| rt_proto.clone());
         let margins = v
             .grid
             .as_ref()
-            .map(|g| g.margins(&controller, c.hf_gain.map(|h| h.hz)));
+            .map(|g| g.margins_shaped(&controller, c.hf_gain.map(|h| h.hz), candidate_rt.as_ref()));
         let specs = match (&self.problem.objective, &v.grid) {
-            (Objective::Specs { specs }, Some(g)) => Some(specs.evaluate(&controller, g)),
+            (Objective::Specs { specs }, Some(g)) => {
+                Some(specs.evaluate_shaped(&controller, g, candidate_rt.as_ref()))
+            }
             _ => None,
         };
         // The time-domain scenario: the linear loop when exact, else the full simulator.
         let (error, saturated, diverged, peak, path) = match &v.scenario_demand {
             Some(d) => {
                 let mut e = Vec::new();
-                let mut rt = ShapingRuntime::new(&self.problem.shaping, TS)?;
+                let mut rt = rt_proto.clone();
                 let run = v.linear.run_shaped(&mut controller, &mut rt, d, &mut e);
                 (
                     e,
@@ -254,7 +286,7 @@ impl Evaluator {
                     self.problem.axis,
                     &v.model,
                     params,
-                    &self.problem.shaping,
+                    shaping,
                     &self.problem.scenario,
                     self.problem.seed,
                 )?;
@@ -287,17 +319,14 @@ impl Evaluator {
         let stable = !diverged
             && (!c.stable
                 || if v.nonlinear {
-                    let d = simulated_decay_shaped(
-                        &v.model.without_sensor_errors(),
-                        params,
-                        &self.problem.shaping,
-                    )?;
+                    let d =
+                        simulated_decay_shaped(&v.model.without_sensor_errors(), params, shaping)?;
                     d.is_finite() && d < STABLE_DECAY
                 } else if by_margins {
                     margins.is_some_and(|m| m.gain_margin_db > 0.0 && m.phase_margin_deg > 0.0)
                 } else {
                     let mut ctl = fresh.clone();
-                    let mut rt = ShapingRuntime::new(&self.problem.shaping, TS)?;
+                    let mut rt = rt_proto.clone();
                     decay_stable(&v.linear, &mut ctl, &mut rt, &v.decay_demand)
                 });
         let mut violation = 0.0;

@@ -96,10 +96,26 @@ impl PlantGrid {
 
     /// Margins, Ms and the controller's gain from `hf_hz` on.
     pub fn margins(&self, c: &Fopid, hf_hz: Option<f64>) -> GridMargins {
+        self.margins_shaped(c, hf_hz, None)
+    }
+
+    /// [`PlantGrid::margins`] with a candidate's own loop shaping applied on the fly (when the
+    /// filters are tuned too, so they differ per candidate; the grid then holds the bare plant).
+    pub fn margins_shaped(
+        &self,
+        c: &Fopid,
+        hf_hz: Option<f64>,
+        shaping: Option<&ShapingRuntime>,
+    ) -> GridMargins {
+        let shape = |p: Complex64, w: f64| match shaping {
+            Some(rt) => rt.shaped_plant(p, w),
+            None => p,
+        };
         let hz = |w: f64| w / (2.0 * PI);
         let mut hf = f64::NEG_INFINITY;
         let mut l = Vec::with_capacity(self.w.len());
         for (&w, &p) in self.w.iter().zip(&self.plant) {
+            let p = shape(p, w);
             let cw = c.freq_response(w);
             if hf_hz.is_some_and(|f| hz(w) >= f) {
                 hf = hf.max(20.0 * cw.norm().log10());
@@ -122,7 +138,7 @@ impl PlantGrid {
                     } else if k == REFINE {
                         l[i]
                     } else {
-                        c.freq_response(w) * self.fine_plant[j]
+                        c.freq_response(w) * shape(self.fine_plant[j], w)
                     };
                     (w.ln(), lw)
                 })
@@ -187,7 +203,8 @@ impl PlantGrid {
         let to = ((i_max + 1) * REFINE).min(self.fine_w.len() - 1);
         for j in from..=to {
             if j % REFINE != 0 {
-                ms = ms.max(one_s(self.fine_w[j], self.fine_plant[j]));
+                let w = self.fine_w[j];
+                ms = ms.max(one_s(w, shape(self.fine_plant[j], w)));
             }
         }
         GridMargins {

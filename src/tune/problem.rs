@@ -23,6 +23,11 @@ pub enum Param {
     Lambda,
     Kd,
     Mu,
+    /// The centre frequency (Hz) of the loop shaping's notch number i (from 0), when the
+    /// filters are tuned too.
+    NotchF(u8),
+    /// That notch's depth (dB).
+    NotchDepth(u8),
 }
 
 impl Param {
@@ -34,7 +39,21 @@ impl Param {
             Param::Lambda => "lambda",
             Param::Kd => "kd",
             Param::Mu => "mu",
+            Param::NotchF(i) => {
+                ["notch1_f", "notch2_f", "notch3_f", "notch4_f"][(i as usize).min(3)]
+            }
+            Param::NotchDepth(i) => [
+                "notch1_depth",
+                "notch2_depth",
+                "notch3_depth",
+                "notch4_depth",
+            ][(i as usize).min(3)],
         }
+    }
+
+    /// Whether it is a loop-shaping parameter (not the controller's).
+    pub fn is_shaping(self) -> bool {
+        matches!(self, Param::NotchF(_) | Param::NotchDepth(_))
     }
 
     /// The free parameters of a structure, in this order.
@@ -56,6 +75,9 @@ impl Param {
             Param::Lambda => (-1.0, 0.0),
             Param::Kd => (0.0, 0.05),
             Param::Mu => (0.0, 1.0),
+            // Set from the notch itself (`ParamBounds::with_notches`).
+            Param::NotchF(_) => (1.0, 450.0),
+            Param::NotchDepth(_) => (-40.0, -6.0),
         }
     }
 
@@ -71,6 +93,12 @@ impl Param {
             ),
             Param::Kd => (0.0, 10.0, "[0, 10]"),
             Param::Mu => (0.0, 1.999, "[0, 1.999]"),
+            Param::NotchF(_) => (
+                0.1,
+                450.0,
+                "Hz in [0.1, 450] (below the servo unit's Nyquist)",
+            ),
+            Param::NotchDepth(_) => (-80.0, -0.5, "dB in [-80, -0.5]"),
         }
     }
 }
@@ -101,10 +129,46 @@ impl ParamBounds {
         Self { params, lo, hi }
     }
 
+    /// The defaults plus, for every notch of `shaping`, its centre within ±20 % and its depth
+    /// in [−40, −6] dB: the filters tuned with the controller.
+    pub fn with_notches(structure: Structure, shaping: &crate::shaping::Shaping) -> Self {
+        let mut b = Self::defaults(structure);
+        b.add_notches(shaping);
+        b
+    }
+
+    fn add_notches(&mut self, shaping: &crate::shaping::Shaping) {
+        let mut i = 0u8;
+        for f in &shaping.filters {
+            if let crate::shaping::FilterSpec::Notch { f_hz, .. } = *f {
+                self.params.push(Param::NotchF(i));
+                self.lo.push(0.8 * f_hz);
+                self.hi.push((1.2 * f_hz).min(450.0));
+                self.params.push(Param::NotchDepth(i));
+                self.lo.push(-40.0);
+                self.hi.push(-6.0);
+            }
+            i += 1;
+        }
+    }
+
     /// The defaults with `text` (`kp=0:2,ki=0:20,lambda=-1:0`) applied; a key the structure
     /// does not have, a malformed range or one outside what the realization accepts is refused.
     pub fn parse(structure: Structure, text: &str) -> Result<Self> {
+        Self::parse_with(structure, &crate::shaping::Shaping::none(), false, text)
+    }
+
+    /// [`ParamBounds::parse`] over [`ParamBounds::with_notches`] when `tune_filters`.
+    pub fn parse_with(
+        structure: Structure,
+        shaping: &crate::shaping::Shaping,
+        tune_filters: bool,
+        text: &str,
+    ) -> Result<Self> {
         let mut b = Self::defaults(structure);
+        if tune_filters {
+            b.add_notches(shaping);
+        }
         let names: Vec<&str> = b.params.iter().map(|p| p.name()).collect();
         for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             let Some((key, range)) = item.split_once('=') else {
@@ -542,7 +606,14 @@ impl Problem {
             ));
         }
         self.bounds.validate()?;
-        if self.bounds.params != Param::of(self.structure) {
+        let controller_params: Vec<Param> = self
+            .bounds
+            .params
+            .iter()
+            .copied()
+            .filter(|p| !p.is_shaping())
+            .collect();
+        if controller_params != Param::of(self.structure) {
             return Err(Error::param(
                 "bounds",
                 self.bounds.to_text(),
@@ -597,14 +668,69 @@ impl Problem {
                 Param::Lambda => p.lambda = v.min(-ORDER_EPS),
                 Param::Kd => p.kd = v,
                 Param::Mu => p.mu = v.max(ORDER_EPS),
+                Param::NotchF(_) | Param::NotchDepth(_) => {}
             }
         }
         p.validate()?;
         Ok(p)
     }
 
-    /// The parameters of `p` by name, in the order of `bounds.params`.
-    pub fn values_of(&self, p: &FopidParams) -> Vec<(Param, f64)> {
+    /// Whether the filters are tuned with the controller.
+    pub fn tunes_shaping(&self) -> bool {
+        self.bounds.params.iter().any(|p| p.is_shaping())
+    }
+
+    /// The loop shaping at the point `x`: the problem's, with every tuned notch moved to the
+    /// point's centre and depth (its width in Hz kept).
+    pub fn shaping_at(&self, x: &[f64]) -> Result<crate::shaping::Shaping> {
+        use crate::shaping::FilterSpec;
+        let mut s = self.shaping.clone();
+        for (param, &v) in self.bounds.params.iter().zip(x) {
+            let (i, is_f) = match *param {
+                Param::NotchF(i) => (i as usize, true),
+                Param::NotchDepth(i) => (i as usize, false),
+                _ => continue,
+            };
+            let Some(FilterSpec::Notch {
+                f_hz,
+                zeta_zero,
+                zeta_pole,
+            }) = s.filters.get(i).copied()
+            else {
+                return Err(Error::param(
+                    param.name(),
+                    v,
+                    "a parameter of a notch in the loop shaping",
+                ));
+            };
+            let width = 2.0 * zeta_pole * f_hz;
+            let depth = 20.0 * (zeta_zero / zeta_pole).log10();
+            s.filters[i] = if is_f {
+                FilterSpec::notch(v, width, depth)?
+            } else {
+                FilterSpec::notch(f_hz, width, v)?
+            };
+        }
+        Ok(s)
+    }
+
+    /// The parameters of `p` (and of the loop shaping `sh`, for tuned notches) by name, in the
+    /// order of `bounds.params`.
+    pub fn values_of(&self, p: &FopidParams, sh: &crate::shaping::Shaping) -> Vec<(Param, f64)> {
+        let notch = |i: u8, f: bool| match sh.filters.get(i as usize) {
+            Some(crate::shaping::FilterSpec::Notch {
+                f_hz,
+                zeta_zero,
+                zeta_pole,
+            }) => {
+                if f {
+                    *f_hz
+                } else {
+                    20.0 * (zeta_zero / zeta_pole).log10()
+                }
+            }
+            _ => f64::NAN,
+        };
         self.bounds
             .params
             .iter()
@@ -617,6 +743,8 @@ impl Problem {
                         Param::Lambda => p.lambda,
                         Param::Kd => p.kd,
                         Param::Mu => p.mu,
+                        Param::NotchF(i) => notch(i, true),
+                        Param::NotchDepth(i) => notch(i, false),
                     },
                 )
             })

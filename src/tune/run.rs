@@ -17,6 +17,7 @@ use crate::control::FopidParams;
 use crate::control::spec::format_controller;
 use crate::error::{Error, Result};
 use crate::lti::frequency::logspace;
+use crate::shaping::Shaping;
 use crate::sim::axis::TS;
 use crate::sim::loop_check::{LoopCheck, Verdict, check_speed_loop_shaped};
 use crate::sim::scenario::{self, ScenarioConfig};
@@ -145,6 +146,9 @@ pub struct TuneResult {
     pub optimizer: Optimizer,
     pub seed: u64,
     pub best: Best,
+    /// The loop shaping in the loop (`sim --filters` text), tuned when the filters were.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filters: Option<String>,
     /// What `sim` measures for `best` on the same model, scenario and seed (for the specs: the
     /// specification error on the model).
     pub cost: f64,
@@ -278,13 +282,14 @@ pub fn tune(problem: &Problem, options: &TuneOptions, monitor: &dyn Monitor) -> 
     for (search_value, x) in candidates.iter().take(MAX_CHECKED) {
         checked += 1;
         let params = problem.params_at(x)?;
-        let report = final_check(problem, &evaluator, &params, *search_value)?;
+        let shaping = problem.shaping_at(x)?;
+        let report = final_check(problem, &evaluator, &params, &shaping, *search_value)?;
         if report.0.pass {
-            chosen = Some((params, report));
+            chosen = Some(((params, shaping), report));
             break;
         }
         if first.is_none() {
-            first = Some((params, report));
+            first = Some(((params, shaping), report));
         }
     }
     let note = if chosen.is_some() {
@@ -302,11 +307,11 @@ pub fn tune(problem: &Problem, options: &TuneOptions, monitor: &dyn Monitor) -> 
              one is reported with its failing checks"
         ))
     };
-    let (params, (constraints, cost, specs, robust)) = chosen
+    let ((params, shaping), (constraints, cost, specs, robust)) = chosen
         .or(first)
         .ok_or_else(|| Error::Other("the search evaluated no candidate".into()))?;
     let values = problem
-        .values_of(&params)
+        .values_of(&params, &shaping)
         .into_iter()
         .map(|(p, v)| Tuned {
             name: p.name(),
@@ -320,6 +325,7 @@ pub fn tune(problem: &Problem, options: &TuneOptions, monitor: &dyn Monitor) -> 
         structure: problem.structure.name().into(),
         optimizer: options.optimizer,
         seed: options.seed,
+        filters: (!shaping.is_none()).then(|| shaping.to_text()),
         best: Best {
             params: values,
             spec: format_controller(&params)?,
@@ -392,18 +398,19 @@ fn final_check(
     problem: &Problem,
     evaluator: &Evaluator,
     params: &FopidParams,
+    shaping: &Shaping,
     search_value: f64,
 ) -> Result<Checked> {
     let c = &problem.constraints;
-    let (value, saturated, peak) = sim_cost(problem, params)?;
-    let lc = check_speed_loop_shaped(&problem.model, params, &problem.shaping)?;
+    let (value, saturated, peak) = sim_cost_shaped(problem, params, shaping)?;
+    let lc = check_speed_loop_shaped(&problem.model, params, shaping)?;
     let hf = match c.hf_gain {
         Some(h) => hf_gain_db(params, h.hz)?,
         None => f64::NAN,
     };
     let checks = constraint_checks(problem, &lc, saturated, hf);
     let pass_nominal = checks.iter().all(|k| k.pass);
-    let score = evaluator.score(params)?;
+    let score = evaluator.score_with(params, shaping)?;
     let specs = score.variants.first().and_then(|v| v.specs.clone());
     let index = match &problem.objective {
         Objective::Cost { index } => index.label().to_string(),
@@ -419,7 +426,7 @@ fn final_check(
             let models = VariantSet::default().variants(&problem.model)?;
             let mut variants = Vec::new();
             for (v, s) in models.iter().zip(&score.variants) {
-                let lc = check_speed_loop_shaped(&v.model, params, &problem.shaping)?;
+                let lc = check_speed_loop_shaped(&v.model, params, shaping)?;
                 let checks = constraint_checks(problem, &lc, s.saturated, hf);
                 variants.push(VariantReport {
                     name: v.name.clone(),
@@ -527,6 +534,15 @@ fn constraint_checks(
 /// `sim`'s scenario for `params` on the problem's model and seed: the cost (the objective's
 /// index of the scored speed error), whether it saturated, the peak torque.
 pub fn sim_cost(problem: &Problem, params: &FopidParams) -> Result<(f64, bool, f64)> {
+    sim_cost_shaped(problem, params, &problem.shaping)
+}
+
+/// [`sim_cost`] with the loop shaping `shaping` (a tuned one) instead of the problem's.
+pub fn sim_cost_shaped(
+    problem: &Problem,
+    params: &FopidParams,
+    shaping: &Shaping,
+) -> Result<(f64, bool, f64)> {
     let r = scenario::run_shaped(
         &ScenarioConfig {
             axis: problem.axis,
@@ -536,7 +552,7 @@ pub fn sim_cost(problem: &Problem, params: &FopidParams) -> Result<(f64, bool, f
             duration_s: Some(problem.scenario.duration_s()),
             seed: problem.seed,
         },
-        &problem.shaping,
+        shaping,
     )?;
     let rad = std::f64::consts::PI / 180.0;
     let k0 = problem.scenario.first_scored();

@@ -134,6 +134,20 @@ impl Specs {
 
     /// Each specification's result for controller `c` on `plant`.
     pub fn evaluate(&self, c: &Fopid, plant: &PlantGrid) -> Vec<SpecResult> {
+        self.evaluate_shaped(c, plant, None)
+    }
+
+    /// [`Specs::evaluate`] with a candidate's loop shaping applied to the grid's bare plant.
+    pub fn evaluate_shaped(
+        &self,
+        c: &Fopid,
+        plant: &PlantGrid,
+        shaping: Option<&crate::shaping::ShapingRuntime>,
+    ) -> Vec<SpecResult> {
+        let shape = |p: Complex64, w: f64| match shaping {
+            Some(rt) => rt.shaped_plant(p, w),
+            None => p,
+        };
         let model_at = |w: f64| -> Complex64 {
             // The plant between grid points: interpolate log-magnitude and phase.
             let i = plant
@@ -150,7 +164,7 @@ impl Specs {
                 pb += 2.0 * PI;
             }
             let mag = (a.norm().ln() * (1.0 - t) + b.norm().ln() * t).exp();
-            Complex64::from_polar(mag, pa + t * (pb - pa))
+            shape(Complex64::from_polar(mag, pa + t * (pb - pa)), w)
         };
         let l = |w: f64| c.freq_response(w) * model_at(w);
         let wc = 2.0 * PI * self.wc_hz;
@@ -199,7 +213,7 @@ impl Specs {
                 .zip(&plant.plant)
                 .filter(|(w, _)| **w >= 2.0 * PI * b.hz)
                 .map(|(&w, &p)| {
-                    let x = c.freq_response(w) * p;
+                    let x = c.freq_response(w) * shape(p, w);
                     20.0 * (x / (one + x)).norm().log10()
                 })
                 .fold(f64::NEG_INFINITY, f64::max);
@@ -217,7 +231,11 @@ impl Specs {
                 .iter()
                 .zip(&plant.plant)
                 .filter(|(w, _)| **w <= 2.0 * PI * b.hz)
-                .map(|(&w, &p)| 20.0 * (one / (one + c.freq_response(w) * p)).norm().log10())
+                .map(|(&w, &p)| {
+                    20.0 * (one / (one + c.freq_response(w) * shape(p, w)))
+                        .norm()
+                        .log10()
+                })
                 .fold(f64::NEG_INFINITY, f64::max);
             out.push(spec(
                 "|S| below",

@@ -389,3 +389,50 @@ fn the_observer_halves_the_errors_and_the_loop_stays_green() {
     assert!(s1 * 2.0 <= s0, "stabilization {s0} → {s1}");
     assert!(d1 * 2.0 <= d0, "disturbance {d0} → {d1}");
 }
+
+#[test]
+fn tuning_the_notch_with_the_controller_moves_it_onto_the_resonance() {
+    // A notch placed 12 % low (28 Hz against the 32 Hz resonance) and tuned with the PI^λ: the
+    // tuner moves it onto the resonance and reaches the bandwidth a well-placed notch gives.
+    let mut model = AxisModel::default_for(Axis::Traverse);
+    model.biquads[0].pole_damping = 0.02;
+    let mut problem = Problem::thesis(Axis::Traverse);
+    problem.model = model.clone();
+    problem.shaping = Shaping {
+        filters: vec![FilterSpec::notch(28.0, 12.0, -20.0).unwrap()],
+        observer: None,
+    };
+    problem.bounds = ParamBounds::parse_with(
+        problem.structure,
+        &problem.shaping,
+        true,
+        "kp=0:20,ki=0:100",
+    )
+    .unwrap();
+    let r = tune(
+        &problem,
+        &TuneOptions {
+            optimizer: Optimizer::De,
+            budget: 3000,
+            seed: 1,
+        },
+        &(),
+    )
+    .unwrap();
+    assert!(r.constraints.pass, "{:?}", r.constraints);
+    let f = r
+        .best
+        .params
+        .iter()
+        .find(|t| t.name == "notch1_f")
+        .unwrap()
+        .value;
+    assert!((f / 32.0 - 1.0).abs() < 0.05, "notch at {f} Hz");
+    let tuned = Shaping::parse(r.filters.as_deref().unwrap(), &model, TS).unwrap();
+    let crossover = first_crossover_hz(&model, &r.best.controller, &tuned);
+    eprintln!(
+        "tuned notch at {f:.2} Hz, crossover {crossover:.2} Hz: {} with {:?}",
+        r.best.spec, r.filters
+    );
+    assert!(crossover > 1.5 * 2.74, "{crossover}");
+}

@@ -6,6 +6,7 @@
 use clap::{Parser, Subcommand};
 
 pub mod approx;
+pub mod campaign;
 pub mod device;
 pub mod export;
 pub mod fracdiff;
@@ -14,6 +15,7 @@ pub mod ident;
 pub mod mlf;
 pub mod record;
 pub mod sim;
+pub mod study;
 pub mod sweep;
 pub mod tune;
 pub mod validate;
@@ -125,6 +127,10 @@ pub enum Command {
     Frf(frf::Args),
     /// Optimal tuning of an axis's speed controller on a model (cost or specifications, constraints, robust).
     Tune(Box<tune::Args>),
+    /// One-parameter study (thesis table 5.1): one SPEC key stepped over a range, each value simulated and loop-checked.
+    Study(Box<study::Args>),
+    /// The thesis's tuning campaign (tables 5.16–5.19, 6.1, 6.2): every run, beside the published values.
+    Campaign(campaign::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -142,6 +148,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Sweep(a) => sweep::run(a),
         Command::Frf(a) => frf::run(a),
         Command::Tune(a) => tune::run(*a),
+        Command::Study(a) => study::run(*a),
+        Command::Campaign(a) => campaign::run(a),
     }
 }
 

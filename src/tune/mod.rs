@@ -4,6 +4,7 @@
 //! candidates, and the full simulator for the robust variants and the final check of every
 //! result.
 
+pub mod campaign;
 pub mod evaluate;
 pub mod linear;
 pub mod margins;

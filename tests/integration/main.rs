@@ -48,3 +48,4 @@ mod sim_stabilization;
 mod special_functions;
 mod sweep_cli;
 mod tune_agreement;
+mod tune_cli;

@@ -93,6 +93,10 @@ struct Prepared {
     linear: LinearLoop,
     /// The scenario through the linear loop: the limited demand.
     scenario_demand: Option<Vec<f64>>,
+    /// End-stops (rad) that are the only nonlinearity within the scenario's generous reach:
+    /// the linear run counts for a candidate whose travel stays well inside them (then the
+    /// stops exert no torque), and the full simulator runs it otherwise.
+    stops: Option<(f64, f64)>,
     grid: Option<PlantGrid>,
     /// The loop check's stability test: a 1 °/s step held 3 s, limited.
     decay_demand: Vec<f64>,
@@ -128,9 +132,18 @@ impl Evaluator {
             // (noise, bias, quantization) are left out there, so the search is deterministic;
             // the final check of every result runs the full simulator on the model as given.
             let exact = super::linear::not_linear_reason(&v.model, excursion).is_none();
+            let mut stopless = v.model.clone();
+            stopless.end_stops.enabled = false;
+            let stops = (!exact
+                && super::linear::not_linear_reason(&stopless, excursion).is_none())
+            .then(|| {
+                let es = &v.model.end_stops;
+                (es.lower_deg.to_radians(), es.upper_deg.to_radians())
+            });
             let lin_model = v.model.linear().without_sensor_errors();
             let linear = LinearLoop::new(&lin_model, None, None, None, f64::INFINITY)?;
-            let scenario_demand = match (exact, problem.scenario.linear_demand()) {
+            let scenario_demand = match (exact || stops.is_some(), problem.scenario.linear_demand())
+            {
                 (true, Some(d)) => Some(linear.limited_demand(&d)?),
                 _ => None,
             };
@@ -144,6 +157,7 @@ impl Evaluator {
             let nonlinear = super::linear::not_linear_reason(&v.model, 0.1).is_some();
             variants.push(Prepared {
                 nonlinear,
+                stops,
                 name: v.name,
                 model: v.model,
                 linear,
@@ -235,18 +249,22 @@ impl Evaluator {
             _ => None,
         };
         // The time-domain scenario: the linear loop when exact, else the full simulator.
-        let (error, saturated, diverged, peak, path) = match &v.scenario_demand {
-            Some(d) => {
-                let mut e = Vec::new();
-                let run = v.linear.run(&mut controller, d, &mut e);
-                (
-                    e,
-                    run.saturated,
-                    run.diverged,
-                    run.peak_torque,
-                    SimPath::Linear,
-                )
-            }
+        let linear = v.scenario_demand.as_ref().and_then(|d| {
+            let mut e = Vec::new();
+            let run = v.linear.run(&mut controller, d, &mut e);
+            // A diverging loop scores ∞ whatever the stops do; otherwise the linear run is
+            // the scenario only if the travel stays well inside the end-stops.
+            let inside = run.diverged || v.stops.is_none_or(|s| travel_inside(s, d, &e));
+            inside.then_some((
+                e,
+                run.saturated,
+                run.diverged,
+                run.peak_torque,
+                SimPath::Linear,
+            ))
+        });
+        let (error, saturated, diverged, peak, path) = match linear {
+            Some(l) => l,
             None => {
                 let r = full_run(
                     self.problem.axis,
@@ -330,6 +348,21 @@ impl Evaluator {
             violation,
         })
     }
+}
+
+/// Whether the axis angle of a linear run (from rest at 0, the integral of the rate
+/// `demand − error`) stays within the middle half-distance to each end-stop `(lo, hi)` (rad):
+/// the margin covers the gap between this rate and the plant's rigid-body angle (delay,
+/// bi-quads), so inside it the stops never touch.
+fn travel_inside((lo, hi): (f64, f64), demand: &[f64], error: &[f64]) -> bool {
+    let mut angle = 0.0;
+    for (d, e) in demand.iter().zip(error) {
+        angle += (d - e) * TS;
+        if angle <= 0.5 * lo || angle >= 0.5 * hi {
+            return false;
+        }
+    }
+    true
 }
 
 /// A normalized shortfall: 0 when met; NaN (a figure that does not exist) counts as met only

@@ -1,7 +1,9 @@
 //! `gimbal-bench study` and `gimbal-bench campaign`, run as binaries: a study reproduces the
 //! trend of thesis table 5.7 (simulation 6) and agrees with `sim` value by value; a small
 //! campaign writes both files, every run's cost is what `sim` measures for its SPEC, and the
-//! thesis's published values stand beside ours; bad input is refused in one line.
+//! thesis's published values stand beside ours; bad input is refused in one line; and the
+//! search's linear loop stands in for the full simulator on the elevation (end-stops on) only
+//! where the travel stays clear of the stops.
 
 use gimbal_bench::control::spec::parse_controller;
 use gimbal_bench::tune::campaign::{self, Models};
@@ -277,4 +279,42 @@ fn campaign_refuses_an_existing_out_and_bad_options() {
         "keep"
     );
     assert!(!fresh.exists());
+}
+
+/// The elevation's end-stops (−20°, 60°) are within the step's generous reach, so the search
+/// takes the linear loop only for a candidate whose travel stays well inside them: there it
+/// agrees with the full simulator (sensor errors off); a candidate that would reach a stop is
+/// run on the full simulator.
+#[test]
+fn end_stops_leave_the_linear_loop_only_where_the_travel_reaches_them() {
+    use gimbal_bench::control::FopidParams;
+    use gimbal_bench::plant::Axis;
+    use gimbal_bench::tune::{Constraints, Evaluator, Problem, SimPath, full_run};
+
+    let mut problem = Problem::thesis(Axis::Elevation);
+    problem.constraints = Constraints::none();
+    assert!(problem.model.end_stops.enabled);
+    let gains = FopidParams {
+        kp: 0.4141,
+        ki: 14.5674,
+        lambda: -0.9481,
+        ..FopidParams::default()
+    };
+    let s = Evaluator::new(&problem).unwrap().score(&gains).unwrap();
+    assert_eq!(s.variants[0].path, SimPath::Linear);
+    let quiet = problem.model.without_sensor_errors();
+    let full = full_run(Axis::Elevation, &quiet, &gains, &problem.scenario, 1).unwrap();
+    let k0 = problem.scenario.first_scored();
+    let t: Vec<f64> = (0..full.error.len() - k0)
+        .map(|k| k as f64 * 1e-3)
+        .collect();
+    let exact = gimbal_bench::analysis::PerformanceIndex::Itse
+        .evaluate(&t, &full.error[k0..])
+        .unwrap();
+    let rel = (s.cost - exact).abs() / exact;
+    assert!(rel < 1e-6, "linear {} vs full {exact}", s.cost);
+    // A stop at 8° inside the step's 15° travel: the full simulator, which feels it.
+    problem.model.end_stops.upper_deg = 8.0;
+    let s = Evaluator::new(&problem).unwrap().score(&gains).unwrap();
+    assert_eq!(s.variants[0].path, SimPath::Full);
 }

@@ -24,7 +24,7 @@ use crate::plant::{Axis, AxisModel};
 
 use super::optim::Optimizer;
 use super::problem::{Constraints, Objective, ParamBounds, Problem, TuneScenario};
-use super::run::{TuneOptions, TuneResult, tune};
+use super::run::{TuneOptions, TuneResult, sim_cost, tune};
 
 /// How s^λ is realized in a run; `Integer` is the thesis's IOC (λ = −1 exactly, PI).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -546,6 +546,10 @@ impl Default for CampaignOptions {
 pub struct CampaignRun {
     pub run: RunSpec,
     pub published: Option<Published>,
+    /// What `sim` measures for the thesis's published controller on our model, same problem
+    /// (`None` where the thesis's Ki or λ is missing): whether our optimum beats the thesis's
+    /// gains on the model we tune, which the two Fval scales cannot say.
+    pub published_cost: Option<f64>,
     pub result: TuneResult,
 }
 
@@ -587,9 +591,27 @@ pub fn run(
                 },
                 &(),
             )?;
+            let published = published(r);
+            let published_cost = match published {
+                Some(Published {
+                    kp,
+                    ki: Some(ki),
+                    lambda: Some(lambda),
+                    ..
+                }) => {
+                    let x: Vec<f64> = match r.realization {
+                        Realization::Integer => vec![kp, ki],
+                        _ => vec![kp, ki, lambda],
+                    };
+                    let params = problem.params_at(&x)?;
+                    Some(sim_cost(&problem, &params)?.0)
+                }
+                _ => None,
+            };
             let c = CampaignRun {
                 run: *r,
-                published: published(r),
+                published,
+                published_cost,
                 result,
             };
             on_done(done.fetch_add(1, Ordering::Relaxed) + 1, runs.len(), &c);
@@ -642,7 +664,9 @@ pub fn markdown(c: &Campaign) -> String {
          tuned SPEC (the index of the speed error in rad/s, time from the step); the thesis's \
          Fval is on its Simulink model with its own error units and record, so compare trends \
          and parameters rather than the cost values. The thesis's \"Tustin\" column is the \
-         recursive Tustin (Muir). Loop: the console's loop check of our result.\n"
+         recursive Tustin (Muir). \"thesis gains here\": `sim`'s cost of the thesis's published \
+         controller on our model, in the same problem (the fair comparison of the two optima). \
+         Loop: the console's loop check of our result.\n"
     );
     let mut tables: Vec<(&str, String)> = TABLES
         .iter()
@@ -664,9 +688,9 @@ pub fn markdown(c: &Campaign) -> String {
         let _ = writeln!(s, "## Table {table}: {title}\n");
         let _ = writeln!(
             s,
-            "| cost | realization | Kp ours | Kp thesis | Ki ours | Ki thesis | λ ours | λ thesis | cost ours | Fval thesis | loop (GM dB, PM °) |"
+            "| cost | realization | Kp ours | Kp thesis | Ki ours | Ki thesis | λ ours | λ thesis | cost ours | thesis gains here | Fval thesis | loop (GM dB, PM °) |"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
         for r in rows {
             let res = &r.result;
             let p = r.published;
@@ -674,7 +698,7 @@ pub fn markdown(c: &Campaign) -> String {
             let lc = &res.constraints.loop_check;
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.4} | {} | {:.4} | {} | {:.4} | {} | {:.4e} | {} | {:?} ({:.1}, {:.1}) |",
+                "| {} | {} | {:.4} | {} | {:.4} | {} | {:.4} | {} | {:.4e} | {} | {} | {:?} ({:.1}, {:.1}) |",
                 r.run.cost.label(),
                 r.run.realization.label(),
                 param(res, "kp").unwrap_or(f64::NAN),
@@ -684,6 +708,8 @@ pub fn markdown(c: &Campaign) -> String {
                 lambda,
                 thesis(p.and_then(|p| p.lambda)),
                 res.cost,
+                r.published_cost
+                    .map_or_else(|| "—".to_string(), |c| format!("{c:.4e}")),
                 thesis(p.and_then(|p| p.fval)),
                 lc.verdict,
                 lc.gain_margin_db,

@@ -241,6 +241,35 @@ fn a_small_campaign_reports_sim_costs_beside_the_thesis() {
     assert!(itse_muir.contains("| 0.6395 |") && itse_muir.contains("| 19.6296 |"));
     assert!(itse_muir.contains("| -0.9799 |") && itse_muir.contains("| 0.0612 |"));
     assert!(md.contains("## Table 6.2"));
+    // "thesis gains here" is `sim`'s measure of the published controller on our model.
+    let i = specs
+        .iter()
+        .position(|r| {
+            r.table == "5.17"
+                && r.cost == gimbal_bench::analysis::PerformanceIndex::Itse
+                && r.realization == campaign::Realization::Muir
+        })
+        .unwrap();
+    let sim_csv = dir.path().join("thesis.csv");
+    let (code, out, err) = run_bin(&[
+        "sim",
+        "--axis",
+        "traverse",
+        "--scenario",
+        "step",
+        "--controller",
+        "fopid:kp=0.6395,ki=19.6296,lambda=-0.9799,method=muir,order=5",
+        "--out",
+        sim_csv.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let sim_itse = json(&out)["step"]["indexes"]["itse"].as_f64().unwrap();
+    let here = runs[i]["published_cost"].as_f64().unwrap();
+    assert!(same(here, sim_itse), "{here} vs sim {sim_itse}");
+    assert!(itse_muir.contains(&format!("| {here:.4e} |")));
+    // Table 5.19's ISE block is cut off in our copy of the thesis: no cost for it.
+    assert!(runs[47]["published_cost"].is_null());
 }
 
 #[test]

@@ -336,7 +336,7 @@ pub fn run(args: Args) -> Result<()> {
             stable,
             indexes,
             stabilization_mrad: r.stabilization_mrad,
-            loop_check: lc.clone(),
+            loop_check: *lc,
         });
     }
     if let Some(path) = &args.csv {

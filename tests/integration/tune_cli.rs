@@ -347,3 +347,45 @@ fn end_stops_leave_the_linear_loop_only_where_the_travel_reaches_them() {
     let s = Evaluator::new(&problem).unwrap().score(&gains).unwrap();
     assert_eq!(s.variants[0].path, SimPath::Full);
 }
+
+/// `--model-dir` runs on the directory's traverse.json and elevation.json, and says so.
+#[test]
+fn campaign_runs_on_the_models_of_model_dir() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = dir.path().join("models");
+    std::fs::create_dir(&models).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for axis in ["traverse", "elevation"] {
+        std::fs::copy(
+            root.join(format!("assets/models/{axis}.json")),
+            models.join(format!("{axis}.json")),
+        )
+        .unwrap();
+    }
+    let out_dir = dir.path().join("out");
+    let (code, _, err) = run_bin(&[
+        "campaign",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--model-dir",
+        models.to_str().unwrap(),
+        "--budget",
+        "200",
+        "--seed",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let c = json(&std::fs::read_to_string(out_dir.join("campaign.json")).unwrap());
+    let traverse = models.join("traverse.json").display().to_string();
+    assert_eq!(c["traverse_model"].as_str(), Some(traverse.as_str()));
+    assert_eq!(c["options"]["seed"].as_u64(), Some(3));
+    assert!(
+        c["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["result"]["seed"] == 3)
+    );
+    let md = std::fs::read_to_string(out_dir.join("campaign.md")).unwrap();
+    assert!(md.contains(&traverse));
+}

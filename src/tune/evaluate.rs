@@ -179,7 +179,8 @@ impl Evaluator {
         &self.problem
     }
 
-    /// The variants' names and paths, in order.
+    /// The variants' names and paths, in order (`Linear` for a variant with end-stops in reach
+    /// is its usual path: a candidate that travels near a stop runs on the full simulator).
     pub fn variant_paths(&self) -> Vec<(String, SimPath)> {
         self.variants
             .iter()

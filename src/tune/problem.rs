@@ -138,8 +138,8 @@ impl ParamBounds {
     }
 
     fn add_notches(&mut self, shaping: &crate::shaping::Shaping) {
-        let mut i = 0u8;
-        for f in &shaping.filters {
+        for (i, f) in shaping.filters.iter().enumerate() {
+            let i = i as u8;
             if let crate::shaping::FilterSpec::Notch { f_hz, .. } = *f {
                 self.params.push(Param::NotchF(i));
                 self.lo.push(0.8 * f_hz);
@@ -148,7 +148,6 @@ impl ParamBounds {
                 self.lo.push(-40.0);
                 self.hi.push(-6.0);
             }
-            i += 1;
         }
     }
 

@@ -49,4 +49,5 @@ mod sim_stabilization;
 mod special_functions;
 mod sweep_cli;
 mod tune_agreement;
+mod tune_cli;
 mod tune_run;

@@ -21,6 +21,7 @@ use super::model_in_use::{ModelInUse, ModelRequest, ModelsInUse};
 use super::plots::PlotsUi;
 use super::step_view::StepViewUi;
 use super::sweep_panel::{FrfResult, SweepUi};
+use super::tune_panel::{TuneContext, TuneRequest, TuneUi};
 use crate::link::{
     Axis, AxisSignal, ChannelConfig, Command, Event, GlobalSignal, LinkError, Mode, ParamId, Reply,
     SignalId, StatusFlags, Ticket,
@@ -79,6 +80,7 @@ pub enum SideTab {
     Controller,
     Sweep,
     Channel,
+    Tune,
 }
 
 /// Settings kept between runs (eframe storage).
@@ -159,6 +161,8 @@ pub struct BenchApp {
     pub ident: IdentWorkspace,
     /// The speed loop's Bode plot of each axis (cached figures).
     pub loop_bode: [LoopBode; 2],
+    /// The Tune tab of each axis: its fields, the run in flight and the results.
+    pub tune: [TuneUi; 2],
     /// Parameters as the device reported them on connecting, and as it holds them now
     /// (acknowledged), by id: what changed since connecting.
     params_at_connect: BTreeMap<u16, f64>,
@@ -226,6 +230,7 @@ impl BenchApp {
             models: ModelsInUse::default(),
             ident: IdentWorkspace::default(),
             loop_bode: Default::default(),
+            tune: [TuneUi::new(Axis::Traverse), TuneUi::new(Axis::Elevation)],
             params_at_connect: BTreeMap::new(),
             params_now: BTreeMap::new(),
             restore: None,
@@ -345,6 +350,9 @@ impl BenchApp {
         self.poll_frf();
         self.ident.poll(&mut self.log);
         self.ident_requests();
+        for t in &mut self.tune {
+            t.poll(&mut self.log);
+        }
         if let Some((axis, path)) = self.models.poll_dialog()
             && let Some(p) = path
         {
@@ -966,6 +974,29 @@ impl BenchApp {
         self.ui_impl(ui);
     }
 
+    /// The Tune tab of the selected axis, with the parts of the app it reads and writes; what
+    /// it asks for is done here.
+    fn tune_tab(&mut self, ui: &mut egui::Ui) {
+        let i = self.settings.axis.min(1);
+        let axis = Axis::ALL[i];
+        let requests = super::tune_panel::show(
+            TuneContext {
+                tune: &mut self.tune[i],
+                controller: &mut self.controller[i],
+                model: self.models.get(axis),
+                captures: &self.steps.captures,
+                log: &mut self.log,
+            },
+            ui,
+        );
+        for r in requests {
+            match r {
+                TuneRequest::Model(m) => self.model_request(m),
+                TuneRequest::ShowController => self.settings.side_tab = SideTab::Controller,
+            }
+        }
+    }
+
     fn ui_impl(&mut self, ui: &mut egui::Ui) {
         if ui.ctx().input(|i| i.key_pressed(egui::Key::Escape)) && self.connection().is_some() {
             self.log.push(LogKind::Error, "E-STOP by key (Escape)");
@@ -993,6 +1024,7 @@ impl BenchApp {
                         (SideTab::Controller, "Controller"),
                         (SideTab::Sweep, "Sweep"),
                         (SideTab::Channel, "Test channel"),
+                        (SideTab::Tune, "Tune"),
                     ] {
                         ui.selectable_value(&mut self.settings.side_tab, tab, name);
                     }
@@ -1012,6 +1044,7 @@ impl BenchApp {
                         SideTab::Controller => super::controller::show(self, ui),
                         SideTab::Sweep => super::sweep_panel::show(self, ui),
                         SideTab::Channel => super::channel_panel::show(self, ui),
+                        SideTab::Tune => self.tune_tab(ui),
                     });
             });
         egui::CentralPanel::default().show(ui, |ui| {
@@ -1051,6 +1084,7 @@ impl eframe::App for BenchApp {
             || self.frf_job.is_some()
             || self.ident.is_waiting()
             || self.models.is_waiting()
+            || self.tune.iter().any(TuneUi::is_running)
         {
             ctx.request_repaint_after(Duration::from_millis(16));
         }

@@ -29,6 +29,8 @@ pub mod model_in_use;
 pub mod plots;
 pub mod step_view;
 pub mod sweep_panel;
+pub mod tune_job;
+pub mod tune_panel;
 
 pub use app::BenchApp;
 pub use backend::{BackendChoice, LaunchOptions, SimFactory, builtin_simulator, seeded_simulator};

@@ -562,13 +562,11 @@ pub fn show(cx: TuneContext<'_>, ui: &mut egui::Ui) -> Vec<TuneRequest> {
     ui.separator();
     results(tune, ui);
     if let Some(row) = tune.selected_row().cloned() {
-        ui.add_space(4.0);
-        preview(tune, &row, controller, model, captures, ui);
         if ui
             .button("Load into controller")
             .on_hover_text(
-                "Fill the controller panel's fields with this result (not applied: check and \
-                 Apply there)",
+                "Fill the controller panel's fields with the selected result (not applied: \
+                 check and Apply there)",
             )
             .clicked()
         {
@@ -582,6 +580,8 @@ pub fn show(cx: TuneContext<'_>, ui: &mut egui::Ui) -> Vec<TuneRequest> {
             );
             requests.push(TuneRequest::ShowController);
         }
+        ui.add_space(4.0);
+        preview(tune, &row, controller, model, captures, ui);
     }
     requests
 }
@@ -1006,13 +1006,13 @@ fn preview(
             }
             if let Some(Ok(c)) = &p.current {
                 plot.line(
-                    Line::new("current controller", c.clone())
+                    Line::new("current controller (predicted)", c.clone())
                         .color(Color32::from_rgb(110, 160, 230)),
                 );
             }
             if let Some(Ok(c)) = &p.candidate {
                 plot.line(
-                    Line::new(format!("run {}", row.id), c.clone())
+                    Line::new(format!("run {} (predicted)", row.id), c.clone())
                         .color(Color32::from_rgb(90, 200, 110)),
                 );
             }

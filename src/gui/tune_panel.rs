@@ -255,12 +255,13 @@ impl TuneUi {
         // The servo unit's settings besides the tuned terms come from the controller panel
         // (the shipped defaults before the device reported them).
         let base = controller.candidate().unwrap_or_default();
-        let template =
+        let refused = |n: crate::link::Nack| format!("realization: {}", n.reason);
+        let realized =
             with_controller_param(&base, AxisParam::Realization, self.realization as f64)
-                .and_then(|p| {
-                    with_controller_param(&p, AxisParam::ApproximationOrder, order as f64)
-                })
-                .map_err(|n| format!("realization: {}", n.reason))?;
+                .map_err(refused)?;
+        let template =
+            with_controller_param(&realized, AxisParam::ApproximationOrder, order as f64)
+                .map_err(refused)?;
         let mut pairs = Vec::new();
         for b in &self.bounds {
             let num = |which: &str, s: &str| -> Result<f64, String> {

@@ -5,15 +5,16 @@
 //! (`docs/gui.md` shows how, under Xvfb). Needs a display.
 //!
 //! `cargo run --release --example screenshot [-- TAB [SECONDS]]`, TAB one of `controller`,
-//! `channel`, `sweep`, `steps`, `ident`, `loop` (what the window shows; default the connection
-//! view), SECONDS how long the window stays open (default 12). `ident` and `loop` first write
+//! `channel`, `sweep`, `steps`, `ident`, `loop`, `tune` (what the window shows; default the
+//! connection view), SECONDS how long the window stays open (default 12). `ident` and `loop` first write
 //! the FRF of a simulated sweep of a traverse axis that is not the shipped one (what
 //! `gimbal-bench sim --scenario sweep --json` writes) to a temporary file, open it in the Bode
 //! tab as "Open FRF…" does and identify it (`ident` ends there, the fit beside the shipped
 //! model); `loop` also puts the fit in use (the simulator is rebuilt on it) and shows the speed
-//! loop's Bode view. Exits non-zero, naming the stage, unless
-//! every scripted stage ran: a screenshot of a window that never got there would be a wrong
-//! picture.
+//! loop's Bode view. `tune` runs the step script (so a measured step exists), then a tuning in
+//! the Tune tab with its defaults, and ends on its result row and preview. Exits non-zero,
+//! naming the stage, unless every scripted stage ran: a screenshot of a window that never got
+//! there would be a wrong picture.
 
 use eframe::egui;
 use gimbal_bench::gui::app::{BenchApp, CentralTab, SideTab};
@@ -35,6 +36,9 @@ const SWEEP_STARTED: u32 = 10;
 const IDENT_RUNNING: u32 = 21;
 const IDENT_USED: u32 = 22;
 const IDENT_DONE: u32 = 23;
+/// The tuning script's stages after the steps: tuning, and a result row shown.
+const TUNE_RUNNING: u32 = 31;
+const TUNE_DONE: u32 = 32;
 
 /// What the window is driven through.
 #[derive(Clone, Copy, PartialEq)]
@@ -43,6 +47,8 @@ enum Script {
     Sweep,
     /// Identification; `true`: end on the loop's Bode view.
     Ident(bool),
+    /// The steps, then a tuning in the Tune tab.
+    Tune,
 }
 
 struct Scripted {
@@ -89,11 +95,8 @@ impl eframe::App for Scripted {
         if self.stage == SWEEP_STARTED && a.sweep[1].progress.is_some() {
             self.sweep_progressed.store(true, Ordering::SeqCst);
         }
-        if self.script == Script::Steps
-            && self.stage == 0
-            && a.is_connected()
-            && a.store.len() > 200
-        {
+        let steps = matches!(self.script, Script::Steps | Script::Tune);
+        if steps && self.stage == 0 && a.is_connected() && a.store.len() > 200 {
             let _ = apply_field(a, ParamId::axis(Axis::Traverse, AxisParam::SpeedLimit), "5");
             a.commands[0].mode = Mode::Speed;
             a.send(
@@ -124,6 +127,18 @@ impl eframe::App for Scripted {
                 gimbal_bench::gui::app::Purpose::Plain,
             );
             self.stage = STEPS_DONE;
+        } else if self.script == Script::Tune && self.stage == STEPS_DONE {
+            // The Run button's call, with the tab's defaults (PI^λ, ITSE, DE, 5000).
+            a.tune[0].start(a.models.get(Axis::Traverse), &a.controller[0], &mut a.log);
+            if a.tune[0].is_running() {
+                self.stage = TUNE_RUNNING;
+            }
+        } else if self.stage == TUNE_RUNNING && !a.tune[0].is_running() {
+            if !a.tune[0].rows.is_empty() {
+                // The problem folded away (its header's click), so the row and preview show.
+                a.tune[0].show_inputs = false;
+                self.stage = TUNE_DONE;
+            }
         }
         self.reached.store(self.stage, Ordering::SeqCst);
         if t > self.run_for {
@@ -230,11 +245,12 @@ fn main() {
         "steps",
         "ident",
         "loop",
+        "tune",
     ]
     .contains(&tab.as_str())
     {
         eprintln!(
-            "screenshot: invalid TAB '{tab}': allowed controller, channel, sweep, steps, ident or loop"
+            "screenshot: invalid TAB '{tab}': allowed controller, channel, sweep, steps, ident, loop or tune"
         );
         std::process::exit(2);
     }
@@ -263,6 +279,7 @@ fn main() {
         "sweep" => Script::Sweep,
         "ident" => Script::Ident(false),
         "loop" => Script::Ident(true),
+        "tune" => Script::Tune,
         _ => Script::Steps,
     };
     let frf_dir =
@@ -298,6 +315,10 @@ fn main() {
                     app.settings.central_tab = CentralTab::Steps;
                 }
                 "ident" | "loop" => app.settings.side_tab = SideTab::Controller,
+                "tune" => {
+                    app.settings.side_tab = SideTab::Tune;
+                    app.settings.central_tab = CentralTab::Steps;
+                }
                 _ => {}
             }
             Ok(Box::new(Scripted {
@@ -322,6 +343,8 @@ fn main() {
     let stage = reached.load(Ordering::SeqCst);
     let missed = if let Script::Ident(_) = script {
         (stage != IDENT_DONE).then(|| format!("the identification script stopped at stage {stage} (0: no telemetry or the FRF not opened, {IDENT_RUNNING}: no fit, {IDENT_USED}: the simulator not rebuilt on the fit)"))
+    } else if script == Script::Tune {
+        (stage != TUNE_DONE).then(|| format!("the tuning script stopped at stage {stage} (below {STEPS_DONE}: the steps not done, {STEPS_DONE}: the tuning not started, {TUNE_RUNNING}: no result row)"))
     } else if script == Script::Sweep {
         (stage != SWEEP_STARTED)
             .then(|| "the sweep never started (no connection or telemetry)".to_string())

@@ -7,6 +7,8 @@
 //! Models: one model in use per axis ([`model_in_use`]), changed only by
 //! [`app::BenchApp::use_model`]; the loop check, the Bode tab ([`bode_tab`]: identification
 //! workspace and loop Bode) and the simulated gimbal all read it.
+//! The side panel's Tune tab ([`tune_panel`], the run in [`tune_job`]) tunes on it and only
+//! fills the controller panel's fields: Apply there sends them.
 //! See `docs/gui.md` for the window and its keys.
 
 use eframe::egui;

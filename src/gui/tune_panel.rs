@@ -108,6 +108,9 @@ pub struct TuneUi {
     pub order: String,
     /// True once the realization was chosen here: it no longer follows the controller panel.
     pub realization_edited: bool,
+    /// Whether the problem's fields are shown (collapsed, the results and preview fit the
+    /// panel's height).
+    pub show_inputs: bool,
     pub objective: ObjectiveKind,
     pub index: PerformanceIndex,
     pub wc_hz: String,
@@ -145,6 +148,7 @@ impl TuneUi {
             realization: realization_index_of(&d),
             order: d.integral.order.to_string(),
             realization_edited: false,
+            show_inputs: true,
             objective: ObjectiveKind::Cost,
             index: PerformanceIndex::Itse,
             wc_hz: "5".into(),
@@ -557,7 +561,14 @@ pub fn show(cx: TuneContext<'_>, ui: &mut egui::Ui) -> Vec<TuneRequest> {
         TuneScenario::step_default().describe()
     ));
     ui.add_space(4.0);
-    inputs(tune, ui);
+    let header =
+        egui::CollapsingHeader::new("Problem: structure, realization, cost, bounds, constraints")
+            .id_salt(("tune_problem", axis as usize))
+            .open(Some(tune.show_inputs))
+            .show(ui, |ui| inputs(tune, ui));
+    if header.header_response.clicked() {
+        tune.show_inputs = !tune.show_inputs;
+    }
     ui.add_space(4.0);
     run_controls(tune, model, controller, log, ui);
     ui.separator();
@@ -772,7 +783,7 @@ fn run_controls(
             .allow_scroll(false)
             .x_axis_label("evaluations")
             .y_axis_label("best cost (log)")
-            .y_axis_formatter(|m, _| format!("{:.0e}", 10f64.powf(m.value)))
+            .y_axis_formatter(|m, _| format!("{:.1e}", 10f64.powf(m.value)))
             .show(ui, |p| p.line(Line::new("best so far", pts)));
     }
 }

@@ -133,12 +133,13 @@ impl eframe::App for Scripted {
             if a.tune[0].is_running() {
                 self.stage = TUNE_RUNNING;
             }
-        } else if self.stage == TUNE_RUNNING && !a.tune[0].is_running() {
-            if !a.tune[0].rows.is_empty() {
-                // The problem folded away (its header's click), so the row and preview show.
-                a.tune[0].show_inputs = false;
-                self.stage = TUNE_DONE;
-            }
+        } else if self.stage == TUNE_RUNNING
+            && !a.tune[0].is_running()
+            && !a.tune[0].rows.is_empty()
+        {
+            // The problem folded away (its header's click), so the row and preview show.
+            a.tune[0].show_inputs = false;
+            self.stage = TUNE_DONE;
         }
         self.reached.store(self.stage, Ordering::SeqCst);
         if t > self.run_for {

@@ -1030,3 +1030,104 @@ fn preview(
             }
         });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fields_make_the_problem_asked_for() {
+        let model = ModelInUse::shipped(Axis::Elevation);
+        let controller = ControllerUi::new(Axis::Elevation);
+        let mut t = TuneUi::new(Axis::Elevation);
+        // The defaults: the thesis's problem, on the model in use, under GREEN.
+        let (p, o, order) = t.problem(&model, &controller).unwrap();
+        assert_eq!(p.model_name, "shipped elevation model");
+        assert_eq!(p.structure, Structure::PiLambda);
+        assert_eq!(p.bounds, ParamBounds::defaults(Structure::PiLambda));
+        assert_eq!(p.constraints, Constraints::default());
+        assert_eq!((o.optimizer, o.budget, order), (Optimizer::De, 5000, 5));
+        // A structure change keeps the shared bounds typed and adds the new ones' defaults.
+        t.bounds[0].hi = "1.5".into();
+        t.set_structure(Structure::PiLambdaDmu);
+        t.objective = ObjectiveKind::Specs;
+        t.constrained = false;
+        t.robust = Some(RobustMode::Worst);
+        let (p, _, _) = t.problem(&model, &controller).unwrap();
+        assert_eq!(p.bounds.params, Param::of(Structure::PiLambdaDmu));
+        assert_eq!((p.bounds.hi[0], p.bounds.hi[4]), (1.5, 1.0));
+        assert!(matches!(p.objective, Objective::Specs { specs } if specs.wc_hz == 5.0));
+        assert_eq!(p.constraints, Constraints::none());
+        assert_eq!(p.robust, Some(RobustMode::Worst));
+        // Out of range fields are named.
+        t.wc_hz = "-3".into();
+        assert!(t.problem(&model, &controller).unwrap_err().contains("wc"));
+        t.wc_hz = "5".into();
+        t.constrained = true;
+        t.ms_max = "0.5".into();
+        assert!(t.problem(&model, &controller).unwrap_err().contains("ms"));
+    }
+
+    #[test]
+    fn a_result_loads_the_controller_fields_only() {
+        let mut t = TuneUi::new(Axis::Traverse);
+        t.realization = 1;
+        let model = ModelInUse::shipped(Axis::Traverse);
+        let controller = ControllerUi::new(Axis::Traverse);
+        let (problem, _, _) = t.problem(&model, &controller).unwrap();
+        let params = problem.params_at(&[0.7, 12.0, -0.8]).unwrap();
+        let lc = crate::sim::loop_check::check_speed_loop(&model.model, &params).unwrap();
+        let result = TuneResult {
+            axis: "traverse".into(),
+            model: model.name.clone(),
+            scenario: String::new(),
+            structure: "PI^λ".into(),
+            optimizer: Optimizer::De,
+            seed: 1,
+            best: crate::tune::run::Best {
+                params: Vec::new(),
+                spec: String::new(),
+                controller: params.clone(),
+            },
+            cost: 1.0,
+            cost_index: "ITSE".into(),
+            search_cost: 1.0,
+            constraints: crate::tune::run::ConstraintReport {
+                pass: true,
+                loop_check: lc,
+                saturated: false,
+                peak_torque_nm: 0.0,
+                hf_gain_db: f64::NAN,
+                checks: Vec::new(),
+            },
+            robust: None,
+            specs: None,
+            evaluations: 1,
+            wall_s: 0.0,
+            history: Vec::new(),
+            basins: Vec::new(),
+            cancelled: false,
+            candidates_checked: 1,
+            note: None,
+        };
+        let row = TuneRow {
+            id: 1,
+            result,
+            realization: 1,
+            order: 7,
+            budget: 300,
+            curve: Vec::new(),
+        };
+        let mut c = ControllerUi::new(Axis::Traverse);
+        // Load leaves the band as the panel has it (as the device reported it).
+        c.field_mut(AxisParam::OraLowHz).text = "0.01".into();
+        c.field_mut(AxisParam::OraHighHz).text = "500".into();
+        t.load_into(&row, &mut c);
+        let got = c.candidate().unwrap();
+        assert_eq!((got.kp, got.ki, got.lambda), (0.7, 12.0, -0.8));
+        assert_eq!(got.structure, Structure::PiLambda);
+        assert_eq!(got.integral.order, 7);
+        assert_eq!(realization_index_of(&got), 1);
+        assert!(c.fields.values().all(|f| f.acked.is_none()));
+    }
+}

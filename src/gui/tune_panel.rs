@@ -1010,12 +1010,6 @@ fn preview(
         .y_axis_label("gyro rate (rad/s)")
         .show(ui, |plot| {
             plot.line(Line::new("demand", p.demand.clone()).style(LineStyle::dashed_dense()));
-            if let Some((label, response)) = &p.measured {
-                plot.line(
-                    Line::new(format!("measured: {label}"), response.clone())
-                        .color(Color32::from_rgb(170, 170, 170)),
-                );
-            }
             if let Some(Ok(c)) = &p.current {
                 plot.line(
                     Line::new("current controller (predicted)", c.clone())
@@ -1026,6 +1020,13 @@ fn preview(
                 plot.line(
                     Line::new(format!("run {} (predicted)", row.id), c.clone())
                         .color(Color32::from_rgb(90, 200, 110)),
+                );
+            }
+            // Last, so the measurement shows where a prediction lies on it.
+            if let Some((label, response)) = &p.measured {
+                plot.line(
+                    Line::new(format!("measured: {label}"), response.clone())
+                        .color(Color32::from_rgb(170, 170, 170)),
                 );
             }
         });

@@ -7,6 +7,8 @@
 //! Models: one model in use per axis ([`model_in_use`]), changed only by
 //! [`app::BenchApp::use_model`]; the loop check, the Bode tab ([`bode_tab`]: identification
 //! workspace and loop Bode) and the simulated gimbal all read it.
+//! The side panel's Tune tab ([`tune_panel`], the run in [`tune_job`]) tunes on it and only
+//! fills the controller panel's fields: Apply there sends them.
 //! See `docs/gui.md` for the window and its keys.
 
 use eframe::egui;
@@ -29,6 +31,8 @@ pub mod model_in_use;
 pub mod plots;
 pub mod step_view;
 pub mod sweep_panel;
+pub mod tune_job;
+pub mod tune_panel;
 
 pub use app::BenchApp;
 pub use backend::{BackendChoice, LaunchOptions, SimFactory, builtin_simulator, seeded_simulator};

@@ -341,6 +341,8 @@ impl TuneUi {
             constraints,
             robust: self.robust,
             seed: SEED,
+            // The Filters tab's chain is not in the loop here yet: the tab tunes the bare loop.
+            shaping: crate::shaping::Shaping::none(),
         };
         problem.validate().map_err(|e| e.to_string())?;
         let options = TuneOptions {
@@ -504,6 +506,8 @@ fn device_param(p: Param) -> Option<AxisParam> {
         Param::Lambda => AxisParam::Lambda,
         Param::Kd => AxisParam::Kd,
         Param::Mu => AxisParam::Mu,
+        // Loop-shaping parameters are not controller parameters.
+        Param::NotchF(_) | Param::NotchDepth(_) => return None,
     })
 }
 
@@ -1085,6 +1089,7 @@ mod tests {
             structure: "PI^λ".into(),
             optimizer: Optimizer::De,
             seed: 1,
+            filters: None,
             best: crate::tune::run::Best {
                 params: Vec::new(),
                 spec: String::new(),

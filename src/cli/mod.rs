@@ -14,6 +14,7 @@ pub mod frf;
 pub mod ident;
 pub mod mlf;
 pub mod record;
+pub mod scenario_args;
 pub mod sim;
 pub mod study;
 pub mod sweep;

@@ -19,7 +19,7 @@ use crate::error::Error;
 use crate::plant::Axis;
 use crate::sim::axis::TS;
 use crate::sim::loop_check::{LoopCheck, check_speed_loop};
-use crate::sim::scenario::{self, Scenario, ScenarioConfig};
+use crate::sim::scenario::{self, ScenarioConfig};
 
 /// Arguments of `study`.
 #[derive(Debug, ClapArgs)]
@@ -38,21 +38,8 @@ pub struct Args {
     /// Axis model file (JSON, docs/model-schema.md); default the shipped model of the axis.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// step, disturbance or stewart (as `sim`).
-    #[arg(long, default_value = "step")]
-    pub scenario: String,
-    /// Speed-step size for --scenario step, deg/s (default 10).
-    #[arg(long)]
-    pub step: Option<f64>,
-    /// Torque disturbance for --scenario disturbance: freq=HZ,amplitude=NM (default 10 Hz, 1 Nm).
-    #[arg(long)]
-    pub disturbance: Option<String>,
-    /// Base-motion preset of table 7.6 for --scenario stewart: all, yaw, pitch or roll.
-    #[arg(long)]
-    pub stewart: Option<String>,
-    /// Simulated duration, s (default per scenario, as `sim`).
-    #[arg(long)]
-    pub duration: Option<f64>,
+    #[command(flatten)]
+    pub scenario: super::scenario_args::ScenarioArgs,
     /// Noise seed of every run (as `sim --seed`).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -230,41 +217,6 @@ pub struct Study {
     pub rows: Vec<StudyRow>,
 }
 
-/// The scenario the options describe (as `sim` builds it).
-fn scenario_of(args: &Args) -> Result<Scenario> {
-    for (option, given, scenario) in [
-        ("step", args.step.is_some(), "step"),
-        ("disturbance", args.disturbance.is_some(), "disturbance"),
-        ("stewart", args.stewart.is_some(), "stewart"),
-    ] {
-        if given && args.scenario != scenario {
-            bail!(
-                "invalid --{option} with --scenario {}: allowed only with --scenario {scenario}",
-                args.scenario
-            );
-        }
-    }
-    Ok(match args.scenario.as_str() {
-        "step" => {
-            let a = args.step.unwrap_or(10.0);
-            if !(a.is_finite() && a != 0.0) {
-                bail!("invalid --step {a}: allowed a non-zero speed step in deg/s");
-            }
-            Scenario::Step {
-                amplitude: a.to_radians(),
-                at_s: 0.1,
-            }
-        }
-        "disturbance" => Scenario::Disturbance {
-            sines: super::sim::disturbance_sines(args.disturbance.as_deref())?,
-        },
-        "stewart" => Scenario::Stewart {
-            motion: super::sim::base_motion(args.stewart.as_deref().unwrap_or("all"))?,
-        },
-        other => bail!("invalid --scenario '{other}': allowed step, disturbance or stewart"),
-    })
-}
-
 /// Runs `study`.
 pub fn run(args: Args) -> Result<()> {
     let axis: Axis = args
@@ -274,8 +226,8 @@ pub fn run(args: Args) -> Result<()> {
     let base =
         parse_controller(&args.controller).map_err(|e| anyhow!("invalid --controller: {e}"))?;
     let vary = Vary::parse(&args.vary)?;
-    let scenario = scenario_of(&args)?;
-    if let Some(d) = args.duration
+    let scenario = args.scenario.to_sim()?;
+    if let Some(d) = args.scenario.duration
         && !(d.is_finite() && d > 0.2 && d <= 600.0)
     {
         bail!("invalid --duration {d}: allowed (0.2, 600] s");
@@ -305,7 +257,7 @@ pub fn run(args: Args) -> Result<()> {
                 model: model.clone(),
                 controller: p.clone(),
                 scenario: scenario.clone(),
-                duration_s: args.duration,
+                duration_s: args.scenario.duration,
                 seed: args.seed,
             })?;
             Ok((r, check_speed_loop(&model, p)?))
@@ -346,7 +298,7 @@ pub fn run(args: Args) -> Result<()> {
         axis: axis.name().into(),
         controller: format_controller(&base)?,
         vary,
-        scenario: args.scenario.clone(),
+        scenario: args.scenario.scenario.clone(),
         seed: args.seed,
         rows,
     };

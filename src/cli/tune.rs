@@ -21,7 +21,7 @@ use crate::error::Error;
 use crate::plant::Axis;
 use crate::tune::optim::{Monitor, Optimizer, Progress};
 use crate::tune::run::{TuneOptions, TuneResult, tune};
-use crate::tune::{Constraints, Objective, ParamBounds, Problem, RobustMode, Specs, TuneScenario};
+use crate::tune::{Constraints, Objective, ParamBounds, Problem, RobustMode, Specs};
 
 /// Arguments of `tune`.
 #[derive(Debug, ClapArgs)]
@@ -67,21 +67,8 @@ pub struct Args {
     /// Frequency-domain design instead of --cost: wc=HZ,pm=DEG[,flat=1][,t=DB@HZ][,s=DB@HZ].
     #[arg(long, conflicts_with = "cost", allow_hyphen_values = true)]
     pub specs: Option<String>,
-    /// step, disturbance or stewart (as `sim`).
-    #[arg(long, default_value = "step")]
-    pub scenario: String,
-    /// Speed-step size for --scenario step, deg/s (default 10).
-    #[arg(long, allow_hyphen_values = true)]
-    pub step: Option<f64>,
-    /// Torque disturbance for --scenario disturbance: freq=HZ,amplitude=NM (default 10 Hz, 1 Nm).
-    #[arg(long)]
-    pub disturbance: Option<String>,
-    /// Base motion for --scenario stewart: all (table 7.6), yaw, pitch or roll.
-    #[arg(long)]
-    pub stewart: Option<String>,
-    /// Simulated seconds (default: step 1.6, disturbance 5, stewart 20).
-    #[arg(long)]
-    pub duration: Option<f64>,
+    #[command(flatten)]
+    pub scenario: super::scenario_args::ScenarioArgs,
     /// Loop-shaping filters and observer in the loop while tuning, as `sim --filters` (docs/filters.md).
     #[arg(long, allow_hyphen_values = true)]
     pub filters: Option<String>,
@@ -191,45 +178,7 @@ pub fn problem(args: &Args) -> Result<Problem> {
             index: parse_cost(c.as_deref().unwrap_or("itse"))?,
         },
     };
-    for (option, given, scenario) in [
-        ("step", args.step.is_some(), "step"),
-        ("disturbance", args.disturbance.is_some(), "disturbance"),
-        ("stewart", args.stewart.is_some(), "stewart"),
-    ] {
-        if given && args.scenario != scenario {
-            bail!(
-                "invalid --{option} with --scenario {}: allowed only with --scenario {scenario}",
-                args.scenario
-            );
-        }
-    }
-    if let Some(d) = args.duration
-        && !(d.is_finite() && (0.2..=60.0).contains(&d))
-    {
-        bail!("invalid --duration {d}: allowed [0.2, 60] s");
-    }
-    let scenario = match args.scenario.as_str() {
-        "step" => {
-            let a = args.step.unwrap_or(10.0);
-            if !(a.is_finite() && a != 0.0 && a.abs() <= 100.0) {
-                bail!("invalid --step {a}: allowed a non-zero speed step in deg/s, |step| ≤ 100");
-            }
-            TuneScenario::Step {
-                amplitude_rad_s: a.to_radians(),
-                at_s: 0.1,
-                duration_s: args.duration.unwrap_or(1.6),
-            }
-        }
-        "disturbance" => TuneScenario::Disturbance {
-            sines: super::sim::disturbance_sines(args.disturbance.as_deref())?,
-            duration_s: args.duration.unwrap_or(5.0),
-        },
-        "stewart" => TuneScenario::Stewart {
-            motion: super::sim::base_motion(args.stewart.as_deref().unwrap_or("all"))?,
-            duration_s: args.duration.unwrap_or(20.0),
-        },
-        other => bail!("invalid --scenario {other}: allowed step, disturbance or stewart"),
-    };
+    let scenario = args.scenario.to_tune()?;
     let shaping = match &args.filters {
         Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
             .map_err(|e| anyhow!("invalid --filters: {e}"))?,

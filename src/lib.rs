@@ -20,6 +20,7 @@ pub mod ident;
 pub mod link;
 pub mod lti;
 pub mod plant;
+pub mod report;
 pub mod session;
 pub mod sim;
 pub mod store;

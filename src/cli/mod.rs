@@ -13,6 +13,7 @@ pub mod frf;
 pub mod ident;
 pub mod mlf;
 pub mod record;
+pub mod report;
 pub mod sim;
 pub mod sweep;
 pub mod tune;
@@ -125,6 +126,8 @@ pub enum Command {
     Frf(frf::Args),
     /// Optimal tuning of an axis's speed controller on a model (cost or specifications, constraints, robust).
     Tune(Box<tune::Args>),
+    /// The thesis's experiments on the simulated gimbal, or recorded sessions, as a Markdown report with SVG/PNG figures.
+    Report(report::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -142,6 +145,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Sweep(a) => sweep::run(a),
         Command::Frf(a) => frf::run(a),
         Command::Tune(a) => tune::run(*a),
+        Command::Report(a) => report::run(a),
     }
 }
 

@@ -1,0 +1,536 @@
+//! Figures as plain data, drawn to SVG or PNG.
+//!
+//! A [`Figure`] says what is plotted — a title, one or more panels stacked on a shared x axis
+//! (a Bode plot is magnitude over phase), axes with units, linear or logarithmic scales, series
+//! of (x, y) lines or points and labelled markers — and nothing about how; [`to_svg`] and
+//! [`to_png`] draw it with `plotters` (pure Rust: text through `ab_glyph` with the embedded
+//! DejaVu Sans, so no system font library is needed). The report draws every figure through
+//! here, and an export of the console's plots can share it.
+//!
+//! Logarithmic axes are ticked 1-2-5 per decade (the labels of a Bode plot in Hz); linear ones
+//! at 1-2-5 multiples of a power of ten.
+
+use std::ops::Range;
+use std::path::Path;
+use std::sync::OnceLock;
+
+use anyhow::{Result, anyhow, bail};
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
+use plotters::prelude::*;
+
+/// DejaVu Sans (Bitstream Vera licence, assets/fonts/LICENSE-DejaVu.txt): it has the Greek
+/// letters and symbols the labels use (λ, μ, °, ²).
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+/// The font family the figures name; registered once per process.
+const FAMILY: &str = "sans-serif";
+
+fn register_font() -> Result<()> {
+    static DONE: OnceLock<bool> = OnceLock::new();
+    let ok = *DONE.get_or_init(|| {
+        plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        bail!("the embedded figure font cannot be read")
+    }
+}
+
+/// How an axis maps values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scale {
+    Linear,
+    /// Base-10 logarithmic; every value must be > 0.
+    Log,
+}
+
+/// One axis: its label (with the unit, e.g. "frequency (Hz)"), scale and range (`None`: from
+/// the data, with a margin on a linear axis).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisSpec {
+    pub label: String,
+    pub scale: Scale,
+    pub range: Option<(f64, f64)>,
+}
+
+impl AxisSpec {
+    /// A linear axis ranged from the data.
+    pub fn linear(label: &str) -> Self {
+        Self {
+            label: label.to_string(),
+            scale: Scale::Linear,
+            range: None,
+        }
+    }
+
+    /// A logarithmic axis ranged from the data.
+    pub fn log(label: &str) -> Self {
+        Self {
+            label: label.to_string(),
+            scale: Scale::Log,
+            range: None,
+        }
+    }
+
+    /// The same axis with a fixed range.
+    pub fn with_range(mut self, lo: f64, hi: f64) -> Self {
+        self.range = Some((lo, hi));
+        self
+    }
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Style {
+    Line,
+    /// Dashed line (a reference: the exact operator, the demand).
+    Dashed,
+    /// Filled circles (measured points).
+    Points,
+}
+
+/// One series of (x, y) values; non-finite points (and, on a log axis, points ≤ 0) are left
+/// out, breaking a line there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// The legend's text.
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub style: Style,
+    /// Index into the palette (the same index, the same colour, across panels).
+    pub color: usize,
+}
+
+impl Series {
+    pub fn new(name: &str, points: Vec<(f64, f64)>, style: Style, color: usize) -> Self {
+        Self {
+            name: name.to_string(),
+            points,
+            style,
+            color,
+        }
+    }
+}
+
+/// A labelled point (a crossover, a margin).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    pub x: f64,
+    pub y: f64,
+    pub label: String,
+}
+
+/// One panel: a y axis and what is drawn against it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Panel {
+    pub y: AxisSpec,
+    pub series: Vec<Series>,
+    pub markers: Vec<Marker>,
+}
+
+/// A figure: panels stacked top to bottom over one x axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    pub title: String,
+    pub x: AxisSpec,
+    pub panels: Vec<Panel>,
+    /// Size in pixels (the SVG's user units).
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Figure {
+    /// A one-panel figure of the default size.
+    pub fn single(title: &str, x: AxisSpec, y: AxisSpec, series: Vec<Series>) -> Self {
+        Self {
+            title: title.to_string(),
+            x,
+            panels: vec![Panel {
+                y,
+                series,
+                markers: Vec::new(),
+            }],
+            width: 900,
+            height: 520,
+        }
+    }
+}
+
+/// Colours of series 0, 1, …: distinguishable, and in the order the report uses them (ours
+/// first, the reference after).
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(90, 90, 90),
+];
+
+fn color(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+/// An axis range for plotters: linear or log10, with 1-2-5 key points.
+#[derive(Debug, Clone, Copy)]
+struct Axis125 {
+    lo: f64,
+    hi: f64,
+    log: bool,
+}
+
+impl Axis125 {
+    fn t(&self, v: f64) -> f64 {
+        if self.log {
+            (v.log10() - self.lo.log10()) / (self.hi.log10() - self.lo.log10())
+        } else {
+            (v - self.lo) / (self.hi - self.lo)
+        }
+    }
+
+    /// Ticks at m·10^k with m in `mantissas`, inside the range.
+    fn log_ticks(&self, mantissas: &[f64]) -> Vec<f64> {
+        let (k0, k1) = (
+            self.lo.log10().floor() as i32,
+            self.hi.log10().ceil() as i32,
+        );
+        let mut out = Vec::new();
+        for k in k0..=k1 {
+            for m in mantissas {
+                let v = m * 10f64.powi(k);
+                // Relative slack: 10^k is not exact in binary.
+                if v >= self.lo * (1.0 - 1e-9) && v <= self.hi * (1.0 + 1e-9) {
+                    out.push(v);
+                }
+            }
+        }
+        out
+    }
+
+    /// Linear ticks at multiples of the largest 1-2-5 step giving at most `max` of them.
+    fn linear_ticks(&self, max: usize) -> Vec<f64> {
+        let span = self.hi - self.lo;
+        if !(span > 0.0) || max == 0 {
+            return vec![self.lo];
+        }
+        let raw = span / max.max(1) as f64;
+        let p = 10f64.powf(raw.log10().floor());
+        let step = [1.0, 2.0, 5.0, 10.0]
+            .iter()
+            .map(|m| m * p)
+            .find(|s| span / s <= max as f64)
+            .unwrap_or(10.0 * p);
+        let first = (self.lo / step).ceil() as i64;
+        let last = (self.hi / step).floor() as i64;
+        (first..=last).map(|i| i as f64 * step).collect()
+    }
+}
+
+impl Ranged for Axis125 {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let t = self.t(*v);
+        (limit.0 as f64 + t * (limit.1 - limit.0) as f64).round() as i32
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        let max = hint.max_num_points();
+        if self.log {
+            let light = hint.weight().allow_light_points();
+            for set in [&[1.0, 2.0, 5.0][..], &[1.0][..]] {
+                let ticks = self.log_ticks(set);
+                if ticks.len() <= max || set.len() == 1 {
+                    // The light grid: every integer mantissa, when the bold ticks are 1-2-5.
+                    if light {
+                        let all = self.log_ticks(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+                        if all.len() <= max {
+                            return all;
+                        }
+                    }
+                    return ticks;
+                }
+            }
+            Vec::new()
+        } else {
+            self.linear_ticks(max.min(12))
+        }
+    }
+
+    fn range(&self) -> Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+/// A tick label: 1-2-5 values print without trailing zeros (0.5, 2, 1000, 2e-05).
+fn tick_label(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{v:e}");
+    }
+    let s = format!("{v:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The finite points of `s` the axes can show (> 0 on log axes).
+fn visible(points: &[(f64, f64)], xlog: bool, ylog: bool) -> impl Iterator<Item = (f64, f64)> {
+    points.iter().copied().filter(move |&(x, y)| {
+        x.is_finite() && y.is_finite() && (!xlog || x > 0.0) && (!ylog || y > 0.0)
+    })
+}
+
+/// The range of an axis: given, or from `values` (a 5 % margin on a linear axis; whole
+/// decades' 1-2-5 ticks on a log one are left to the data's ends).
+fn resolve(spec: &AxisSpec, values: impl Iterator<Item = f64>, what: &str) -> Result<Axis125> {
+    let log = spec.scale == Scale::Log;
+    let (lo, hi) = match spec.range {
+        Some(r) => r,
+        None => {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for v in values {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+            if !(lo.is_finite() && hi.is_finite()) {
+                bail!("figure axis '{}' ({what}) has no data to show", spec.label);
+            }
+            if log {
+                if hi <= lo {
+                    (lo / 2.0, hi * 2.0)
+                } else {
+                    (lo, hi)
+                }
+            } else {
+                let span = if hi > lo {
+                    hi - lo
+                } else {
+                    lo.abs().max(1e-12)
+                };
+                (lo - 0.05 * span, hi + 0.05 * span)
+            }
+        }
+    };
+    let ok = lo.is_finite() && hi.is_finite() && hi > lo && (!log || lo > 0.0);
+    if !ok {
+        bail!(
+            "figure axis '{}' ({what}): invalid range {lo} … {hi}",
+            spec.label
+        );
+    }
+    Ok(Axis125 { lo, hi, log })
+}
+
+fn draw_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("cannot draw the figure: {e:?}")
+}
+
+/// Draws `fig` on any plotters backend.
+fn draw<DB: DrawingBackend>(fig: &Figure, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    register_font()?;
+    if fig.panels.is_empty() {
+        bail!("figure '{}' has no panel", fig.title);
+    }
+    let xlog = fig.x.scale == Scale::Log;
+    let x = resolve(
+        &fig.x,
+        fig.panels
+            .iter()
+            .flat_map(|p| p.series.iter())
+            .flat_map(|s| visible(&s.points, xlog, false).map(|p| p.0)),
+        "x",
+    )?;
+    root.fill(&WHITE).map_err(draw_err)?;
+    let root = root
+        .titled(&fig.title, (FAMILY, 20).into_font())
+        .map_err(draw_err)?;
+    let areas = root.split_evenly((fig.panels.len(), 1));
+    let last = fig.panels.len() - 1;
+    for (i, (panel, area)) in fig.panels.iter().zip(areas).enumerate() {
+        let ylog = panel.y.scale == Scale::Log;
+        let y = resolve(
+            &panel.y,
+            panel
+                .series
+                .iter()
+                .flat_map(|s| visible(&s.points, xlog, ylog).map(|p| p.1))
+                .chain(panel.markers.iter().map(|m| m.y)),
+            "y",
+        )?;
+        let mut chart = ChartBuilder::on(&area)
+            .margin(8)
+            .x_label_area_size(if i == last { 44 } else { 14 })
+            .y_label_area_size(70)
+            .build_cartesian_2d(x, y)
+            .map_err(draw_err)?;
+        let xl = |v: &f64| tick_label(*v);
+        let yl = |v: &f64| tick_label(*v);
+        let mut mesh = chart.configure_mesh();
+        mesh.x_label_formatter(&xl)
+            .y_label_formatter(&yl)
+            .y_desc(panel.y.label.as_str())
+            .label_style((FAMILY, 13).into_font())
+            .axis_desc_style((FAMILY, 14).into_font())
+            .light_line_style(RGBColor(235, 235, 235))
+            .bold_line_style(RGBColor(200, 200, 200));
+        if i == last {
+            mesh.x_desc(fig.x.label.as_str());
+        } else {
+            mesh.x_labels(0);
+        }
+        mesh.draw().map_err(draw_err)?;
+        let mut legend = false;
+        for s in &panel.series {
+            let c = color(s.color);
+            let pts: Vec<(f64, f64)> = s.points.clone();
+            // A line breaks where a point cannot be shown.
+            let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for &(px, py) in &pts {
+                let ok = px.is_finite()
+                    && py.is_finite()
+                    && (!xlog || px > 0.0)
+                    && (!ylog || py > 0.0);
+                match (ok, runs.last_mut()) {
+                    (true, Some(r)) => r.push((px, py)),
+                    (false, Some(r)) if !r.is_empty() => runs.push(Vec::new()),
+                    _ => {}
+                }
+            }
+            let mut first = true;
+            for run in runs.into_iter().filter(|r| !r.is_empty()) {
+                let drawn = match s.style {
+                    Style::Line => chart
+                        .draw_series(LineSeries::new(run, c.stroke_width(2)))
+                        .map_err(draw_err)?,
+                    Style::Dashed => chart
+                        .draw_series(DashedLineSeries::new(run, 6, 4, c.stroke_width(2)))
+                        .map_err(draw_err)?,
+                    Style::Points => chart
+                        .draw_series(run.into_iter().map(|p| Circle::new(p, 3, c.filled())))
+                        .map_err(draw_err)?,
+                };
+                if first && !s.name.is_empty() {
+                    legend = true;
+                    let style = s.style;
+                    drawn.label(s.name.as_str()).legend(move |(lx, ly)| {
+                        // One element type for both: a line sample, or a dot on no line.
+                        let (path, r) = if style == Style::Points {
+                            (vec![(10, 0), (10, 0)], 3)
+                        } else {
+                            (vec![(0, 0), (20, 0)], 0)
+                        };
+                        EmptyElement::at((lx, ly))
+                            + PathElement::new(path, c.stroke_width(2))
+                            + Circle::new((10, 0), r, c.filled())
+                    });
+                }
+                first = false;
+            }
+        }
+        for m in &panel.markers {
+            chart
+                .draw_series(std::iter::once(
+                    EmptyElement::at((m.x, m.y))
+                        + Cross::new((0, 0), 5, BLACK.stroke_width(2))
+                        + Text::new(m.label.clone(), (7, -16), (FAMILY, 13).into_font()),
+                ))
+                .map_err(draw_err)?;
+        }
+        if legend {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(180, 180, 180))
+                .label_font((FAMILY, 13).into_font())
+                .draw()
+                .map_err(draw_err)?;
+        }
+    }
+    root.present().map_err(draw_err)?;
+    Ok(())
+}
+
+/// The figure as an SVG document.
+pub fn to_svg(fig: &Figure) -> Result<String> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (fig.width, fig.height)).into_drawing_area();
+        draw(fig, root)?;
+    }
+    Ok(out)
+}
+
+/// Draws the figure into a PNG file at `path` (created or replaced).
+pub fn to_png(fig: &Figure, path: &Path) -> Result<()> {
+    let root = BitMapBackend::new(path, (fig.width, fig.height)).into_drawing_area();
+    // The backend writes the file when the drawing is presented: name the file on failure.
+    draw(fig, root).map_err(|e| anyhow!("cannot write {}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_ticks_are_1_2_5_in_range() {
+        let a = Axis125 {
+            lo: 0.1,
+            hi: 400.0,
+            log: true,
+        };
+        let t = a.log_ticks(&[1.0, 2.0, 5.0]);
+        let want = [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0];
+        assert_eq!(t.len(), want.len(), "{t:?}");
+        for (g, w) in t.iter().zip(want) {
+            assert!((g / w - 1.0).abs() < 1e-12, "{t:?}");
+        }
+    }
+
+    #[test]
+    fn linear_ticks_are_round() {
+        let a = Axis125 {
+            lo: -0.03,
+            hi: 1.62,
+            log: false,
+        };
+        let t = a.linear_ticks(10);
+        assert_eq!(t.first().copied(), Some(0.0));
+        assert!(t.len() <= 10 && t.len() >= 4, "{t:?}");
+        assert_eq!(tick_label(0.2), "0.2");
+        assert_eq!(tick_label(1000.0), "1000");
+    }
+
+    #[test]
+    fn svg_has_an_svg_root_and_a_log_axis_refuses_zero_range() {
+        let fig = Figure::single(
+            "t",
+            AxisSpec::log("f (Hz)"),
+            AxisSpec::linear("dB"),
+            vec![Series::new(
+                "a",
+                vec![(1.0, 0.0), (10.0, -20.0), (100.0, -40.0)],
+                Style::Line,
+                0,
+            )],
+        );
+        let svg = to_svg(&fig).unwrap();
+        assert!(svg.trim_start().starts_with("<svg"), "{}", &svg[..80]);
+        let bad = Figure::single(
+            "t",
+            AxisSpec::log("f").with_range(0.0, 10.0),
+            AxisSpec::linear("y"),
+            vec![],
+        );
+        assert!(to_svg(&bad).is_err());
+    }
+}

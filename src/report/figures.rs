@@ -302,10 +302,11 @@ fn resolve(spec: &AxisSpec, values: impl Iterator<Item = f64>, what: &str) -> Re
                 bail!("figure axis '{}' ({what}) has no data to show", spec.label);
             }
             if log {
+                // A tenth of a decade each side keeps end points off the frame.
                 if hi <= lo {
                     (lo / 2.0, hi * 2.0)
                 } else {
-                    (lo, hi)
+                    (lo / 1.26, hi * 1.26)
                 }
             } else {
                 let span = if hi > lo {
@@ -436,12 +437,14 @@ where
                 first = false;
             }
         }
-        for m in &panel.markers {
+        for (k, m) in panel.markers.iter().enumerate() {
+            // Staggered labels: markers close together (crossovers) stay readable.
+            let dy = -16 - 15 * (k as i32 % 4);
             chart
                 .draw_series(std::iter::once(
                     EmptyElement::at((m.x, m.y))
                         + Cross::new((0, 0), 5, BLACK.stroke_width(2))
-                        + Text::new(m.label.clone(), (7, -16), (FAMILY, 13).into_font()),
+                        + Text::new(m.label.clone(), (7, dy), (FAMILY, 13).into_font()),
                 ))
                 .map_err(draw_err)?;
         }

@@ -330,6 +330,8 @@ pub struct SimReport {
     /// Muir N = 5 of s^λ at 0.1 Hz, realized less exact gain (dB), for the table 6.1 FOC's λ
     /// and for λ = −0.9 (tables 7.4/7.5).
     pub muir_gap_db_at_0_1_hz: (f64, f64),
+    /// Simulations run (scenario runs and sweeps).
+    pub runs: usize,
     /// Wall time of the runs, s.
     pub wall_s: f64,
     pub simulated_s: f64,
@@ -649,6 +651,8 @@ pub fn run(models: &Models) -> Result<SimReport> {
             dist_keys.push((axis, f, first));
         }
     }
+    // Two open-loop sweeps per axis and one closed-loop sweep beside the jobs.
+    let runs_total = jobs.len() + 2 * Axis::ALL.len() + 1;
     let simulated_s: f64 = jobs
         .iter()
         .map(|j| j.duration_s.map_or_else(|| j.scenario.default_duration(), Ok))
@@ -751,6 +755,7 @@ pub fn run(models: &Models) -> Result<SimReport> {
         loops,
         realization,
         muir_gap_db_at_0_1_hz,
+        runs: runs_total,
         wall_s: started.elapsed().as_secs_f64(),
         simulated_s,
     })

@@ -35,6 +35,7 @@ mod plant_frf;
 mod plant_model;
 mod plant_nonlinear;
 mod plant_sensors;
+mod report_cli;
 mod session_cli;
 mod session_e2e;
 mod session_library;

@@ -1,5 +1,5 @@
 //! The tables of docs/sim-report.md, recomputed: each row the report prints is run again through
-//! `gimbal-bench sim --json` (the command the report's `run.sh` and `sensitivity.sh` use, seed 1)
+//! `gimbal-bench sim --json` (seed 1, the runs `gimbal-bench report` makes through the library)
 //! and every figure compared with the report's printed digits. The report is read, not copied,
 //! so a simulator change that moves a figure fails here until the report is regenerated; and a
 //! report edited by hand fails too.
@@ -317,7 +317,7 @@ fn disturbance_rejection_tables_6_3_and_6_4() {
 }
 
 /// The sensitivity table of section 2: the noise floor (`--stewart roll`), the cable coupling
-/// off and friction on (model files edited from the shipped ones, as `sensitivity.sh` does).
+/// off and friction on (model files edited from the shipped ones, as `report` edits its models).
 #[test]
 fn stabilization_sensitivity_runs() {
     let doc = report();

@@ -27,9 +27,8 @@ const FAMILY: &str = "sans-serif";
 
 fn register_font() -> Result<()> {
     static DONE: OnceLock<bool> = OnceLock::new();
-    let ok = *DONE.get_or_init(|| {
-        plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok()
-    });
+    let ok = *DONE
+        .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
     if ok {
         Ok(())
     } else {
@@ -213,7 +212,7 @@ impl Axis125 {
     /// Linear ticks at multiples of the largest 1-2-5 step giving at most `max` of them.
     fn linear_ticks(&self, max: usize) -> Vec<f64> {
         let span = self.hi - self.lo;
-        if !(span > 0.0) || max == 0 {
+        if span.is_nan() || span <= 0.0 || max == 0 {
             return vec![self.lo];
         }
         let raw = span / max.max(1) as f64;
@@ -333,7 +332,10 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
 }
 
 /// Draws `fig` on any plotters backend.
-fn draw<DB: DrawingBackend>(fig: &Figure, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
+fn draw<DB: DrawingBackend>(
+    fig: &Figure,
+    root: DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -396,10 +398,8 @@ where
             // A line breaks where a point cannot be shown.
             let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
             for &(px, py) in &pts {
-                let ok = px.is_finite()
-                    && py.is_finite()
-                    && (!xlog || px > 0.0)
-                    && (!ylog || py > 0.0);
+                let ok =
+                    px.is_finite() && py.is_finite() && (!xlog || px > 0.0) && (!ylog || py > 0.0);
                 match (ok, runs.last_mut()) {
                     (true, Some(r)) => r.push((px, py)),
                     (false, Some(r)) if !r.is_empty() => runs.push(Vec::new()),

@@ -7,11 +7,7 @@ use std::fmt::Write as _;
 pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "| {} |", header.join(" | "));
-    let _ = writeln!(
-        s,
-        "|{}",
-        header.iter().map(|_| "---|").collect::<String>()
-    );
+    let _ = writeln!(s, "|{}", header.iter().map(|_| "---|").collect::<String>());
     for r in rows {
         let _ = writeln!(s, "| {} |", r.join(" | "));
     }

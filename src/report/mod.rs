@@ -32,7 +32,12 @@ pub struct Written {
 /// An existing `out` is refused (nothing is written) unless `force`, which replaces the
 /// report's own files and leaves anything else in the folder alone. Every figure is drawn
 /// before any file is written, so a figure that cannot be drawn leaves no half report.
-pub fn write(out: &Path, force: bool, markdown: &str, figs: &[(String, Figure)]) -> Result<Written> {
+pub fn write(
+    out: &Path,
+    force: bool,
+    markdown: &str,
+    figs: &[(String, Figure)],
+) -> Result<Written> {
     if out.exists() && !force {
         bail!(
             "invalid --out {}: it exists already: choose another --out or pass --force (nothing was overwritten)",
@@ -40,7 +45,10 @@ pub fn write(out: &Path, force: bool, markdown: &str, figs: &[(String, Figure)])
         );
     }
     if out.exists() && !out.is_dir() {
-        bail!("invalid --out {}: it is a file, not a folder", out.display());
+        bail!(
+            "invalid --out {}: it is a file, not a folder",
+            out.display()
+        );
     }
     let svgs = figs
         .iter()

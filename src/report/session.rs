@@ -28,10 +28,7 @@ const STEP_TIMEOUT_S: f64 = 2.0;
 /// Opens `dir` as a session, refusing what this version cannot read, each as one line.
 pub fn open(dir: &Path) -> Result<SessionReader> {
     if !dir.is_dir() {
-        bail!(
-            "invalid --session {}: not a directory",
-            dir.display()
-        );
+        bail!("invalid --session {}: not a directory", dir.display());
     }
     if !dir.join(MANIFEST_FILE).is_file() {
         bail!(
@@ -68,9 +65,8 @@ pub fn open(dir: &Path) -> Result<SessionReader> {
             dir.display()
         );
     }
-    SessionReader::open(dir).map_err(|e| {
-        anyhow::anyhow!("invalid --session {}: {}", dir.display(), one_line(&e))
-    })
+    SessionReader::open(dir)
+        .map_err(|e| anyhow::anyhow!("invalid --session {}: {}", dir.display(), one_line(&e)))
 }
 
 fn one_line(e: &anyhow::Error) -> String {
@@ -146,14 +142,20 @@ pub fn analyse(reader: &SessionReader) -> Result<SessionReport> {
     let decoded = decode(reader);
     let device = hello_from_json(&m.hello).map_or_else(
         || "unknown device".to_string(),
-        |h| format!("{:?} {} (protocol {})", h.kind, h.firmware.as_str(), h.protocol_version),
+        |h| {
+            format!(
+                "{:?} {} (protocol {})",
+                h.kind,
+                h.firmware.as_str(),
+                h.protocol_version
+            )
+        },
     );
     // Device time of the newest frame at each chunk's host time: where the console's view
     // of device time stood when a command was sent.
     let mut host_to_device: Vec<(u64, f64)> = Vec::new();
     {
-        let mut d =
-            crate::session::stream::StreamDecoder::with_layouts(&m.known_layouts());
+        let mut d = crate::session::stream::StreamDecoder::with_layouts(&m.known_layouts());
         for (host, bytes) in reader.chunks() {
             let mut newest = None;
             d.feed(bytes, |s| newest = Some(s.time_us as f64 / 1e6));
@@ -184,8 +186,9 @@ pub fn analyse(reader: &SessionReader) -> Result<SessionReport> {
             }
             (out, found.remarks)
         }
-        // "no sweep at all" is not an error of the report: the section says so.
-        Err(e) => (Vec::new(), vec![one_line(&e)]),
+        // With no settle override the only failure is "no sweep at all": not an error of the
+        // report, whose section says so.
+        Err(_) => (Vec::new(), Vec::new()),
     };
     let params_at_start = params_from_json(&m.parameters_at_start)
         .into_iter()
@@ -291,8 +294,7 @@ fn find_steps(
     let keys: Vec<(SignalId, u8)> = Axis::ALL
         .iter()
         .flat_map(|&a| {
-            [AxisSignal::SpeedDemand, AxisSignal::GyroRate]
-                .map(|s| SignalId::axis(a, s))
+            [AxisSignal::SpeedDemand, AxisSignal::GyroRate].map(|s| SignalId::axis(a, s))
         })
         .map(|id| (id, id.0))
         .collect();
@@ -305,7 +307,10 @@ fn find_steps(
         while next < arms.len() && arms[next].at_s < t {
             let a = &arms[next];
             let spec = StepCaptureSpec {
-                label: format!("{} speed step {} to {} rad/s", a.axis, a.before, a.reference),
+                label: format!(
+                    "{} speed step {} to {} rad/s",
+                    a.axis, a.before, a.reference
+                ),
                 demand: SignalId::axis(a.axis, AxisSignal::SpeedDemand).0,
                 response: SignalId::axis(a.axis, AxisSignal::GyroRate).0,
                 reference: a.reference,
@@ -317,9 +322,7 @@ fn find_steps(
             active.push((a.axis, StepCapture::arm(spec, &store)));
             next += 1;
         }
-        let values = keys
-            .iter()
-            .filter_map(|&(id, k)| s.get(id).map(|v| (k, v)));
+        let values = keys.iter().filter_map(|&(id, k)| s.get(id).map(|v| (k, v)));
         if store.push_frame(t, values).is_err() {
             continue;
         }
@@ -358,8 +361,14 @@ pub fn markdown(r: &SessionReport, prefix: &str) -> String {
     let _ = writeln!(s, "### Link health\n");
     let mut rows = Vec::new();
     if let Some(sm) = &r.summary {
-        rows.push(vec!["telemetry frames (manifest)".into(), sm.frames.to_string()]);
-        rows.push(vec!["frames lost (sequence gaps)".into(), sm.lost.to_string()]);
+        rows.push(vec![
+            "telemetry frames (manifest)".into(),
+            sm.frames.to_string(),
+        ]);
+        rows.push(vec![
+            "frames lost (sequence gaps)".into(),
+            sm.lost.to_string(),
+        ]);
         rows.push(vec!["CRC errors".into(), sm.crc_errors.to_string()]);
         rows.push(vec!["framing errors".into(), sm.framing_errors.to_string()]);
         rows.push(vec!["messages".into(), sm.messages.to_string()]);
@@ -458,11 +467,14 @@ pub fn markdown(r: &SessionReport, prefix: &str) -> String {
                     w.sweep_loop.clone(),
                     format!("{} of {}", w.frf.len(), w.planned),
                     if w.complete { "completed" } else { "stopped" }.into(),
-                    w.frf
-                        .first()
-                        .map_or("n/a".into(), |p| format!("{} dB at {} Hz", fixed(p.mag_db, 2), p.f_hz)),
+                    w.frf.first().map_or("n/a".into(), |p| {
+                        format!("{} dB at {} Hz", fixed(p.mag_db, 2), p.f_hz)
+                    }),
                     fixed(
-                        w.frf.iter().map(|p| p.coherence).fold(f64::INFINITY, f64::min),
+                        w.frf
+                            .iter()
+                            .map(|p| p.coherence)
+                            .fold(f64::INFINITY, f64::min),
                         4,
                     ),
                 ]
@@ -520,7 +532,13 @@ pub fn markdown(r: &SessionReport, prefix: &str) -> String {
             })
             .collect();
         s.push_str(&table(
-            &["host time (s)", "parameter", "at the start", "set to", "answer"],
+            &[
+                "host time (s)",
+                "parameter",
+                "at the start",
+                "set to",
+                "answer",
+            ],
             &rows,
         ));
         s.push('\n');
@@ -637,7 +655,11 @@ pub fn figures(r: &SessionReport, prefix: &str) -> Vec<(String, Figure)> {
                 if let Some(v0) = v {
                     pts.push((0.0, v0));
                 }
-                for c in r.changes.iter().filter(|c| c.name == n && c.outcome == "ack") {
+                for c in r
+                    .changes
+                    .iter()
+                    .filter(|c| c.name == n && c.outcome == "ack")
+                {
                     if let Some(prev) = v {
                         pts.push((c.host_s, prev));
                     }

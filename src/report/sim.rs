@@ -473,7 +473,8 @@ fn plant_frf(model: &AxisModel) -> Result<PlantFrf> {
     }
     let (mut worst_db, mut worst_deg) = (0.0f64, 0.0f64);
     for p in &measured {
-        let expect = m.sampled_frequency_response(2.0 * std::f64::consts::PI * p.f_hz, TS, 0.0, 4000);
+        let expect =
+            m.sampled_frequency_response(2.0 * std::f64::consts::PI * p.f_hz, TS, 0.0, 4000);
         worst_db = worst_db.max((db(p.response()) - db(expect)).abs());
         worst_deg = worst_deg.max((p.response() / expect).arg().to_degrees().abs());
     }
@@ -528,7 +529,9 @@ fn closed_loop_frf(model: &AxisModel) -> Result<ClosedLoopFrf> {
         let cz = fopid.freq_response(w);
         let t = gs * cz / (1.0 + gs * cz);
         out.worst_db = out.worst_db.max((db(c.response()) - db(t)).abs());
-        out.worst_deg = out.worst_deg.max((c.response() / t).arg().to_degrees().abs());
+        out.worst_deg = out
+            .worst_deg
+            .max((c.response() / t).arg().to_degrees().abs());
         out.plant_worst_db = out.plant_worst_db.max((db(g.response()) - db(gs)).abs());
         out.plant_worst_deg = out
             .plant_worst_deg
@@ -593,9 +596,7 @@ pub fn run(models: &Models) -> Result<SimReport> {
                 axis,
                 model: models.of(axis).clone(),
                 controller: controller(&c, axis)?,
-                scenario: Scenario::Stewart {
-                    motion: preset(p),
-                },
+                scenario: Scenario::Stewart { motion: preset(p) },
                 duration_s: None,
                 decimate: 10,
             });
@@ -621,9 +622,7 @@ pub fn run(models: &Models) -> Result<SimReport> {
                 axis,
                 model,
                 controller: controller(&c, axis)?,
-                scenario: Scenario::Stewart {
-                    motion: preset(p),
-                },
+                scenario: Scenario::Stewart { motion: preset(p) },
                 duration_s: None,
                 decimate: 10,
             });
@@ -655,7 +654,10 @@ pub fn run(models: &Models) -> Result<SimReport> {
     let runs_total = jobs.len() + 2 * Axis::ALL.len() + 1;
     let simulated_s: f64 = jobs
         .iter()
-        .map(|j| j.duration_s.map_or_else(|| j.scenario.default_duration(), Ok))
+        .map(|j| {
+            j.duration_s
+                .map_or_else(|| j.scenario.default_duration(), Ok)
+        })
         .sum::<crate::error::Result<f64>>()?;
     // The sweeps run beside the scenario runs (they are the longest single jobs).
     let ((runs, frfs), closed) = rayon::join(
@@ -739,10 +741,7 @@ pub fn run(models: &Models) -> Result<SimReport> {
             .context("no comparison point")?;
         Ok(pt.realized_db - pt.exact_db)
     };
-    let muir_gap_db_at_0_1_hz = (
-        gap(foc61.traverse)?,
-        gap(foc74.traverse)?,
-    );
+    let muir_gap_db_at_0_1_hz = (gap(foc61.traverse)?, gap(foc74.traverse)?);
     Ok(SimReport {
         models: models.clone(),
         steps,

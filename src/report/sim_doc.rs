@@ -30,7 +30,10 @@ fn step_cells(r: &StepRow, run: &Run, long: bool) -> Vec<String> {
     } else if m.settling_time_s.is_none() && !long {
         format!(
             "no (not settled in {} s)",
-            fixed(run.trace.last().map_or(0.0, |t| t[0]) + 1e-3 - inputs::STEP_AT_S, 1)
+            fixed(
+                run.trace.last().map_or(0.0, |t| t[0]) + 1e-3 - inputs::STEP_AT_S,
+                1
+            )
         )
     } else if m.settling_time_s.is_none() {
         "no (drifts out of the band)".into()
@@ -59,8 +62,14 @@ fn step_of<'a>(r: &'a SimReport, axis: Axis, table_kind: (&str, &str)) -> Option
 }
 
 fn metric(row: Option<&StepRow>, long: bool, f: impl Fn(&super::sim::Run) -> Option<f64>) -> f64 {
-    row.and_then(|r| f(if long { &r.long_record } else { &r.default_record }))
-        .unwrap_or(f64::NAN)
+    row.and_then(|r| {
+        f(if long {
+            &r.long_record
+        } else {
+            &r.default_record
+        })
+    })
+    .unwrap_or(f64::NAN)
 }
 
 fn overshoot(run: &Run) -> Option<f64> {
@@ -548,18 +557,13 @@ fn stabilization_section(r: &SimReport) -> String {
         s.push('\n');
     }
     if r.models.shipped {
-        let get = |given: &str, axis: Axis| {
-            r.stabilization
-                .iter()
-                .find(|x| x.0 == given && x.1 == axis)
-        };
+        let get =
+            |given: &str, axis: Axis| r.stabilization.iter().find(|x| x.0 == given && x.1 == axis);
         let all_t = get("all", Axis::Traverse);
         let yaw_t = get("yaw only", Axis::Traverse);
         let all_e = get("all", Axis::Elevation);
         let pitch_e = get("pitch only", Axis::Elevation);
-        let same = |a: Option<&(&str, Axis, Run, Run)>, b: Option<&(&str, Axis, Run, Run)>| {
-            matches!((a, b), (Some(a), Some(b)) if mrad(&a.2) == mrad(&b.2) && mrad(&a.3) == mrad(&b.3))
-        };
+        let same = |a: Option<&(&str, Axis, Run, Run)>, b: Option<&(&str, Axis, Run, Run)>| matches!((a, b), (Some(a), Some(b)) if mrad(&a.2) == mrad(&b.2) && mrad(&a.3) == mrad(&b.3));
         let floor: Vec<f64> = r
             .sensitivity
             .iter()
@@ -610,15 +614,14 @@ fn stabilization_section(r: &SimReport) -> String {
             yaw.freq_hz,
             t.base_coupling.cable_stiffness_nm_per_rad,
             fixed(yaw_angle, 4),
-            fixed(t.base_coupling.cable_stiffness_nm_per_rad * yaw_angle * 1e3, 1),
+            fixed(
+                t.base_coupling.cable_stiffness_nm_per_rad * yaw_angle * 1e3,
+                1
+            ),
             fixed(ratio(ef, ei), 1),
             fixed(ef, 3),
             fixed(ei, 3),
-            if ef > ei {
-                "the opposite of"
-            } else {
-                "as in"
-            },
+            if ef > ei { "the opposite of" } else { "as in" },
             fixed(ratio(tf, ti), 2),
             fixed(tf, 3),
             fixed(ti, 3),
@@ -874,10 +877,7 @@ fn checks_section(r: &SimReport) -> String {
          sim_link::): the gyro clock's saw-tooth with a 0.999 ms gyro (4.3.1, sim_frf.rs), \
          anti-windup under a torque limit, the elevation end-stops' penetration \
          (sim_loops.rs) and the watchdog through the link (sim_link.rs).\n",
-        short_exp(
-            r.plant_frf.iter().fold(0.0f64, |m, p| m.max(p.worst_db)),
-            1
-        ),
+        short_exp(r.plant_frf.iter().fold(0.0f64, |m, p| m.max(p.worst_db)), 1),
         short_exp(
             r.plant_frf.iter().fold(0.0f64, |m, p| m.max(p.worst_deg)),
             1
@@ -947,7 +947,11 @@ pub fn figures(r: &SimReport) -> Vec<(String, Figure)> {
             .map(|(k, x)| {
                 Series::new(
                     &x.controller.label(axis),
-                    x.default_record.trace.iter().map(|t| (t[0], t[2])).collect(),
+                    x.default_record
+                        .trace
+                        .iter()
+                        .map(|t| (t[0], t[2]))
+                        .collect(),
                     Style::Line,
                     k,
                 )
@@ -956,7 +960,11 @@ pub fn figures(r: &SimReport) -> Vec<(String, Figure)> {
         if let Some(x) = rows.first() {
             series.push(Series::new(
                 "speed demand",
-                x.default_record.trace.iter().map(|t| (t[0], t[1])).collect(),
+                x.default_record
+                    .trace
+                    .iter()
+                    .map(|t| (t[0], t[1]))
+                    .collect(),
                 Style::Dashed,
                 7,
             ));
@@ -1087,10 +1095,7 @@ pub fn figures(r: &SimReport) -> Vec<(String, Figure)> {
     }
     // Stabilization time series (the "all" rows).
     for axis in Axis::ALL {
-        let Some((_, _, foc, ioc)) = r
-            .stabilization
-            .iter()
-            .find(|x| x.0 == "all" && x.1 == axis)
+        let Some((_, _, foc, ioc)) = r.stabilization.iter().find(|x| x.0 == "all" && x.1 == axis)
         else {
             continue;
         };

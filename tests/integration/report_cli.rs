@@ -9,9 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use gimbal_bench::cli::record::DEFAULT_SIGNALS;
-use gimbal_bench::link::{
-    Axis, AxisParam, Command, Event, Mode, ParamId, SweepLoop, SweepSpec,
-};
+use gimbal_bench::link::{Axis, AxisParam, Command, Event, Mode, ParamId, SweepLoop, SweepSpec};
 use serde_json::Value;
 
 use crate::support::{record, run_bin, sim_client};
@@ -159,17 +157,32 @@ fn the_simulated_gimbal_report_has_valid_figures_and_sims_numbers() {
     let doc = std::fs::read_to_string(out.join("report.md")).unwrap();
     let n = check_figures(&out, &doc);
     assert!(n >= 24, "{n} figure files");
-    assert!(doc.contains("regenerate it"), "the header says how to regenerate");
+    assert!(
+        doc.contains("regenerate it"),
+        "the header says how to regenerate"
+    );
 
     // The traverse table 6.1 FOC step: overshoot and ITSE as sim prints them.
     let r = row(&doc, "Default record", &["traverse", "table 6.1 FOC"]);
     let v = sim_json(
         tmp.path(),
         "step",
-        &["--axis", "traverse", "--scenario", "step", "--step", "10", "--controller", T61F],
+        &[
+            "--axis",
+            "traverse",
+            "--scenario",
+            "step",
+            "--step",
+            "10",
+            "--controller",
+            T61F,
+        ],
     );
     let step = &v["step"];
-    assert_eq!(r[3], like(&r[3], step["metrics"]["overshoot_pct"].as_f64().unwrap()));
+    assert_eq!(
+        r[3],
+        like(&r[3], step["metrics"]["overshoot_pct"].as_f64().unwrap())
+    );
     let itse = step["indexes"]["itse"].as_f64().unwrap();
     let printed: f64 = r[7].parse().unwrap();
     assert!(
@@ -198,7 +211,14 @@ fn the_simulated_gimbal_report_has_valid_figures_and_sims_numbers() {
     let v = sim_json(
         tmp.path(),
         "stab",
-        &["--axis", "traverse", "--scenario", "stewart", "--controller", T74F],
+        &[
+            "--axis",
+            "traverse",
+            "--scenario",
+            "stewart",
+            "--controller",
+            T74F,
+        ],
     );
     assert_eq!(r[2], like(&r[2], v["stabilization_mrad"].as_f64().unwrap()));
 
@@ -257,7 +277,11 @@ fn record_session(dir: &Path) {
         loop_kind: SweepLoop::OpenTorque,
     }))
     .unwrap();
-    assert!(sweep_done(&events, Axis::Elevation, Duration::from_secs(20)));
+    assert!(sweep_done(
+        &events,
+        Axis::Elevation,
+        Duration::from_secs(20)
+    ));
     rec.note("kp lowered to 0.6 before the step");
     std::thread::sleep(Duration::from_millis(100));
     rec.stop().unwrap();
@@ -304,7 +328,10 @@ fn a_session_report_shows_health_steps_sweeps_parameters_and_notes() {
         )
     );
     let kp = row(&doc, "### Parameters", &[]);
-    assert_eq!((kp[1].as_str(), kp[3].as_str(), kp[4].as_str()), ("`traverse.kp`", "0.6", "ack"));
+    assert_eq!(
+        (kp[1].as_str(), kp[3].as_str(), kp[4].as_str()),
+        ("`traverse.kp`", "0.6", "ack")
+    );
     assert!(doc.contains("kp lowered to 0.6 before the step"));
 }
 

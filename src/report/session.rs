@@ -151,15 +151,19 @@ pub fn analyse(reader: &SessionReader) -> Result<SessionReport> {
             )
         },
     );
-    // Device time of the newest frame at each chunk's host time: where the console's view
-    // of device time stood when a command was sent.
+    // A chunk is stamped with the host time of its first byte and gathers what arrives over
+    // the next ~100 ms, so only its first frame is known to have arrived by its stamp: the
+    // device time of that frame is where the host's view of device time stood at the latest
+    // (a capture armed early only searches longer; one armed late would miss its step).
     let mut host_to_device: Vec<(u64, f64)> = Vec::new();
     {
         let mut d = crate::session::stream::StreamDecoder::with_layouts(&m.known_layouts());
         for (host, bytes) in reader.chunks() {
-            let mut newest = None;
-            d.feed(bytes, |s| newest = Some(s.time_us as f64 / 1e6));
-            if let Some(t) = newest {
+            let mut first = None;
+            d.feed(bytes, |s| {
+                first.get_or_insert(s.time_us as f64 / 1e6);
+            });
+            if let Some(t) = first {
                 host_to_device.push((host, t));
             }
         }

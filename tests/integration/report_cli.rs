@@ -25,6 +25,7 @@ fn row(doc: &str, heading: &str, key: &[&str]) -> Vec<String> {
         .skip(1)
         .skip_while(|l| !l.starts_with('|'))
         .take_while(|l| l.starts_with('|'))
+        .skip(2) // header and separator
         .map(|l| {
             l.trim_matches('|')
                 .split('|')

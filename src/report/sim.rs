@@ -128,10 +128,13 @@ pub mod thesis {
         ("all", crate::plant::Axis::Elevation, 0.147, 0.434),
     ];
 
+    /// One table: (frequency Hz, FOC mrad, IOC mrad) per row.
+    pub type DisturbanceTable = [(f64, f64, f64); 5];
+
     /// Tables 6.3 (traverse) and 6.4 (elevation), simulated disturbance rejection (mrad):
     /// (frequency Hz, FOC, IOC). Both tables are captioned "Elevation Axis" in the thesis; its
     /// text puts 6.3 on the traverse.
-    pub const DISTURBANCE_MRAD: [(crate::plant::Axis, [(f64, f64, f64); 5]); 2] = [
+    pub const DISTURBANCE_MRAD: [(crate::plant::Axis, DisturbanceTable); 2] = [
         (
             crate::plant::Axis::Traverse,
             [

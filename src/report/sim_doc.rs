@@ -724,18 +724,18 @@ fn disturbance_section(r: &SimReport) -> String {
     ));
     s.push('\n');
     if r.models.shipped {
-        let per = |axis: Axis| -> Vec<&(Axis, f64, Run, Run)> {
-            r.disturbance.iter().filter(|x| x.0 == axis).collect()
-        };
+        type Row = (Axis, f64, Run, Run);
+        let per =
+            |axis: Axis| -> Vec<&Row> { r.disturbance.iter().filter(|x| x.0 == axis).collect() };
         let (tr, el) = (per(Axis::Traverse), per(Axis::Elevation));
-        let span = |v: &[&(Axis, f64, Run, Run)], g: &dyn Fn(&(Axis, f64, Run, Run)) -> f64| {
+        let span = |v: &[&Row], g: &dyn Fn(&Row) -> f64| {
             (
                 v.first().map_or(f64::NAN, |x| g(x)),
                 v.last().map_or(f64::NAN, |x| g(x)),
             )
         };
         let (t_first, t_last) = span(&tr, &|x| mrad(&x.2));
-        let implied = |x: &(Axis, f64, Run, Run)| thesis_dist(x.0, x.1).0 / mrad(&x.2) * 1e3;
+        let implied = |x: &Row| thesis_dist(x.0, x.1).0 / mrad(&x.2) * 1e3;
         let (ti0, ti1) = span(&tr, &implied);
         let (ei0, ei1) = span(&el, &implied);
         let thesis_fall = {

@@ -1,6 +1,7 @@
 //! `gimbal-bench report`, run as a binary: on the shipped models every figure the report names
 //! exists and is a valid image, and its numbers equal `sim --json`'s at their printed
-//! precision (a step's ITSE and overshoot, a disturbance row, a stabilization figure); on a
+//! precision (a step's ITSE and overshoot, a disturbance row, a stabilization figure), and the
+//! shipped model files given as `--model-dir` give the same tables; on a
 //! session recorded here from the simulator it reports the link health of the manifest, the
 //! speed step, the sweep's FRF as `frf` gives it, the parameter change and the note; bad input
 //! is one line and overwrites nothing.
@@ -222,6 +223,21 @@ fn the_simulated_gimbal_report_has_valid_figures_and_sims_numbers() {
         ],
     );
     assert_eq!(r[2], like(&r[2], v["stabilization_mrad"].as_f64().unwrap()));
+
+    // The shipped model files given as --model-dir: the same tables.
+    let out2 = tmp.path().join("rep2");
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/models");
+    let (code, _, err) = run_bin(&["report", "--model-dir", models, "--out", p(&out2)]);
+    assert_eq!(code, 0, "{err}");
+    let doc2 = std::fs::read_to_string(out2.join("report.md")).unwrap();
+    let tables = |d: &str| -> Vec<String> {
+        d.lines()
+            .filter(|l| l.starts_with("| traverse") || l.starts_with("| elevation"))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(tables(&doc2), tables(&doc));
+    assert!(doc2.contains(&format!("the models of `{models}`")));
 
     // An existing --out is refused, and nothing in it is touched.
     let before = std::fs::read(out.join("report.md")).unwrap();

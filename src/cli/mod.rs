@@ -14,6 +14,7 @@ pub mod frf;
 pub mod ident;
 pub mod mlf;
 pub mod record;
+pub mod report;
 pub mod scenario_args;
 pub mod sim;
 pub mod study;
@@ -132,6 +133,8 @@ pub enum Command {
     Study(Box<study::Args>),
     /// The thesis's tuning campaign (tables 5.16–5.19, 6.1, 6.2): every run, beside the published values.
     Campaign(campaign::Args),
+    /// The thesis's experiments on the simulated gimbal, or recorded sessions, as a Markdown report with SVG/PNG figures.
+    Report(report::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -151,6 +154,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Tune(a) => tune::run(*a),
         Command::Study(a) => study::run(*a),
         Command::Campaign(a) => campaign::run(a),
+        Command::Report(a) => report::run(a),
     }
 }
 

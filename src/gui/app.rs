@@ -14,6 +14,7 @@ use super::bode_tab::BodeView;
 use super::channel_panel::ChannelUi;
 use super::commands::AxisCommandUi;
 use super::controller::ControllerUi;
+use super::filters_panel::FiltersUi;
 use super::ident_workspace::{IdentRequest, IdentWorkspace};
 use super::log::{Log, LogKind};
 use super::loop_bode::LoopBode;
@@ -49,6 +50,10 @@ pub enum Purpose {
     Sweep(Axis),
     EStop(bool),
     Stabilization(bool),
+    /// `SetShaping` from the Filters tab: the ACK carries the applied shaping.
+    Shaping(Axis),
+    /// `GetShaping` on connecting: fills the Filters tab's editor.
+    ShapingRead(Axis),
 }
 
 struct Pending {
@@ -70,6 +75,7 @@ pub enum CentralTab {
     Plots,
     Steps,
     Bode,
+    Filters,
 }
 
 /// Which tab the side panel shows.
@@ -146,6 +152,8 @@ pub struct BenchApp {
     pub lost: bool,
     pub commands: [AxisCommandUi; 2],
     pub controller: [ControllerUi; 2],
+    /// The Filters tab of each axis.
+    pub filters: [FiltersUi; 2],
     pub sweep: [SweepUi; 2],
     pub channel: ChannelUi,
     pub plots: PlotsUi,
@@ -218,6 +226,10 @@ impl BenchApp {
             controller: [
                 ControllerUi::new(Axis::Traverse),
                 ControllerUi::new(Axis::Elevation),
+            ],
+            filters: [
+                FiltersUi::new(Axis::Traverse),
+                FiltersUi::new(Axis::Elevation),
             ],
             sweep: [SweepUi::new(Axis::Traverse), SweepUi::new(Axis::Elevation)],
             steps: StepViewUi::default(),
@@ -489,6 +501,7 @@ impl BenchApp {
                     None => {
                         self.send(Command::GetAllParams, Purpose::Params);
                         self.send_channel_config();
+                        self.read_shaping();
                     }
                 }
             }
@@ -504,6 +517,72 @@ impl BenchApp {
                     );
                 }
                 self.link = Link::Disconnected;
+            }
+        }
+    }
+
+    /// Reads both axes' loop shaping into the Filters tab, when the device has it (a device
+    /// without says so in the tab's Apply line instead).
+    fn read_shaping(&mut self) {
+        for f in &mut self.filters {
+            f.loaded = false;
+            f.acked = None;
+            f.nack = None;
+        }
+        let supported = self
+            .connection()
+            .is_some_and(|c| c.client.shaping_supported().is_ok());
+        if supported {
+            for axis in Axis::ALL {
+                self.send(Command::GetShaping { axis }, Purpose::ShapingRead(axis));
+            }
+        }
+    }
+
+    /// Sends `shaping` to `axis` through the client API (`Client::submit_shaping`, which
+    /// checks it and the device's support first) and tracks the ACK, as [`BenchApp::send`]
+    /// does for other commands.
+    pub fn apply_shaping(&mut self, axis: Axis, shaping: &crate::shaping::Shaping) -> bool {
+        let what = describe(&Command::SetShaping {
+            axis,
+            shaping: match crate::link::WireShaping::from_shaping(shaping) {
+                Some(w) => w,
+                None => {
+                    self.filters[axis as usize].nack = Some(format!(
+                        "at most {} filters",
+                        crate::shaping::MAX_FILTERS
+                    ));
+                    return false;
+                }
+            },
+        });
+        let Link::Connected(c) = &self.link else {
+            self.log
+                .push(LogKind::Error, format!("not connected: {what} not sent"));
+            return false;
+        };
+        if c.client.is_passive() {
+            self.log.push(
+                LogKind::Info,
+                format!("replay is read-only: {what} not sent"),
+            );
+            return false;
+        }
+        match c.client.submit_shaping(axis, shaping) {
+            Ok(ticket) => {
+                self.log.push(LogKind::Sent, what.clone());
+                self.filters[axis as usize].nack = None;
+                self.pending.push(Pending {
+                    ticket,
+                    what,
+                    purpose: Purpose::Shaping(axis),
+                });
+                true
+            }
+            Err(e) => {
+                self.log.push(LogKind::Error, format!("{what}: {e}"));
+                self.filters[axis as usize].nack = Some(e.to_string());
+                false
             }
         }
     }
@@ -720,6 +799,18 @@ impl BenchApp {
                 let sw = &mut self.sweep[axis as usize];
                 sw.running = true;
             }
+            (Purpose::Shaping(_), Reply::Shaping { axis, shaping }) => {
+                self.filters[axis as usize].acknowledged(shaping);
+            }
+            (Purpose::ShapingRead(_), Reply::Shaping { axis, shaping }) => {
+                let f = &mut self.filters[axis as usize];
+                // The editor starts from what the device runs (once per connection).
+                if !f.loaded {
+                    f.show_shaping(&shaping);
+                    f.loaded = true;
+                }
+                f.acked = Some(shaping);
+            }
             (Purpose::EStop(on), _) => self.estop_engaged = on,
             (Purpose::Stabilization(on), _) => self.stabilization = on,
             _ => {}
@@ -899,6 +990,9 @@ impl BenchApp {
                 self.commands[axis as usize].error = Some(reason)
             }
             Purpose::Channel => self.channel.error = Some(reason),
+            Purpose::Shaping(axis) | Purpose::ShapingRead(axis) => {
+                self.filters[axis as usize].nack = Some(reason)
+            }
             _ => {}
         }
     }
@@ -1031,12 +1125,18 @@ impl BenchApp {
                     CentralTab::Bode,
                     "Bode: identification and loop",
                 );
+                ui.selectable_value(
+                    &mut self.settings.central_tab,
+                    CentralTab::Filters,
+                    "Filters",
+                );
             });
             ui.separator();
             match self.settings.central_tab {
                 CentralTab::Plots => super::plots::show(self, ui),
                 CentralTab::Steps => super::step_view::show(self, ui),
                 CentralTab::Bode => super::bode_tab::show(self, ui),
+                CentralTab::Filters => super::filters_panel::show(self, ui),
             }
         });
         self.ident_requests();
@@ -1123,6 +1223,11 @@ pub fn describe(cmd: &Command) -> String {
         Command::Stabilization { on } => {
             format!("stabilization {}", if *on { "on" } else { "off" })
         }
+        Command::SetShaping { axis, shaping } => format!(
+            "set {axis} loop shaping: {}",
+            super::filters_panel::shaping_words(&shaping.to_shaping())
+        ),
+        Command::GetShaping { axis } => format!("get {axis} loop shaping"),
         other => format!("{other:?}"),
     }
 }
@@ -1140,5 +1245,9 @@ fn reply_text(r: &Reply) -> String {
                 config.signals().len()
             )
         }
+        Reply::Shaping { axis, shaping } => format!(
+            " → {axis} runs {}",
+            super::filters_panel::shaping_words(shaping)
+        ),
     }
 }

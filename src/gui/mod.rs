@@ -18,6 +18,7 @@ pub mod channel_panel;
 pub mod commands;
 pub mod connection_bar;
 pub mod controller;
+pub mod filters_panel;
 pub mod freq_axis;
 pub mod frf_curves;
 pub mod ident_job;

@@ -70,6 +70,11 @@ pub enum Reply {
         config_id: u8,
         config: ChannelConfig,
     },
+    /// The loop shaping in force on an axis (answer to `SetShaping` and `GetShaping`).
+    Shaping {
+        axis: super::signals::Axis,
+        shaping: crate::shaping::Shaping,
+    },
 }
 
 impl<'a> From<AckValue<'a>> for Reply {
@@ -81,6 +86,10 @@ impl<'a> From<AckValue<'a>> for Reply {
             AckValue::Hello(h) => Reply::Hello(h),
             AckValue::Params(l) => Reply::Params(l.iter().collect()),
             AckValue::Config { config_id, config } => Reply::Config { config_id, config },
+            AckValue::Shaping { axis, shaping } => Reply::Shaping {
+                axis,
+                shaping: shaping.to_shaping(),
+            },
         }
     }
 }
@@ -310,14 +319,24 @@ fn command_name(c: &Command) -> &'static str {
         Command::SetDisturbance(_) => "SetDisturbance",
         Command::BaseMotion { .. } => "BaseMotion",
         Command::SetLinkFaults(_) => "SetLinkFaults",
+        Command::SetShaping { .. } => "SetShaping",
+        Command::GetShaping { .. } => "GetShaping",
     }
 }
 
 impl Client {
     /// Connects over `transport`: starts the link thread, exchanges `Hello` and checks the
     /// protocol version.
+    ///
+    /// The `Hello` goes out in a version-1 frame (its layout is the same in every version), so
+    /// a version-1 device, whose decoder drops frames of any other version, still answers it.
+    /// A version-1 device is then served in version-1 frames: everything but the loop shaping
+    /// works, and [`Client::set_shaping`] says why it cannot. A device of a version newer
+    /// than this host's, or of none, is refused with both versions named.
     pub fn connect(transport: Transport, config: ClientConfig) -> Result<Client, LinkError> {
+        use super::frame::{MIN_PROTOCOL_VERSION, PROTOCOL_VERSION};
         let client = Client::start(transport, config, false, &[])?;
+        lock(&client.shared.encoder).set_version(MIN_PROTOCOL_VERSION);
         let hello = match client.call(Command::Hello)? {
             Reply::Hello(h) => h,
             other => {
@@ -326,13 +345,17 @@ impl Client {
                 )));
             }
         };
-        if hello.protocol_version != super::frame::PROTOCOL_VERSION {
+        if !(MIN_PROTOCOL_VERSION..=PROTOCOL_VERSION).contains(&hello.protocol_version) {
             return Err(LinkError::Protocol(format!(
-                "device speaks protocol version {}, this host {}",
+                "device speaks protocol version {}, this host {} (and {} for older devices): \
+                 use a gimbal-bench that speaks version {}",
                 hello.protocol_version,
-                super::frame::PROTOCOL_VERSION
+                PROTOCOL_VERSION,
+                MIN_PROTOCOL_VERSION,
+                hello.protocol_version
             )));
         }
+        lock(&client.shared.encoder).set_version(hello.protocol_version);
         *lock(&client.shared.hello) = Some(hello);
         client.shared.heartbeat_on.store(true, Ordering::Relaxed);
         Ok(client)
@@ -458,9 +481,13 @@ impl Client {
 
     /// Sends a command and waits for its ACK (retrying on timeout) or NACK.
     pub fn call(&self, cmd: Command) -> Result<Reply, LinkError> {
+        self.submit(cmd).wait(self.call_timeout())
+    }
+
+    /// How long [`Client::call`] waits: every try and a margin.
+    fn call_timeout(&self) -> Duration {
         let c = self.shared.config;
-        let total = c.try_timeout * (c.tries + 1) + Duration::from_millis(100);
-        self.submit(cmd).wait(total)
+        c.try_timeout * (c.tries + 1) + Duration::from_millis(100)
     }
 
     /// Sets a parameter; returns the value the device acknowledged as now held.
@@ -539,6 +566,88 @@ impl Client {
                 "StartMultisine answered with {other:?}"
             ))),
         }
+    }
+
+    /// Submits `axis`'s whole loop shaping (filter chain and observer) without waiting (the
+    /// console polls the ticket; the ACK carries the shaping applied). An invalid shaping is
+    /// refused here, naming the field and what is allowed, and never sent; so is a device that
+    /// cannot take it (a version-1 device, or one without
+    /// [`Capabilities::SHAPING`](super::message::Capabilities::SHAPING)).
+    pub fn submit_shaping(
+        &self,
+        axis: super::signals::Axis,
+        shaping: &crate::shaping::Shaping,
+    ) -> Result<Ticket, LinkError> {
+        shaping
+            .validate(crate::sim::axis::TS)
+            .map_err(|e| match e {
+                crate::error::Error::Param(p) => LinkError::Param(p),
+                other => LinkError::Protocol(other.to_string()),
+            })?;
+        // validate() has bounded the chain by MAX_FILTERS, so the wire form exists.
+        let wire = super::message::WireShaping::from_shaping(shaping).ok_or_else(|| {
+            LinkError::Protocol(format!(
+                "{} filters: the protocol carries at most {}",
+                shaping.filters.len(),
+                crate::shaping::MAX_FILTERS
+            ))
+        })?;
+        self.shaping_supported()?;
+        Ok(self.submit(Command::SetShaping {
+            axis,
+            shaping: wire,
+        }))
+    }
+
+    /// Replaces `axis`'s whole loop shaping (filter chain and observer) at once; returns the
+    /// shaping the device acknowledged as applied. Checked as [`Client::submit_shaping`] does.
+    pub fn set_shaping(
+        &self,
+        axis: super::signals::Axis,
+        shaping: &crate::shaping::Shaping,
+    ) -> Result<crate::shaping::Shaping, LinkError> {
+        match self.submit_shaping(axis, shaping)?.wait(self.call_timeout())? {
+            Reply::Shaping { axis: got, shaping } if got == axis => Ok(shaping),
+            other => Err(LinkError::Protocol(format!(
+                "SetShaping answered with {other:?}"
+            ))),
+        }
+    }
+
+    /// Reads `axis`'s loop shaping (the device must support it, as for [`Client::set_shaping`]).
+    pub fn get_shaping(
+        &self,
+        axis: super::signals::Axis,
+    ) -> Result<crate::shaping::Shaping, LinkError> {
+        self.shaping_supported()?;
+        match self.call(Command::GetShaping { axis })? {
+            Reply::Shaping { axis: got, shaping } if got == axis => Ok(shaping),
+            other => Err(LinkError::Protocol(format!(
+                "GetShaping answered with {other:?}"
+            ))),
+        }
+    }
+
+    /// Whether the device can take `SetShaping`/`GetShaping`; the error says why not.
+    pub fn shaping_supported(&self) -> Result<(), LinkError> {
+        let hello = self.hello();
+        if hello.protocol_version < 2 {
+            return Err(LinkError::Protocol(format!(
+                "device speaks protocol version {} (no loop-shaping filters): its firmware \
+                 needs protocol version 2 for SetShaping",
+                hello.protocol_version
+            )));
+        }
+        if !hello
+            .capabilities
+            .has(super::message::Capabilities::SHAPING)
+        {
+            return Err(LinkError::Protocol(format!(
+                "the device offers no loop-shaping filters (capabilities 0x{:08x} lack bit 8)",
+                hello.capabilities.0
+            )));
+        }
+        Ok(())
     }
 
     /// The test channel configuration last acknowledged, with its id.

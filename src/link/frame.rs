@@ -9,8 +9,12 @@
 use super::cobs;
 use crc::{CRC_32_ISO_HDLC, Crc, Table};
 
-/// Protocol version carried in every frame; a decoder drops frames of other versions.
-pub const PROTOCOL_VERSION: u8 = 1;
+/// Protocol version this build speaks (version 2 added the loop-shaping commands, their
+/// reply, the `SHAPING` capability and the `disturbance_estimate` signal to version 1).
+pub const PROTOCOL_VERSION: u8 = 2;
+/// Oldest version the decoder still accepts: version 2 only added to version 1, so a
+/// version-1 frame (a recorded session, an old device or host) decodes unchanged.
+pub const MIN_PROTOCOL_VERSION: u8 = 1;
 /// Header bytes before the payload: version, type, sequence number.
 pub const HEADER_LEN: usize = 4;
 /// Trailer bytes after the payload: the CRC-32.
@@ -171,15 +175,40 @@ impl<'a> Reader<'a> {
 }
 
 /// Numbers frames and encodes them.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Encoder {
     seq: u16,
+    version: u8,
+}
+
+impl Default for Encoder {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl Encoder {
-    /// An encoder whose first frame has sequence number 0.
+    /// An encoder whose first frame has sequence number 0, writing [`PROTOCOL_VERSION`].
     pub fn new() -> Self {
-        Encoder { seq: 0 }
+        Encoder {
+            seq: 0,
+            version: PROTOCOL_VERSION,
+        }
+    }
+
+    /// An encoder writing frames of `version` (e.g. 1, to talk to a version-1 peer).
+    pub fn with_version(version: u8) -> Self {
+        Encoder { seq: 0, version }
+    }
+
+    /// The version byte the next frame will carry.
+    pub fn version(&self) -> u8 {
+        self.version
+    }
+
+    /// Writes later frames in `version` (the sequence numbering goes on).
+    pub fn set_version(&mut self, version: u8) {
+        self.version = version;
     }
 
     /// The sequence number the next frame will carry.
@@ -196,7 +225,7 @@ impl Encoder {
         fill: impl FnOnce(&mut Writer<'_>),
     ) -> Result<usize, DecodeError> {
         let mut body = [0u8; MAX_BODY];
-        body[0] = PROTOCOL_VERSION;
+        body[0] = self.version;
         body[1] = kind;
         body[2..4].copy_from_slice(&self.seq.to_le_bytes());
         let plen = {
@@ -220,6 +249,8 @@ impl Encoder {
 /// One received frame, borrowed from the decoder's buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Frame<'a> {
+    /// Protocol version of the header ([`MIN_PROTOCOL_VERSION`]..=[`PROTOCOL_VERSION`]).
+    pub version: u8,
     /// Message type.
     pub kind: u8,
     /// Sequence number.
@@ -239,7 +270,7 @@ pub struct DecoderStats {
     pub crc_errors: u64,
     /// Delimited blocks that were not a frame: bad COBS, too short or too long.
     pub framing_errors: u64,
-    /// Frames of another protocol version.
+    /// Frames of a protocol version outside [`MIN_PROTOCOL_VERSION`]..=[`PROTOCOL_VERSION`].
     pub version_errors: u64,
     /// Frames missing between accepted ones, from sequence-number gaps (mod 2^16).
     pub lost_frames: u64,
@@ -340,7 +371,7 @@ impl Decoder {
             self.stats.crc_errors += 1;
             return;
         }
-        if data[0] != PROTOCOL_VERSION {
+        if !(MIN_PROTOCOL_VERSION..=PROTOCOL_VERSION).contains(&data[0]) {
             self.stats.version_errors += 1;
             return;
         }
@@ -356,6 +387,7 @@ impl Decoder {
         self.last_seq = Some(seq);
         self.stats.frames += 1;
         on_frame(Frame {
+            version: data[0],
             kind: data[1],
             seq,
             payload: &data[HEADER_LEN..],

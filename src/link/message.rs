@@ -9,6 +9,7 @@ use super::channel::{ChannelConfig, MAX_SIGNALS};
 use super::frame::{DecodeError, Encoder, Frame, MAX_ENCODED, Reader, Writer};
 use super::params::ParamId;
 use super::signals::{Axis, SignalId};
+use crate::shaping::{FilterSpec, MAX_FILTERS, ObserverSpec, Shaping};
 use std::fmt;
 
 /// Message type bytes (frame header byte 1).
@@ -30,6 +31,10 @@ pub mod kind {
     pub const BASE_MOTION: u8 = 0x0F;
     pub const LINK_FAULTS: u8 = 0x10;
     pub const START_MULTISINE: u8 = 0x11;
+    /// Protocol version 2.
+    pub const SET_SHAPING: u8 = 0x12;
+    /// Protocol version 2.
+    pub const GET_SHAPING: u8 = 0x13;
     pub const ACK: u8 = 0x80;
     pub const NACK: u8 = 0x81;
     pub const TELEMETRY: u8 = 0x82;
@@ -219,6 +224,129 @@ pub struct LinkFaults {
     pub stall_ms: u32,
 }
 
+/// Filter kind bytes of [`WireShaping`] records.
+pub mod filter_kind {
+    /// Params: f_hz, zeta_zero, zeta_pole.
+    pub const NOTCH: u8 = 1;
+    /// Params: f_hz, 0, 0.
+    pub const LOW_PASS1: u8 = 2;
+    /// Params: f_hz, zeta, 0.
+    pub const LOW_PASS2: u8 = 3;
+    /// Params: zero_hz, pole_hz, 0.
+    pub const LEAD_LAG: u8 = 4;
+}
+
+/// One axis's loop shaping as it travels (`SetShaping`, and the ACK of it and of
+/// `GetShaping`): up to [`MAX_FILTERS`](crate::shaping::MAX_FILTERS) filters in chain order and
+/// the observer. Fixed-size so messages stay `Copy`; convert with
+/// [`WireShaping::from_shaping`] and [`WireShaping::to_shaping`]. The values are not checked
+/// here: the host checks them before sending and the device again before applying
+/// ([`crate::shaping::Shaping::validate`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WireShaping {
+    len: u8,
+    filters: [FilterSpec; MAX_FILTERS],
+    pub observer: Option<ObserverSpec>,
+}
+
+impl WireShaping {
+    /// The wire form of `shaping`; `None` with more filters than the wire carries.
+    pub fn from_shaping(shaping: &Shaping) -> Option<Self> {
+        if shaping.filters.len() > MAX_FILTERS {
+            return None;
+        }
+        let mut filters = [FilterSpec::LowPass1 { f_hz: 0.0 }; MAX_FILTERS];
+        filters[..shaping.filters.len()].copy_from_slice(&shaping.filters);
+        Some(Self {
+            len: shaping.filters.len() as u8,
+            filters,
+            observer: shaping.observer,
+        })
+    }
+
+    /// The filters in chain order.
+    pub fn filters(&self) -> &[FilterSpec] {
+        &self.filters[..self.len as usize]
+    }
+
+    /// The shaping it describes.
+    pub fn to_shaping(&self) -> Shaping {
+        Shaping {
+            filters: self.filters().to_vec(),
+            observer: self.observer,
+        }
+    }
+
+    fn write(&self, w: &mut Writer<'_>) {
+        w.u8(self.len);
+        for f in self.filters() {
+            let (kind, a, b, c) = match *f {
+                FilterSpec::Notch {
+                    f_hz,
+                    zeta_zero,
+                    zeta_pole,
+                } => (filter_kind::NOTCH, f_hz, zeta_zero, zeta_pole),
+                FilterSpec::LowPass1 { f_hz } => (filter_kind::LOW_PASS1, f_hz, 0.0, 0.0),
+                FilterSpec::LowPass2 { f_hz, zeta } => (filter_kind::LOW_PASS2, f_hz, zeta, 0.0),
+                FilterSpec::LeadLag { zero_hz, pole_hz } => {
+                    (filter_kind::LEAD_LAG, zero_hz, pole_hz, 0.0)
+                }
+            };
+            w.u8(kind);
+            w.f64(a);
+            w.f64(b);
+            w.f64(c);
+        }
+        // The observer block is always there (zeros when off): one layout to parse.
+        let o = self.observer;
+        w.u8(o.is_some() as u8);
+        w.f64(o.map_or(0.0, |o| o.inertia_kg_m2));
+        w.f64(o.map_or(0.0, |o| o.delay_s));
+        w.u8(o.map_or(0, |o| o.order));
+        w.f64(o.map_or(0.0, |o| o.cutoff_hz));
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let len = r.u8()?;
+        if len as usize > MAX_FILTERS {
+            return Err(DecodeError::BadValue("filter count"));
+        }
+        let mut filters = [FilterSpec::LowPass1 { f_hz: 0.0 }; MAX_FILTERS];
+        for f in filters.iter_mut().take(len as usize) {
+            let kind = r.u8()?;
+            let (a, b, c) = (r.f64()?, r.f64()?, r.f64()?);
+            *f = match kind {
+                filter_kind::NOTCH => FilterSpec::Notch {
+                    f_hz: a,
+                    zeta_zero: b,
+                    zeta_pole: c,
+                },
+                filter_kind::LOW_PASS1 => FilterSpec::LowPass1 { f_hz: a },
+                filter_kind::LOW_PASS2 => FilterSpec::LowPass2 { f_hz: a, zeta: b },
+                filter_kind::LEAD_LAG => FilterSpec::LeadLag {
+                    zero_hz: a,
+                    pole_hz: b,
+                },
+                _ => return Err(DecodeError::BadValue("filter kind")),
+            };
+        }
+        let on = read_bool(r)?;
+        let (inertia_kg_m2, delay_s) = (r.f64()?, r.f64()?);
+        let order = r.u8()?;
+        let cutoff_hz = r.f64()?;
+        Ok(Self {
+            len,
+            filters,
+            observer: on.then_some(ObserverSpec {
+                inertia_kg_m2,
+                delay_s,
+                order,
+                cutoff_hz,
+            }),
+        })
+    }
+}
+
 /// A host → device command. Every command travels with a command id and is answered by one
 /// ACK or NACK with that id.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -268,6 +396,16 @@ pub enum Command {
         on: bool,
     },
     SetLinkFaults(LinkFaults),
+    /// Replaces `axis`'s whole filter chain and observer at once (capability
+    /// [`Capabilities::SHAPING`], protocol version 2); acknowledged with the shaping applied.
+    SetShaping {
+        axis: Axis,
+        shaping: WireShaping,
+    },
+    /// Reads `axis`'s shaping (capability [`Capabilities::SHAPING`], protocol version 2).
+    GetShaping {
+        axis: Axis,
+    },
 }
 
 impl Command {
@@ -292,6 +430,8 @@ impl Command {
             Command::SetDisturbance(_) => SET_DISTURBANCE,
             Command::BaseMotion { .. } => BASE_MOTION,
             Command::SetLinkFaults(_) => LINK_FAULTS,
+            Command::SetShaping { .. } => SET_SHAPING,
+            Command::GetShaping { .. } => GET_SHAPING,
         }
     }
 
@@ -345,7 +485,11 @@ impl Command {
                 w.u16(s.transient_periods);
                 w.u8(s.loop_kind as u8);
             }
-            Command::AbortSweep { axis } => w.u8(axis as u8),
+            Command::AbortSweep { axis } | Command::GetShaping { axis } => w.u8(axis as u8),
+            Command::SetShaping { axis, shaping } => {
+                w.u8(axis as u8);
+                shaping.write(w);
+            }
             Command::ConfigureChannel(c) => write_config(w, &c),
             Command::EStop { engage } => w.u8(engage as u8),
             Command::Stabilization { on } | Command::BaseMotion { on } => w.u8(on as u8),
@@ -442,6 +586,13 @@ impl Command {
             ABORT_SWEEP => Command::AbortSweep {
                 axis: read_axis(r)?,
             },
+            SET_SHAPING => Command::SetShaping {
+                axis: read_axis(r)?,
+                shaping: WireShaping::read(r)?,
+            },
+            GET_SHAPING => Command::GetShaping {
+                axis: read_axis(r)?,
+            },
             CONFIGURE_CHANNEL => Command::ConfigureChannel(read_config(r)?),
             ESTOP => Command::EStop {
                 engage: read_bool(r)?,
@@ -529,6 +680,8 @@ impl Capabilities {
     pub const TRUE_SIGNALS: u32 = 1 << 6;
     /// `StartMultisine` and its `MultisineProgress` events.
     pub const MULTISINE: u32 = 1 << 7;
+    /// `SetShaping` / `GetShaping` and the `disturbance_estimate` signal (protocol version 2).
+    pub const SHAPING: u32 = 1 << 8;
     /// True when every bit of `bits` is set.
     pub fn has(self, bits: u32) -> bool {
         self.0 & bits == bits
@@ -663,6 +816,8 @@ pub enum AckValue<'a> {
         config_id: u8,
         config: ChannelConfig,
     },
+    /// The loop shaping in force on `axis` after the command (protocol version 2).
+    Shaping { axis: Axis, shaping: WireShaping },
 }
 
 /// Per-axis and global device status, sent in every telemetry frame.
@@ -821,6 +976,11 @@ impl<'a> DeviceMsg<'a> {
                         w.u8(config_id);
                         write_config(w, &config);
                     }
+                    AckValue::Shaping { axis, shaping } => {
+                        w.u8(6);
+                        w.u8(axis as u8);
+                        shaping.write(w);
+                    }
                 }
             }
             DeviceMsg::Nack { cmd_id, nack } => {
@@ -912,6 +1072,10 @@ impl<'a> DeviceMsg<'a> {
                     5 => AckValue::Config {
                         config_id: r.u8()?,
                         config: read_config(r)?,
+                    },
+                    6 => AckValue::Shaping {
+                        axis: read_axis(r)?,
+                        shaping: WireShaping::read(r)?,
                     },
                     _ => return Err(DecodeError::BadValue("ack value")),
                 };

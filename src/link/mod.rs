@@ -21,12 +21,13 @@ pub mod signals;
 
 pub use channel::{Budget, ChannelConfig, DEFAULT_BAUD, MAX_SIGNALS, check_baud, frame_budget};
 pub use frame::{
-    DecodeError, Decoder, DecoderStats, Encoder, Frame, MAX_ENCODED, PROTOCOL_VERSION,
+    DecodeError, Decoder, DecoderStats, Encoder, Frame, MAX_ENCODED, MIN_PROTOCOL_VERSION,
+    PROTOCOL_VERSION,
 };
 pub use message::{
     AckValue, Capabilities, Command, DeviceKind, DeviceMsg, Disturbance, Event, Generator, Hello,
     LinkFaults, Mode, MultisineSpec, Nack, NackCode, ParamList, ShortStr, StatusFlags, SweepLoop,
-    SweepSpec, TelemetryView, encode_command, encode_device, parse_command, parse_device,
+    SweepSpec, TelemetryView, WireShaping, encode_command, encode_device, parse_command, parse_device,
 };
 pub use params::{AxisParam, PARAMS, ParamId, ParamInfo, ParamKind};
 pub use signals::{

@@ -24,6 +24,15 @@
 //! - [`DeviceBackend::poll_event`]: sweep progress and completion, drained after each tick.
 //! - [`DeviceBackend::watchdog_tripped`]: the host went silent for 250 ms: set every torque to
 //!   zero and every axis to `Mode::Off` at once.
+//! - [`DeviceBackend::set_shaping`] / [`DeviceBackend::shaping`] (protocol version 2, with
+//!   capability `SHAPING`): the server has already validated the whole shaping
+//!   ([`Shaping::validate`] at the 1 ms tick), so nothing invalid reaches the backend; it
+//!   applies it and returns what it now runs.
+//!
+//! # Versions
+//! The server decodes frames of versions 1 and 2 alike (2 only added to 1) and writes its
+//! frames in the version of the host's last frame: an old (version-1) host gets its `Hello`
+//! in a frame it can decode, saying "protocol version 2", and can report the mismatch.
 
 // `Nack` is a 162-byte Copy value on purpose: refusing a command never allocates.
 #![allow(clippy::result_large_err)]
@@ -36,8 +45,10 @@ use super::message::{
     StatusFlags, TelemetryView, encode_device, parse_command,
 };
 use super::params::{PARAMS, ParamId};
-use super::signals::SignalId;
+use super::message::{Capabilities, WireShaping};
+use super::signals::{Axis, SignalId};
 use super::transport::Transport;
+use crate::shaping::Shaping;
 use crossbeam_channel::{RecvTimeoutError, TryRecvError, TrySendError};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -73,6 +84,20 @@ pub trait DeviceBackend: Send {
     fn poll_event(&mut self) -> Option<Event>;
     /// The host went silent: zero torque and mode Off on every axis, now.
     fn watchdog_tripped(&mut self);
+    /// Replaces `axis`'s loop shaping (already validated); returns the shaping now in force.
+    /// By default the device has none.
+    fn set_shaping(&mut self, axis: Axis, shaping: &Shaping) -> Result<Shaping, Nack> {
+        let _ = (axis, shaping);
+        Err(Nack::new(
+            NackCode::Unsupported,
+            "this device has no loop-shaping filters",
+        ))
+    }
+    /// `axis`'s loop shaping in force, `None` if the device has none.
+    fn shaping(&self, axis: Axis) -> Option<Shaping> {
+        let _ = axis;
+        None
+    }
 }
 
 /// How the server paces its 1 kHz ticks.
@@ -288,7 +313,8 @@ impl<B: DeviceBackend> DeviceServer<B> {
 
     fn receive(&mut self, chunk: &[u8]) {
         // Frames borrow the decoder's buffer; copy the parsed commands out first (they are Copy).
-        let mut cmds: [(u32, Result<Command, NackCode>); 8] = [(0, Err(NackCode::Internal)); 8];
+        let mut cmds: [(u8, u32, Result<Command, NackCode>); 8] =
+            [(0, 0, Err(NackCode::Internal)); 8];
         let mut n = 0;
         let mut dec = std::mem::take(&mut self.dec);
         let mut rest = chunk;
@@ -297,7 +323,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
             let take = rest.len().min(64);
             dec.feed(&rest[..take], |f| {
                 let parsed = match parse_command(&f) {
-                    Ok((id, c)) => Some((id, Ok(c))),
+                    Ok((id, c)) => Some((f.version, id, Ok(c))),
                     Err(e) if f.payload.len() >= 4 => {
                         let id = u32::from_le_bytes([
                             f.payload[0],
@@ -309,7 +335,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
                             super::frame::DecodeError::UnknownType(_) => NackCode::UnknownCommand,
                             _ => NackCode::Malformed,
                         };
-                        Some((id, Err(code)))
+                        Some((f.version, id, Err(code)))
                     }
                     Err(_) => None,
                 };
@@ -321,7 +347,9 @@ impl<B: DeviceBackend> DeviceServer<B> {
                 }
             });
             rest = &rest[take..];
-            for &(id, c) in &cmds[..n] {
+            for &(version, id, c) in &cmds[..n] {
+                // Answer (and go on) in the host's version: see the module docs.
+                self.enc.set_version(version);
                 self.dispatch(id, c);
             }
             n = 0;
@@ -435,6 +463,11 @@ impl<B: DeviceBackend> DeviceServer<B> {
                     ))
                 }
             }
+            Command::SetShaping { axis, shaping } => self.set_shaping(axis, &shaping),
+            Command::GetShaping { axis } => self.shaping_capable().and_then(|()| {
+                let shaping = self.backend.shaping(axis).unwrap_or_default();
+                Self::shaping_ack(axis, &shaping)
+            }),
             Command::SetDisturbance(_) | Command::BaseMotion { .. } if !simulated => {
                 Err(Nack::new(
                     NackCode::Unsupported,
@@ -446,6 +479,38 @@ impl<B: DeviceBackend> DeviceServer<B> {
                 .handle(&other)
                 .map(|v| v.map_or(AckValue::None, AckValue::Value)),
         })
+    }
+
+    fn shaping_capable(&self) -> Result<(), Nack> {
+        if self.hello.capabilities.has(Capabilities::SHAPING) {
+            Ok(())
+        } else {
+            Err(Nack::new(
+                NackCode::Unsupported,
+                "this device has no loop-shaping filters (capability bit 8)",
+            ))
+        }
+    }
+
+    fn shaping_ack(axis: Axis, shaping: &Shaping) -> Result<AckValue<'static>, Nack> {
+        match WireShaping::from_shaping(shaping) {
+            Some(shaping) => Ok(AckValue::Shaping { axis, shaping }),
+            None => Err(Nack::new(
+                NackCode::Internal,
+                "the shaping in force does not fit the protocol",
+            )),
+        }
+    }
+
+    /// Validates the whole shaping at the servo tick before the backend sees any of it.
+    fn set_shaping(&mut self, axis: Axis, wire: &WireShaping) -> Result<AckValue<'static>, Nack> {
+        self.shaping_capable()?;
+        let shaping = wire.to_shaping();
+        if let Err(e) = shaping.validate(crate::sim::axis::TS) {
+            return Err(Nack::new(NackCode::OutOfRange, &e.to_string()));
+        }
+        let applied = self.backend.set_shaping(axis, &shaping)?;
+        Self::shaping_ack(axis, &applied)
     }
 
     fn configure(&mut self, c: ChannelConfig) -> Result<AckValue<'static>, Nack> {

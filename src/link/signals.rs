@@ -73,6 +73,8 @@ pub enum AxisSignal {
     TrueRate = 12,
     BaseRate = 13,
     Mode = 14,
+    /// Protocol version 2.
+    DisturbanceEstimate = 15,
 }
 
 /// A signal id resolved to what it measures.
@@ -111,7 +113,7 @@ impl SignalId {
 
     /// Which signal this is: a per-axis one, or a global one (`None` outside the catalogue).
     pub fn split(self) -> Option<SignalRef> {
-        const AXIS_SIGNALS: [AxisSignal; 15] = [
+        const AXIS_SIGNALS: [AxisSignal; 16] = [
             AxisSignal::SpeedDemand,
             AxisSignal::GyroRate,
             AxisSignal::SpeedError,
@@ -127,6 +129,7 @@ impl SignalId {
             AxisSignal::TrueRate,
             AxisSignal::BaseRate,
             AxisSignal::Mode,
+            AxisSignal::DisturbanceEstimate,
         ];
         let id = self.0;
         if id >= GLOBAL_SIGNAL_BASE {
@@ -259,6 +262,7 @@ catalogue! {
         TrueRate "true_rate" "rad/s" I32 1e-6 true "true inertial rate, without gyro noise or delay";
         BaseRate "base_rate" "rad/s" I32 1e-6 true "base (vehicle) angular rate about this axis";
         Mode "mode" "-" U8 1.0 false "axis mode: 0 off, 1 torque, 2 speed, 3 position, 4 track";
+        DisturbanceEstimate "disturbance_estimate" "Nm" I16 1e-3 false "disturbance observer's torque estimate (0 with the observer off)";
     }
     global {
         SweepFrequency "sweep_frequency" "Hz" U16 0.01 false "frequency of the running sweep, 0 when idle";
@@ -295,7 +299,7 @@ mod tests {
         for w in SIGNALS.windows(2) {
             assert!(w[0].id < w[1].id, "{} before {}", w[0].name, w[1].name);
         }
-        assert_eq!(SIGNALS.len(), 2 * 15 + 2);
+        assert_eq!(SIGNALS.len(), 2 * 16 + 2);
     }
 
     #[test]

@@ -166,6 +166,10 @@ pub fn command_json(c: &Command) -> Value {
             "type": "SetLinkFaults", "bit_flip_rate": f.bit_flip_rate, "drop_rate": f.drop_rate,
             "insert_rate": f.insert_rate, "stall_ms": f.stall_ms,
         }),
+        Command::SetShaping { axis, shaping } => json!({
+            "type": "SetShaping", "axis": axis.name(), "shaping": shaping.to_shaping(),
+        }),
+        Command::GetShaping { axis } => json!({"type": "GetShaping", "axis": axis.name()}),
     }
 }
 
@@ -190,6 +194,9 @@ fn reply_json(r: &Reply) -> Value {
         Reply::Hello(h) => json!({"hello": hello_json(h)}),
         Reply::Params(p) => json!({"params": params_json(p)}),
         Reply::Config { config_id, config } => json!({"config": channel_json(*config_id, config)}),
+        Reply::Shaping { axis, shaping } => {
+            json!({"shaping": {"axis": axis.name(), "applied": shaping}})
+        }
     }
 }
 

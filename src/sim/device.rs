@@ -250,7 +250,8 @@ impl DeviceBackend for SimDevice {
                     | Capabilities::BASE_MOTION
                     | Capabilities::LINK_FAULTS
                     | Capabilities::TRUE_SIGNALS
-                    | Capabilities::MULTISINE,
+                    | Capabilities::MULTISINE
+                    | Capabilities::SHAPING,
             ),
         }
     }
@@ -585,6 +586,7 @@ impl DeviceBackend for SimDevice {
             AxisSignal::TrueRate => s.true_rate,
             AxisSignal::BaseRate => s.base_rate,
             AxisSignal::Mode => ax.mode() as u8 as f64,
+            AxisSignal::DisturbanceEstimate => s.disturbance_estimate,
         }
     }
 
@@ -618,6 +620,21 @@ impl DeviceBackend for SimDevice {
 
     fn watchdog_tripped(&mut self) {
         self.unit.safe_stop();
+    }
+
+    fn set_shaping(
+        &mut self,
+        axis: Axis,
+        shaping: &crate::shaping::Shaping,
+    ) -> Result<crate::shaping::Shaping, Nack> {
+        self.unit
+            .set_shaping(axis, shaping)
+            .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+        Ok(self.unit.axis(axis).shaping())
+    }
+
+    fn shaping(&self, axis: Axis) -> Option<crate::shaping::Shaping> {
+        Some(self.unit.axis(axis).shaping())
     }
 }
 

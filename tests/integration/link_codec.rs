@@ -4,7 +4,33 @@
 
 use gimbal_bench::link::message::{ParamList, kind};
 use gimbal_bench::link::*;
+use gimbal_bench::shaping::{FilterSpec, ObserverSpec, Shaping};
 use proptest::prelude::*;
+
+/// A shaping with one filter of each kind and the observer on.
+pub(crate) fn full_shaping() -> WireShaping {
+    WireShaping::from_shaping(&Shaping {
+        filters: vec![
+            FilterSpec::notch(32.0, 8.0, -20.0).unwrap(),
+            FilterSpec::LowPass1 { f_hz: 200.0 },
+            FilterSpec::LowPass2 {
+                f_hz: 150.0,
+                zeta: 0.7,
+            },
+            FilterSpec::LeadLag {
+                zero_hz: 20.0,
+                pole_hz: 60.0,
+            },
+        ],
+        observer: Some(ObserverSpec {
+            inertia_kg_m2: 0.0734,
+            delay_s: 0.0012,
+            order: 2,
+            cutoff_hz: 30.0,
+        }),
+    })
+    .unwrap()
+}
 
 fn all_commands() -> Vec<Command> {
     let cfg = ChannelConfig::new(2, &[SignalId(1), SignalId(33), SignalId(64)]).unwrap();
@@ -89,6 +115,17 @@ fn all_commands() -> Vec<Command> {
             insert_rate: 0.0,
             stall_ms: 30,
         }),
+        Command::SetShaping {
+            axis: Axis::Elevation,
+            shaping: full_shaping(),
+        },
+        Command::SetShaping {
+            axis: Axis::Traverse,
+            shaping: WireShaping::from_shaping(&Shaping::none()).unwrap(),
+        },
+        Command::GetShaping {
+            axis: Axis::Traverse,
+        },
     ]
 }
 
@@ -98,10 +135,10 @@ fn every_command_round_trips() {
     let mut dec = Decoder::new();
     let mut out = [0u8; MAX_ENCODED];
     let cmds = all_commands();
-    // One distinct type byte per command variant: 17 of them.
+    // One distinct type byte per command variant: 19 of them.
     let mut kinds: Vec<u8> = cmds.iter().map(|c| c.kind()).collect();
     kinds.dedup();
-    assert_eq!(kinds.len(), 17);
+    assert_eq!(kinds.len(), 19);
     for (i, c) in cmds.iter().enumerate() {
         let n = encode_command(&mut enc, 1000 + i as u32, c, &mut out).unwrap();
         let mut got = None;
@@ -152,6 +189,13 @@ fn every_device_message_round_trips() {
             value: AckValue::Config {
                 config_id: 7,
                 config: cfg,
+            },
+        },
+        DeviceMsg::Ack {
+            cmd_id: 8,
+            value: AckValue::Shaping {
+                axis: Axis::Elevation,
+                shaping: full_shaping(),
             },
         },
         DeviceMsg::Nack {

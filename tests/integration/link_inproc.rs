@@ -223,7 +223,7 @@ fn over_budget_configuration_is_refused_by_host_and_device() {
     let cfg = ChannelConfig::new(1, &ids).unwrap();
     match c.configure_channel(cfg) {
         Err(LinkError::OverBudget(reason)) => {
-            assert!(reason.contains("111 bytes per frame"), "{reason}")
+            assert!(reason.contains("115 bytes per frame"), "{reason}")
         }
         other => panic!("{other:?}"),
     }

@@ -128,7 +128,7 @@ fn record_refuses_bad_arguments_before_creating_anything() {
         &[
             "--signals",
             "over budget",
-            "111 bytes per frame",
+            "115 bytes per frame",
             "92 bytes per 1 ms frame",
         ],
     );

@@ -548,10 +548,8 @@ impl BenchApp {
             shaping: match crate::link::WireShaping::from_shaping(shaping) {
                 Some(w) => w,
                 None => {
-                    self.filters[axis as usize].nack = Some(format!(
-                        "at most {} filters",
-                        crate::shaping::MAX_FILTERS
-                    ));
+                    self.filters[axis as usize].nack =
+                        Some(format!("at most {} filters", crate::shaping::MAX_FILTERS));
                     return false;
                 }
             },

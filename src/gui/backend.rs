@@ -142,6 +142,16 @@ impl DeviceBackend for DynBackend {
     fn watchdog_tripped(&mut self) {
         self.0.watchdog_tripped()
     }
+    fn set_shaping(
+        &mut self,
+        axis: crate::link::Axis,
+        shaping: &crate::shaping::Shaping,
+    ) -> Result<crate::shaping::Shaping, Nack> {
+        self.0.set_shaping(axis, shaping)
+    }
+    fn shaping(&self, axis: crate::link::Axis) -> Option<crate::shaping::Shaping> {
+        self.0.shaping(axis)
+    }
 }
 
 /// A live connection: the client, and the in-process device server when simulating.

@@ -148,7 +148,10 @@ impl FilterRow {
         let fields = self.kind.fields();
         let mut v = [0.0; 3];
         for (k, (label, _)) in fields.iter().enumerate() {
-            v[k] = number(&format!("filter {} {name} {label}", index + 1), &self.texts[k])?;
+            v[k] = number(
+                &format!("filter {} {name} {label}", index + 1),
+                &self.texts[k],
+            )?;
         }
         let spec = match self.kind {
             FilterKind::Notch => FilterSpec::notch(v[0], v[1], v[2]),
@@ -192,7 +195,9 @@ impl ObserverFields {
         }
         let order = number("observer order", &self.order)?;
         if order.fract() != 0.0 || !(1.0..=3.0).contains(&order) {
-            return Err(format!("invalid observer order = {order}: allowed 1, 2 or 3"));
+            return Err(format!(
+                "invalid observer order = {order}: allowed 1, 2 or 3"
+            ));
         }
         let o = ObserverSpec {
             inertia_kg_m2: number("observer J (kg·m²)", &self.inertia)?,
@@ -393,7 +398,8 @@ impl FiltersUi {
         }
         fig.check = Some(match (&controller, &shaping) {
             (Err(e), _) => Err(format!("the controller typed in the Controller tab: {e}")),
-            (_, Err(e)) => Err(e.clone()),
+            // The field's message is shown once, above the check.
+            (_, Err(_)) => Err("none until the field above is fixed".into()),
             (Ok(c), Ok(s)) => {
                 fig.without = loop_bode(&model.model, c, &f).unwrap_or_default();
                 fig.with = loop_bode_shaped(&model.model, c, s, &f).unwrap_or_default();
@@ -413,12 +419,12 @@ fn number(name: &str, text: &str) -> Result<f64, String> {
         .ok_or_else(|| format!("invalid {name} = \"{t}\": allowed a finite number"))
 }
 
-/// `v` rounded to 6 significant digits (for showing derived values such as a notch's width).
+/// `v` rounded to 9 significant digits (for showing derived values such as a notch's width).
 fn round_sig(v: f64) -> f64 {
     if v == 0.0 || !v.is_finite() {
         return v;
     }
-    let d = 6 - 1 - v.abs().log10().floor() as i32;
+    let d = 9 - 1 - v.abs().log10().floor() as i32;
     let m = 10f64.powi(d.clamp(-300, 300));
     (v * m).round() / m
 }
@@ -540,55 +546,55 @@ fn editor(
     let n = fu.rows.len();
     let mut action: Option<(usize, i32)> = None; // (row, −1 up / +1 down / 0 remove)
     for (k, row) in fu.rows.iter_mut().enumerate() {
-        ui.group(|ui| {
-            ui.horizontal(|ui| {
-                ui.strong(format!("{}.", k + 1));
-                egui::ComboBox::from_id_salt(("filter_kind", axis as u8, k))
-                    .selected_text(row.kind.name())
-                    .show_ui(ui, |ui| {
-                        for kind in FilterKind::ALL {
-                            if ui
-                                .selectable_label(row.kind == kind, kind.name())
-                                .clicked()
-                                && row.kind != kind
-                            {
-                                *row = FilterRow::new(kind);
+        ui.push_id(("filter_row", k), |ui| {
+            ui.group(|ui| {
+                ui.horizontal(|ui| {
+                    ui.strong(format!("{}.", k + 1));
+                    egui::ComboBox::from_id_salt(("filter_kind", axis as u8, k))
+                        .selected_text(row.kind.name())
+                        .show_ui(ui, |ui| {
+                            for kind in FilterKind::ALL {
+                                if ui.selectable_label(row.kind == kind, kind.name()).clicked()
+                                    && row.kind != kind
+                                {
+                                    *row = FilterRow::new(kind);
+                                }
                             }
-                        }
-                    });
-                if ui
-                    .add_enabled(k > 0, egui::Button::new("▲"))
-                    .on_hover_text("Move up (earlier in the chain)")
-                    .clicked()
-                {
-                    action = Some((k, -1));
-                }
-                if ui
-                    .add_enabled(k + 1 < n, egui::Button::new("▼"))
-                    .on_hover_text("Move down (later in the chain)")
-                    .clicked()
-                {
-                    action = Some((k, 1));
-                }
-                if ui
-                    .button("Remove")
-                    .on_hover_text("Take this filter out of the chain")
-                    .clicked()
-                {
-                    action = Some((k, 0));
-                }
-            });
-            ui.horizontal_wrapped(|ui| {
-                for (j, (label, unit)) in row.kind.fields().iter().enumerate() {
-                    let l = ui.label(if unit.is_empty() {
-                        label.to_string()
-                    } else {
-                        format!("{label} ({unit})")
-                    });
-                    ui.add(egui::TextEdit::singleline(&mut row.texts[j]).desired_width(60.0))
-                        .labelled_by(l.id);
-                }
-            });
+                        });
+                    if ui
+                        .add_enabled(k > 0, egui::Button::new("Up"))
+                        .on_hover_text("Move up (earlier in the chain)")
+                        .clicked()
+                    {
+                        action = Some((k, -1));
+                    }
+                    if ui
+                        .add_enabled(k + 1 < n, egui::Button::new("Down"))
+                        .on_hover_text("Move down (later in the chain)")
+                        .clicked()
+                    {
+                        action = Some((k, 1));
+                    }
+                    if ui
+                        .button("Remove")
+                        .on_hover_text("Take this filter out of the chain")
+                        .clicked()
+                    {
+                        action = Some((k, 0));
+                    }
+                });
+                ui.horizontal_wrapped(|ui| {
+                    for (j, (label, unit)) in row.kind.fields().iter().enumerate() {
+                        let l = ui.label(if unit.is_empty() {
+                            label.to_string()
+                        } else {
+                            format!("{label} ({unit})")
+                        });
+                        ui.add(egui::TextEdit::singleline(&mut row.texts[j]).desired_width(60.0))
+                            .labelled_by(l.id);
+                    }
+                });
+            })
         });
     }
     match action {
@@ -598,24 +604,39 @@ fn editor(
         Some((k, d)) => fu.rows.swap(k, (k as i32 + d) as usize),
         None => {}
     }
-    ui.horizontal_wrapped(|ui| {
-        let room = fu.rows.len() < MAX_FILTERS;
-        for (kind, label) in [
-            (FilterKind::Notch, "Add notch"),
-            (FilterKind::LowPass1, "Add low-pass 1"),
-            (FilterKind::LowPass2, "Add low-pass 2"),
-            (FilterKind::LeadLag, "Add lead-lag"),
-        ] {
-            if ui.add_enabled(room, egui::Button::new(label)).clicked() {
-                fu.add(kind);
+    // Own id scopes, so the widgets below keep their ids when rows come and go.
+    ui.push_id("add_filters", |ui| {
+        ui.horizontal_wrapped(|ui| {
+            let room = fu.rows.len() < MAX_FILTERS;
+            for (kind, label) in [
+                (FilterKind::Notch, "Add notch"),
+                (FilterKind::LowPass1, "Add low-pass 1"),
+                (FilterKind::LowPass2, "Add low-pass 2"),
+                (FilterKind::LeadLag, "Add lead-lag"),
+            ] {
+                if ui.add_enabled(room, egui::Button::new(label)).clicked() {
+                    fu.add(kind);
+                }
             }
-        }
-        if !room {
-            ui.weak(format!("the chain holds {MAX_FILTERS} filters at most"));
-        }
+            if !room {
+                ui.weak(format!("the chain holds {MAX_FILTERS} filters at most"));
+            }
+        })
     });
 
     ui.separator();
+    ui.push_id("observer_section", |ui| observer_section(ui, fu, model));
+    if (fu.rows.clone(), fu.observer.clone()) != before {
+        fu.confirm_red = false;
+    }
+    ui.push_id("check_section", |ui| {
+        check_section(ui, fu, model, controller, without, check, blocked)
+    })
+    .inner
+}
+
+fn observer_section(ui: &mut egui::Ui, fu: &mut FiltersUi, model: &ModelInUse) {
+    let axis = fu.axis;
     ui.horizontal(|ui| {
         ui.checkbox(&mut fu.observer.on, "Disturbance observer");
         ui.weak("estimates the torque acting besides the command and subtracts it");
@@ -644,10 +665,18 @@ fn editor(
             fu.observer.fill_from(model);
         }
     });
-    if (fu.rows.clone(), fu.observer.clone()) != before {
-        fu.confirm_red = false;
-    }
+}
 
+/// The check, auto-notch and Apply. Returns the shaping to apply.
+fn check_section(
+    ui: &mut egui::Ui,
+    fu: &mut FiltersUi,
+    model: &ModelInUse,
+    controller: Result<FopidParams, String>,
+    without: &Result<LoopCheck, String>,
+    check: &Result<LoopCheck, String>,
+    blocked: Option<String>,
+) -> Option<Shaping> {
     ui.separator();
     let candidate = fu.candidate();
     if let Err(e) = &candidate {
@@ -811,7 +840,7 @@ fn plots(ui: &mut egui::Ui, fu: &FiltersUi, model: &ModelInUse) {
         pts.iter().zip(p).map(|((f, _), p)| [x(*f), p]).collect()
     };
     let h = ((ui.available_height() - 40.0) / 4.0).max(110.0);
-    let group = egui::Id::new(("filters_x", fu.axis as u8));
+    let group = egui::Id::unique(("filters_x", fu.axis as u8));
     ui.strong("The filters (discrete, at 1 ms)");
     frequency_axis(Plot::new(("filters_mag", fu.axis as u8)), None, "dB")
         .height(h)
@@ -822,10 +851,17 @@ fn plots(ui: &mut egui::Ui, fu: &FiltersUi, model: &ModelInUse) {
         .include_y(5.0)
         .show(ui, |p| {
             for (k, pts) in fig.filters.iter().enumerate() {
-                let name = format!("{}. {}", k + 1, fu.rows.get(k).map_or("", |r| r.kind.name()));
+                let name = format!(
+                    "{}. {}",
+                    k + 1,
+                    fu.rows.get(k).map_or("", |r| r.kind.name())
+                );
                 p.line(
-                    Line::new(name, pts.iter().map(|(f, z)| [x(*f), db(*z)]).collect::<Vec<_>>())
-                        .color(FILTER_COLORS[k % MAX_FILTERS]),
+                    Line::new(
+                        name,
+                        pts.iter().map(|(f, z)| [x(*f), db(*z)]).collect::<Vec<_>>(),
+                    )
+                    .color(FILTER_COLORS[k % MAX_FILTERS]),
                 );
             }
             if fig.filters.len() > 1 {
@@ -879,7 +915,9 @@ fn plots(ui: &mut egui::Ui, fu: &FiltersUi, model: &ModelInUse) {
         .include_y(-40.0)
         .include_y(20.0)
         .show(ui, |p| {
-            p.line(Line::new("L without the chain", mag(&fig.without, |q| q.open_loop)).color(WITHOUT));
+            p.line(
+                Line::new("L without the chain", mag(&fig.without, |q| q.open_loop)).color(WITHOUT),
+            );
             p.line(Line::new("L with the chain", mag(&fig.with, |q| q.open_loop)).color(WITH));
             p.line(
                 Line::new("S with the chain", mag(&fig.with, |q| q.sensitivity))

@@ -606,7 +606,10 @@ impl Client {
         axis: super::signals::Axis,
         shaping: &crate::shaping::Shaping,
     ) -> Result<crate::shaping::Shaping, LinkError> {
-        match self.submit_shaping(axis, shaping)?.wait(self.call_timeout())? {
+        match self
+            .submit_shaping(axis, shaping)?
+            .wait(self.call_timeout())?
+        {
             Reply::Shaping { axis: got, shaping } if got == axis => Ok(shaping),
             other => Err(LinkError::Protocol(format!(
                 "SetShaping answered with {other:?}"

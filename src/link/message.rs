@@ -817,7 +817,10 @@ pub enum AckValue<'a> {
         config: ChannelConfig,
     },
     /// The loop shaping in force on `axis` after the command (protocol version 2).
-    Shaping { axis: Axis, shaping: WireShaping },
+    Shaping {
+        axis: Axis,
+        shaping: WireShaping,
+    },
 }
 
 /// Per-axis and global device status, sent in every telemetry frame.

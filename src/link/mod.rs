@@ -27,7 +27,8 @@ pub use frame::{
 pub use message::{
     AckValue, Capabilities, Command, DeviceKind, DeviceMsg, Disturbance, Event, Generator, Hello,
     LinkFaults, Mode, MultisineSpec, Nack, NackCode, ParamList, ShortStr, StatusFlags, SweepLoop,
-    SweepSpec, TelemetryView, WireShaping, encode_command, encode_device, parse_command, parse_device,
+    SweepSpec, TelemetryView, WireShaping, encode_command, encode_device, parse_command,
+    parse_device,
 };
 pub use params::{AxisParam, PARAMS, ParamId, ParamInfo, ParamKind};
 pub use signals::{

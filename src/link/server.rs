@@ -44,8 +44,8 @@ use super::message::{
     AckValue, Command, DeviceKind, DeviceMsg, Event, Hello, LinkFaults, Nack, NackCode, ParamList,
     StatusFlags, TelemetryView, encode_device, parse_command,
 };
-use super::params::{PARAMS, ParamId};
 use super::message::{Capabilities, WireShaping};
+use super::params::{PARAMS, ParamId};
 use super::signals::{Axis, SignalId};
 use super::transport::Transport;
 use crate::shaping::Shaping;
@@ -85,7 +85,8 @@ pub trait DeviceBackend: Send {
     /// The host went silent: zero torque and mode Off on every axis, now.
     fn watchdog_tripped(&mut self);
     /// Replaces `axis`'s loop shaping (already validated); returns the shaping now in force.
-    /// By default the device has none.
+    /// By default the device has none (a wrapper around another backend must forward this
+    /// and [`DeviceBackend::shaping`], or its device refuses loop shaping).
     fn set_shaping(&mut self, axis: Axis, shaping: &Shaping) -> Result<Shaping, Nack> {
         let _ = (axis, shaping);
         Err(Nack::new(
@@ -464,10 +465,16 @@ impl<B: DeviceBackend> DeviceServer<B> {
                 }
             }
             Command::SetShaping { axis, shaping } => self.set_shaping(axis, &shaping),
-            Command::GetShaping { axis } => self.shaping_capable().and_then(|()| {
-                let shaping = self.backend.shaping(axis).unwrap_or_default();
-                Self::shaping_ack(axis, &shaping)
-            }),
+            Command::GetShaping { axis } => {
+                self.shaping_capable()
+                    .and_then(|()| match self.backend.shaping(axis) {
+                        Some(shaping) => Self::shaping_ack(axis, &shaping),
+                        None => Err(Nack::new(
+                            NackCode::Unsupported,
+                            "this device has no loop-shaping filters",
+                        )),
+                    })
+            }
             Command::SetDisturbance(_) | Command::BaseMotion { .. } if !simulated => {
                 Err(Nack::new(
                     NackCode::Unsupported,

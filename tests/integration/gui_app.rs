@@ -577,6 +577,16 @@ impl gimbal_bench::link::DeviceBackend for WithoutMultisine {
     fn watchdog_tripped(&mut self) {
         self.0.watchdog_tripped()
     }
+    fn set_shaping(
+        &mut self,
+        axis: Axis,
+        shaping: &gimbal_bench::shaping::Shaping,
+    ) -> Result<gimbal_bench::shaping::Shaping, gimbal_bench::link::Nack> {
+        self.0.set_shaping(axis, shaping)
+    }
+    fn shaping(&self, axis: Axis) -> Option<gimbal_bench::shaping::Shaping> {
+        self.0.shaping(axis)
+    }
 }
 
 #[test]

@@ -59,7 +59,7 @@ fn a_notch_changes_the_check_and_the_device_acknowledges_it() {
     h.get_by_label("shipped traverse model");
     let plain = check(h.state_mut()).unwrap();
     h.get_by_label("Add notch").click();
-    h.step();
+    h.run_steps(2);
     assert_eq!(h.state().filters[0].rows.len(), 1);
     assert_eq!(h.state().filters[0].rows[0].kind, FilterKind::Notch);
     // A wide deep notch near the crossover: the check (shown before Apply) changes.
@@ -93,7 +93,7 @@ fn a_notch_changes_the_check_and_the_device_acknowledges_it() {
     // The observer, switched on, has J and delay from the model in use.
     let m = AxisModel::default_for(Axis::Traverse);
     h.get_by_label("Disturbance observer").click();
-    h.step();
+    h.run_steps(2);
     let o = h.state().filters[0].candidate().unwrap().observer.unwrap();
     assert_eq!((o.inertia_kg_m2, o.order), (m.inertia_kg_m2, 2));
     assert!((o.delay_s - m.delay_s).abs() < 1e-12);
@@ -108,7 +108,7 @@ fn auto_notch_proposes_and_accepting_adds_the_notch() {
     let mut h = on_the_filters_tab(Some(ModelInUse::named(model, "lightly damped traverse")));
     h.get_by_label("lightly damped traverse");
     h.get_by_label("Auto-notch").click();
-    h.step();
+    h.run_steps(2);
     let list = match &h.state().filters[0].proposals {
         Some(Ok(l)) => l.clone(),
         other => panic!("{other:?}"),
@@ -119,10 +119,28 @@ fn auto_notch_proposes_and_accepting_adds_the_notch() {
         .unwrap_or_else(|| panic!("no notch at {f0} Hz: {list:?}"));
     h.step();
     h.get_by_label(&format!("Accept {}", k + 1)).click();
-    h.step();
+    h.run_steps(2);
     let f = &h.state().filters[0];
     assert_eq!(f.rows.len(), 1);
-    assert_eq!(f.candidate().unwrap().filters[0], list[k].notch);
+    // The notch as proposed, to the 9 digits its fields show.
+    let (
+        FilterSpec::Notch {
+            f_hz,
+            zeta_zero,
+            zeta_pole,
+        },
+        FilterSpec::Notch {
+            f_hz: f1,
+            zeta_zero: z1,
+            zeta_pole: p1,
+        },
+    ) = (f.candidate().unwrap().filters[0], list[k].notch)
+    else {
+        panic!("{:?}", f.rows)
+    };
+    for (a, b) in [(f_hz, f1), (zeta_zero, z1), (zeta_pole, p1)] {
+        assert!((a - b).abs() <= 1e-7 * b.abs(), "{a} vs {b}");
+    }
     assert_eq!(
         f.proposals.as_ref().unwrap().as_ref().unwrap().len(),
         list.len() - 1
@@ -132,7 +150,7 @@ fn auto_notch_proposes_and_accepting_adds_the_notch() {
         && !l.is_empty()
     {
         h.get_by_label("Drop 1").click();
-        h.step();
+        h.run_steps(2);
     }
     assert_eq!(h.state().filters[0].rows.len(), 1);
 }
@@ -141,9 +159,9 @@ fn auto_notch_proposes_and_accepting_adds_the_notch() {
 fn an_invalid_field_is_named_and_disables_apply() {
     let mut h = on_the_filters_tab(None);
     h.get_by_label("Add low-pass 2").click();
-    h.step();
+    h.run_steps(2);
     h.get_by_label("Add notch").click();
-    h.step();
+    h.run_steps(2);
     assert!(!apply_disabled(&h));
     // A notch above what 1 ms can realize.
     h.state_mut().filters[0].rows[1].texts[0] = "600".into();
@@ -162,11 +180,16 @@ fn an_invalid_field_is_named_and_disables_apply() {
     // Fixed, and reordered: Apply is enabled again and nothing was sent meanwhile.
     h.state_mut().filters[0].rows[0].texts[1] = "0.7".into();
     h.step();
-    // Row 1's ▲ (row 0's is disabled: it is first already).
-    h.get_all_by_label("▲").nth(1).unwrap().click();
-    h.step();
+    // Row 2's Up (row 1's is disabled: it is first already).
+    h.get_all_by_label("Up").nth(1).unwrap().click();
+    h.run_steps(2);
     h.step();
     assert_eq!(h.state().filters[0].rows[0].kind, FilterKind::Notch);
     assert!(!apply_disabled(&h));
-    assert!(h.state().filters[0].acked.as_ref().is_some_and(Shaping::is_none));
+    assert!(
+        h.state().filters[0]
+            .acked
+            .as_ref()
+            .is_some_and(Shaping::is_none)
+    );
 }

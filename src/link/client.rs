@@ -347,8 +347,8 @@ impl Client {
         };
         if !(MIN_PROTOCOL_VERSION..=PROTOCOL_VERSION).contains(&hello.protocol_version) {
             return Err(LinkError::Protocol(format!(
-                "device speaks protocol version {}, this host {} (and {} for older devices): \
-                 use a gimbal-bench that speaks version {}",
+                "device speaks protocol version {}, this host {} (and {}): use a gimbal-bench \
+                 that speaks version {}",
                 hello.protocol_version,
                 PROTOCOL_VERSION,
                 MIN_PROTOCOL_VERSION,

@@ -282,8 +282,8 @@ fn every_device_message_round_trips() {
 }
 
 /// The multisine's wire layout byte by byte (docs/protocol.md §4): a new command type and a new
-/// event tag, no existing layout changed, so version 1 stays; the host builds it only from a
-/// plan that validates.
+/// event tag, no existing layout changed, so it came within version 1; the host builds it only
+/// from a plan that validates.
 #[test]
 fn multisine_layout_and_its_host_side_check() {
     let plan = gimbal_bench::analysis::MultisinePlan::traverse();

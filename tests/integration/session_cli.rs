@@ -265,5 +265,5 @@ fn export_refuses_a_missing_session_and_never_overwrites_a_csv() {
     assert_eq!(m["summary"]["frames"], rec["frames"]);
     assert_eq!(m["recovery"]["closed_cleanly"], true);
     assert_eq!(m["decoded"]["telemetry"], rec["frames"]);
-    assert_eq!(m["signal_catalogue"].as_array().unwrap().len(), 32);
+    assert_eq!(m["signal_catalogue"].as_array().unwrap().len(), 34);
 }

@@ -438,7 +438,7 @@ fn an_unstable_change_waits_for_confirmation() {
 }
 
 /// Records 0.6 s of the simulator with one Kp change at about 0.3 s, through the library.
-fn recorded_session(dir: &std::path::Path) -> f64 {
+pub(crate) fn recorded_session(dir: &std::path::Path) -> f64 {
     let (c, _server) = crate::support::sim_client(5);
     let rec = crate::support::record(&c, dir, Some(&["traverse.gyro_rate"]), None);
     std::thread::sleep(Duration::from_millis(300));

@@ -3,7 +3,8 @@
 //! shown before anything is applied; Apply sends it through the client API and the device's
 //! ACK (its applied values) is shown, and the simulated axis runs it; auto-notch proposes a
 //! notch on a lightly damped resonance of the model in use and accepting it adds it to the
-//! chain; an invalid field gives one message naming it and disables Apply.
+//! chain; an invalid field gives one message naming it and disables Apply; so does a replay,
+//! saying why.
 
 #![cfg(feature = "gui")]
 
@@ -192,4 +193,32 @@ fn an_invalid_field_is_named_and_disables_apply() {
             .as_ref()
             .is_some_and(Shaping::is_none)
     );
+}
+
+#[test]
+fn on_a_replay_apply_is_disabled_and_says_why() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("replay");
+    crate::gui_app::recorded_session(&dir);
+    let mut h = harness_for(
+        BackendChoice::Session {
+            path: dir,
+            from_s: 0.0,
+            speed: 1.0,
+        },
+        None,
+    );
+    step_until(&mut h, "replayed telemetry", |a| a.store.len() > 20);
+    h.state_mut().settings.central_tab = CentralTab::Filters;
+    h.step();
+    h.get_by_label("Add notch").click();
+    h.run_steps(2);
+    assert_eq!(h.state().filters[0].rows.len(), 1);
+    assert!(h.state().filters[0].candidate().is_ok());
+    assert!(apply_disabled(&h));
+    h.get_by_label_contains("Apply disabled: a replay is read-only");
+    // Asked anyway, nothing is sent.
+    let s = h.state().filters[0].candidate().unwrap();
+    assert!(!h.state_mut().apply_shaping(Axis::Traverse, &s));
+    assert_eq!(h.state().pending_count(), 0);
 }

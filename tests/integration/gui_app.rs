@@ -438,7 +438,7 @@ fn an_unstable_change_waits_for_confirmation() {
 }
 
 /// Records 0.6 s of the simulator with one Kp change at about 0.3 s, through the library.
-fn recorded_session(dir: &std::path::Path) -> f64 {
+pub(crate) fn recorded_session(dir: &std::path::Path) -> f64 {
     let (c, _server) = crate::support::sim_client(5);
     let rec = crate::support::record(&c, dir, Some(&["traverse.gyro_rate"]), None);
     std::thread::sleep(Duration::from_millis(300));
@@ -576,6 +576,16 @@ impl gimbal_bench::link::DeviceBackend for WithoutMultisine {
     }
     fn watchdog_tripped(&mut self) {
         self.0.watchdog_tripped()
+    }
+    fn set_shaping(
+        &mut self,
+        axis: Axis,
+        shaping: &gimbal_bench::shaping::Shaping,
+    ) -> Result<gimbal_bench::shaping::Shaping, gimbal_bench::link::Nack> {
+        self.0.set_shaping(axis, shaping)
+    }
+    fn shaping(&self, axis: Axis) -> Option<gimbal_bench::shaping::Shaping> {
+        self.0.shaping(axis)
     }
 }
 

@@ -128,7 +128,7 @@ fn record_refuses_bad_arguments_before_creating_anything() {
         &[
             "--signals",
             "over budget",
-            "111 bytes per frame",
+            "115 bytes per frame",
             "92 bytes per 1 ms frame",
         ],
     );
@@ -265,5 +265,5 @@ fn export_refuses_a_missing_session_and_never_overwrites_a_csv() {
     assert_eq!(m["summary"]["frames"], rec["frames"]);
     assert_eq!(m["recovery"]["closed_cleanly"], true);
     assert_eq!(m["decoded"]["telemetry"], rec["frames"]);
-    assert_eq!(m["signal_catalogue"].as_array().unwrap().len(), 32);
+    assert_eq!(m["signal_catalogue"].as_array().unwrap().len(), 34);
 }

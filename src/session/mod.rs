@@ -12,17 +12,21 @@
 //!   from `telemetry.bin` when missing or damaged.
 //! - `commands.jsonl` — every command sent with its host time and its ACK/NACK, one JSON object
 //!   per line, appended as it happens (the crash-safe source of the manifest's command log).
+//! - `annotations.json` — the user's notes and tags (optional; written by [`library`] only,
+//!   atomically, beside the recorded files, which it never touches).
 //!
 //! Data is flushed and synced to disk at least every 100 ms, so a killed recorder loses at
 //! most the last 100 ms (see `docs/sessions.md`).
 //!
 //! [`Recorder`] records a live [`crate::link::Client`]; [`Replay`] plays a session back
 //! through a passive client; [`export`] writes its telemetry as CSV; [`sweeps`] finds the
-//! frequency sweeps it holds and their records for the FRF estimator.
+//! frequency sweeps it holds and their records for the FRF estimator; [`library`] lists the
+//! sessions of a folder from their manifests, without decoding them.
 
 pub mod describe;
 pub mod export;
 pub mod format;
+pub mod library;
 pub mod manifest;
 pub mod reader;
 pub mod recorder;
@@ -32,6 +36,10 @@ pub mod sweeps;
 pub mod writer;
 
 pub use export::{Decoded, decode, write_csv};
+pub use library::{
+    Annotations, Column, Condition, Listing, SessionEntry, SessionInfo, list_sessions,
+    load_annotations, save_annotations,
+};
 pub use manifest::{CommandLogEntry, Manifest, Summary};
 pub use reader::{Recovery, SessionReader};
 pub use recorder::{Recorder, RecorderOptions, RecorderStatus};
@@ -47,3 +55,4 @@ pub const MANIFEST_FILE: &str = "session.json";
 pub const TELEMETRY_FILE: &str = "telemetry.bin";
 pub const INDEX_FILE: &str = "index.bin";
 pub const COMMANDS_FILE: &str = "commands.jsonl";
+pub use library::ANNOTATIONS_FILE;

@@ -222,7 +222,7 @@ fn index_matches(path: &Path, chunks: &[ChunkRef]) -> bool {
 }
 
 /// Reads `commands.jsonl`, counting lines that do not parse.
-fn read_commands(path: &Path) -> (Vec<CommandLogEntry>, usize) {
+pub(crate) fn read_commands(path: &Path) -> (Vec<CommandLogEntry>, usize) {
     let Ok(text) = fs::read_to_string(path) else {
         return (Vec::new(), 0);
     };

@@ -19,6 +19,7 @@ use super::log::{Log, LogKind};
 use super::loop_bode::LoopBode;
 use super::model_in_use::{ModelInUse, ModelRequest, ModelsInUse};
 use super::plots::PlotsUi;
+use super::sessions_view::{LibraryRequest, SessionsView};
 use super::step_view::StepViewUi;
 use super::sweep_panel::{FrfResult, SweepUi};
 use crate::link::{
@@ -70,6 +71,8 @@ pub enum CentralTab {
     Plots,
     Steps,
     Bode,
+    /// The sessions library.
+    Sessions,
 }
 
 /// Which tab the side panel shows.
@@ -123,6 +126,8 @@ pub fn default_channel() -> Vec<SignalId> {
             AxisSignal::TorqueFeedback,
             AxisSignal::EncoderPosition,
             AxisSignal::PositionDemand,
+            // One byte that lets the Commands panel show the device's mode at once.
+            AxisSignal::Mode,
         ] {
             v.push(SignalId::axis(axis, k));
         }
@@ -185,6 +190,11 @@ pub struct BenchApp {
     pub recorder: Option<crate::session::Recorder>,
     /// Name of the next session folder under `sessions/`.
     pub record_name: String,
+    /// The sessions library (the Sessions tab); its home is where recordings go.
+    pub sessions: SessionsView,
+    /// Two sessions the library asked to compare: the review workspace takes this request
+    /// (it is not part of this build; the console logs it).
+    pub compare_request: Option<(std::path::PathBuf, std::path::PathBuf)>,
 }
 
 impl BenchApp {
@@ -238,6 +248,8 @@ impl BenchApp {
             session_speed: 1.0,
             recorder: None,
             record_name: String::new(),
+            sessions: SessionsView::new(std::path::PathBuf::from("sessions")),
+            compare_request: None,
             frames: 0,
             last_drain: 0,
         };
@@ -264,6 +276,24 @@ impl BenchApp {
             app.connect();
         }
         app
+    }
+
+    /// The console with `dir` as its sessions folder (recordings and the library; default
+    /// `sessions/`).
+    pub fn with_sessions_dir(mut self, dir: impl Into<std::path::PathBuf>) -> Self {
+        self.sessions.set_home(dir.into());
+        self
+    }
+
+    /// Why commands cannot be sent now, when the source is read-only (a replay): what the
+    /// panels show beside their disabled controls.
+    pub fn read_only(&self) -> Option<&'static str> {
+        match &self.link {
+            Link::Connected(c) if c.client.is_passive() => {
+                Some("a replay is read-only: nothing is sent to a device")
+            }
+            _ => None,
+        }
     }
 
     /// The connection, when connected.
@@ -345,6 +375,8 @@ impl BenchApp {
         self.poll_frf();
         self.ident.poll(&mut self.log);
         self.ident_requests();
+        self.sessions.poll();
+        self.library_requests();
         if let Some((axis, path)) = self.models.poll_dialog()
             && let Some(p) = path
         {
@@ -401,7 +433,7 @@ impl BenchApp {
             );
             return;
         }
-        let dir = std::path::PathBuf::from("sessions").join(&name);
+        let dir = self.sessions.home().join(&name);
         let options = crate::session::RecorderOptions {
             dir: dir.clone(),
             channel: None,
@@ -445,6 +477,45 @@ impl BenchApp {
             ),
         }
         self.record_name.clear();
+        // The library shows the new session.
+        self.sessions.refresh_if_shown();
+    }
+
+    /// Carries out what the sessions library asked for.
+    fn library_requests(&mut self) {
+        for r in std::mem::take(&mut self.sessions.requests) {
+            match r {
+                LibraryRequest::Open(dir) => {
+                    // Opening is the console's replay for now: the session through a passive
+                    // client, from its start at the recorded pace.
+                    self.log.push(
+                        LogKind::Info,
+                        format!("opening session {} (replay)", dir.display()),
+                    );
+                    self.session_text = dir.display().to_string();
+                    self.session_from_s = 0.0;
+                    self.session_speed = 1.0;
+                    self.settings.backend = BackendChoice::Session {
+                        path: dir,
+                        from_s: 0.0,
+                        speed: 1.0,
+                    };
+                    self.settings.central_tab = CentralTab::Plots;
+                    self.connect();
+                }
+                LibraryRequest::Compare(a, b) => {
+                    self.log.push(
+                        LogKind::Info,
+                        format!(
+                            "compare {} with {}: request recorded for the review workspace",
+                            a.display(),
+                            b.display()
+                        ),
+                    );
+                    self.compare_request = Some((a, b));
+                }
+            }
+        }
     }
 
     fn poll_connecting(&mut self) {
@@ -761,7 +832,7 @@ impl BenchApp {
             if let Some(axis) = id.axis_of()
                 && let Some(f) = self.controller[axis as usize].fields.get_mut(&id.0)
             {
-                f.text = format!("{v}");
+                f.text = super::controller::value_text(v);
             }
             self.send(Command::SetParam { id, value: v }, Purpose::Param(id));
         }
@@ -1031,15 +1102,22 @@ impl BenchApp {
                     CentralTab::Bode,
                     "Bode: identification and loop",
                 );
+                ui.selectable_value(
+                    &mut self.settings.central_tab,
+                    CentralTab::Sessions,
+                    "Sessions",
+                );
             });
             ui.separator();
             match self.settings.central_tab {
                 CentralTab::Plots => super::plots::show(self, ui),
                 CentralTab::Steps => super::step_view::show(self, ui),
                 CentralTab::Bode => super::bode_tab::show(self, ui),
+                CentralTab::Sessions => super::sessions_view::show(&mut self.sessions, ui),
             }
         });
         self.ident_requests();
+        self.library_requests();
     }
 }
 
@@ -1051,6 +1129,7 @@ impl eframe::App for BenchApp {
             || self.frf_job.is_some()
             || self.ident.is_waiting()
             || self.models.is_waiting()
+            || self.sessions.is_waiting()
         {
             ctx.request_repaint_after(Duration::from_millis(16));
         }
@@ -1130,8 +1209,11 @@ pub fn describe(cmd: &Command) -> String {
 fn reply_text(r: &Reply) -> String {
     match r {
         Reply::None => String::new(),
-        Reply::Value(v) => format!(" → applied {v}"),
-        Reply::Param(id, v) => format!(" → device holds {id} = {v}"),
+        Reply::Value(v) => format!(" → applied {}", super::controller::value_text(*v)),
+        Reply::Param(id, v) => format!(
+            " → device holds {id} = {}",
+            super::controller::value_text(*v)
+        ),
         Reply::Hello(h) => format!(" → {:?} \"{}\"", h.kind, h.firmware),
         Reply::Params(v) => format!(" → {} parameters", v.len()),
         Reply::Config { config_id, config } => {

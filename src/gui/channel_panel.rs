@@ -1,6 +1,7 @@
 //! The test channel: which signals the 1 kHz channel carries and its rate divider, with a
 //! live bar of bytes per frame against the line's budget (computed by the link's
-//! `frame_budget`). A selection over budget cannot be sent.
+//! `frame_budget`). A selection over budget cannot be sent, nor any on a read-only source (a
+//! replay: its test channel is the recorded one).
 
 use eframe::egui;
 
@@ -94,9 +95,16 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
             }
             ui.horizontal(|ui| {
-                let can = b.fits && app.connection().is_some();
+                let read_only = app.read_only();
+                let can = b.fits && app.connection().is_some() && read_only.is_none();
+                let why_not = match read_only {
+                    Some(why) => format!("{why}: the test channel is as recorded"),
+                    None if app.connection().is_none() => "connect to a device first".into(),
+                    None => "the selection is over the line's budget".into(),
+                };
                 if ui
                     .add_enabled(can, egui::Button::new("Send to device"))
+                    .on_disabled_hover_text(why_not)
                     .clicked()
                 {
                     app.channel.error = None;

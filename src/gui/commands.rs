@@ -1,11 +1,16 @@
 //! Commands per axis: mode, demand with its unit and limits, step/ramp/sine generators and a
 //! jog control. A speed step (demand change or step generator in speed mode) arms a
-//! step-response capture.
+//! step-response capture. The device's mode is shown from its telemetry as soon as it
+//! streams; on a read-only source (a replay) every control that sends is disabled, and the
+//! panel says why.
 
 use eframe::egui;
 
 use super::app::{BenchApp, Purpose};
-use crate::link::{Axis, AxisParam, AxisSignal, Command, Generator, Mode, ParamId, SignalId};
+use super::controller::{shown_value, value_text};
+use crate::link::{
+    Axis, AxisParam, AxisSignal, Command, Generator, Mode, ParamId, SignalId, StatusFlags,
+};
 use crate::store::StepCaptureSpec;
 use egui::{Color32, RichText};
 
@@ -108,11 +113,45 @@ impl AxisCommandUi {
     }
 }
 
+/// The axis's mode as the device streams it: the `<axis>.mode` signal when the test channel
+/// carries it, otherwise the status's "axis enabled" bit (mode ≠ Off), which every telemetry
+/// frame carries. `None` before the first frame.
+pub fn telemetry_mode(app: &BenchApp, axis: Axis) -> Option<String> {
+    if app.connection().is_none() || app.frames == 0 {
+        return None;
+    }
+    let t = app.store.newest_time()?;
+    let v = app.store.value_at(
+        SignalId::axis(axis, AxisSignal::Mode).0,
+        app.store.index_at_or_after(t),
+    );
+    if v.is_finite()
+        && (0.0..=255.0).contains(&v)
+        && let Some(m) = Mode::from_u8(v.round() as u8)
+    {
+        return Some(format!("{m:?}"));
+    }
+    Some(if app.status.axis_has(axis, StatusFlags::AXIS_ENABLED) {
+        format!("not Off (add {axis}.mode to the test channel to see which)")
+    } else {
+        "Off".to_string()
+    })
+}
+
 /// Draws the command panel for the selected axis.
 pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     let i = app.settings.axis.min(1);
     let axis = Axis::ALL[i];
     ui.heading(format!("Commands — {axis}"));
+    let read_only = app.read_only();
+    let can_send = read_only.is_none();
+    let no_send = read_only.unwrap_or("");
+    if let Some(why) = read_only {
+        ui.colored_label(
+            Color32::from_rgb(200, 170, 60),
+            format!("{why}: commands are disabled"),
+        );
+    }
     ui.horizontal(|ui| {
         ui.label("Mode:");
         for (m, name) in [
@@ -123,20 +162,29 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             (Mode::Track, "Track"),
         ] {
             let cur = app.commands[i].mode;
-            if ui.selectable_label(cur == m, name).clicked() && cur != m {
+            if ui
+                .add_enabled(can_send, egui::Button::selectable(cur == m, name))
+                .on_disabled_hover_text(no_send)
+                .clicked()
+                && cur != m
+            {
                 app.commands[i].mode = m;
                 app.commands[i].error = None;
                 app.send(Command::SetMode { axis, mode: m }, Purpose::Mode(axis, m));
             }
         }
     });
+    // The telemetry says what the device does now; an acknowledgement only what it did
+    // when the command was answered.
+    let streamed = telemetry_mode(app, axis);
     let c = &app.commands[i];
     ui.label(format!(
         "device mode: {}",
-        c.acked_mode
-            .map_or("not acknowledged yet".into(), |m| format!(
-                "{m:?} (acknowledged)"
-            ))
+        match (streamed, c.acked_mode) {
+            (Some(m), _) => format!("{m} (telemetry)"),
+            (None, Some(m)) => format!("{m:?} (acknowledged)"),
+            (None, None) => "not known yet (no telemetry)".into(),
+        }
     ));
     ui.separator();
     let Some((unit, lo, hi)) = c.demand_range(c.mode) else {
@@ -145,7 +193,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         return;
     };
     ui.label(format!(
-        "Demand ({unit}), allowed [{lo}, {hi}] (device limits):"
+        "Demand ({unit}), allowed [{}, {}] (device limits):",
+        value_text(lo),
+        value_text(hi)
     ));
     let mut send_demand = None;
     ui.horizontal(|ui| {
@@ -153,14 +203,21 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         let check = c.check_demand(&c.demand_text);
         let r = ui.add(egui::TextEdit::singleline(&mut c.demand_text).desired_width(90.0));
         let enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-        let b = ui.add_enabled(check.is_ok(), egui::Button::new("Send demand"));
+        let b = ui
+            .add_enabled(check.is_ok() && can_send, egui::Button::new("Send demand"))
+            .on_disabled_hover_text(if can_send {
+                "fix the demand first"
+            } else {
+                no_send
+            });
         if let Ok(v) = check
+            && can_send
             && (b.clicked() || enter)
         {
             send_demand = Some(v);
         }
         if let Some(v) = c.acked_demand {
-            ui.label(format!("device: {v} {unit}"));
+            ui.label(format!("device: {} {unit}", shown_value(v, &c.demand_text)));
         }
     });
     if let Err(e) = app.commands[i].check_demand(&app.commands[i].demand_text.clone()) {
@@ -180,12 +237,17 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         let base = c.acked_demand.unwrap_or(0.0);
         for (label, sign) in [("− jog", -1.0), ("+ jog", 1.0)] {
             if ui
-                .add_enabled(jog.is_some(), egui::Button::new(label))
+                .add_enabled(jog.is_some() && can_send, egui::Button::new(label))
+                .on_disabled_hover_text(if can_send {
+                    "type a jog step > 0"
+                } else {
+                    no_send
+                })
                 .clicked()
                 && let Some(j) = jog
             {
                 let v = (base + sign * j).clamp(lo, hi);
-                c.demand_text = format!("{v}");
+                c.demand_text = value_text(v);
                 send_demand = Some(v);
             }
         }
@@ -236,7 +298,12 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         };
         ui.horizontal(|ui| {
             if ui
-                .add_enabled(gen_ok, egui::Button::new("Start generator"))
+                .add_enabled(gen_ok && can_send, egui::Button::new("Start generator"))
+                .on_disabled_hover_text(if can_send {
+                    "fix the generator values first"
+                } else {
+                    no_send
+                })
                 .clicked()
             {
                 let g = match c.gen_kind {
@@ -254,14 +321,23 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 };
                 send_gen = Some(g);
             }
-            if ui.button("Stop generator").clicked() {
+            if ui
+                .add_enabled(can_send, egui::Button::new("Stop generator"))
+                .on_disabled_hover_text(no_send)
+                .clicked()
+            {
                 send_gen = Some(Generator::Off);
             }
         });
         if !gen_ok {
             ui.colored_label(
                 Color32::from_rgb(230, 120, 60),
-                format!("generator values must be numbers within the demand range [{lo}, {hi}] {unit} (sine below 500 Hz)"),
+                format!(
+                    "generator values must be numbers within the demand range [{}, {}] {unit} \
+                     (sine below 500 Hz)",
+                    value_text(lo),
+                    value_text(hi)
+                ),
             );
         }
     }

@@ -21,9 +21,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 .color(Color32::WHITE),
         )
         .fill(Color32::from_rgb(200, 30, 30));
+        let read_only = app.read_only();
         if ui
-            .add_enabled(app.connection().is_some(), estop)
+            .add_enabled(app.connection().is_some() && read_only.is_none(), estop)
             .on_hover_text("Zero torque on every axis now (key: Escape)")
+            .on_disabled_hover_text(read_only.unwrap_or("no device connected"))
             .clicked()
         {
             app.estop();
@@ -34,7 +36,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                     .strong()
                     .color(Color32::from_rgb(240, 70, 70)),
             );
-            if ui.button("Release E-STOP").clicked() {
+            if ui
+                .add_enabled(read_only.is_none(), egui::Button::new("Release E-STOP"))
+                .on_disabled_hover_text(read_only.unwrap_or(""))
+                .clicked()
+            {
                 app.send(Command::EStop { engage: false }, Purpose::EStop(false));
             }
         }
@@ -108,6 +114,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         // A replay is read-only: nothing to switch.
         if ui
             .add_enabled(!replay, egui::Checkbox::new(&mut stab, "Stabilization"))
+            .on_disabled_hover_text("a replay is read-only: nothing is sent to a device")
             .changed()
         {
             app.send(

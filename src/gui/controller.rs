@@ -62,6 +62,37 @@ enum DialogResult {
     Load(Option<std::path::PathBuf>),
 }
 
+/// A device value without float noise: the shortest decimal within 1e-12 (relative) of `v`,
+/// the tolerance the panel compares typed and acknowledged values with. So a device's
+/// 499.99999999999994 reads 500 while 0.123456789 keeps every digit (a value filled into a
+/// field and applied again must not lose precision).
+pub fn value_text(v: f64) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    for digits in 0..17 {
+        if let Ok(x) = format!("{v:.digits$e}").parse::<f64>()
+            && (x - v).abs() <= 1e-12 * v.abs()
+        {
+            return format!("{x}");
+        }
+    }
+    format!("{v}")
+}
+
+/// A device value shown beside what was typed: as typed when it is the same number (to
+/// within float noise), otherwise to 6 significant digits.
+pub fn shown_value(v: f64, typed: &str) -> String {
+    let typed = typed.trim();
+    match typed.parse::<f64>() {
+        Ok(t) if v.is_finite() && (t - v).abs() <= 1e-12 * v.abs().max(1.0) => typed.to_string(),
+        _ => match format!("{v:.5e}").parse::<f64>() {
+            Ok(x) if v.is_finite() => format!("{x}"),
+            _ => format!("{v}"),
+        },
+    }
+}
+
 /// Checks a typed value against the parameter table: a number, finite, in range (integral
 /// where needed). The error names the parameter, the value and what is allowed.
 pub fn check_field(id: ParamId, text: &str) -> Result<f64, String> {
@@ -154,7 +185,7 @@ impl ControllerUi {
             f.acked = Some(v);
             f.nack = None;
             if fill || f.text.is_empty() {
-                f.text = format!("{v}");
+                f.text = value_text(v);
             }
         }
     }
@@ -229,6 +260,14 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         )
         .italics(),
     );
+    // A read-only source takes typed values for the checks below, but sends none.
+    let read_only = app.read_only();
+    if let Some(why) = read_only {
+        ui.colored_label(
+            Color32::from_rgb(200, 170, 60),
+            format!("{why}: values can be typed and checked, not applied"),
+        );
+    }
     ui.add_space(4.0);
     let mut to_send: Vec<ParamId> = Vec::new();
     egui::Grid::new(("ctl", i))
@@ -301,7 +340,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                                 ParamKind::Enum(n) => {
                                     n.get(v as usize).copied().unwrap_or("?").to_string()
                                 }
-                                _ => format!("{v}"),
+                                _ => shown_value(v, &f.text),
                             };
                             ui.label(RichText::new(format!("device: {shown}")).color(if same {
                                 Color32::from_rgb(90, 190, 110)
@@ -340,8 +379,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             .iter()
             .all(|(&id, f)| check_field(ParamId(id), &f.text).is_ok());
         if ui
-            .add_enabled(all_ok, egui::Button::new("Apply all"))
-            .on_disabled_hover_text("fix the refused fields first")
+            .add_enabled(
+                all_ok && read_only.is_none(),
+                egui::Button::new("Apply all"),
+            )
+            .on_disabled_hover_text(read_only.unwrap_or("fix the refused fields first"))
             .clicked()
         {
             for k in FIELDS {
@@ -370,9 +412,15 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             app.controller[i].dialog = Some(rx);
         }
     });
-    ui.weak("Enter in a field applies it; loaded presets are applied with \"Apply all\".");
+    if read_only.is_none() {
+        ui.weak("Enter in a field applies it; loaded presets are applied with \"Apply all\".");
+    }
     ui.add_space(4.0);
     show_terms(app, ui, i);
+    if read_only.is_some() {
+        // Enter in a field or a choice in a list edits the value only.
+        to_send.clear();
+    }
     // A change the check finds unstable waits for an explicit confirmation.
     if !to_send.is_empty() && verdict == Some(Verdict::Red) {
         app.controller[i].pending_red = Some(to_send);

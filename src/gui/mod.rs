@@ -6,7 +6,9 @@
 //! [`app::BenchApp::send`] → client → device → ACK/NACK → the view shows the acknowledged value.
 //! Models: one model in use per axis ([`model_in_use`]), changed only by
 //! [`app::BenchApp::use_model`]; the loop check, the Bode tab ([`bode_tab`]: identification
-//! workspace and loop Bode) and the simulated gimbal all read it.
+//! workspace and loop Bode) and the simulated gimbal all read it. Sessions: the Sessions tab
+//! ([`sessions_view`]) lists recordings through [`crate::session::library`] and asks the app
+//! (a [`sessions_view::LibraryRequest`]) to open or compare them.
 //! See `docs/gui.md` for the window and its keys.
 
 use eframe::egui;
@@ -27,6 +29,7 @@ pub mod log;
 pub mod loop_bode;
 pub mod model_in_use;
 pub mod plots;
+pub mod sessions_view;
 pub mod step_view;
 pub mod sweep_panel;
 

@@ -4,7 +4,8 @@
 //! estimated off the UI thread from the recorded store data — `estimate_frf` for the stepped
 //! sine, `estimate_multisine_frf` for the multisine — and opens in the Bode tab's
 //! identification workspace. Start goes the console's one way: the view submits the command
-//! through the client (`BenchApp::send`), the device's ACK or NACK comes back to the view.
+//! through the client (`BenchApp::send`), the device's ACK or NACK comes back to the view; on a
+//! read-only source (a replay) Start and Abort are disabled and the panel says why.
 
 use eframe::egui;
 
@@ -292,23 +293,41 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
              the stepped sine",
         );
     }
+    // A replay sends nothing: say so instead of letting the device's refusal show in the log.
+    let read_only = app.read_only();
+    if let Some(why) = read_only {
+        ui.colored_label(
+            Color32::from_rgb(200, 170, 60),
+            format!("{why}: no sweep can be started"),
+        );
+    }
     let sw = &app.sweep[i];
     let running = sw.running;
     let mut start = None;
     let mut abort = false;
     ui.horizontal(|ui| {
+        let why_not = read_only.unwrap_or(if running {
+            "a sweep is running"
+        } else {
+            "fix the plan first"
+        });
         if ui
             .add_enabled(
-                plan.is_ok() && !running && !lacks_multisine,
+                plan.is_ok() && !running && !lacks_multisine && read_only.is_none(),
                 egui::Button::new("Start sweep"),
             )
+            .on_disabled_hover_text(why_not)
             .clicked()
             && let Ok(p) = &plan
         {
             start = Some(p.clone());
         }
         if ui
-            .add_enabled(running, egui::Button::new("Abort sweep"))
+            .add_enabled(
+                running && read_only.is_none(),
+                egui::Button::new("Abort sweep"),
+            )
+            .on_disabled_hover_text(read_only.unwrap_or("no sweep is running"))
             .clicked()
         {
             abort = true;

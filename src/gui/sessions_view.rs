@@ -435,11 +435,15 @@ pub fn show(view: &mut SessionsView, ui: &mut egui::Ui) {
     }
     ui.separator();
     let table_height = (ui.available_height() * 0.55).max(120.0);
-    egui::ScrollArea::both()
-        .id_salt("sessions_table")
-        .max_height(table_height)
-        .auto_shrink([false, true])
-        .show(ui, |ui| table(view, ui, &shown));
+    ui.scope(|ui| {
+        // Solid scroll bars: a floating one would lie over the last row and take its clicks.
+        ui.spacing_mut().scroll = egui::style::ScrollStyle::solid();
+        egui::ScrollArea::both()
+            .id_salt("sessions_table")
+            .max_height(table_height)
+            .auto_shrink([false, true])
+            .show(ui, |ui| table(view, ui, &shown));
+    });
     let unreadable: Vec<usize> = shown
         .iter()
         .copied()
@@ -472,7 +476,7 @@ fn table(view: &mut SessionsView, ui: &mut egui::Ui, shown: &[usize]) {
         .show(ui, |ui| {
             for c in Column::ALL {
                 let arrow = if view.sort == c {
-                    if view.ascending { " ▲" } else { " ▼" }
+                    if view.ascending { " (asc)" } else { " (desc)" }
                 } else {
                     ""
                 };

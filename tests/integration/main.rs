@@ -21,6 +21,7 @@ mod doc_paths;
 mod frf_cli;
 mod gui_app;
 mod gui_ident;
+mod gui_sessions;
 mod ident_recovery;
 mod link_codec;
 mod link_doc;

@@ -631,3 +631,25 @@ fn poll_dialog(app: &mut BenchApp, i: usize) {
         _ => {}
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn device_values_print_without_float_noise_and_keep_their_digits() {
+        assert_eq!(value_text(499.999_999_999_999_94), "500");
+        assert_eq!(value_text(0.6395), "0.6395");
+        assert_eq!(value_text(0.123_456_789), "0.123456789");
+        assert_eq!(value_text(0.1 + 0.2), "0.3");
+        assert_eq!(value_text(-1.0), "-1");
+        assert_eq!(value_text(0.0), "0");
+        assert_eq!(value_text(f64::NAN), "NaN");
+        // Beside a typed value: as typed when equal, else 6 significant digits.
+        assert_eq!(shown_value(499.999_999_999_999_94, "500"), "500");
+        assert_eq!(shown_value(500.0, " 500.0 "), "500.0");
+        assert_eq!(shown_value(0.123_456_789, "0.5"), "0.123457");
+        assert_eq!(shown_value(123_456_789.0, ""), "123457000");
+        assert_eq!(shown_value(f64::INFINITY, "1"), "inf");
+    }
+}

@@ -466,10 +466,8 @@ fn command_usage(log: &[CommandLogEntry]) -> Usage {
                 }
                 mode_now.insert(axis, mode);
             }
-            Some("SetDemand") => {
-                if mode_now.get(&s("axis")).is_some_and(|m| m == "Speed") {
-                    u.speed_steps += 1;
-                }
+            Some("SetDemand") if mode_now.get(&s("axis")).is_some_and(|m| m == "Speed") => {
+                u.speed_steps += 1
             }
             Some("StartSweep" | "StartMultisine") => u.sweeps += 1,
             // The device stops every axis on an E-STOP: later demands are in mode Off.

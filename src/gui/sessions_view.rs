@@ -127,7 +127,17 @@ impl SessionsView {
             .spawn(move || {
                 let all = roots
                     .iter()
-                    .map(|r| library::list_sessions(r).map_err(|e| e.to_string()))
+                    .enumerate()
+                    .map(|(i, r)| {
+                        // No home folder yet is no sessions yet: the first recording makes it.
+                        if i == 0 && !r.exists() {
+                            return Ok(Listing {
+                                root: r.clone(),
+                                ..Listing::default()
+                            });
+                        }
+                        library::list_sessions(r).map_err(|e| e.to_string())
+                    })
                     .collect();
                 let _ = tx.send(all);
             });
@@ -420,6 +430,12 @@ pub fn show(view: &mut SessionsView, ui: &mut egui::Ui) {
             ));
         }
     });
+    if view.loaded && view.entries.is_empty() && view.root_errors.is_empty() {
+        ui.weak(format!(
+            "No sessions yet: recordings (Record, in the connection bar) go to {}.",
+            view.home().display()
+        ));
+    }
     for e in &view.root_errors {
         ui.colored_label(BAD, e);
     }

@@ -573,6 +573,14 @@ fn inspect_files(dir: &Path, m: &Manifest) -> FileCheck {
                 ));
                 return fc;
             }
+            None if off + CHUNK_HEADER as u64 > tsize => {
+                fc.damaged = true;
+                fc.remarks.push(format!(
+                    "{TELEMETRY_FILE} is truncated: it ends inside the header of its last chunk \
+                     (a torn last write)"
+                ));
+                return fc;
+            }
             None => {
                 fc.damaged = true;
                 fc.remarks.push(format!(
@@ -983,6 +991,24 @@ mod tests {
         assert_eq!(i.condition, Condition::Damaged);
         assert!(
             i.remarks[0].starts_with("telemetry.bin is truncated: 1000 bytes"),
+            "{:?}",
+            i.remarks
+        );
+        // Cut inside the last chunk's header.
+        let idx = fs::read(dir.join(INDEX_FILE)).unwrap();
+        let last = u64::from_le_bytes(idx[idx.len() - 8..].try_into().unwrap());
+        record(&tmp.path().join("h"), 500, true);
+        let t2 = tmp.path().join("h").join(TELEMETRY_FILE);
+        fs::OpenOptions::new()
+            .write(true)
+            .open(&t2)
+            .unwrap()
+            .set_len(last + 10)
+            .unwrap();
+        let i = read_session(&tmp.path().join("h")).info.unwrap();
+        assert_eq!(i.condition, Condition::Damaged);
+        assert!(
+            i.remarks[0].contains("ends inside the header of its last chunk"),
             "{:?}",
             i.remarks
         );

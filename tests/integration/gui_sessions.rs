@@ -333,3 +333,12 @@ fn on_connect_the_mode_shows_from_telemetry_and_a_typed_500_prints_as_500() {
     h.get_by_label("device: 500");
     assert!(h.query_by_label_contains("499.99").is_none());
 }
+
+#[test]
+fn no_sessions_folder_yet_is_an_empty_library_not_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut h = app_on(&tmp.path().join("sessions"), None);
+    listed(&mut h, 0);
+    assert!(h.state().sessions.root_errors.is_empty());
+    h.get_by_label_contains("No sessions yet");
+}

@@ -20,6 +20,7 @@ use super::log::{Log, LogKind};
 use super::loop_bode::LoopBode;
 use super::model_in_use::{ModelInUse, ModelRequest, ModelsInUse};
 use super::plots::PlotsUi;
+use super::sessions_view::{LibraryRequest, SessionsView};
 use super::step_view::StepViewUi;
 use super::sweep_panel::{FrfResult, SweepUi};
 use super::tune_panel::{TuneContext, TuneRequest, TuneUi};
@@ -77,6 +78,8 @@ pub enum CentralTab {
     Steps,
     Bode,
     Filters,
+    /// The sessions library.
+    Sessions,
 }
 
 /// Which tab the side panel shows.
@@ -131,6 +134,8 @@ pub fn default_channel() -> Vec<SignalId> {
             AxisSignal::TorqueFeedback,
             AxisSignal::EncoderPosition,
             AxisSignal::PositionDemand,
+            // One byte that lets the Commands panel show the device's mode at once.
+            AxisSignal::Mode,
         ] {
             v.push(SignalId::axis(axis, k));
         }
@@ -197,6 +202,11 @@ pub struct BenchApp {
     pub recorder: Option<crate::session::Recorder>,
     /// Name of the next session folder under `sessions/`.
     pub record_name: String,
+    /// The sessions library (the Sessions tab); its home is where recordings go.
+    pub sessions: SessionsView,
+    /// Two sessions the library asked to compare: the review workspace takes this request
+    /// (it is not part of this build; the console logs it).
+    pub compare_request: Option<(std::path::PathBuf, std::path::PathBuf)>,
 }
 
 impl BenchApp {
@@ -255,6 +265,8 @@ impl BenchApp {
             session_speed: 1.0,
             recorder: None,
             record_name: String::new(),
+            sessions: SessionsView::new(std::path::PathBuf::from("sessions")),
+            compare_request: None,
             frames: 0,
             last_drain: 0,
         };
@@ -281,6 +293,24 @@ impl BenchApp {
             app.connect();
         }
         app
+    }
+
+    /// The console with `dir` as its sessions folder (recordings and the library; default
+    /// `sessions/`).
+    pub fn with_sessions_dir(mut self, dir: impl Into<std::path::PathBuf>) -> Self {
+        self.sessions.set_home(dir.into());
+        self
+    }
+
+    /// Why commands cannot be sent now, when the source is read-only (a replay): what the
+    /// panels show beside their disabled controls.
+    pub fn read_only(&self) -> Option<&'static str> {
+        match &self.link {
+            Link::Connected(c) if c.client.is_passive() => {
+                Some("a replay is read-only: nothing is sent to a device")
+            }
+            _ => None,
+        }
     }
 
     /// The connection, when connected.
@@ -365,6 +395,8 @@ impl BenchApp {
         for t in &mut self.tune {
             t.poll(&mut self.log);
         }
+        self.sessions.poll();
+        self.library_requests();
         if let Some((axis, path)) = self.models.poll_dialog()
             && let Some(p) = path
         {
@@ -421,7 +453,7 @@ impl BenchApp {
             );
             return;
         }
-        let dir = std::path::PathBuf::from("sessions").join(&name);
+        let dir = self.sessions.home().join(&name);
         let options = crate::session::RecorderOptions {
             dir: dir.clone(),
             channel: None,
@@ -465,6 +497,45 @@ impl BenchApp {
             ),
         }
         self.record_name.clear();
+        // The library shows the new session.
+        self.sessions.refresh_if_shown();
+    }
+
+    /// Carries out what the sessions library asked for.
+    fn library_requests(&mut self) {
+        for r in std::mem::take(&mut self.sessions.requests) {
+            match r {
+                LibraryRequest::Open(dir) => {
+                    // Opening is the console's replay for now: the session through a passive
+                    // client, from its start at the recorded pace.
+                    self.log.push(
+                        LogKind::Info,
+                        format!("opening session {} (replay)", dir.display()),
+                    );
+                    self.session_text = dir.display().to_string();
+                    self.session_from_s = 0.0;
+                    self.session_speed = 1.0;
+                    self.settings.backend = BackendChoice::Session {
+                        path: dir,
+                        from_s: 0.0,
+                        speed: 1.0,
+                    };
+                    self.settings.central_tab = CentralTab::Plots;
+                    self.connect();
+                }
+                LibraryRequest::Compare(a, b) => {
+                    self.log.push(
+                        LogKind::Info,
+                        format!(
+                            "compare {} with {}: request recorded for the review workspace",
+                            a.display(),
+                            b.display()
+                        ),
+                    );
+                    self.compare_request = Some((a, b));
+                }
+            }
+        }
     }
 
     fn poll_connecting(&mut self) {
@@ -858,7 +929,7 @@ impl BenchApp {
             if let Some(axis) = id.axis_of()
                 && let Some(f) = self.controller[axis as usize].fields.get_mut(&id.0)
             {
-                f.text = format!("{v}");
+                f.text = super::controller::value_text(v);
             }
             self.send(Command::SetParam { id, value: v }, Purpose::Param(id));
         }
@@ -1161,6 +1232,11 @@ impl BenchApp {
                     CentralTab::Filters,
                     "Filters",
                 );
+                ui.selectable_value(
+                    &mut self.settings.central_tab,
+                    CentralTab::Sessions,
+                    "Sessions",
+                );
             });
             ui.separator();
             match self.settings.central_tab {
@@ -1168,9 +1244,11 @@ impl BenchApp {
                 CentralTab::Steps => super::step_view::show(self, ui),
                 CentralTab::Bode => super::bode_tab::show(self, ui),
                 CentralTab::Filters => super::filters_panel::show(self, ui),
+                CentralTab::Sessions => super::sessions_view::show(&mut self.sessions, ui),
             }
         });
         self.ident_requests();
+        self.library_requests();
     }
 }
 
@@ -1183,6 +1261,7 @@ impl eframe::App for BenchApp {
             || self.ident.is_waiting()
             || self.models.is_waiting()
             || self.tune.iter().any(TuneUi::is_running)
+            || self.sessions.is_waiting()
         {
             ctx.request_repaint_after(Duration::from_millis(16));
         }
@@ -1267,8 +1346,11 @@ pub fn describe(cmd: &Command) -> String {
 fn reply_text(r: &Reply) -> String {
     match r {
         Reply::None => String::new(),
-        Reply::Value(v) => format!(" → applied {v}"),
-        Reply::Param(id, v) => format!(" → device holds {id} = {v}"),
+        Reply::Value(v) => format!(" → applied {}", super::controller::value_text(*v)),
+        Reply::Param(id, v) => format!(
+            " → device holds {id} = {}",
+            super::controller::value_text(*v)
+        ),
         Reply::Hello(h) => format!(" → {:?} \"{}\"", h.kind, h.firmware),
         Reply::Params(v) => format!(" → {} parameters", v.len()),
         Reply::Config { config_id, config } => {

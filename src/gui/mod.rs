@@ -9,6 +9,9 @@
 //! workspace and loop Bode) and the simulated gimbal all read it.
 //! The side panel's Tune tab ([`tune_panel`], the run in [`tune_job`]) tunes on it and only
 //! fills the controller panel's fields: Apply there sends them.
+//! workspace and loop Bode) and the simulated gimbal all read it. Sessions: the Sessions tab
+//! ([`sessions_view`]) lists recordings through [`crate::session::library`] and asks the app
+//! (a [`sessions_view::LibraryRequest`]) to open or compare them.
 //! See `docs/gui.md` for the window and its keys.
 
 use eframe::egui;
@@ -30,6 +33,7 @@ pub mod log;
 pub mod loop_bode;
 pub mod model_in_use;
 pub mod plots;
+pub mod sessions_view;
 pub mod step_view;
 pub mod sweep_panel;
 pub mod tune_job;

@@ -22,6 +22,7 @@ mod frf_cli;
 mod gui_app;
 mod gui_filters;
 mod gui_ident;
+mod gui_sessions;
 mod gui_tune;
 mod ident_recovery;
 mod link_codec;

@@ -20,6 +20,7 @@ pub mod ident;
 pub mod link;
 pub mod lti;
 pub mod plant;
+pub mod review;
 pub mod session;
 pub mod shaping;
 pub mod sim;

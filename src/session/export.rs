@@ -64,7 +64,17 @@ pub fn header(cols: &[SignalId]) -> String {
 
 /// Writes the samples as CSV; returns the number of rows.
 pub fn write_csv(samples: &[TelemetrySample], out: &mut impl Write) -> Result<usize> {
-    let cols = columns(samples);
+    write_csv_columns(samples, &columns(samples), out)
+}
+
+/// Writes the samples as CSV with the columns `cols` (e.g. those of the whole session, so a
+/// span's rows are exactly the whole export's rows for it); returns the number of rows.
+pub fn write_csv_columns(
+    samples: &[TelemetrySample],
+    cols: &[SignalId],
+    out: &mut impl Write,
+) -> Result<usize> {
+    let cols = cols.to_vec();
     writeln!(out, "{}", header(&cols)).context("writing the CSV header")?;
     let mut line = String::new();
     for s in samples {

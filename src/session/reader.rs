@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 use std::fs;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -10,7 +11,9 @@ use serde::Serialize;
 
 use crate::link::ParamId;
 use crate::session::describe::params_from_json;
-use crate::session::format::{CHUNK_MAGIC, ChunkRef, FILE_MAGIC, INDEX_ENTRY, Parse, parse_chunk};
+use crate::session::format::{
+    CHUNK_HEADER, CHUNK_MAGIC, ChunkRef, FILE_MAGIC, INDEX_ENTRY, MAX_CHUNK, Parse, parse_chunk,
+};
 use crate::session::manifest::{CommandLogEntry, Manifest};
 use crate::session::{COMMANDS_FILE, INDEX_FILE, MANIFEST_FILE, TELEMETRY_FILE};
 
@@ -53,16 +56,8 @@ pub struct SessionReader {
 impl SessionReader {
     /// Opens a session folder, recovering what it can.
     pub fn open(dir: &Path) -> Result<Self> {
-        if !dir.is_dir() {
-            bail!(
-                "{} is not a session folder (no such directory)",
-                dir.display()
-            );
-        }
-        let mpath = dir.join(MANIFEST_FILE);
-        let text = fs::read(&mpath).with_context(|| format!("cannot read {}", mpath.display()))?;
-        let manifest: Manifest = serde_json::from_slice(&text)
-            .with_context(|| format!("{} is not a valid session manifest", mpath.display()))?;
+        check_dir(dir)?;
+        let manifest = read_manifest(dir)?;
         let tpath = dir.join(TELEMETRY_FILE);
         let data = fs::read(&tpath).with_context(|| format!("cannot read {}", tpath.display()))?;
         if data.len() < FILE_MAGIC.len() || &data[..FILE_MAGIC.len()] != FILE_MAGIC {
@@ -71,7 +66,57 @@ impl SessionReader {
                 tpath.display()
             );
         }
-        let (chunks, mut recovery) = scan(&data);
+        let (chunks, recovery) = scan(&data);
+        Ok(Self::finish(dir, manifest, recovery, data, chunks))
+    }
+
+    /// Opens a session like [`open`](Self::open) but streams its telemetry instead of holding
+    /// it: the file is read in windows of a few MB and every intact chunk and every loss goes
+    /// to `on` in file order. The reader returned holds no telemetry bytes ([`chunks`](Self::chunks)
+    /// yields nothing; [`holds_telemetry`](Self::holds_telemetry) is false) but everything else:
+    /// manifest, command log, recovery, chunk times, [`parameters_at`](Self::parameters_at).
+    /// For sessions too long to hold twice (the file and what is built from it).
+    pub fn open_streaming(dir: &Path, mut on: impl FnMut(ScanEvent<'_>)) -> Result<Self> {
+        check_dir(dir)?;
+        let manifest = read_manifest(dir)?;
+        let tpath = dir.join(TELEMETRY_FILE);
+        let mut file =
+            fs::File::open(&tpath).with_context(|| format!("cannot read {}", tpath.display()))?;
+        let mut magic = [0u8; FILE_MAGIC.len()];
+        if file.read_exact(&mut magic).is_err() || &magic != FILE_MAGIC {
+            bail!(
+                "{} is not a gimbal-bench telemetry file (bad magic)",
+                tpath.display()
+            );
+        }
+        let mut chunks = Vec::new();
+        let recovery = scan_stream(file, FILE_MAGIC.len() as u64, |e| {
+            if let ScanEvent::Chunk {
+                offset,
+                host_time_us,
+                bytes,
+            } = e
+            {
+                chunks.push(ChunkRef {
+                    offset,
+                    host_time_us,
+                    payload_offset: offset + CHUNK_HEADER as u64,
+                    len: bytes.len(),
+                });
+            }
+            on(e);
+        })
+        .with_context(|| format!("cannot read {}", tpath.display()))?;
+        Ok(Self::finish(dir, manifest, recovery, Vec::new(), chunks))
+    }
+
+    fn finish(
+        dir: &Path,
+        manifest: Manifest,
+        mut recovery: Recovery,
+        data: Vec<u8>,
+        chunks: Vec<ChunkRef>,
+    ) -> Self {
         recovery.index_rebuilt = !index_matches(&dir.join(INDEX_FILE), &chunks);
         let (commands, bad) = read_commands(&dir.join(COMMANDS_FILE));
         recovery.bad_command_lines = bad;
@@ -82,23 +127,27 @@ impl SessionReader {
         } else {
             commands
         };
-        Ok(Self {
+        Self {
             dir: dir.to_path_buf(),
             manifest,
             commands,
             recovery,
             data,
             chunks,
-        })
+        }
+    }
+
+    /// Whether the telemetry bytes are held (false after [`open_streaming`](Self::open_streaming)).
+    pub fn holds_telemetry(&self) -> bool {
+        !self.data.is_empty() || self.chunks.iter().all(|c| c.len == 0)
     }
 
     /// The intact chunks: host time (µs since the session's start) and bytes as received.
     pub fn chunks(&self) -> impl Iterator<Item = (u64, &[u8])> + '_ {
-        self.chunks.iter().map(|c| {
-            (
-                c.host_time_us,
-                &self.data[c.payload_offset as usize..c.payload_offset as usize + c.len],
-            )
+        // A streamed reader holds no bytes: its chunks are skipped rather than sliced.
+        self.chunks.iter().filter_map(|c| {
+            let a = c.payload_offset as usize;
+            Some((c.host_time_us, self.data.get(a..a + c.len)?))
         })
     }
 
@@ -143,67 +192,191 @@ impl SessionReader {
     }
 }
 
-/// Walks the telemetry file chunk by chunk; on damage, scans forward for the next valid chunk.
-fn scan(data: &[u8]) -> (Vec<ChunkRef>, Recovery) {
-    let mut chunks = Vec::new();
-    let mut rec = Recovery::default();
-    let mut pos = FILE_MAGIC.len();
-    let magic = CHUNK_MAGIC.to_le_bytes();
-    while pos < data.len() {
-        match parse_chunk(&data[pos..]) {
-            Parse::Chunk {
-                host_time_us,
-                len,
-                total,
-            } => {
-                chunks.push(ChunkRef {
-                    offset: pos as u64,
-                    host_time_us,
-                    payload_offset: (pos + 20) as u64,
-                    len,
-                });
-                rec.chunks += 1;
-                rec.bytes += len as u64;
-                pos += total;
-            }
-            Parse::Truncated => {
-                // Could also be damage followed by more chunks: look for a later valid one.
-                match next_valid(data, pos + 1, &magic) {
-                    Some(next) => {
-                        rec.damaged.push((pos as u64, (next - pos) as u64));
-                        pos = next;
-                    }
-                    None => {
-                        rec.truncated_tail = (data.len() - pos) as u64;
-                        break;
-                    }
-                }
-            }
-            Parse::Invalid => match next_valid(data, pos + 1, &magic) {
-                Some(next) => {
-                    rec.damaged.push((pos as u64, (next - pos) as u64));
-                    pos = next;
-                }
-                None => {
-                    rec.damaged.push((pos as u64, (data.len() - pos) as u64));
+/// What the scan of `telemetry.bin` meets, in file order (see
+/// [`SessionReader::open_streaming`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ScanEvent<'a> {
+    /// An intact chunk: its file offset, host time and payload (bytes as received).
+    Chunk {
+        offset: u64,
+        host_time_us: u64,
+        bytes: &'a [u8],
+    },
+    /// A damaged region skipped: file offset and length.
+    Damaged { offset: u64, len: u64 },
+    /// Bytes at the end of the file that form no complete chunk (a torn last write).
+    TruncatedTail { offset: u64, len: u64 },
+}
+
+/// Bytes the streaming scan reads ahead beyond the largest chunk.
+const SCAN_WINDOW: usize = 4 << 20;
+/// Bytes a parse needs in view to decide (a whole chunk of the largest size).
+const SCAN_NEED: usize = CHUNK_HEADER + MAX_CHUNK;
+
+/// A window onto a byte source: `buf` holds the source from offset `base`.
+struct Window<R> {
+    src: R,
+    buf: Vec<u8>,
+    base: u64,
+    eof: bool,
+}
+
+impl<R: Read> Window<R> {
+    /// Makes `buf[pos..]` hold at least [`SCAN_NEED`] bytes, or everything to the end of the
+    /// source; drops the bytes before `pos` (returns the new index of `pos`).
+    fn ensure(&mut self, pos: usize) -> std::io::Result<usize> {
+        if self.eof || self.buf.len() - pos >= SCAN_NEED {
+            return Ok(pos);
+        }
+        self.buf.drain(..pos);
+        self.base += pos as u64;
+        let target = SCAN_NEED + SCAN_WINDOW;
+        while self.buf.len() < target {
+            let have = self.buf.len();
+            self.buf.resize(target, 0);
+            match self.src.read(&mut self.buf[have..]) {
+                Ok(0) => {
+                    self.buf.truncate(have);
+                    self.eof = true;
                     break;
                 }
-            },
+                Ok(n) => self.buf.truncate(have + n),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => self.buf.truncate(have),
+                Err(e) => {
+                    self.buf.truncate(have);
+                    return Err(e);
+                }
+            }
+        }
+        Ok(0)
+    }
+}
+
+/// Walks the chunks of `src` (the telemetry file from offset `start`, just after its magic)
+/// in bounded memory; on damage, scans forward for the next valid chunk. Every intact chunk
+/// and every loss goes to `on` in file order.
+fn scan_stream<R: Read>(
+    src: R,
+    start: u64,
+    mut on: impl FnMut(ScanEvent<'_>),
+) -> std::io::Result<Recovery> {
+    let mut rec = Recovery::default();
+    let mut w = Window {
+        src,
+        buf: Vec::new(),
+        base: start,
+        eof: false,
+    };
+    let magic = CHUNK_MAGIC.to_le_bytes();
+    let mut pos = 0usize;
+    loop {
+        pos = w.ensure(pos)?;
+        if pos >= w.buf.len() {
+            break;
+        }
+        let parsed = parse_chunk(&w.buf[pos..]);
+        if let Parse::Chunk {
+            host_time_us,
+            len,
+            total,
+        } = parsed
+        {
+            on(ScanEvent::Chunk {
+                offset: w.base + pos as u64,
+                host_time_us,
+                bytes: &w.buf[pos + CHUNK_HEADER..pos + CHUNK_HEADER + len],
+            });
+            rec.chunks += 1;
+            rec.bytes += len as u64;
+            pos += total;
+            continue;
+        }
+        // Damage here (or a torn end): look for the next chunk whose CRC checks.
+        let bad_at = w.base + pos as u64;
+        let mut i = pos + 1;
+        let next = loop {
+            i = w.ensure(i)?;
+            if i + 4 > w.buf.len() {
+                break None;
+            }
+            if w.buf[i..i + 4] == magic && matches!(parse_chunk(&w.buf[i..]), Parse::Chunk { .. })
+            {
+                break Some(i);
+            }
+            i += 1;
+        };
+        match next {
+            Some(n) => {
+                let len = w.base + n as u64 - bad_at;
+                rec.damaged.push((bad_at, len));
+                on(ScanEvent::Damaged {
+                    offset: bad_at,
+                    len,
+                });
+                pos = n;
+            }
+            None => {
+                // At the end of the source: everything from `bad_at` on is lost.
+                let len = w.base + w.buf.len() as u64 - bad_at;
+                if matches!(parsed, Parse::Truncated) {
+                    rec.truncated_tail = len;
+                    on(ScanEvent::TruncatedTail {
+                        offset: bad_at,
+                        len,
+                    });
+                } else {
+                    rec.damaged.push((bad_at, len));
+                    on(ScanEvent::Damaged {
+                        offset: bad_at,
+                        len,
+                    });
+                }
+                break;
+            }
         }
     }
+    Ok(rec)
+}
+
+/// Walks the telemetry file held in memory (see [`scan_stream`]).
+fn scan(data: &[u8]) -> (Vec<ChunkRef>, Recovery) {
+    let mut chunks = Vec::new();
+    let start = FILE_MAGIC.len().min(data.len());
+    let rec = scan_stream(&data[start..], start as u64, |e| {
+        if let ScanEvent::Chunk {
+            offset,
+            host_time_us,
+            bytes,
+        } = e
+        {
+            chunks.push(ChunkRef {
+                offset,
+                host_time_us,
+                payload_offset: offset + CHUNK_HEADER as u64,
+                len: bytes.len(),
+            });
+        }
+    })
+    // Reading from memory cannot fail.
+    .unwrap_or_default();
     (chunks, rec)
 }
 
-/// The offset of the next chunk at or after `from` whose CRC checks.
-fn next_valid(data: &[u8], from: usize, magic: &[u8; 4]) -> Option<usize> {
-    let mut i = from;
-    while i + 4 <= data.len() {
-        if &data[i..i + 4] == magic && matches!(parse_chunk(&data[i..]), Parse::Chunk { .. }) {
-            return Some(i);
-        }
-        i += 1;
+fn check_dir(dir: &Path) -> Result<()> {
+    if !dir.is_dir() {
+        bail!(
+            "{} is not a session folder (no such directory)",
+            dir.display()
+        );
     }
-    None
+    Ok(())
+}
+
+fn read_manifest(dir: &Path) -> Result<Manifest> {
+    let mpath = dir.join(MANIFEST_FILE);
+    let text = fs::read(&mpath).with_context(|| format!("cannot read {}", mpath.display()))?;
+    serde_json::from_slice(&text)
+        .with_context(|| format!("{} is not a valid session manifest", mpath.display()))
 }
 
 /// Whether `index.bin` lists exactly the recovered chunks.
@@ -378,5 +551,37 @@ mod tests {
         assert_eq!(r.recovery.truncated_tail, (20 + 13 * 92 - 500) as u64);
         assert!(r.recovery.index_rebuilt);
         assert_eq!(r.recovery.bad_command_lines, 1);
+    }
+
+    #[test]
+    fn streaming_open_meets_the_same_chunks_and_losses_as_open() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("s3");
+        record(&dir, 1000);
+        let path = dir.join(TELEMETRY_FILE);
+        let mut data = fs::read(&path).unwrap();
+        let chunk_len = 20 + 21 * 92;
+        data[8 + 3 * chunk_len + 7] ^= 0x01;
+        data[8 + 30 * chunk_len + 50] ^= 0x80;
+        data.truncate(data.len() - 100);
+        fs::write(&path, &data).unwrap();
+        let full = SessionReader::open(&dir).unwrap();
+        let mut bytes = Vec::new();
+        let mut losses = Vec::new();
+        let streamed = SessionReader::open_streaming(&dir, |e| match e {
+            ScanEvent::Chunk { bytes: b, .. } => bytes.extend_from_slice(b),
+            ScanEvent::Damaged { offset, len } => losses.push((offset, len, false)),
+            ScanEvent::TruncatedTail { offset, len } => losses.push((offset, len, true)),
+        })
+        .unwrap();
+        assert_eq!(streamed.recovery, full.recovery);
+        assert_eq!(streamed.chunk_count(), full.chunk_count());
+        assert_eq!(streamed.duration_us(), full.duration_us());
+        assert!(full.holds_telemetry() && !streamed.holds_telemetry());
+        assert_eq!(streamed.chunks().count(), 0);
+        let held: Vec<u8> = full.chunks().flat_map(|(_, b)| b.iter().copied()).collect();
+        assert_eq!(bytes, held);
+        assert_eq!(losses.len(), 3);
+        assert!(losses[2].2, "the torn end comes last");
     }
 }

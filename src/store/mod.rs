@@ -108,6 +108,27 @@ impl TelemetryStore {
         self.capacity
     }
 
+    /// Grows the rings to hold `capacity` frames (rounded up to a multiple of 4096) while
+    /// none has been overwritten yet, so a store filled from a recording of unknown length
+    /// can start small and end sized to it. Returns false (and changes nothing) once the ring
+    /// has wrapped.
+    pub fn grow(&mut self, capacity: usize) -> bool {
+        let capacity = round_capacity(capacity);
+        if self.next > self.capacity as u64 {
+            return false;
+        }
+        if capacity <= self.capacity {
+            return true;
+        }
+        self.times.reserve_exact(capacity - self.times.len());
+        self.times.resize(capacity, f64::NAN);
+        for s in self.series.values_mut() {
+            s.grow(capacity);
+        }
+        self.capacity = capacity;
+        true
+    }
+
     /// Frames held now.
     pub fn len(&self) -> usize {
         self.len
@@ -409,5 +430,24 @@ mod tests {
         assert_eq!(s.search_from(2, 0.0015), 2, "never before `from`");
         assert_eq!(s.search_from(0, 1.0), 3);
         assert_eq!(s.index_at_or_after(0.0), 0);
+    }
+
+    #[test]
+    fn a_store_grows_until_it_wraps() {
+        let mut s = TelemetryStore::new(4096);
+        for n in 0..4096u64 {
+            s.push_frame(n as f64 * 1e-3, [(1u8, n as f64)]).unwrap();
+        }
+        assert!(s.grow(10_000));
+        assert_eq!(s.capacity(), 12_288);
+        for n in 4096..12_288u64 {
+            s.push_frame(n as f64 * 1e-3, [(1u8, n as f64), (2, 1.0)]).unwrap();
+        }
+        assert_eq!((s.len(), s.value_at(1, 0), s.value_at(1, 12_287)), (12_288, 0.0, 12_287.0));
+        assert_eq!(s.memory_bytes(), bytes_for(12_288, 2));
+        let mm = s.min_max(1, 100, 9000);
+        assert_eq!((mm.min, mm.max), (100.0, 8999.0));
+        s.push_frame(13.0, [(1u8, 0.0)]).unwrap();
+        assert!(!s.grow(50_000), "a wrapped ring cannot grow");
     }
 }

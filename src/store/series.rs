@@ -80,6 +80,24 @@ impl Series {
         }
     }
 
+    /// Grows the ring to `capacity` samples (a multiple of the largest block, not smaller than
+    /// now). Only valid while no sample was overwritten (`n < capacity` for every `n` written):
+    /// then ring slot = absolute index and the new slots are simply empty.
+    pub fn grow(&mut self, capacity: usize) {
+        if capacity <= self.values.len() {
+            return;
+        }
+        self.values.reserve_exact(capacity - self.values.len());
+        self.values.resize(capacity, f32::NAN);
+        for l in &mut self.levels {
+            let n = capacity / l.block;
+            l.min.reserve_exact(n.saturating_sub(l.min.len()));
+            l.max.reserve_exact(n.saturating_sub(l.max.len()));
+            l.min.resize(n, f32::INFINITY);
+            l.max.resize(n, f32::NEG_INFINITY);
+        }
+    }
+
     /// Bytes held by this series (values and pyramid).
     pub fn memory_bytes(&self) -> usize {
         let levels: usize = self

@@ -73,7 +73,19 @@ pub struct StepCapture {
 impl StepCapture {
     /// Arms a capture; the demand's level before the step is read from the store now.
     pub fn arm(spec: StepCaptureSpec, store: &TelemetryStore) -> StepCapture {
-        let end = store.end_index();
+        Self::arm_before(spec, store, store.end_index())
+    }
+
+    /// Arms a capture on a store that already holds what followed the command (a recorded
+    /// session): the demand's level before the step is read from the frames up to
+    /// `spec.commanded_at_s`, which are the newest ones when [`arm`](Self::arm) runs live.
+    pub fn arm_at(spec: StepCaptureSpec, store: &TelemetryStore) -> StepCapture {
+        let t = spec.commanded_at_s;
+        let end = store.index_at_or_after(t + 1e-9 * t.abs().max(1.0));
+        Self::arm_before(spec, store, end)
+    }
+
+    fn arm_before(spec: StepCaptureSpec, store: &TelemetryStore, end: u64) -> StepCapture {
         let initial_demand = (store.first_index()..end)
             .rev()
             .take(50)
@@ -109,7 +121,9 @@ impl StepCapture {
             // Commands reach the device after the newest telemetry time seen at sending, so
             // search from a little before it (the host's view of device time lags by a frame).
             let mut n = store.index_at_or_after(self.spec.commanded_at_s - 0.005);
-            while n < store.end_index() {
+            // Only within the timeout: in a recording the data run on to later steps.
+            let latest = self.spec.commanded_at_s + self.spec.timeout_s;
+            while n < store.end_index() && store.time_at(n) <= latest {
                 let d = store.value_at(self.spec.demand, n);
                 if !d.is_nan() && ((d - self.initial_demand) / change) >= DEPARTURE {
                     self.state = CaptureState::Recording {

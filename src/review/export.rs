@@ -1,0 +1,59 @@
+//! CSV export of a span of a reviewed session, row for row what `gimbal-bench export` writes
+//! for the frames in that span: the session's bytes decoded again at full precision (the
+//! store keeps `f32`), with the whole session's columns and the same header and number form
+//! ([`crate::session::export::write_csv_columns`]).
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+
+use super::Review;
+use crate::link::TelemetrySample;
+use crate::session::export::write_csv_columns;
+use crate::session::reader::{ScanEvent, SessionReader};
+use crate::session::stream::StreamDecoder;
+
+/// The frames with device time in `[t0_s, t1_s]`, decoded from the session's file (streamed:
+/// only the span is held).
+pub fn span_samples(review: &Review, t0_s: f64, t1_s: f64) -> Result<Vec<TelemetrySample>> {
+    if !(t0_s.is_finite() && t1_s.is_finite() && t0_s <= t1_s) {
+        bail!("invalid span {t0_s} … {t1_s} s: allowed finite times, start ≤ end");
+    }
+    let mut dec = StreamDecoder::with_layouts(&review.manifest.known_layouts());
+    let mut out = Vec::new();
+    // Device time in µs as the frames carry it, so the comparison is exact.
+    let (a, b) = ((t0_s * 1e6).ceil() as u64, (t1_s * 1e6).floor() as u64);
+    SessionReader::open_streaming(&review.dir, |e| {
+        if let ScanEvent::Chunk { bytes, .. } = e {
+            dec.feed(bytes, |s| {
+                if (a..=b).contains(&s.time_us) {
+                    out.push(*s);
+                }
+            });
+        }
+    })?;
+    Ok(out)
+}
+
+/// Writes the span `[t0_s, t1_s]` as CSV to `out`; returns the number of rows.
+pub fn write_span_csv(
+    review: &Review,
+    t0_s: f64,
+    t1_s: f64,
+    out: &mut impl Write,
+) -> Result<usize> {
+    let samples = span_samples(review, t0_s, t1_s)?;
+    write_csv_columns(&samples, &review.columns, out)
+}
+
+/// Writes the span as a new CSV file at `path` (one that exists is refused).
+pub fn export_span_csv(review: &Review, t0_s: f64, t1_s: f64, path: &Path) -> Result<usize> {
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .with_context(|| format!("cannot create {} (an existing file is never overwritten)", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    write_span_csv(review, t0_s, t1_s, &mut w).with_context(|| format!("writing {}", path.display()))
+}

@@ -86,7 +86,11 @@ fn benches(c: &mut Criterion) {
         r.memory_bytes() as f64 / 1e6,
         peak as f64 / 1e6,
         rss0 as f64 / 1e6,
-        if reset { "" } else { "; peak not reset: includes the recording" }
+        if reset {
+            ""
+        } else {
+            "; peak not reset: includes the recording"
+        }
     );
     let t = Instant::now();
     let ov = r.overview(1500);
@@ -97,7 +101,9 @@ fn benches(c: &mut Criterion) {
     );
     let mut g = c.benchmark_group("review");
     g.sample_size(10);
-    g.bench_function("overview_1h_1500px", |b| b.iter(|| black_box(r.overview(1500))));
+    g.bench_function("overview_1h_1500px", |b| {
+        b.iter(|| black_box(r.overview(1500)))
+    });
     drop(r);
 
     reset_peak_rss();

@@ -26,7 +26,8 @@ fn main() {
     }
 }
 
-/// No subcommand: the live console (feature `gui`) on the simulator, a port or a session.
+/// No subcommand: the live console (feature `gui`) on the simulator, a port or a session, or
+/// the review of a session (`--review`).
 #[cfg(feature = "gui")]
 fn run_console(parsed: &cli::Cli) {
     use gimbal_bench::gui::{BackendChoice, LaunchOptions};
@@ -44,10 +45,15 @@ fn run_console(parsed: &cli::Cli) {
     };
     let options = LaunchOptions {
         backend,
-        autoconnect: true,
+        // A review is of a recording: nothing to connect to.
+        autoconnect: parsed.review.is_none(),
         ..Default::default()
     };
-    if let Err(e) = gimbal_bench::gui::run(options) {
+    let run = match &parsed.review {
+        Some(dir) => gimbal_bench::gui::run_review(options, dir.clone()),
+        None => gimbal_bench::gui::run(options),
+    };
+    if let Err(e) = run {
         cli::exit_on_error(e);
     }
 }

@@ -54,7 +54,13 @@ pub fn record(dir: &Path, seconds: u64, channel: &ChannelConfig, step_every_s: u
             .unwrap();
         }
     };
-    send(Command::GetAllParams, 0, Reply::Params(params.clone()), &mut w, true);
+    send(
+        Command::GetAllParams,
+        0,
+        Reply::Params(params.clone()),
+        &mut w,
+        true,
+    );
     send(
         Command::ConfigureChannel(*channel),
         0,

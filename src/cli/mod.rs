@@ -37,6 +37,10 @@ pub struct Cli {
     /// Console only: replay this recorded session instead of connecting to a device.
     #[arg(long, conflicts_with = "port")]
     pub session: Option<std::path::PathBuf>,
+    /// Console only: open this recorded session whole in the review workspace (plots over the
+    /// whole recording, commands, parameters, steps, sweeps, comparison, export).
+    #[arg(long, conflicts_with_all = ["port", "session"], value_name = "DIR")]
+    pub review: Option<std::path::PathBuf>,
     /// Console only: start the replay of `--session` this many seconds into the recording.
     #[arg(
         long,

@@ -70,6 +70,8 @@ pub enum CentralTab {
     Plots,
     Steps,
     Bode,
+    /// A whole recorded session ([`super::review_view`]).
+    Review,
 }
 
 /// Which tab the side panel shows.
@@ -185,6 +187,8 @@ pub struct BenchApp {
     pub recorder: Option<crate::session::Recorder>,
     /// Name of the next session folder under `sessions/`.
     pub record_name: String,
+    /// The review workspace: a whole recorded session at once.
+    pub review: super::review_view::ReviewUi,
 }
 
 impl BenchApp {
@@ -238,6 +242,7 @@ impl BenchApp {
             session_speed: 1.0,
             recorder: None,
             record_name: String::new(),
+            review: Default::default(),
             frames: 0,
             last_drain: 0,
         };
@@ -344,6 +349,7 @@ impl BenchApp {
         self.poll_capture();
         self.poll_frf();
         self.ident.poll(&mut self.log);
+        self.review.poll(&mut self.log);
         self.ident_requests();
         if let Some((axis, path)) = self.models.poll_dialog()
             && let Some(p) = path
@@ -1031,12 +1037,14 @@ impl BenchApp {
                     CentralTab::Bode,
                     "Bode: identification and loop",
                 );
+                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Review, "Review");
             });
             ui.separator();
             match self.settings.central_tab {
                 CentralTab::Plots => super::plots::show(self, ui),
                 CentralTab::Steps => super::step_view::show(self, ui),
                 CentralTab::Bode => super::bode_tab::show(self, ui),
+                CentralTab::Review => super::review_view::show(self, ui),
             }
         });
         self.ident_requests();
@@ -1051,6 +1059,7 @@ impl eframe::App for BenchApp {
             || self.frf_job.is_some()
             || self.ident.is_waiting()
             || self.models.is_waiting()
+            || self.review.is_busy()
         {
             ctx.request_repaint_after(Duration::from_millis(16));
         }

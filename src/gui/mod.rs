@@ -27,6 +27,8 @@ pub mod log;
 pub mod loop_bode;
 pub mod model_in_use;
 pub mod plots;
+pub mod review_job;
+pub mod review_view;
 pub mod step_view;
 pub mod sweep_panel;
 
@@ -35,6 +37,15 @@ pub use backend::{BackendChoice, LaunchOptions, SimFactory, builtin_simulator, s
 
 /// Opens the console window and runs it until closed.
 pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
+    run_with(options, None)
+}
+
+/// Opens the console on the review of the session folder `dir` (`gimbal-bench --review`).
+pub fn run_review(options: LaunchOptions, dir: std::path::PathBuf) -> anyhow::Result<()> {
+    run_with(options, Some(dir))
+}
+
+fn run_with(options: LaunchOptions, review: Option<std::path::PathBuf>) -> anyhow::Result<()> {
     let native = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("gimbal-bench — live console")
@@ -45,7 +56,13 @@ pub fn run(options: LaunchOptions) -> anyhow::Result<()> {
     eframe::run_native(
         "gimbal-bench",
         native,
-        Box::new(move |cc| Ok(Box::new(BenchApp::new(options, cc.storage)))),
+        Box::new(move |cc| {
+            let mut app = BenchApp::new(options, cc.storage);
+            if let Some(dir) = review {
+                app.open_review(dir);
+            }
+            Ok(Box::new(app))
+        }),
     )
     .map_err(|e| anyhow::anyhow!("the console window failed: {e}"))
 }

@@ -58,10 +58,11 @@ impl PlotsUi {
     }
 }
 
-struct Trace {
-    id: SignalId,
-    name: String,
-    color: Color32,
+/// One line of a plot (the review workspace draws the same plots).
+pub(crate) struct Trace {
+    pub id: SignalId,
+    pub name: String,
+    pub color: Color32,
 }
 
 const PALETTE: [Color32; 8] = [
@@ -75,7 +76,8 @@ const PALETTE: [Color32; 8] = [
     Color32::from_rgb(170, 170, 255),
 ];
 
-fn plot_specs(axes: &[Axis], extra: &[u8]) -> Vec<(String, String, Vec<Trace>)> {
+/// The plots of `axes`: (title, unit, traces), the added signals last.
+pub(crate) fn plot_specs(axes: &[Axis], extra: &[u8]) -> Vec<(String, String, Vec<Trace>)> {
     let groups: [(&str, &str, &[AxisSignal]); 4] = [
         (
             "speed",

@@ -53,7 +53,13 @@ pub fn export_span_csv(review: &Review, t0_s: f64, t1_s: f64, path: &Path) -> Re
         .write(true)
         .create_new(true)
         .open(path)
-        .with_context(|| format!("cannot create {} (an existing file is never overwritten)", path.display()))?;
+        .with_context(|| {
+            format!(
+                "cannot create {} (an existing file is never overwritten)",
+                path.display()
+            )
+        })?;
     let mut w = std::io::BufWriter::new(file);
-    write_span_csv(review, t0_s, t1_s, &mut w).with_context(|| format!("writing {}", path.display()))
+    write_span_csv(review, t0_s, t1_s, &mut w)
+        .with_context(|| format!("writing {}", path.display()))
 }

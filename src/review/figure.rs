@@ -56,9 +56,11 @@ impl PlotFigure {
                 .filter(|p| p[0].is_finite() && p[1].is_finite())
         };
         let fold = |f: fn(&[f64; 2]) -> f64| {
-            pts().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            })
+            pts()
+                .map(f)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(v), b.max(v))
+                })
         };
         let x = self.x_range.unwrap_or_else(|| fold(|p| p[0]));
         let (y0, y1) = fold(|p| p[1]);
@@ -66,7 +68,11 @@ impl PlotFigure {
             bail!("the plot has no finite points to draw");
         }
         let widen = |(a, b): (f64, f64)| {
-            let m = if b > a { (b - a) * 0.05 } else { a.abs().max(1e-3) * 0.1 };
+            let m = if b > a {
+                (b - a) * 0.05
+            } else {
+                a.abs().max(1e-3) * 0.1
+            };
             (a - m, b + m)
         };
         let x = if x.1 > x.0 { x } else { widen(x) };
@@ -154,7 +160,12 @@ fn write_new(path: &Path, bytes: &[u8]) -> Result<()> {
         .write(true)
         .create_new(true)
         .open(path)
-        .map_err(|e| anyhow!("cannot create {} ({e}; an existing file is never overwritten)", path.display()))?;
+        .map_err(|e| {
+            anyhow!(
+                "cannot create {} ({e}; an existing file is never overwritten)",
+                path.display()
+            )
+        })?;
     f.write_all(bytes)
         .map_err(|e| anyhow!("writing {}: {e}", path.display()))
 }

@@ -231,7 +231,9 @@ impl Ingest {
                 self.file_len / per + self.file_len / per / 32 + 64
             }
         };
-        let cap = usize::try_from(estimate).unwrap_or(usize::MAX / 2).max(4096);
+        let cap = usize::try_from(estimate)
+            .unwrap_or(usize::MAX / 2)
+            .max(4096);
         self.store = TelemetryStore::new(cap);
     }
 

@@ -439,7 +439,10 @@ fn place_commands(
                 None => match review.device_time_of_host(e.host_time_us) {
                     Some(t) => (t, Placement::HostTime),
                     None => {
-                        let before = review.chunk_times.first().is_none_or(|c| e.host_time_us < c.0);
+                        let before = review
+                            .chunk_times
+                            .first()
+                            .is_none_or(|c| e.host_time_us < c.0);
                         (if before { first } else { last }, Placement::Outside)
                     }
                 },
@@ -483,9 +486,10 @@ fn param_sets(reader: &SessionReader, review: &Review) -> Vec<ParamSet> {
 impl Review {
     /// The session's name (its folder's).
     pub fn name(&self) -> String {
-        self.dir
-            .file_name()
-            .map_or_else(|| self.dir.display().to_string(), |n| n.to_string_lossy().into_owned())
+        self.dir.file_name().map_or_else(
+            || self.dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
     }
 
     /// Device time span of the telemetry, s.
@@ -511,7 +515,11 @@ impl Review {
             + self
                 .sweeps
                 .iter()
-                .map(|s| s.frf.as_ref().map_or(0, |f| f.len() * std::mem::size_of::<FrfPoint>()))
+                .map(|s| {
+                    s.frf
+                        .as_ref()
+                        .map_or(0, |f| f.len() * std::mem::size_of::<FrfPoint>())
+                })
                 .sum::<usize>()
     }
 

@@ -90,6 +90,8 @@ fn step_of(c: &ReviewCommand, axis: Axis, before: f64) -> Option<(f64, String)> 
 /// Every speed step of the session, in command order.
 pub fn find_steps(review: &Review, options: &LoadOptions) -> Vec<ReviewStep> {
     let mut modes: [Option<bool>; 2] = [None, None];
+    // The last acknowledged demand per axis: the level the console compares a new one with.
+    let mut acked: [Option<f64>; 2] = [None, None];
     let mut out = Vec::new();
     for (i, c) in review.commands.iter().enumerate() {
         let Some(axis) = c.axis() else { continue };
@@ -105,13 +107,20 @@ pub fn find_steps(review: &Review, options: &LoadOptions) -> Vec<ReviewStep> {
                 .map(|m| m == "Speed");
             continue;
         }
-        if !matches!(c.kind(), "SetDemand" | "SetGenerator")
-            || !mode_is_speed(review, &modes, axis, c.device_s)
-        {
+        if !matches!(c.kind(), "SetDemand" | "SetGenerator") {
             continue;
         }
         let demand = SignalId::axis(axis, AxisSignal::SpeedDemand).0;
-        let before = demand_before(&review.store, demand, c.device_s).unwrap_or(0.0);
+        // Else the stored level (f32) before the command, as a session may start mid-run.
+        let before = acked[axis as usize]
+            .or_else(|| demand_before(&review.store, demand, c.device_s))
+            .unwrap_or(0.0);
+        if c.kind() == "SetDemand" {
+            acked[axis as usize] = c.entry.command.get("value").and_then(Value::as_f64);
+        }
+        if !mode_is_speed(review, &modes, axis, c.device_s) {
+            continue;
+        }
         let Some((reference, label)) = step_of(c, axis, before) else {
             continue;
         };

@@ -299,8 +299,7 @@ fn scan_stream<R: Read>(
             if i + 4 > w.buf.len() {
                 break None;
             }
-            if w.buf[i..i + 4] == magic && matches!(parse_chunk(&w.buf[i..]), Parse::Chunk { .. })
-            {
+            if w.buf[i..i + 4] == magic && matches!(parse_chunk(&w.buf[i..]), Parse::Chunk { .. }) {
                 break Some(i);
             }
             i += 1;

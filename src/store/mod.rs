@@ -441,9 +441,13 @@ mod tests {
         assert!(s.grow(10_000));
         assert_eq!(s.capacity(), 12_288);
         for n in 4096..12_288u64 {
-            s.push_frame(n as f64 * 1e-3, [(1u8, n as f64), (2, 1.0)]).unwrap();
+            s.push_frame(n as f64 * 1e-3, [(1u8, n as f64), (2, 1.0)])
+                .unwrap();
         }
-        assert_eq!((s.len(), s.value_at(1, 0), s.value_at(1, 12_287)), (12_288, 0.0, 12_287.0));
+        assert_eq!(
+            (s.len(), s.value_at(1, 0), s.value_at(1, 12_287)),
+            (12_288, 0.0, 12_287.0)
+        );
         assert_eq!(s.memory_bytes(), bytes_for(12_288, 2));
         let mm = s.min_max(1, 100, 9000);
         assert_eq!((mm.min, mm.max), (100.0, 8999.0));

@@ -365,6 +365,9 @@ impl BenchApp {
     }
 }
 
+/// One row of the comparison table: a summary in words.
+type SummaryCell = fn(&Summary) -> String;
+
 fn fmt_opt(v: Option<f64>, scale: f64, unit: &str) -> String {
     v.map_or("—".into(), |x| format!("{:.2} {unit}", x * scale))
 }
@@ -858,7 +861,7 @@ fn comparison(app: &mut BenchApp, ui: &mut egui::Ui) {
             ui.strong("A");
             ui.strong("B");
             ui.end_row();
-            let rows: [(&str, fn(&Summary) -> String); 6] = [
+            let rows: [(&str, SummaryCell); 6] = [
                 ("steps measured", |s| s.steps.to_string()),
                 ("rise 10–90 %", |s| fmt_opt(s.rise_s, 1e3, "ms")),
                 ("overshoot", |s| fmt_opt(s.overshoot_pct, 1.0, "%")),

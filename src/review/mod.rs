@@ -559,7 +559,7 @@ impl Review {
     pub fn device_time_of_host(&self, t_us: u64) -> Option<f64> {
         let i = self.chunk_times.partition_point(|c| c.0 <= t_us);
         let (h, d) = *self.chunk_times.get(i.checked_sub(1)?)?;
-        let est = d + (t_us - h) as f64 / 1e6;
+        let est = d + t_us.saturating_sub(h) as f64 / 1e6;
         // Not past the next chunk's first frame (the host may have waited between chunks).
         Some(match self.chunk_times.get(i) {
             Some(&(_, next)) => est.min(next),

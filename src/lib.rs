@@ -21,6 +21,7 @@ pub mod link;
 pub mod lti;
 pub mod plant;
 pub mod report;
+pub mod review;
 pub mod session;
 pub mod shaping;
 pub mod sim;

@@ -80,6 +80,8 @@ pub enum CentralTab {
     Filters,
     /// The sessions library.
     Sessions,
+    /// A whole recorded session ([`super::review_view`]).
+    Review,
 }
 
 /// Which tab the side panel shows.
@@ -204,9 +206,10 @@ pub struct BenchApp {
     pub record_name: String,
     /// The sessions library (the Sessions tab); its home is where recordings go.
     pub sessions: SessionsView,
-    /// Two sessions the library asked to compare: the review workspace takes this request
-    /// (it is not part of this build; the console logs it).
+    /// The two sessions the library last asked to compare (opened in the review workspace).
     pub compare_request: Option<(std::path::PathBuf, std::path::PathBuf)>,
+    /// The review workspace: a whole recorded session at once.
+    pub review: super::review_view::ReviewUi,
 }
 
 impl BenchApp {
@@ -267,6 +270,7 @@ impl BenchApp {
             record_name: String::new(),
             sessions: SessionsView::new(std::path::PathBuf::from("sessions")),
             compare_request: None,
+            review: Default::default(),
             frames: 0,
             last_drain: 0,
         };
@@ -391,6 +395,7 @@ impl BenchApp {
         self.poll_capture();
         self.poll_frf();
         self.ident.poll(&mut self.log);
+        self.review.poll(&mut self.log);
         self.ident_requests();
         for t in &mut self.tune {
             t.poll(&mut self.log);
@@ -505,9 +510,10 @@ impl BenchApp {
     fn library_requests(&mut self) {
         for r in std::mem::take(&mut self.sessions.requests) {
             match r {
-                LibraryRequest::Open(dir) => {
-                    // Opening is the console's replay for now: the session through a passive
-                    // client, from its start at the recorded pace.
+                LibraryRequest::Open(dir) => self.open_review(dir),
+                LibraryRequest::Replay(dir) => {
+                    // The session through a passive client, from its start at the recorded
+                    // pace, in the live views.
                     self.log.push(
                         LogKind::Info,
                         format!("opening session {} (replay)", dir.display()),
@@ -524,15 +530,8 @@ impl BenchApp {
                     self.connect();
                 }
                 LibraryRequest::Compare(a, b) => {
-                    self.log.push(
-                        LogKind::Info,
-                        format!(
-                            "compare {} with {}: request recorded for the review workspace",
-                            a.display(),
-                            b.display()
-                        ),
-                    );
-                    self.compare_request = Some((a, b));
+                    self.compare_request = Some((a.clone(), b.clone()));
+                    self.compare_review(a, b);
                 }
             }
         }
@@ -1237,6 +1236,7 @@ impl BenchApp {
                     CentralTab::Sessions,
                     "Sessions",
                 );
+                ui.selectable_value(&mut self.settings.central_tab, CentralTab::Review, "Review");
             });
             ui.separator();
             match self.settings.central_tab {
@@ -1245,6 +1245,7 @@ impl BenchApp {
                 CentralTab::Bode => super::bode_tab::show(self, ui),
                 CentralTab::Filters => super::filters_panel::show(self, ui),
                 CentralTab::Sessions => super::sessions_view::show(&mut self.sessions, ui),
+                CentralTab::Review => super::review_view::show(self, ui),
             }
         });
         self.ident_requests();
@@ -1262,6 +1263,7 @@ impl eframe::App for BenchApp {
             || self.models.is_waiting()
             || self.tune.iter().any(TuneUi::is_running)
             || self.sessions.is_waiting()
+            || self.review.is_busy()
         {
             ctx.request_repaint_after(Duration::from_millis(16));
         }

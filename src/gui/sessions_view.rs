@@ -23,9 +23,11 @@ use crate::session::library::{
 /// What the view asks the app to do.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum LibraryRequest {
-    /// Open one session (the app replays it).
+    /// Open one whole session in the review workspace.
     Open(PathBuf),
-    /// Compare two sessions side by side (for the review workspace).
+    /// Replay one session at its recorded pace through the live views.
+    Replay(PathBuf),
+    /// Compare two sessions' steps side by side in the review workspace.
     Compare(PathBuf, PathBuf),
 }
 
@@ -411,12 +413,21 @@ pub fn show(view: &mut SessionsView, ui: &mut egui::Ui) {
         let openable = view.openable();
         if ui
             .add_enabled(openable.len() == 1, egui::Button::new("Open"))
-            .on_hover_text("Replay the checked session")
+            .on_hover_text("Open the whole checked session in the review workspace")
             .on_disabled_hover_text("Check one session to open it")
             .clicked()
         {
             view.requests
                 .push(LibraryRequest::Open(openable[0].clone()));
+        }
+        if ui
+            .add_enabled(openable.len() == 1, egui::Button::new("Replay"))
+            .on_hover_text("Replay the checked session at its recorded pace in the live views")
+            .on_disabled_hover_text("Check one session to replay it")
+            .clicked()
+        {
+            view.requests
+                .push(LibraryRequest::Replay(openable[0].clone()));
         }
         if ui
             .add_enabled(openable.len() == 2, egui::Button::new("Compare"))

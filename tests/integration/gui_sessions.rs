@@ -193,7 +193,8 @@ fn the_library_lists_recorded_sessions_and_a_saved_note_survives_a_restart() {
     let r = gimbal_bench::session::SessionReader::open(&a).unwrap();
     assert!(r.recovery.is_clean() && !r.recovery.index_rebuilt);
 
-    // Two checked: Compare is a request the app records; then Open replays the damaged one.
+    // Two checked: Compare opens them in the review workspace; then Replay replays the
+    // damaged one (Open reviews it whole).
     h.get_by_label("bench-a").click();
     h.run_steps(2);
     h.get_by_label("bench-b").click();
@@ -201,9 +202,12 @@ fn the_library_lists_recorded_sessions_and_a_saved_note_survives_a_restart() {
     h.get_by_label("Compare").click();
     h.run_steps(2);
     assert_eq!(h.state().compare_request, Some((a.clone(), b.clone())));
+    assert_eq!(h.state().settings.central_tab, CentralTab::Review);
+    h.state_mut().settings.central_tab = CentralTab::Sessions;
+    h.run_steps(2);
     h.get_by_label("bench-a").click();
     h.run_steps(2);
-    h.get_by_label("Open").click();
+    h.get_by_label("Replay").click();
     h.run_steps(2);
     step_until(&mut h, "the damaged session replaying", |a| {
         a.connection().is_some_and(|c| c.replay().is_some()) && a.frames > 20

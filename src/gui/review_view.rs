@@ -268,7 +268,6 @@ impl ReviewUi {
                 .iter()
                 .map(|tr| Series {
                     name: tr.name.clone(),
-                    rgb: [tr.color.r(), tr.color.g(), tr.color.b()],
                     points: r.decimated(tr.id.0, t0, t1, 1200),
                 })
                 .collect(),

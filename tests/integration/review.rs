@@ -249,7 +249,6 @@ fn a_recorded_session_opens_with_its_steps_measured_as_live_and_its_span_exports
         x_range: Some((a, b)),
         series: vec![review::figure::Series {
             name: "traverse.gyro_rate".into(),
-            rgb: [80, 160, 255],
             points: r.decimated(key(AxisSignal::GyroRate), a, b, 800),
         }],
     };

@@ -214,23 +214,8 @@ fn parse_sweep_keys(axis: Axis, text: Option<&str>) -> Result<(SweepRequest, Swe
 }
 
 pub(crate) fn base_motion(preset: &str) -> Result<BaseMotion> {
-    let all = BaseMotion::table_7_6();
-    let still = BaseMotion::still();
-    Ok(match preset {
-        "all" | "table-7.6" => all,
-        "yaw" => BaseMotion {
-            yaw: all.yaw,
-            ..still
-        },
-        "pitch" => BaseMotion {
-            pitch: all.pitch,
-            ..still
-        },
-        "roll" => BaseMotion {
-            roll: all.roll,
-            ..still
-        },
-        other => bail!("invalid --stewart '{other}': allowed all, yaw, pitch or roll (table 7.6)"),
+    BaseMotion::preset(preset).ok_or_else(|| {
+        anyhow::anyhow!("invalid --stewart '{preset}': allowed all, yaw, pitch or roll (table 7.6)")
     })
 }
 

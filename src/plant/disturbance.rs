@@ -79,6 +79,29 @@ impl BaseMotion {
         }
     }
 
+    /// A named preset: `all` (or `table-7.6`) is table 7.6, `yaw`, `pitch` or `roll` its one
+    /// component alone; `None` for any other name.
+    pub fn preset(name: &str) -> Option<Self> {
+        let all = Self::table_7_6();
+        let still = Self::still();
+        Some(match name {
+            "all" | "table-7.6" => all,
+            "yaw" => Self {
+                yaw: all.yaw,
+                ..still
+            },
+            "pitch" => Self {
+                pitch: all.pitch,
+                ..still
+            },
+            "roll" => Self {
+                roll: all.roll,
+                ..still
+            },
+            _ => return None,
+        })
+    }
+
     /// Thesis table 7.6: roll 0.3 Hz 0.2°/s, yaw 0.4 Hz 9°/s, pitch 0.3 Hz 4°/s (phases 0).
     pub fn table_7_6() -> Self {
         let d = PI / 180.0;

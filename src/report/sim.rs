@@ -407,25 +407,10 @@ fn run_job(job: &Job) -> Result<Run> {
     })
 }
 
-/// The base motion of a `--stewart` preset (as `sim` reads it).
+/// The base motion of a `--stewart` preset (as `sim` reads it; an unknown name is the whole
+/// table 7.6, the report only names known ones).
 fn preset(name: &str) -> BaseMotion {
-    let all = BaseMotion::table_7_6();
-    let still = BaseMotion::still();
-    match name {
-        "yaw" => BaseMotion {
-            yaw: all.yaw,
-            ..still
-        },
-        "pitch" => BaseMotion {
-            pitch: all.pitch,
-            ..still
-        },
-        "roll" => BaseMotion {
-            roll: all.roll,
-            ..still
-        },
-        _ => all,
-    }
+    BaseMotion::preset(name).unwrap_or_else(BaseMotion::table_7_6)
 }
 
 /// The linear model without sensor errors and without the cable coupling: its FRF is the

@@ -125,8 +125,10 @@ proptest! {
             }
         };
         let mut c = chain(&[make(f1)]);
+        // Long enough for the slowest filter of the box to settle (a 5 Hz notch 1 Hz wide
+        // decays as e^(−3 t)): 100 s leave no transient of its own to mistake for a bump.
         let mut y = 0.0;
-        for _ in 0..5000 {
+        for _ in 0..100_000 {
             y = c.process(level);
         }
         c.set_specs(&[make(f2), FilterSpec::LowPass1 { f_hz: 300.0 }]).unwrap();

@@ -91,19 +91,7 @@ impl SessionReader {
         }
         let mut chunks = Vec::new();
         let recovery = scan_stream(file, FILE_MAGIC.len() as u64, |e| {
-            if let ScanEvent::Chunk {
-                offset,
-                host_time_us,
-                bytes,
-            } = e
-            {
-                chunks.push(ChunkRef {
-                    offset,
-                    host_time_us,
-                    payload_offset: offset + CHUNK_HEADER as u64,
-                    len: bytes.len(),
-                });
-            }
+            chunks.extend(chunk_ref(&e));
             on(e);
         })
         .with_context(|| format!("cannot read {}", tpath.display()))?;
@@ -338,23 +326,28 @@ fn scan_stream<R: Read>(
 }
 
 /// Walks the telemetry file held in memory (see [`scan_stream`]).
+/// Where an intact chunk of a scan lies (`None` for the other events).
+fn chunk_ref(e: &ScanEvent<'_>) -> Option<ChunkRef> {
+    match *e {
+        ScanEvent::Chunk {
+            offset,
+            host_time_us,
+            bytes,
+        } => Some(ChunkRef {
+            offset,
+            host_time_us,
+            payload_offset: offset + CHUNK_HEADER as u64,
+            len: bytes.len(),
+        }),
+        _ => None,
+    }
+}
+
 fn scan(data: &[u8]) -> (Vec<ChunkRef>, Recovery) {
     let mut chunks = Vec::new();
     let start = FILE_MAGIC.len().min(data.len());
     let rec = scan_stream(&data[start..], start as u64, |e| {
-        if let ScanEvent::Chunk {
-            offset,
-            host_time_us,
-            bytes,
-        } = e
-        {
-            chunks.push(ChunkRef {
-                offset,
-                host_time_us,
-                payload_offset: offset + CHUNK_HEADER as u64,
-                len: bytes.len(),
-            });
-        }
+        chunks.extend(chunk_ref(&e));
     })
     // Reading from memory cannot fail.
     .unwrap_or_default();

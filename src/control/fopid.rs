@@ -372,6 +372,49 @@ impl Fopid {
         })
     }
 
+    /// A controller at rest running the given realizations instead of its own: `integral` for
+    /// s^λ, `derivative` for s^μ/(T_f s + 1) (`None`: no derivative term), with the gains,
+    /// limits and anti-windup of `params` — what a device runs after a `SetControllerSos`.
+    pub fn from_sections(
+        params: FopidParams,
+        ts: f64,
+        integral: Sos,
+        derivative: Option<Sos>,
+    ) -> Result<Self> {
+        check_positive("ts", ts)?;
+        params.validate()?;
+        let g = params.parallel_gains();
+        let kd = if params.structure.has_derivative() {
+            g.kd
+        } else {
+            0.0
+        };
+        Ok(Self {
+            decay: (-ts / params.transfer_time).exp(),
+            kp: g.kp,
+            i: Path::new(Some(integral), g.ki, true)?,
+            d: Path::new(derivative, kd, false)?,
+            params,
+            ts,
+            last_unsat: 0.0,
+            last_applied: 0.0,
+            terms: Terms::default(),
+        })
+    }
+
+    /// Replaces the realizations while running, bumplessly as a parameter change does (see
+    /// [`Fopid::set_params`]): the gains stay. A later [`Fopid::set_params`] that changes a
+    /// realization parameter realizes the parameters again. On error nothing changes.
+    pub fn set_sections(&mut self, integral: Sos, derivative: Option<Sos>) -> Result<()> {
+        let (mut i, mut d) = (self.i.clone(), self.d.clone());
+        let (gi, gd) = (i.gain, d.gain);
+        i.change(gi, Some(Some(integral)))?;
+        d.change(gd, Some(derivative))?;
+        self.i = i;
+        self.d = d;
+        Ok(())
+    }
+
     /// The parameters in force.
     pub fn params(&self) -> &FopidParams {
         &self.params

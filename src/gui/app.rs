@@ -1365,5 +1365,18 @@ fn reply_text(r: &Reply) -> String {
             " → {axis} runs {}",
             super::filters_panel::shaping_words(shaping)
         ),
+        Reply::Sos { axis, sos } => match sos {
+            crate::link::WireSos::Controller {
+                integral,
+                derivative,
+            } => format!(
+                " → {axis} runs a controller of {} + {} sections",
+                integral.len(),
+                derivative.len()
+            ),
+            crate::link::WireSos::Chain(s) => {
+                format!(" → {axis} runs a chain of {} sections", s.len())
+            }
+        },
     }
 }

@@ -149,8 +149,30 @@ impl DeviceBackend for DynBackend {
     ) -> Result<crate::shaping::Shaping, Nack> {
         self.0.set_shaping(axis, shaping)
     }
-    fn shaping(&self, axis: crate::link::Axis) -> Option<crate::shaping::Shaping> {
+    fn shaping(&self, axis: crate::link::Axis) -> Result<crate::shaping::Shaping, Nack> {
         self.0.shaping(axis)
+    }
+    fn set_controller_sos(
+        &mut self,
+        axis: crate::link::Axis,
+        integral: &crate::link::WireSections,
+        derivative: &crate::link::WireSections,
+    ) -> Result<crate::link::WireSos, Nack> {
+        self.0.set_controller_sos(axis, integral, derivative)
+    }
+    fn set_chain_sos(
+        &mut self,
+        axis: crate::link::Axis,
+        sections: &crate::link::WireSections,
+    ) -> Result<crate::link::WireSos, Nack> {
+        self.0.set_chain_sos(axis, sections)
+    }
+    fn sos(
+        &self,
+        axis: crate::link::Axis,
+        which: crate::link::SosWhich,
+    ) -> Result<crate::link::WireSos, Nack> {
+        self.0.sos(axis, which)
     }
 }
 

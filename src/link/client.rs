@@ -75,6 +75,11 @@ pub enum Reply {
         axis: super::signals::Axis,
         shaping: crate::shaping::Shaping,
     },
+    /// The sections in force on an axis (answer to `SetControllerSos`, `SetChainSos`, `GetSos`).
+    Sos {
+        axis: super::signals::Axis,
+        sos: super::sos::WireSos,
+    },
 }
 
 impl<'a> From<AckValue<'a>> for Reply {
@@ -90,8 +95,18 @@ impl<'a> From<AckValue<'a>> for Reply {
                 axis,
                 shaping: shaping.to_shaping(),
             },
+            AckValue::Sos { axis, sos } => Reply::Sos { axis, sos },
         }
     }
+}
+
+/// What [`Client::apply_controller`] got acknowledged.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AppliedController {
+    /// Every parameter sent, with the value the device holds.
+    pub params: Vec<(ParamId, f64)>,
+    /// The sections in force, on a device that takes them.
+    pub sos: Option<super::sos::WireSos>,
 }
 
 /// One telemetry frame, unpacked (SI units), with 64-bit device time.
@@ -321,6 +336,9 @@ fn command_name(c: &Command) -> &'static str {
         Command::SetLinkFaults(_) => "SetLinkFaults",
         Command::SetShaping { .. } => "SetShaping",
         Command::GetShaping { .. } => "GetShaping",
+        Command::SetControllerSos { .. } => "SetControllerSos",
+        Command::SetChainSos { .. } => "SetChainSos",
+        Command::GetSos { .. } => "GetSos",
     }
 }
 
@@ -629,6 +647,171 @@ impl Client {
                 "GetShaping answered with {other:?}"
             ))),
         }
+    }
+
+    /// Whether the device takes second-order sections (capability bit 9); the error says why not.
+    pub fn sos_supported(&self) -> Result<(), LinkError> {
+        let caps = self.hello().capabilities;
+        if caps.has(super::message::Capabilities::SOS) {
+            Ok(())
+        } else {
+            Err(LinkError::Protocol(format!(
+                "the device takes no second-order sections (capabilities 0x{:08x} lack bit 9): \
+                 it realizes its controller from the parameters",
+                caps.0
+            )))
+        }
+    }
+
+    /// The command that uploads `params`'s realization to `axis` (capability bit 9): s^λ and
+    /// s^μ/(T_f s + 1) realized at the servo period exactly as the loop check and the tuner
+    /// realize them (`control::integral_sos`, `control::derivative_sos`), checked as the device
+    /// will check them. Nothing is sent; an error names what is wrong.
+    pub fn controller_sos_command(
+        axis: super::signals::Axis,
+        params: &crate::control::FopidParams,
+    ) -> Result<Command, LinkError> {
+        let ts = crate::sim::axis::TS;
+        let param = |e: crate::error::Error| match e {
+            crate::error::Error::Param(p) => LinkError::Param(p),
+            other => LinkError::Protocol(other.to_string()),
+        };
+        let integral = crate::control::integral_sos(params, ts).map_err(param)?;
+        let derivative = crate::control::derivative_sos(params, ts).map_err(param)?;
+        let integral = super::sos::WireSections::from_sos(&integral, "integral").map_err(param)?;
+        let derivative = match derivative {
+            Some(d) => super::sos::WireSections::from_sos(&d, "derivative").map_err(param)?,
+            None => super::sos::WireSections::empty(),
+        };
+        super::sos::WireSos::Controller {
+            integral,
+            derivative,
+        }
+        .check()
+        .map_err(param)?;
+        Ok(Command::SetControllerSos {
+            axis,
+            integral,
+            derivative,
+        })
+    }
+
+    /// Uploads `params`'s realization to `axis` (see [`Client::controller_sos_command`]);
+    /// returns the sections the device acknowledged as in force.
+    pub fn set_controller_sos(
+        &self,
+        axis: super::signals::Axis,
+        params: &crate::control::FopidParams,
+    ) -> Result<super::sos::WireSos, LinkError> {
+        let cmd = Self::controller_sos_command(axis, params)?;
+        self.sos_supported()?;
+        self.sos_call(axis, cmd)
+    }
+
+    /// Uploads the filter chain of `filters` to `axis` as sections (capability bit 9), designed
+    /// as the loop check designs it (`shaping::FilterChain`); returns the sections in force.
+    pub fn set_chain_sos(
+        &self,
+        axis: super::signals::Axis,
+        filters: &[crate::shaping::FilterSpec],
+    ) -> Result<super::sos::WireSos, LinkError> {
+        let cmd = Self::chain_sos_command(axis, filters)?;
+        self.sos_supported()?;
+        self.sos_call(axis, cmd)
+    }
+
+    /// The command that uploads the chain of `filters` (nothing is sent; see
+    /// [`Client::set_chain_sos`]).
+    pub fn chain_sos_command(
+        axis: super::signals::Axis,
+        filters: &[crate::shaping::FilterSpec],
+    ) -> Result<Command, LinkError> {
+        let param = |e: crate::error::Error| match e {
+            crate::error::Error::Param(p) => LinkError::Param(p),
+            other => LinkError::Protocol(other.to_string()),
+        };
+        let chain =
+            crate::shaping::FilterChain::new(filters, crate::sim::axis::TS).map_err(param)?;
+        let sections = match chain.sections() {
+            Some(s) => super::sos::WireSections::from_sos(s, "chain").map_err(param)?,
+            None => super::sos::WireSections::empty(),
+        };
+        super::sos::WireSos::Chain(sections)
+            .check()
+            .map_err(param)?;
+        Ok(Command::SetChainSos { axis, sections })
+    }
+
+    /// Reads the sections `axis` runs (capability bit 9).
+    pub fn get_sos(
+        &self,
+        axis: super::signals::Axis,
+        which: super::sos::SosWhich,
+    ) -> Result<super::sos::WireSos, LinkError> {
+        self.sos_supported()?;
+        self.sos_call(axis, Command::GetSos { axis, which })
+    }
+
+    fn sos_call(
+        &self,
+        axis: super::signals::Axis,
+        cmd: Command,
+    ) -> Result<super::sos::WireSos, LinkError> {
+        let name = command_name(&cmd);
+        match self.call(cmd)? {
+            Reply::Sos { axis: got, sos } if got == axis => Ok(sos),
+            other => Err(LinkError::Protocol(format!(
+                "{name} answered with {other:?}"
+            ))),
+        }
+    }
+
+    /// Applies a whole controller to `axis`: every controller parameter (§6) in turn, each
+    /// acknowledged with the value held, then — on a device that takes sections — its
+    /// realization (`SetControllerSos`), so the device runs exactly what the parameters say.
+    /// Stops at the first refusal (the error names it); the values already acknowledged stay
+    /// applied, as they would from the console.
+    pub fn apply_controller(
+        &self,
+        axis: super::signals::Axis,
+        params: &crate::control::FopidParams,
+    ) -> Result<AppliedController, LinkError> {
+        let sos_cmd = if self.sos_supported().is_ok() {
+            Some(Self::controller_sos_command(axis, params)?)
+        } else {
+            None
+        };
+        let list = crate::sim::device::controller_params(params).map_err(|e| match e {
+            crate::error::Error::Param(p) => LinkError::Param(p),
+            other => LinkError::Protocol(other.to_string()),
+        })?;
+        let mut held = Vec::with_capacity(list.len());
+        let mut i = 0;
+        while i < list.len() {
+            let (k, v) = list[i];
+            let id = ParamId::axis(axis, k);
+            match self.set_param(id, v) {
+                Ok(h) => held.push((id, h)),
+                // A new band entirely above the old one: its high edge must go first.
+                Err(LinkError::Nack {
+                    code: super::message::NackCode::Conflict,
+                    ..
+                }) if k == super::params::AxisParam::OraLowHz && i + 1 < list.len() => {
+                    let (k2, v2) = list[i + 1];
+                    let id2 = ParamId::axis(axis, k2);
+                    held.push((id2, self.set_param(id2, v2)?));
+                    held.push((id, self.set_param(id, v)?));
+                    i += 1;
+                }
+                Err(e) => return Err(e),
+            }
+            i += 1;
+        }
+        let sos = match sos_cmd {
+            Some(cmd) => Some(self.sos_call(axis, cmd)?),
+            None => None,
+        };
+        Ok(AppliedController { params: held, sos })
     }
 
     /// Whether the device can take `SetShaping`/`GetShaping`; the error says why not.

@@ -9,6 +9,7 @@ use super::channel::{ChannelConfig, MAX_SIGNALS};
 use super::frame::{DecodeError, Encoder, Frame, MAX_ENCODED, Reader, Writer};
 use super::params::ParamId;
 use super::signals::{Axis, SignalId};
+use super::sos::{MAX_CHAIN_SECTIONS, MAX_TERM_SECTIONS, SosWhich, WireSections, WireSos};
 use crate::shaping::{FilterSpec, MAX_FILTERS, ObserverSpec, Shaping};
 use std::fmt;
 
@@ -35,6 +36,12 @@ pub mod kind {
     pub const SET_SHAPING: u8 = 0x12;
     /// Protocol version 2.
     pub const GET_SHAPING: u8 = 0x13;
+    /// Capability bit 9 (second-order sections).
+    pub const SET_CONTROLLER_SOS: u8 = 0x14;
+    /// Capability bit 9.
+    pub const SET_CHAIN_SOS: u8 = 0x15;
+    /// Capability bit 9.
+    pub const GET_SOS: u8 = 0x16;
     pub const ACK: u8 = 0x80;
     pub const NACK: u8 = 0x81;
     pub const TELEMETRY: u8 = 0x82;
@@ -406,6 +413,23 @@ pub enum Command {
     GetShaping {
         axis: Axis,
     },
+    /// Uploads `axis`'s realized speed controller (capability [`Capabilities::SOS`]): the
+    /// integral cascade of s^λ and the derivative cascade of s^μ/(T_f s + 1).
+    SetControllerSos {
+        axis: Axis,
+        integral: WireSections,
+        derivative: WireSections,
+    },
+    /// Uploads `axis`'s filter chain as sections (capability [`Capabilities::SOS`]).
+    SetChainSos {
+        axis: Axis,
+        sections: WireSections,
+    },
+    /// Reads the sections `axis` runs (capability [`Capabilities::SOS`]).
+    GetSos {
+        axis: Axis,
+        which: SosWhich,
+    },
 }
 
 impl Command {
@@ -432,6 +456,9 @@ impl Command {
             Command::SetLinkFaults(_) => LINK_FAULTS,
             Command::SetShaping { .. } => SET_SHAPING,
             Command::GetShaping { .. } => GET_SHAPING,
+            Command::SetControllerSos { .. } => SET_CONTROLLER_SOS,
+            Command::SetChainSos { .. } => SET_CHAIN_SOS,
+            Command::GetSos { .. } => GET_SOS,
         }
     }
 
@@ -486,6 +513,23 @@ impl Command {
                 w.u8(s.loop_kind as u8);
             }
             Command::AbortSweep { axis } | Command::GetShaping { axis } => w.u8(axis as u8),
+            Command::SetControllerSos {
+                axis,
+                integral,
+                derivative,
+            } => {
+                w.u8(axis as u8);
+                integral.write(w);
+                derivative.write(w);
+            }
+            Command::SetChainSos { axis, sections } => {
+                w.u8(axis as u8);
+                sections.write(w);
+            }
+            Command::GetSos { axis, which } => {
+                w.u8(axis as u8);
+                w.u8(which as u8);
+            }
             Command::SetShaping { axis, shaping } => {
                 w.u8(axis as u8);
                 shaping.write(w);
@@ -593,6 +637,19 @@ impl Command {
             GET_SHAPING => Command::GetShaping {
                 axis: read_axis(r)?,
             },
+            SET_CONTROLLER_SOS => Command::SetControllerSos {
+                axis: read_axis(r)?,
+                integral: WireSections::read(r, MAX_TERM_SECTIONS)?,
+                derivative: WireSections::read(r, MAX_TERM_SECTIONS)?,
+            },
+            SET_CHAIN_SOS => Command::SetChainSos {
+                axis: read_axis(r)?,
+                sections: WireSections::read(r, MAX_CHAIN_SECTIONS)?,
+            },
+            GET_SOS => Command::GetSos {
+                axis: read_axis(r)?,
+                which: SosWhich::from_u8(r.u8()?).ok_or(DecodeError::BadValue("sos which"))?,
+            },
             CONFIGURE_CHANNEL => Command::ConfigureChannel(read_config(r)?),
             ESTOP => Command::EStop {
                 engage: read_bool(r)?,
@@ -682,6 +739,9 @@ impl Capabilities {
     pub const MULTISINE: u32 = 1 << 7;
     /// `SetShaping` / `GetShaping` and the `disturbance_estimate` signal (protocol version 2).
     pub const SHAPING: u32 = 1 << 8;
+    /// `SetControllerSos` / `SetChainSos` / `GetSos`, ACK tag 7 and status bit 7: the device
+    /// runs the realized controller and chain the host uploads as second-order sections.
+    pub const SOS: u32 = 1 << 9;
     /// True when every bit of `bits` is set.
     pub fn has(self, bits: u32) -> bool {
         self.0 & bits == bits
@@ -821,6 +881,11 @@ pub enum AckValue<'a> {
         axis: Axis,
         shaping: WireShaping,
     },
+    /// The sections in force on `axis` (capability bit 9).
+    Sos {
+        axis: Axis,
+        sos: WireSos,
+    },
 }
 
 /// Per-axis and global device status, sent in every telemetry frame.
@@ -836,6 +901,9 @@ impl StatusFlags {
     pub const AXIS_ENABLED: u32 = 1 << 4;
     pub const SWEEP_ACTIVE: u32 = 1 << 5;
     pub const GENERATOR_ACTIVE: u32 = 1 << 6;
+    /// A realization parameter changed since the last `SetControllerSos` on a device that
+    /// does not realize s^λ itself: the controller still runs the old sections.
+    pub const SECTIONS_STALE: u32 = 1 << 7;
     /// Global bits.
     pub const WATCHDOG: u32 = 1 << 16;
     pub const ESTOP: u32 = 1 << 17;
@@ -984,6 +1052,11 @@ impl<'a> DeviceMsg<'a> {
                         w.u8(axis as u8);
                         shaping.write(w);
                     }
+                    AckValue::Sos { axis, sos } => {
+                        w.u8(7);
+                        w.u8(axis as u8);
+                        sos.write(w);
+                    }
                 }
             }
             DeviceMsg::Nack { cmd_id, nack } => {
@@ -1079,6 +1152,10 @@ impl<'a> DeviceMsg<'a> {
                     6 => AckValue::Shaping {
                         axis: read_axis(r)?,
                         shaping: WireShaping::read(r)?,
+                    },
+                    7 => AckValue::Sos {
+                        axis: read_axis(r)?,
+                        sos: WireSos::read(r)?,
                     },
                     _ => return Err(DecodeError::BadValue("ack value")),
                 };

@@ -6,7 +6,8 @@
 //!   streaming [`Decoder`] (fixed buffer, no allocation per frame).
 //! - [`signals`], [`params`]: the signal catalogue and the parameter table.
 //! - [`channel`]: test channel configuration and its line budget ([`frame_budget`]).
-//! - [`message`]: commands, ACK/NACK, telemetry, events and their payload layouts.
+//! - [`message`]: commands, ACK/NACK, telemetry, events and their payload layouts; [`sos`]:
+//!   second-order sections on the wire (capability bit 9) and the checks a device applies.
 //! - [`transport`], [`serial`], [`pty`]: byte pipes as crossbeam channels (in-process, serial
 //!   port, pseudo-terminal); [`faults`]: device-side link-fault injection.
 //! - [`server`]: the [`DeviceBackend`] trait and the [`DeviceServer`] (device side).
@@ -18,6 +19,7 @@ pub mod frame;
 pub mod message;
 pub mod params;
 pub mod signals;
+pub mod sos;
 
 pub use channel::{Budget, ChannelConfig, DEFAULT_BAUD, MAX_SIGNALS, check_baud, frame_budget};
 pub use frame::{
@@ -34,6 +36,7 @@ pub use params::{AxisParam, PARAMS, ParamId, ParamInfo, ParamKind};
 pub use signals::{
     Axis, AxisSignal, GlobalSignal, SIGNALS, SignalId, SignalInfo, SignalRef, WireType,
 };
+pub use sos::{Cascade, SosWhich, WireSections, WireSos};
 
 pub mod client;
 pub mod error;
@@ -44,7 +47,10 @@ pub mod server;
 pub mod transport;
 
 pub use client::CommandRecord;
-pub use client::{Client, ClientConfig, LayoutTracker, LinkHealth, Reply, TelemetrySample, Ticket};
+pub use client::{
+    AppliedController, Client, ClientConfig, LayoutTracker, LinkHealth, Reply, TelemetrySample,
+    Ticket,
+};
 pub use error::LinkError;
 pub use server::{DeviceBackend, DeviceServer, Pacing, ServerConfig, ServerHandle, ServerStats};
 pub use transport::{Transport, in_process_pair};

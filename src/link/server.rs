@@ -47,6 +47,7 @@ use super::message::{
 use super::message::{Capabilities, WireShaping};
 use super::params::{PARAMS, ParamId};
 use super::signals::{Axis, SignalId};
+use super::sos::{SosWhich, WireSections, WireSos};
 use super::transport::Transport;
 use crate::shaping::Shaping;
 use crossbeam_channel::{RecvTimeoutError, TryRecvError, TrySendError};
@@ -94,11 +95,45 @@ pub trait DeviceBackend: Send {
             "this device has no loop-shaping filters",
         ))
     }
-    /// `axis`'s loop shaping in force, `None` if the device has none.
-    fn shaping(&self, axis: Axis) -> Option<Shaping> {
+    /// `axis`'s loop shaping in force; by default the device has none (Unsupported). A device
+    /// whose chain runs uploaded sections answers Conflict (docs/protocol.md).
+    fn shaping(&self, axis: Axis) -> Result<Shaping, Nack> {
         let _ = axis;
-        None
+        Err(Nack::new(
+            NackCode::Unsupported,
+            "this device has no loop-shaping filters",
+        ))
     }
+    /// Runs the uploaded controller sections on `axis` (capability `SOS`; the server has
+    /// checked them with [`WireSos::check`]); returns the sections now in force. By default
+    /// the device takes none (a wrapper must forward this, [`DeviceBackend::set_chain_sos`]
+    /// and [`DeviceBackend::sos`]).
+    fn set_controller_sos(
+        &mut self,
+        axis: Axis,
+        integral: &WireSections,
+        derivative: &WireSections,
+    ) -> Result<WireSos, Nack> {
+        let _ = (axis, integral, derivative);
+        Err(no_sos())
+    }
+    /// Runs the uploaded filter-chain sections on `axis` (checked); returns what now runs.
+    fn set_chain_sos(&mut self, axis: Axis, sections: &WireSections) -> Result<WireSos, Nack> {
+        let _ = (axis, sections);
+        Err(no_sos())
+    }
+    /// The sections `axis` runs.
+    fn sos(&self, axis: Axis, which: SosWhich) -> Result<WireSos, Nack> {
+        let _ = (axis, which);
+        Err(no_sos())
+    }
+}
+
+fn no_sos() -> Nack {
+    Nack::new(
+        NackCode::Unsupported,
+        "this device takes no second-order sections (capability bit 9)",
+    )
 }
 
 /// How the server paces its 1 kHz ticks.
@@ -465,16 +500,36 @@ impl<B: DeviceBackend> DeviceServer<B> {
                 }
             }
             Command::SetShaping { axis, shaping } => self.set_shaping(axis, &shaping),
-            Command::GetShaping { axis } => {
-                self.shaping_capable()
-                    .and_then(|()| match self.backend.shaping(axis) {
-                        Some(shaping) => Self::shaping_ack(axis, &shaping),
-                        None => Err(Nack::new(
-                            NackCode::Unsupported,
-                            "this device has no loop-shaping filters",
-                        )),
+            Command::GetShaping { axis } => self
+                .shaping_capable()
+                .and_then(|()| self.backend.shaping(axis))
+                .and_then(|shaping| Self::shaping_ack(axis, &shaping)),
+            Command::SetControllerSos {
+                axis,
+                integral,
+                derivative,
+            } => self
+                .sos_capable()
+                .and_then(|()| {
+                    Self::checked(WireSos::Controller {
+                        integral,
+                        derivative,
                     })
-            }
+                })
+                .and_then(|_| {
+                    self.backend
+                        .set_controller_sos(axis, &integral, &derivative)
+                })
+                .map(|sos| AckValue::Sos { axis, sos }),
+            Command::SetChainSos { axis, sections } => self
+                .sos_capable()
+                .and_then(|()| Self::checked(WireSos::Chain(sections)))
+                .and_then(|_| self.backend.set_chain_sos(axis, &sections))
+                .map(|sos| AckValue::Sos { axis, sos }),
+            Command::GetSos { axis, which } => self
+                .sos_capable()
+                .and_then(|()| self.backend.sos(axis, which))
+                .map(|sos| AckValue::Sos { axis, sos }),
             Command::SetDisturbance(_) | Command::BaseMotion { .. } if !simulated => {
                 Err(Nack::new(
                     NackCode::Unsupported,
@@ -497,6 +552,22 @@ impl<B: DeviceBackend> DeviceServer<B> {
                 "this device has no loop-shaping filters (capability bit 8)",
             ))
         }
+    }
+
+    fn sos_capable(&self) -> Result<(), Nack> {
+        if self.hello.capabilities.has(Capabilities::SOS) {
+            Ok(())
+        } else {
+            Err(no_sos())
+        }
+    }
+
+    /// The sections if they pass the device's checks, else NACK OutOfRange naming the section
+    /// and coefficient.
+    fn checked(sos: WireSos) -> Result<WireSos, Nack> {
+        sos.check()
+            .map(|()| sos)
+            .map_err(|e| Nack::new(NackCode::OutOfRange, &e.to_string()))
     }
 
     fn shaping_ack(axis: Axis, shaping: &Shaping) -> Result<AckValue<'static>, Nack> {

@@ -170,6 +170,20 @@ pub fn command_json(c: &Command) -> Value {
             "type": "SetShaping", "axis": axis.name(), "shaping": shaping.to_shaping(),
         }),
         Command::GetShaping { axis } => json!({"type": "GetShaping", "axis": axis.name()}),
+        Command::SetControllerSos {
+            axis,
+            integral,
+            derivative,
+        } => json!({
+            "type": "SetControllerSos", "axis": axis.name(),
+            "integral": integral.rows(), "derivative": derivative.rows(),
+        }),
+        Command::SetChainSos { axis, sections } => json!({
+            "type": "SetChainSos", "axis": axis.name(), "sections": sections.rows(),
+        }),
+        Command::GetSos { axis, which } => json!({
+            "type": "GetSos", "axis": axis.name(), "which": format!("{which:?}"),
+        }),
     }
 }
 
@@ -197,6 +211,20 @@ fn reply_json(r: &Reply) -> Value {
         Reply::Shaping { axis, shaping } => {
             json!({"shaping": {"axis": axis.name(), "applied": shaping}})
         }
+        Reply::Sos { axis, sos } => json!({"sos": sos_json(*axis, sos)}),
+    }
+}
+
+/// Sections in force as JSON: `{"axis", "integral", "derivative"}` or `{"axis", "chain"}`.
+fn sos_json(axis: crate::link::Axis, sos: &crate::link::WireSos) -> Value {
+    match sos {
+        crate::link::WireSos::Controller {
+            integral,
+            derivative,
+        } => json!({
+            "axis": axis.name(), "integral": integral.rows(), "derivative": derivative.rows(),
+        }),
+        crate::link::WireSos::Chain(s) => json!({"axis": axis.name(), "chain": s.rows()}),
     }
 }
 

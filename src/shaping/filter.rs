@@ -203,6 +203,8 @@ pub struct FilterChain {
     sos: Option<Sos>,
     filter: Option<SosFilter>,
     last_input: f64,
+    /// Whether the sections were uploaded as such (`set_sections`), not designed from specs.
+    uploaded: bool,
 }
 
 impl FilterChain {
@@ -214,6 +216,7 @@ impl FilterChain {
             sos: None,
             filter: None,
             last_input: 0.0,
+            uploaded: false,
         }
     }
 
@@ -227,6 +230,7 @@ impl FilterChain {
             sos,
             filter,
             last_input: 0.0,
+            uploaded: false,
         })
     }
 
@@ -278,7 +282,44 @@ impl FilterChain {
         self.specs = specs.to_vec();
         self.sos = sos;
         self.filter = filter;
+        self.uploaded = false;
         Ok(())
+    }
+
+    /// Replaces the chain by discrete sections as uploaded (rows `[b0, b1, b2, a0, a1, a2]`,
+    /// none: the identity), bumplessly as [`FilterChain::set_specs`]; the chain then has no
+    /// specs and [`FilterChain::uploaded`] is true. On error nothing changes.
+    pub fn set_sections(&mut self, rows: &[[f64; 6]]) -> Result<()> {
+        let (sos, mut filter) = if rows.is_empty() {
+            (None, None)
+        } else {
+            let sos = Sos {
+                sections: rows.to_vec(),
+                domain: crate::lti::Domain::Discrete { ts: self.ts },
+            };
+            let f = SosFilter::new(&sos)?;
+            (Some(sos), Some(f))
+        };
+        if let Some(f) = filter.as_mut()
+            && f.set_steady_input(self.last_input).is_none()
+        {
+            f.reset();
+        }
+        self.specs.clear();
+        self.sos = sos;
+        self.filter = filter;
+        self.uploaded = true;
+        Ok(())
+    }
+
+    /// The chain as one cascade of discrete sections (`None`: no filter).
+    pub fn sections(&self) -> Option<&Sos> {
+        self.sos.as_ref()
+    }
+
+    /// Whether the chain runs uploaded sections rather than filters designed from specs.
+    pub fn uploaded(&self) -> bool {
+        self.uploaded
     }
 
     /// One sample.

@@ -218,6 +218,16 @@ impl ShapingRuntime {
         Ok(())
     }
 
+    /// Replaces the filter chain by uploaded sections (bumplessly; the observer is kept).
+    pub fn set_chain_sections(&mut self, rows: &[[f64; 6]]) -> Result<()> {
+        self.chain.set_sections(rows)
+    }
+
+    /// The filter chain as it runs.
+    pub fn chain(&self) -> &FilterChain {
+        &self.chain
+    }
+
     /// One tick: the controller's output and the measured rate → the torque request.
     #[inline]
     pub fn command(&mut self, controller_output: f64, rate: f64) -> f64 {

@@ -360,6 +360,27 @@ impl AxisServo {
         self.shaping.shaping()
     }
 
+    /// Runs uploaded realizations of s^λ and s^μ (a `SetControllerSos`), bumplessly; the
+    /// gains stay those of the parameters in force.
+    pub fn set_controller_sections(
+        &mut self,
+        integral: crate::lti::Sos,
+        derivative: Option<crate::lti::Sos>,
+    ) -> Result<()> {
+        self.controller.set_sections(integral, derivative)
+    }
+
+    /// Replaces the filter chain by uploaded sections (a `SetChainSos`), bumplessly; the
+    /// observer stays.
+    pub fn set_chain_sections(&mut self, rows: &[[f64; 6]]) -> Result<()> {
+        self.shaping.set_chain_sections(rows)
+    }
+
+    /// The filter chain as it runs (its sections, and whether they were uploaded).
+    pub fn chain(&self) -> &crate::shaping::FilterChain {
+        self.shaping.chain()
+    }
+
     /// Replaces the speed controller's parameters while running (bumpless).
     pub fn set_controller(&mut self, params: FopidParams) -> Result<()> {
         self.controller

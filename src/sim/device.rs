@@ -23,6 +23,7 @@ use crate::link::message::{
 use crate::link::params::{AxisParam, ParamId};
 use crate::link::server::DeviceBackend;
 use crate::link::signals::{AxisSignal, GlobalSignal, SignalId, SignalRef};
+use crate::link::sos::{SosWhich, WireSections, WireSos};
 use crate::plant::{Axis, BaseMotion, Sine};
 use crate::sim::axis::{LoopSettings, Mode};
 use crate::sim::generator::{Generator, SweepLoop};
@@ -236,6 +237,40 @@ pub fn with_controller_param(
     Ok(p)
 }
 
+/// The protocol parameters (§6) that describe the controller `p` — the inverse of
+/// [`with_controller_param`] over the controller's fields — in the order a device takes them
+/// (the structure first, as it resets λ, μ and Kd; gains in tuning form). The ORA band is
+/// included only when `p` sets one.
+pub fn controller_params(p: &FopidParams) -> crate::error::Result<Vec<(AxisParam, f64)>> {
+    let t = p.to_form(crate::control::Form::Tuning)?;
+    let mut out = vec![
+        (AxisParam::ControllerStructure, structure_index(t.structure)),
+        (AxisParam::Kp, t.kp),
+        (AxisParam::Ki, t.ki),
+        (AxisParam::Kd, t.kd),
+        (AxisParam::Lambda, t.lambda),
+        (AxisParam::Mu, t.mu),
+        (
+            AxisParam::Realization,
+            realization_index(t.integral.method, t.integral.rule),
+        ),
+        (AxisParam::ApproximationOrder, t.integral.order as f64),
+    ];
+    if let Some((lo, hi)) = t.integral.band {
+        out.push((AxisParam::OraLowHz, lo / HZ));
+        out.push((AxisParam::OraHighHz, hi / HZ));
+    }
+    out.push((
+        AxisParam::AntiWindup,
+        if t.anti_windup == AntiWindup::None {
+            0.0
+        } else {
+            1.0
+        },
+    ));
+    Ok(out)
+}
+
 impl DeviceBackend for SimDevice {
     fn hello(&self) -> Hello {
         Hello {
@@ -251,7 +286,8 @@ impl DeviceBackend for SimDevice {
                     | Capabilities::LINK_FAULTS
                     | Capabilities::TRUE_SIGNALS
                     | Capabilities::MULTISINE
-                    | Capabilities::SHAPING,
+                    | Capabilities::SHAPING
+                    | Capabilities::SOS,
             ),
         }
     }
@@ -633,8 +669,55 @@ impl DeviceBackend for SimDevice {
         Ok(self.unit.axis(axis).shaping())
     }
 
-    fn shaping(&self, axis: Axis) -> Option<crate::shaping::Shaping> {
-        Some(self.unit.axis(axis).shaping())
+    fn shaping(&self, axis: Axis) -> Result<crate::shaping::Shaping, Nack> {
+        if self.unit.axis(axis).chain().uploaded() {
+            return Err(refuse(
+                NackCode::Conflict,
+                "the filter chain runs uploaded sections: read them with GetSos",
+            ));
+        }
+        Ok(self.unit.axis(axis).shaping())
+    }
+
+    fn set_controller_sos(
+        &mut self,
+        axis: Axis,
+        integral: &WireSections,
+        derivative: &WireSections,
+    ) -> Result<WireSos, Nack> {
+        let ts = crate::sim::axis::TS;
+        let d = (!derivative.is_empty()).then(|| derivative.to_sos(ts));
+        self.unit
+            .axis_mut(axis)
+            .set_controller_sections(integral.to_sos(ts), d)
+            .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+        self.sos(axis, SosWhich::Controller)
+    }
+
+    fn set_chain_sos(&mut self, axis: Axis, sections: &WireSections) -> Result<WireSos, Nack> {
+        let ts = crate::sim::axis::TS;
+        self.unit
+            .axis_mut(axis)
+            .set_chain_sections(&sections.to_sos(ts).sections)
+            .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+        self.sos(axis, SosWhich::Chain)
+    }
+
+    /// The simulator realizes s^λ itself: until sections are uploaded it answers its own
+    /// realization of the parameters in force.
+    fn sos(&self, axis: Axis, which: SosWhich) -> Result<WireSos, Nack> {
+        let ax = self.unit.axis(axis);
+        let wire = |s: Option<&crate::lti::Sos>, name: &str| match s {
+            Some(s) => WireSections::from_sos(s, name).map_err(|e| refuse(NackCode::Internal, e)),
+            None => Ok(WireSections::empty()),
+        };
+        Ok(match which {
+            SosWhich::Controller => WireSos::Controller {
+                integral: wire(ax.controller().integral_realization(), "integral")?,
+                derivative: wire(ax.controller().derivative_realization(), "derivative")?,
+            },
+            SosWhich::Chain => WireSos::Chain(wire(ax.chain().sections(), "chain")?),
+        })
     }
 }
 

@@ -584,7 +584,10 @@ impl gimbal_bench::link::DeviceBackend for WithoutMultisine {
     ) -> Result<gimbal_bench::shaping::Shaping, gimbal_bench::link::Nack> {
         self.0.set_shaping(axis, shaping)
     }
-    fn shaping(&self, axis: Axis) -> Option<gimbal_bench::shaping::Shaping> {
+    fn shaping(
+        &self,
+        axis: Axis,
+    ) -> Result<gimbal_bench::shaping::Shaping, gimbal_bench::link::Nack> {
         self.0.shaping(axis)
     }
 }

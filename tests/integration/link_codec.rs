@@ -32,7 +32,9 @@ pub(crate) fn full_shaping() -> WireShaping {
     .unwrap()
 }
 
-fn all_commands() -> Vec<Command> {
+/// One command of each kind (several of some), for round trips and the device kit's golden
+/// vectors (`device_kit_golden`).
+pub(crate) fn all_commands() -> Vec<Command> {
     let cfg = ChannelConfig::new(2, &[SignalId(1), SignalId(33), SignalId(64)]).unwrap();
     vec![
         Command::Hello,
@@ -126,6 +128,32 @@ fn all_commands() -> Vec<Command> {
         Command::GetShaping {
             axis: Axis::Traverse,
         },
+        Command::SetControllerSos {
+            axis: Axis::Traverse,
+            integral: WireSections::from_rows(&[
+                [0.0005, 0.0005, 0.0, -1.0, 0.0],
+                [1.0, -0.9, 0.0, -0.5, 0.0625],
+            ])
+            .unwrap(),
+            derivative: WireSections::from_rows(&[[1000.0, -1000.0, 0.0, 0.2, 0.0]]).unwrap(),
+        },
+        Command::SetControllerSos {
+            axis: Axis::Elevation,
+            integral: WireSections::from_rows(&[[0.0005, 0.0005, 0.0, -1.0, 0.0]]).unwrap(),
+            derivative: WireSections::empty(),
+        },
+        Command::SetChainSos {
+            axis: Axis::Elevation,
+            sections: WireSections::from_rows(&[[0.9, -1.7, 0.9, -1.7, 0.8]]).unwrap(),
+        },
+        Command::SetChainSos {
+            axis: Axis::Traverse,
+            sections: WireSections::empty(),
+        },
+        Command::GetSos {
+            axis: Axis::Elevation,
+            which: SosWhich::Chain,
+        },
     ]
 }
 
@@ -135,10 +163,10 @@ fn every_command_round_trips() {
     let mut dec = Decoder::new();
     let mut out = [0u8; MAX_ENCODED];
     let cmds = all_commands();
-    // One distinct type byte per command variant: 19 of them.
+    // One distinct type byte per command variant: 22 of them.
     let mut kinds: Vec<u8> = cmds.iter().map(|c| c.kind()).collect();
     kinds.dedup();
-    assert_eq!(kinds.len(), 19);
+    assert_eq!(kinds.len(), 22);
     for (i, c) in cmds.iter().enumerate() {
         let n = encode_command(&mut enc, 1000 + i as u32, c, &mut out).unwrap();
         let mut got = None;
@@ -196,6 +224,25 @@ fn every_device_message_round_trips() {
             value: AckValue::Shaping {
                 axis: Axis::Elevation,
                 shaping: full_shaping(),
+            },
+        },
+        DeviceMsg::Ack {
+            cmd_id: 9,
+            value: AckValue::Sos {
+                axis: Axis::Traverse,
+                sos: WireSos::Controller {
+                    integral: WireSections::from_rows(&[[0.0005, 0.0005, 0.0, -1.0, 0.0]]).unwrap(),
+                    derivative: WireSections::empty(),
+                },
+            },
+        },
+        DeviceMsg::Ack {
+            cmd_id: 10,
+            value: AckValue::Sos {
+                axis: Axis::Elevation,
+                sos: WireSos::Chain(
+                    WireSections::from_rows(&[[0.9, -1.7, 0.9, -1.7, 0.8]]).unwrap(),
+                ),
             },
         },
         DeviceMsg::Nack {

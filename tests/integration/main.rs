@@ -16,6 +16,7 @@ mod approx_published;
 mod cli_approx;
 mod cli_fractional;
 mod controller;
+mod device_kit_golden;
 mod differint;
 mod doc_paths;
 mod frf_cli;

@@ -11,6 +11,7 @@
 pub mod analysis;
 pub mod axis;
 pub mod cli;
+pub mod conform;
 pub mod control;
 pub mod error;
 pub mod fractional;

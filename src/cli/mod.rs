@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 pub mod approx;
 pub mod campaign;
+pub mod conform;
 pub mod device;
 pub mod export;
 pub mod fracdiff;
@@ -139,6 +140,8 @@ pub enum Command {
     Campaign(campaign::Args),
     /// The thesis's experiments on the simulated gimbal, or recorded sessions, as a Markdown report with SVG/PNG figures.
     Report(report::Args),
+    /// Check a device against docs/protocol.md: every requirement as a numbered check, with evidence.
+    Conform(conform::Args),
 }
 
 /// Runs a parsed subcommand.
@@ -159,6 +162,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Study(a) => study::run(*a),
         Command::Campaign(a) => campaign::run(a),
         Command::Report(a) => report::run(a),
+        Command::Conform(a) => conform::run(a),
     }
 }
 

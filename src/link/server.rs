@@ -420,13 +420,16 @@ impl<B: DeviceBackend> DeviceServer<B> {
             // Read-only command: answering it again is the same as remembering it.
         }
         let result = self.execute(&cmd, cmd_id);
+        let configured = matches!((&cmd, &result), (Command::ConfigureChannel(_), Some(Ok(_))));
         if let Some(result) = result {
             self.remember(cmd_id, Some(result));
             self.reply(cmd_id, result);
         } else {
             self.remember(cmd_id, None);
         }
-        if matches!(cmd, Command::Hello) {
+        // The configuration in force is announced after a Hello and whenever a new one takes
+        // effect (at once, here: the next telemetry frame already follows it).
+        if matches!(cmd, Command::Hello) || configured {
             let ev = Event::ChannelConfig {
                 config_id: self.config_id,
                 config: self.channel,

@@ -355,6 +355,13 @@ impl DeviceBackend for SimDevice {
                         "a sweep already runs on this axis: abort it first",
                     ));
                 }
+                // Checked before the settling cycles are derived from it (cycles − 1).
+                if s.cycles == 0 {
+                    return Err(refuse(
+                        NackCode::OutOfRange,
+                        "invalid cycles = 0: allowed a whole number ≥ 1",
+                    ));
+                }
                 let plan = SweepPlan {
                     start_hz: s.start_hz,
                     end_hz: s.end_hz,
@@ -367,12 +374,6 @@ impl DeviceBackend for SimDevice {
                     WireSweepLoop::OpenTorque => SweepLoop::OpenTorque,
                     WireSweepLoop::ClosedSpeed => SweepLoop::ClosedSpeed,
                 };
-                if s.cycles == 0 {
-                    return Err(refuse(
-                        NackCode::OutOfRange,
-                        "invalid cycles = 0: allowed a whole number ≥ 1",
-                    ));
-                }
                 let code = if self.unit.status().estop {
                     NackCode::NotAllowed
                 } else {

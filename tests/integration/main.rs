@@ -15,6 +15,7 @@ mod approx_properties;
 mod approx_published;
 mod cli_approx;
 mod cli_fractional;
+mod conform;
 mod controller;
 mod device_kit_golden;
 mod differint;

@@ -44,9 +44,17 @@ pub fn device_pty() -> (Reap, String) {
 
 /// `gimbal-bench device --pty` with more arguments (e.g. `--model FILE`).
 pub fn device_pty_with(extra: &[&str]) -> (Reap, String) {
-    let mut child = Command::new(BIN)
-        .args(["device", "--pty"])
-        .args(extra)
+    let mut args = vec!["device", "--pty"];
+    args.extend_from_slice(extra);
+    pty_program(BIN, &args)
+}
+
+/// Starts a program that serves a device on a pseudo-terminal and prints `pty: /dev/pts/N`
+/// as its first line (`device --pty`, the device kit's reference firmware); returns it and
+/// the path.
+pub fn pty_program(program: &str, args: &[&str]) -> (Reap, String) {
+    let mut child = Command::new(program)
+        .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()

@@ -1060,24 +1060,10 @@ fn same_sos(a: &WireSos, b: &WireSos) -> bool {
 /// The device's controller as parameters (tuning form), from what it holds.
 fn device_controller(client: &Client, axis: Axis) -> Option<crate::control::FopidParams> {
     let all = client.get_all_params().ok()?;
-    let mut p = crate::control::FopidParams::default();
-    for k in [
-        AxisParam::ControllerStructure,
-        AxisParam::Kp,
-        AxisParam::Ki,
-        AxisParam::Kd,
-        AxisParam::Lambda,
-        AxisParam::Mu,
-        AxisParam::Realization,
-        AxisParam::ApproximationOrder,
-        AxisParam::AntiWindup,
-    ] {
-        let id = ParamId::axis(axis, k);
-        let v = all.iter().find(|(i, _)| *i == id)?.1;
-        p = crate::sim::device::with_controller_param(&p, k, v).ok()?;
-    }
-    p.validate().ok()?;
-    Some(p)
+    crate::sim::device::controller_from_params(axis, |id| {
+        all.iter().find(|(i, _)| *i == id).map(|&(_, v)| v)
+    })
+    .ok()
 }
 
 fn sections(client: &Client, hello: &Hello, axis: Axis, rec: &mut Recorder) {

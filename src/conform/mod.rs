@@ -173,6 +173,12 @@ impl Recorder {
     }
 }
 
+/// "6.12" → (6, 12), for ordering.
+fn check_number(id: &str) -> (u32, u32) {
+    let mut it = id.split('.').map(|p| p.parse().unwrap_or(u32::MAX));
+    (it.next().unwrap_or(0), it.next().unwrap_or(0))
+}
+
 /// Runs the whole suite on `transport` (a freshly opened line to the device).
 pub fn run(transport: Transport, opts: &Options) -> Report {
     let port = transport.description.clone();
@@ -188,10 +194,13 @@ pub fn run(transport: Transport, opts: &Options) -> Report {
             "the line check failed: nothing else can be checked",
         );
     }
+    // In the order of their numbers (the raw line's totals, 2.1 and 2.2, are taken last).
+    let mut checks = rec.checks;
+    checks.sort_by_key(|c| check_number(&c.id));
     Report {
         port,
         device,
-        checks: rec.checks,
+        checks,
         motion: opts.motion,
     }
 }

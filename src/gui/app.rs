@@ -210,6 +210,11 @@ pub struct BenchApp {
     pub compare_request: Option<(std::path::PathBuf, std::path::PathBuf)>,
     /// The review workspace: a whole recorded session at once.
     pub review: super::review_view::ReviewUi,
+    /// The shaping last submitted per axis (what a device that runs sections acknowledges).
+    shaping_sent: [Option<crate::shaping::Shaping>; 2],
+    /// Axes whose controller parameters changed on a device that runs uploaded sections: its
+    /// realization is uploaded once their parameter commands are answered.
+    sos_due: [bool; 2],
 }
 
 impl BenchApp {
@@ -271,6 +276,8 @@ impl BenchApp {
             sessions: SessionsView::new(std::path::PathBuf::from("sessions")),
             compare_request: None,
             review: Default::default(),
+            shaping_sent: [None, None],
+            sos_due: [false; 2],
             frames: 0,
             last_drain: 0,
         };
@@ -381,6 +388,45 @@ impl BenchApp {
         true
     }
 
+    /// On a device that runs uploaded sections (capability bit 9), uploads an axis's
+    /// realization once every controller parameter sent to it is answered: the device then
+    /// runs exactly what its parameters say, realized here as the loop check realizes it.
+    fn upload_sections(&mut self) {
+        let Link::Connected(c) = &self.link else {
+            return;
+        };
+        if c.client.is_passive() || c.client.sos_supported().is_err() {
+            self.sos_due = [false; 2];
+            return;
+        }
+        for axis in Axis::ALL {
+            let i = axis as usize;
+            let waiting = self
+                .pending
+                .iter()
+                .any(|p| matches!(p.purpose, Purpose::Param(id) if id.axis_of() == Some(axis)));
+            if !self.sos_due[i] || waiting {
+                continue;
+            }
+            self.sos_due[i] = false;
+            let held = |id: ParamId| self.params_now.get(&id.0).copied();
+            let cmd = crate::sim::device::controller_from_params(axis, held)
+                .map_err(|e| e.to_string())
+                .and_then(|p| {
+                    crate::link::Client::controller_sos_command(axis, &p).map_err(|e| e.to_string())
+                });
+            match cmd {
+                Ok(cmd) => {
+                    self.send(cmd, Purpose::Plain);
+                }
+                Err(e) => self.log.push(
+                    LogKind::Error,
+                    format!("{axis}: the controller's sections were not uploaded: {e}"),
+                ),
+            }
+        }
+    }
+
     /// Engages the emergency stop: sets every torque to zero on the device.
     pub fn estop(&mut self) {
         self.send(Command::EStop { engage: true }, Purpose::EStop(true));
@@ -392,6 +438,7 @@ impl BenchApp {
         self.drain_telemetry();
         self.drain_events();
         self.poll_pending();
+        self.upload_sections();
         self.poll_capture();
         self.poll_frf();
         self.ident.poll(&mut self.log);
@@ -646,6 +693,7 @@ impl BenchApp {
         }
         match c.client.submit_shaping(axis, shaping) {
             Ok(ticket) => {
+                self.shaping_sent[axis as usize] = Some(shaping.clone());
                 self.log.push(LogKind::Sent, what.clone());
                 self.filters[axis as usize].nack = None;
                 self.pending.push(Pending {
@@ -860,6 +908,7 @@ impl BenchApp {
             (Purpose::Param(_), Reply::Param(id, v)) => {
                 self.params_now.insert(id.0, v);
                 if let Some(axis) = id.axis_of() {
+                    self.sos_due[axis as usize] |= is_controller_param(id);
                     self.controller[axis as usize].acknowledged(id, v, false);
                     self.commands[axis as usize].param_known(id, v);
                 }
@@ -877,6 +926,12 @@ impl BenchApp {
             }
             (Purpose::Shaping(_), Reply::Shaping { axis, shaping }) => {
                 self.filters[axis as usize].acknowledged(shaping);
+            }
+            // A device that runs the chain as sections acknowledged the chain sent.
+            (Purpose::Shaping(axis), Reply::Sos { .. }) => {
+                if let Some(s) = self.shaping_sent[axis as usize].take() {
+                    self.filters[axis as usize].acknowledged(s);
+                }
             }
             (Purpose::ShapingRead(_), Reply::Shaping { axis, shaping }) => {
                 let f = &mut self.filters[axis as usize];
@@ -1379,4 +1434,26 @@ fn reply_text(r: &Reply) -> String {
             }
         },
     }
+}
+
+/// Whether `id` is one of an axis's speed-controller parameters (what its realization or gains
+/// are made of).
+fn is_controller_param(id: ParamId) -> bool {
+    use crate::link::AxisParam as P;
+    matches!(
+        P::from_id(id),
+        Some(
+            P::ControllerStructure
+                | P::Kp
+                | P::Ki
+                | P::Kd
+                | P::Lambda
+                | P::Mu
+                | P::Realization
+                | P::ApproximationOrder
+                | P::OraLowHz
+                | P::OraHighHz
+                | P::AntiWindup
+        )
+    )
 }

@@ -485,7 +485,7 @@ fn apply_blocked(app: &BenchApp) -> Option<String> {
     if app.lost {
         return Some("the device is not answering".into());
     }
-    c.client.shaping_supported().err().map(|e| e.to_string())
+    c.client.filters_supported().err().map(|e| e.to_string())
 }
 
 /// Draws the Filters tab for the selected axis.

@@ -610,11 +610,41 @@ impl Client {
                 crate::shaping::MAX_FILTERS
             ))
         })?;
-        self.shaping_supported()?;
-        Ok(self.submit(Command::SetShaping {
-            axis,
-            shaping: wire,
-        }))
+        if self.shaping_supported().is_ok() {
+            return Ok(self.submit(Command::SetShaping {
+                axis,
+                shaping: wire,
+            }));
+        }
+        // A device that runs sections but designs no filters (the device kit) takes the chain
+        // realized here; it has no observer to take.
+        self.shaping_applicable(shaping)?;
+        Ok(self.submit(Self::chain_sos_command(axis, &shaping.filters)?))
+    }
+
+    /// Whether the device can run `shaping`: by `SetShaping` (bit 8), or — without an observer
+    /// — as the chain's sections (bit 9). The error says why not.
+    pub fn shaping_applicable(&self, shaping: &crate::shaping::Shaping) -> Result<(), LinkError> {
+        let by_specs = self.shaping_supported();
+        if by_specs.is_ok() {
+            return by_specs;
+        }
+        if self.sos_supported().is_ok() {
+            return match shaping.observer {
+                None => Ok(()),
+                Some(_) => Err(LinkError::Protocol(
+                    "the device takes the filter chain as sections (capability bit 9) but has \
+                     no disturbance observer (bit 8): switch the observer off"
+                        .into(),
+                )),
+            };
+        }
+        by_specs
+    }
+
+    /// Whether the device can take a filter chain at all (bit 8, or bit 9 as sections).
+    pub fn filters_supported(&self) -> Result<(), LinkError> {
+        self.shaping_applicable(&crate::shaping::Shaping::none())
     }
 
     /// Replaces `axis`'s whole loop shaping (filter chain and observer) at once; returns the
@@ -629,6 +659,11 @@ impl Client {
             .wait(self.call_timeout())?
         {
             Reply::Shaping { axis: got, shaping } if got == axis => Ok(shaping),
+            // Sent as sections: the device runs the chain of `shaping` (no observer).
+            Reply::Sos {
+                axis: got,
+                sos: super::sos::WireSos::Chain(_),
+            } if got == axis => Ok(shaping.clone()),
             other => Err(LinkError::Protocol(format!(
                 "SetShaping answered with {other:?}"
             ))),

@@ -92,6 +92,9 @@ fn structure_index(s: Structure) -> f64 {
 
 const HZ: f64 = std::f64::consts::TAU;
 
+/// The ORA band a simulated controller starts with (Hz).
+const ORA_DEFAULT_HZ: (f64, f64) = (0.01, 500.0);
+
 impl SimDevice {
     /// The default simulated gimbal (thesis models and simulation-optimal controllers).
     pub fn new(seed: u64) -> crate::error::Result<Self> {
@@ -100,8 +103,22 @@ impl SimDevice {
 
     /// A simulated gimbal built from `config`.
     pub fn with_config(config: UnitConfig) -> crate::error::Result<Self> {
+        let mut unit = ServoUnit::new(config)?;
+        // The ORA band is a device parameter: give a controller without one the band its
+        // parameters report (0.01–500 Hz, where ORA of order 5 stays within a dB of s^λ), so
+        // an Oustaloup realization chosen later runs the band the host sees.
+        for axis in Axis::ALL {
+            let p = unit.axis(axis).controller().params().clone();
+            if p.integral.band.is_none() {
+                let band = Some((ORA_DEFAULT_HZ.0 * HZ, ORA_DEFAULT_HZ.1 * HZ));
+                let mut q = p;
+                q.integral.band = band;
+                q.derivative.band = band;
+                unit.set_controller(axis, q)?;
+            }
+        }
         Ok(Self {
-            unit: ServoUnit::new(config)?,
+            unit,
             disturbances: [[None; 4]; 2],
             events: VecDeque::with_capacity(64),
             base_motion: BaseMotion::table_7_6(),
@@ -206,7 +223,12 @@ pub fn with_controller_param(
             p.derivative.order = value as usize;
         }
         AxisParam::OraLowHz | AxisParam::OraHighHz => {
-            let (lo, hi) = p.integral.band.unwrap_or((0.01 * HZ, 500.0 * HZ));
+            // Without a band the realization uses the default one: the other edge is its.
+            let (lo, hi) = p
+                .integral
+                .band
+                .unwrap_or(crate::fractional::approx::DEFAULT_BAND);
+
             let band = if kind == AxisParam::OraLowHz {
                 (value * HZ, hi)
             } else {
@@ -269,6 +291,36 @@ pub fn controller_params(p: &FopidParams) -> crate::error::Result<Vec<(AxisParam
         },
     ));
     Ok(out)
+}
+
+/// The controller the parameters a device holds describe (`held` gives a parameter's value,
+/// `None` where the device lacks it): [`with_controller_param`] applied to each controller
+/// field, structure first, from the default controller; validated as a whole.
+pub fn controller_from_params(
+    axis: Axis,
+    held: impl Fn(ParamId) -> Option<f64>,
+) -> crate::error::Result<FopidParams> {
+    let mut p = FopidParams::default();
+    for k in [
+        AxisParam::ControllerStructure,
+        AxisParam::Kp,
+        AxisParam::Ki,
+        AxisParam::Kd,
+        AxisParam::Lambda,
+        AxisParam::Mu,
+        AxisParam::Realization,
+        AxisParam::ApproximationOrder,
+        AxisParam::OraLowHz,
+        AxisParam::OraHighHz,
+        AxisParam::AntiWindup,
+    ] {
+        if let Some(v) = held(ParamId::axis(axis, k)) {
+            p = with_controller_param(&p, k, v)
+                .map_err(|n| crate::error::Error::Other(n.reason.as_str().to_string()))?;
+        }
+    }
+    p.validate()?;
+    Ok(p)
 }
 
 impl DeviceBackend for SimDevice {
@@ -490,11 +542,13 @@ impl DeviceBackend for SimDevice {
         let p = ax.controller().params();
         let s = ax.settings();
         let m = &ax.plant().model().actuator;
-        // The default band is given in Hz, so it reads back exactly.
-        let band_hz = p
+        // A controller without a band of its own runs the realization's default band: report
+        // that one (the simulator gives its controllers 0.01–500 Hz at the start).
+        let (lo, hi) = p
             .integral
             .band
-            .map_or((0.01, 500.0), |(lo, hi)| (lo / HZ, hi / HZ));
+            .unwrap_or(crate::fractional::approx::DEFAULT_BAND);
+        let band_hz = (lo / HZ, hi / HZ);
         Some(match kind {
             AxisParam::ControllerStructure => structure_index(p.structure),
             AxisParam::Kp => p.kp,

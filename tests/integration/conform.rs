@@ -47,6 +47,19 @@ fn the_simulator_conforms_with_every_check_that_applies() {
             assert!(!c.evidence.is_empty(), "{c:?}");
         }
     }
+    // docs/cli/conform.md lists every check by its id and requirement.
+    let doc = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/cli/conform.md"),
+    )
+    .unwrap();
+    for c in &r.checks {
+        assert!(
+            doc.contains(&format!("| {} | {} |", c.id, c.title)),
+            "docs/cli/conform.md lacks check {} \"{}\"",
+            c.id,
+            c.title
+        );
+    }
     let json: serde_json::Value = serde_json::from_str(&conform::report::json(&r)).unwrap();
     assert_eq!(json["checks"].as_array().unwrap().len(), r.checks.len());
     assert_eq!(json["device"]["kind"], "simulated");

@@ -17,6 +17,7 @@ mod cli_approx;
 mod cli_fractional;
 mod conform;
 mod controller;
+mod device_kit;
 mod device_kit_golden;
 mod differint;
 mod doc_paths;

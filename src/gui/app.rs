@@ -1339,7 +1339,7 @@ impl eframe::App for BenchApp {
         eframe::set_value(storage, SETTINGS_KEY, &self.settings);
     }
 
-    fn on_exit(&mut self) {
+    fn on_exit(&mut self, _gl: Option<&eframe::glow::Context>) {
         self.disconnect();
     }
 }

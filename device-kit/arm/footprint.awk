@@ -5,7 +5,7 @@
 
 function group(file) {
     if (file ~ /gl_(excite|sos|speed)\.o$/) return "kit numerics (gl_excite, gl_sos, gl_speed)";
-    if (file ~ /gl_[a-z]+\.o$/) return "kit protocol (gl_device, gl_dispatch, gl_msg, ...)";
+    if (file ~ /gl_[a-z]+\.o$/) return "kit protocol, shared (gl_device, gl_math, ...)";
     if (file ~ /stub_main\.o$/) return "stub_main: the gl_device instance + stub";
     return "libc, libm, libgcc, startup";
 }
@@ -49,7 +49,7 @@ function strtonum_hex(s,    i, c, v) {
 
 END {
     printf "  %-50s %8s %8s\n", "", "flash", "RAM";
-    n = split("kit protocol (gl_device, gl_dispatch, gl_msg, ...)|kit numerics (gl_excite, gl_sos, gl_speed)|stub_main: the gl_device instance + stub|libc, libm, libgcc, startup", order, "|");
+    n = split("kit protocol, shared (gl_device, gl_math, ...)|kit numerics (gl_excite, gl_sos, gl_speed)|stub_main: the gl_device instance + stub|libc, libm, libgcc, startup", order, "|");
     for (i = 1; i <= n; i++) {
         g = order[i];
         printf "  %-50s %8d %8d\n", g, flash[g], ram[g];

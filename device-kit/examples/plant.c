@@ -1,8 +1,8 @@
 /*
- * plant.c — the reference gimbal axis of examples/plant.h: a rigid body with one structural
- * resonance and a pure delay, exactly discretized at 1 kHz (matrix exponential of the
- * augmented state space; the delay as whole ticks plus an exactly split fraction). Host-only
- * code, no heap.
+ * plant.c — the reference gimbal axis of examples/plant.h: a torque loop, a rigid body with
+ * one structural mode (a resonance, optionally with its anti-resonance) and a pure delay,
+ * exactly discretized at 1 kHz (matrix exponential of the augmented state space; the delay
+ * as whole ticks plus an exactly split fraction). Host-only code, no heap.
  */
 #include "plant.h"
 
@@ -11,10 +11,10 @@
 
 #define TS 1e-3
 #define PI_ 3.14159265358979323846
-#define NS 4 /* states */
+#define NS GL_PLANT_STATES
 #define RING (GL_PLANT_MAX_DELAY_TICKS + 2)
 
-/* ---- small dense helpers (5 x 5 augmented matrices) ---- */
+/* ---- small dense helpers (augmented matrices) ---- */
 
 #define NA (NS + 1)
 
@@ -78,14 +78,23 @@ static void discretize(const gl_plant *p, double t, double phi[NS][NS], double g
 {
     double m[NA][NA];
     memset(m, 0, sizeof m);
-    double w = 2.0 * PI_ * p->res_hz;
-    /* state: 0 body rate, 1 gyro x_f, 2 gyro v_f, 3 body angle; input torque */
-    m[0][NS] = 1.0 / p->J;
-    if (p->resonance) {
+    double wp = 2.0 * PI_ * p->c.res_hz, wt = 2.0 * PI_ * p->c.tl_hz;
+    /* state: 0 body rate, 1 z, 2 z' (z = wp^2 / (s^2 + 2 zp wp s + wp^2) of the body rate),
+     * 3 body angle, 4 torque, 5 its derivative; input: the delayed command */
+    if (p->c.tl_hz > 0.0) {
+        m[0][4] = 1.0 / p->c.J;
+        m[4][5] = 1.0;
+        m[5][4] = -wt * wt;
+        m[5][5] = -2.0 * p->c.tl_zeta * wt;
+        m[5][NS] = wt * wt;
+    } else {
+        m[0][NS] = 1.0 / p->c.J;
+    }
+    if (p->c.res_hz > 0.0) {
         m[1][2] = 1.0;
-        m[2][0] = w * w;
-        m[2][1] = -w * w;
-        m[2][2] = -2.0 * p->res_zeta * w;
+        m[2][0] = wp * wp;
+        m[2][1] = -wp * wp;
+        m[2][2] = -2.0 * p->c.res_zeta * wp;
     }
     m[3][0] = 1.0;
     double e[NA][NA];
@@ -105,30 +114,53 @@ static void discretize(const gl_plant *p, double t, double phi[NS][NS], double g
     }
 }
 
-static int output_index(const gl_plant *p)
+/* The gyro's rate as out . x: the body rate, z, or B's numerator over z (the bi-quad
+ * (wp^2/wz^2) N/D = (wp^2 v + (2 zz wz - 2 zp wp) z' + (wz^2 - wp^2) z) / wz^2 with
+ * z'' = wp^2 (v - z) - 2 zp wp z'). */
+static void output_row(gl_plant *p)
 {
-    return p->resonance ? 1 : 0;
+    memset(p->out, 0, sizeof p->out);
+    if (p->c.res_hz <= 0.0) {
+        p->out[0] = 1.0;
+    } else if (p->c.anti_hz <= 0.0) {
+        p->out[1] = 1.0;
+    } else {
+        double wp = 2.0 * PI_ * p->c.res_hz, wz = 2.0 * PI_ * p->c.anti_hz;
+        p->out[0] = wp * wp / (wz * wz);
+        p->out[1] = (wz * wz - wp * wp) / (wz * wz);
+        p->out[2] = (2.0 * p->c.anti_zeta * wz - 2.0 * p->c.res_zeta * wp) / (wz * wz);
+    }
 }
 
-int gl_plant_init(gl_plant *p, double J, double delay_s, double res_hz, double res_zeta)
+static int part_ok(double hz, double zeta)
 {
-    int bad = !(isfinite(J) && J > 0.0) ||
-              !(isfinite(delay_s) && delay_s >= 0.0 &&
-                delay_s <= GL_PLANT_MAX_DELAY_TICKS * TS) ||
-              !isfinite(res_hz) || (res_hz > 0.0 && !(isfinite(res_zeta) && res_zeta > 0.0));
+    return isfinite(hz) && (hz <= 0.0 || (isfinite(zeta) && zeta > 0.0));
+}
+
+int gl_plant_init(gl_plant *p, const gl_plant_config *c)
+{
+    int bad = !(isfinite(c->J) && c->J > 0.0) ||
+              !(isfinite(c->delay_s) && c->delay_s >= 0.0 &&
+                c->delay_s <= GL_PLANT_MAX_DELAY_TICKS * TS) ||
+              !part_ok(c->res_hz, c->res_zeta) || !part_ok(c->anti_hz, c->anti_zeta) ||
+              !part_ok(c->tl_hz, c->tl_zeta);
     memset(p, 0, sizeof *p);
+    p->c = *c;
     if (bad) {
-        J = 1.0;
-        delay_s = 0.0;
-        res_hz = 0.0;
-        res_zeta = 0.0;
+        memset(&p->c, 0, sizeof p->c);
+        p->c.J = 1.0;
     }
-    p->J = J;
-    p->delay_s = delay_s;
-    p->res_hz = res_hz;
-    p->res_zeta = res_zeta;
-    p->resonance = res_hz > 0.0;
-    double ticks = delay_s / TS;
+    output_row(p);
+    /* delay_s as a model file's: the torque loop's low-frequency lag is part of it
+     * (AxisModel::transport_delay_s) */
+    p->transport_s = p->c.delay_s;
+    if (p->c.tl_hz > 0.0) {
+        p->transport_s -= 2.0 * p->c.tl_zeta / (2.0 * PI_ * p->c.tl_hz);
+        if (p->transport_s < 0.0) {
+            p->transport_s = 0.0;
+        }
+    }
+    double ticks = p->transport_s / TS;
     p->d = (int)floor(ticks + 1e-12);
     p->e = ticks - p->d;
     if (p->e < 1e-12) {
@@ -201,7 +233,7 @@ double gl_plant_step(gl_plant *p, double torque_nm)
     }
     memcpy(p->x, x, sizeof x);
     p->k++;
-    double y = p->x[output_index(p)];
+    double y = gl_plant_rate(p);
     if (p->noise_sigma > 0.0) {
         y += p->noise_sigma * gaussian(p);
     }
@@ -210,12 +242,25 @@ double gl_plant_step(gl_plant *p, double torque_nm)
 
 double gl_plant_rate(const gl_plant *p)
 {
-    return p->x[output_index(p)];
+    double y = 0.0;
+    for (int i = 0; i < NS; i++) {
+        y += p->out[i] * p->x[i];
+    }
+    return y;
 }
 
 double gl_plant_angle(const gl_plant *p)
 {
     return p->x[3];
+}
+
+double gl_plant_torque(const gl_plant *p)
+{
+    if (p->c.tl_hz > 0.0) {
+        return p->x[4];
+    }
+    /* the command acting at the end of the last tick: u[k - d] */
+    return p->ring[(p->head + RING - (unsigned)p->d) % RING];
 }
 
 /* ---- the analytic sampled response: C (zI - Phi)^-1 (gb z^-d + ga z^(-d-1)) ---- */
@@ -295,7 +340,10 @@ void gl_plant_frf(const gl_plant *p, double f_hz, double *re, double *im)
         }
         x[r] = cdiv(s, a[r][r]);
     }
-    cplx y = x[output_index(p)];
-    *re = y.re;
-    *im = y.im;
+    *re = 0.0;
+    *im = 0.0;
+    for (int i = 0; i < NS; i++) {
+        *re += p->out[i] * x[i].re;
+        *im += p->out[i] * x[i].im;
+    }
 }

@@ -5,7 +5,8 @@
  * `pty: /dev/pts/N` on stdout, then runs a real-time 1 kHz loop until SIGINT/SIGTERM.
  *
  *   build/reference-device [--inertia KGM2] [--elevation-inertia KGM2] [--delay S]
- *                          [--resonance HZ,ZETA|none] [--torque-limit NM]
+ *                          [--resonance HZ,ZETA[,ANTI_HZ,ANTI_ZETA]|none]
+ *                          [--torque-loop HZ,ZETA|none] [--torque-limit NM]
  *                          [--gyro-noise RAD_S] [--seed N]
  *   gimbal-bench record --port /dev/pts/N --duration 10 --out sessions/kit-1
  *
@@ -14,8 +15,11 @@
  * limits, step / ramp / sine generators, the speed loop through the kit's speed path (the
  * uploaded sections), a proportional position loop on the integrated gyro angle (or the
  * encoder, parameter position_feedback) through the speed limiter, the excitations the kit
- * plays, and zero torque on e-stop and watchdog. Capabilities: sweep, fractional, multisine
- * and second-order sections (bits 0, 1, 7, 9).
+ * plays, zero torque on e-stop and watchdog, and the controller parameters refused as the
+ * host's controller model refuses them (it boots as a PI^lambda at lambda = -1). The plant is
+ * a host model in its linear part (plant.h): --delay is a model file's delay_s, the shipped
+ * models' torque loop (250 Hz, zeta 0.7) included. Capabilities: sweep, fractional,
+ * multisine and second-order sections (bits 0, 1, 7, 9).
  *
  * Built a second time as build/reference-device-broken with the kit compiled with
  * -DGL_BREAK_RULE=watchdog: identical except that its watchdog trips after 500 ms instead of
@@ -37,17 +41,17 @@
 #ifdef GL_HAVE_PLANT
 #include "plant.h"
 #else
-/* Until examples/plant.h exists: a rigid body 1/(J s) without delay or noise. */
+/* Without examples/plant.h: a rigid body 1/(J s) without delay, mode, torque loop or noise. */
+typedef struct gl_plant_config {
+    double J, delay_s, res_hz, res_zeta, anti_hz, anti_zeta, tl_hz, tl_zeta;
+} gl_plant_config;
 typedef struct gl_plant {
-    double J, rate, angle;
+    double J, rate, angle, torque;
 } gl_plant;
-static int gl_plant_init(gl_plant *p, double J, double delay_s, double res_hz, double zeta)
+static int gl_plant_init(gl_plant *p, const gl_plant_config *c)
 {
-    (void)delay_s;
-    (void)res_hz;
-    (void)zeta;
-    p->J = J;
-    p->rate = p->angle = 0.0;
+    p->J = c->J;
+    p->rate = p->angle = p->torque = 0.0;
     return 0;
 }
 static void gl_plant_set_noise(gl_plant *p, double sigma, uint64_t seed)
@@ -60,13 +64,20 @@ static double gl_plant_step(gl_plant *p, double torque_nm)
 {
     p->angle += p->rate * GL_TS_S + 0.5 * torque_nm / p->J * GL_TS_S * GL_TS_S;
     p->rate += torque_nm / p->J * GL_TS_S;
+    p->torque = torque_nm;
     return p->rate;
 }
 static double gl_plant_angle(const gl_plant *p)
 {
     return p->angle;
 }
+static double gl_plant_torque(const gl_plant *p)
+{
+    return p->torque;
+}
 #define GL_PLANT_MAX_DELAY_TICKS 64
+#define GL_PLANT_TORQUE_LOOP_HZ 0.0
+#define GL_PLANT_TORQUE_LOOP_ZETA 0.0
 #endif
 
 #define FIRMWARE "gimbal-link reference 1.0"
@@ -78,8 +89,10 @@ typedef struct options {
     double inertia[GL_AXES];
     int elevation_given;
     double delay_s;
-    double res_hz, res_zeta;
-    double torque_limit; /* 0: the table's defaults */
+    double res_hz, res_zeta;   /* res_hz 0: no structural mode */
+    double anti_hz, anti_zeta; /* anti_hz 0: a resonance without anti-resonance */
+    double tl_hz, tl_zeta;     /* tl_hz 0: no torque loop */
+    double torque_limit;   /* 0: the table's defaults */
     double gyro_noise;
     unsigned long long seed;
 } options;
@@ -106,11 +119,42 @@ static double number(const char *option, const char *text, double lo, double hi,
     return v;
 }
 
+/* HZ,ZETA pairs (at most max_pairs) within (0, hz_max] x (0, zeta_max], or none (0 pairs);
+ * out gets hz, zeta, hz, zeta, ... (0 where not given). */
+static void hz_zeta(const char *opt, const char *val, int max_pairs, double hz_max,
+                    double zeta_max, const char *allowed, double *out)
+{
+    char text[128];
+    char *item;
+    int n = 0;
+    memset(out, 0, 2 * (size_t)max_pairs * sizeof out[0]);
+    if (strcmp(val, "none") == 0) {
+        return;
+    }
+    if (strlen(val) >= sizeof text) {
+        bad_option(opt, val, allowed);
+    }
+    strcpy(text, val);
+    for (item = strtok(text, ","); item != NULL; item = strtok(NULL, ",")) {
+        if (n >= 2 * max_pairs) {
+            bad_option(opt, val, allowed);
+        }
+        out[n] = number(opt, item, 0.0, n % 2 == 0 ? hz_max : zeta_max, 1, allowed);
+        n++;
+    }
+    if (n == 0 || n % 2 != 0) {
+        bad_option(opt, val, allowed);
+    }
+}
+
 static void usage(FILE *to)
 {
     fprintf(to, "usage: reference-device [--inertia KGM2] [--elevation-inertia KGM2] "
-                "[--delay S] [--resonance HZ,ZETA|none] [--torque-limit NM] "
-                "[--gyro-noise RAD_S] [--seed N]\n");
+                "[--delay S] [--resonance HZ,ZETA[,ANTI_HZ,ANTI_ZETA]|none] "
+                "[--torque-loop HZ,ZETA|none] [--torque-limit NM] [--gyro-noise RAD_S] "
+                "[--seed N]\n"
+                "  --delay S: a model file's delay_s, the torque loop's 2 zeta / omega "
+                "included\n");
 }
 
 static void parse_options(int argc, char **argv, options *o)
@@ -121,6 +165,10 @@ static void parse_options(int argc, char **argv, options *o)
     o->delay_s = 0.005902;
     o->res_hz = 0.0;
     o->res_zeta = 0.0;
+    o->anti_hz = 0.0;
+    o->anti_zeta = 0.0;
+    o->tl_hz = GL_PLANT_TORQUE_LOOP_HZ; /* the shipped models' current loop */
+    o->tl_zeta = GL_PLANT_TORQUE_LOOP_ZETA;
     o->torque_limit = 0.0;
     o->gyro_noise = 0.0;
     o->seed = 1;
@@ -133,7 +181,8 @@ static void parse_options(int argc, char **argv, options *o)
         }
         if (strncmp(opt, "--", 2) != 0) {
             bad_option("argument", opt, "the options --inertia, --elevation-inertia, --delay, "
-                                        "--resonance, --torque-limit, --gyro-noise, --seed");
+                                        "--resonance, --torque-loop, --torque-limit, --gyro-noise, "
+                                        "--seed");
         }
         if (val == NULL) {
             bad_option(opt, NULL, "a value after it");
@@ -150,21 +199,21 @@ static void parse_options(int argc, char **argv, options *o)
             o->delay_s = number(opt, val, 0.0, GL_PLANT_MAX_DELAY_TICKS * GL_TS_S, 0,
                                 "a delay in [0, 0.064] s");
         } else if (strcmp(opt, "--resonance") == 0) {
-            char hz[64];
-            const char *comma = strchr(val, ',');
-            if (strcmp(val, "none") == 0) {
-                o->res_hz = 0.0;
-                continue;
-            }
-            if (comma == NULL || (size_t)(comma - val) >= sizeof hz) {
-                bad_option(opt, val, "HZ,ZETA with HZ in (0, 500) and ZETA in (0, 1], or none");
-            }
-            memcpy(hz, val, (size_t)(comma - val));
-            hz[comma - val] = '\0';
-            o->res_hz = number(opt, hz, 0.0, 499.999, 1,
-                               "HZ,ZETA with HZ in (0, 500) and ZETA in (0, 1], or none");
-            o->res_zeta = number(opt, comma + 1, 0.0, 1.0, 1,
-                                 "HZ,ZETA with HZ in (0, 500) and ZETA in (0, 1], or none");
+            double v[4];
+            hz_zeta(opt, val, 2, 999.999, 1.0,
+                    "HZ,ZETA[,ANTI_HZ,ANTI_ZETA] with HZ in (0, 1000) and ZETA in (0, 1], "
+                    "or none",
+                    v);
+            o->res_hz = v[0];
+            o->res_zeta = v[1];
+            o->anti_hz = v[2];
+            o->anti_zeta = v[3];
+        } else if (strcmp(opt, "--torque-loop") == 0) {
+            double v[2];
+            hz_zeta(opt, val, 1, 2000.0, 2.0,
+                    "HZ,ZETA with HZ in (0, 2000] and ZETA in (0, 2], or none", v);
+            o->tl_hz = v[0];
+            o->tl_zeta = v[1];
         } else if (strcmp(opt, "--torque-limit") == 0) {
             o->torque_limit = number(opt, val, 0.0, 30.0, 1, "a torque in (0, 30] Nm");
         } else if (strcmp(opt, "--gyro-noise") == 0) {
@@ -178,7 +227,8 @@ static void parse_options(int argc, char **argv, options *o)
             }
         } else {
             bad_option("option", opt,
-                       "--inertia, --elevation-inertia, --delay, --resonance, --torque-limit, "
+                       "--inertia, --elevation-inertia, --delay, --resonance, --torque-loop, "
+                       "--torque-limit, "
                        "--gyro-noise, --seed, --help");
         }
     }
@@ -296,7 +346,7 @@ static void axis_step(unit *u, gl_device *dev, uint8_t a, const gl_excitation_sa
         sig->status |= GL_ST_POSITION_LIMIT;
     }
     sig->v[GL_SIG_GYRO_RATE] = ax->rate;
-    sig->v[GL_SIG_TORQUE_FEEDBACK] = torque; /* an ideal current loop */
+
     sig->v[GL_SIG_ENCODER_POSITION] = wrap_pi(ax->encoder);
     sig->v[GL_SIG_MODE] = ax->mode;
     if (ax->mode == GL_MODE_OFF || ax->mode == GL_MODE_TORQUE) {
@@ -309,6 +359,8 @@ static void axis_step(unit *u, gl_device *dev, uint8_t a, const gl_excitation_sa
     ax->rate = gl_plant_step(&ax->plant, torque);
     ax->encoder = gl_plant_angle(&ax->plant);
     ax->gyro_angle += ax->rate * GL_TS_S;
+    /* as the simulator: the torque the motor applies at the end of the tick */
+    sig->v[GL_SIG_TORQUE_FEEDBACK] = gl_plant_torque(&ax->plant);
 }
 
 static void control(void *ctx, gl_device *dev, const gl_tick_input *in, gl_signals *sig)
@@ -459,6 +511,110 @@ static int hook_stabilization(void *ctx, int on, gl_refusal *why)
     return 0;
 }
 
+/* The structure's name as the host writes it (control::Structure). */
+static const char *structure_name(double s)
+{
+    static const char *const NAMES[] = {"PI", "PI^\xce\xbb", "PID", "PI^\xce\xbb" "D^\xce\xbc"};
+    return NAMES[(int)s & 3];
+}
+
+/* "invalid FIELD = VALUE: allowed WHAT[STRUCTURE TAIL]", FopidParams::validate's words. */
+static int controller_refusal(gl_refusal *why, const char *field, double value,
+                              const char *what, double structure, const char *tail)
+{
+    char text[GL_MAX_REASON + 1];
+    gl_sb sb;
+    gl_sb_init(&sb, text, sizeof text);
+    gl_sb_str(&sb, "invalid ");
+    gl_sb_str(&sb, field);
+    gl_sb_str(&sb, " = ");
+    gl_sb_num(&sb, value);
+    gl_sb_str(&sb, ": allowed ");
+    gl_sb_str(&sb, what);
+    if (tail != NULL) {
+        gl_sb_str(&sb, structure_name(structure));
+        gl_sb_str(&sb, tail);
+    }
+    gl_refuse(why, GL_NACK_OUT_OF_RANGE, text);
+    return GL_NACK_OUT_OF_RANGE;
+}
+
+/*
+ * SetParam of a controller parameter: what the host's controller model refuses (FopidParams::
+ * validate, which the simulator applies): lambda exactly -1 for PI and PID and in (-2, 0)
+ * otherwise, mu exactly 1 for PID and in (0, 2) for PI^lambda D^mu, kd 0 without a derivative
+ * term. A new structure resets lambda, mu and kd as the simulator does
+ * (sim::device::with_controller_param), so the host can send the structure first.
+ */
+static int hook_param(void *ctx, uint16_t id, double value, gl_refusal *why)
+{
+    uint8_t a = (uint8_t)((id >> 8) - 1u);
+    unsigned k = id & 0xFFu;
+    double structure = param(&dev, a, GL_P_CONTROLLER_STRUCTURE);
+    double lambda = param(&dev, a, GL_P_LAMBDA), mu = param(&dev, a, GL_P_MU);
+    double kd = param(&dev, a, GL_P_KD);
+    int free_lambda, free_mu, derivative;
+    (void)ctx;
+    switch (k) {
+    case GL_P_CONTROLLER_STRUCTURE:
+        structure = value;
+        break;
+    case GL_P_LAMBDA:
+        lambda = value;
+        break;
+    case GL_P_MU:
+        mu = value;
+        break;
+    case GL_P_KD:
+        kd = value;
+        break;
+    default:
+        return 0;
+    }
+    free_lambda = structure == 1.0 || structure == 3.0;
+    free_mu = structure == 3.0;
+    derivative = structure >= 2.0;
+    if (k == GL_P_CONTROLLER_STRUCTURE) {
+        lambda = free_lambda ? lambda : -1.0;
+        mu = derivative && !free_mu ? 1.0 : mu;
+        kd = derivative ? kd : 0.0;
+    }
+    if (free_lambda && !(lambda > -2.0 && lambda < 0.0)) {
+        return controller_refusal(why, "lambda", lambda,
+                                  "a finite number in (-2, 0) (exponent of s: -0.9 is s^-0.9, "
+                                  "a fractional integral)",
+                                  structure, NULL);
+    }
+    if (!free_lambda && lambda != -1.0) {
+        return controller_refusal(why, "lambda", lambda, "exactly -1 for structure ", structure,
+                                  " (choose PI^\xce\xbb or PI^\xce\xbb" "D^\xce\xbc for a "
+                                  "fractional integral)");
+    }
+    if (free_mu && !(mu > 0.0 && mu < 2.0)) {
+        return controller_refusal(why, "mu", mu,
+                                  "a finite number in (0, 2) (exponent of s: 0.5 is s^0.5, a "
+                                  "fractional derivative)",
+                                  structure, NULL);
+    }
+    if (derivative && !free_mu && mu != 1.0) {
+        return controller_refusal(why, "mu", mu,
+                                  "exactly 1 for structure PID (choose PI^\xce\xbb" "D^\xce\xbc "
+                                  "for a fractional derivative)",
+                                  structure, NULL);
+    }
+    if (!derivative && kd != 0.0) {
+        return controller_refusal(why, "kd", kd, "0 for structure ", structure,
+                                  " (no derivative term; choose PID or PI^\xce\xbb" "D^\xce\xbc)");
+    }
+    if (k == GL_P_CONTROLLER_STRUCTURE) {
+        /* accepted: the kit stores the structure after this returns */
+        gl_param_init(&dev, GL_PARAM_ID(a, GL_P_LAMBDA), lambda);
+        gl_param_init(&dev, GL_PARAM_ID(a, GL_P_MU), mu);
+        gl_param_init(&dev, GL_PARAM_ID(a, GL_P_KD), kd);
+    }
+    return 0;
+}
+
 static int hook_start_excitation(void *ctx, uint8_t axis, uint8_t loop, gl_refusal *why)
 {
     unit *u = ctx;
@@ -566,9 +722,18 @@ int main(int argc, char **argv)
     memset(&u, 0, sizeof u);
     u.stabilized = 1;
     for (a = 0; a < GL_AXES; a++) {
-        if (gl_plant_init(&u.axis[a].plant, o.inertia[a], o.delay_s, o.res_hz, o.res_zeta) != 0) {
-            bad_option("plant", NULL, "--inertia > 0, --delay in [0, 0.064] s, --resonance "
-                                      "HZ,ZETA with HZ > 0 and ZETA > 0");
+        gl_plant_config pc;
+        pc.J = o.inertia[a];
+        pc.delay_s = o.delay_s;
+        pc.res_hz = o.res_hz;
+        pc.res_zeta = o.res_zeta;
+        pc.anti_hz = o.anti_hz;
+        pc.anti_zeta = o.anti_zeta;
+        pc.tl_hz = o.tl_hz;
+        pc.tl_zeta = o.tl_zeta;
+        if (gl_plant_init(&u.axis[a].plant, &pc) != 0) {
+            bad_option("plant", NULL, "--inertia > 0, --delay in [0, 0.064] s, --resonance and "
+                                      "--torque-loop HZ,ZETA with HZ > 0 and ZETA > 0");
         }
         gl_plant_set_noise(&u.axis[a].plant, o.gyro_noise, o.gyro_noise > 0.0 ? o.seed + a : 0);
     }
@@ -583,6 +748,7 @@ int main(int argc, char **argv)
     h.set_generator = hook_set_generator;
     h.estop = hook_estop;
     h.stabilization = hook_stabilization;
+    h.param = hook_param;
     h.start_excitation = hook_start_excitation;
     h.stop_excitation = hook_stop_excitation;
     id.firmware = FIRMWARE;
@@ -591,6 +757,11 @@ int main(int argc, char **argv)
     if (gl_init(&dev, &id, &h) != 0) {
         fprintf(stderr, "reference-device: gl_init refused the hooks\n");
         return 1;
+    }
+    for (a = 0; a < GL_AXES; a++) {
+        /* A PI^lambda at lambda = -1: what the kit's boot section (one Tustin integrator)
+         * realizes, and lambda can be moved without changing the structure first. */
+        gl_param_init(&dev, GL_PARAM_ID(a, GL_P_CONTROLLER_STRUCTURE), 1.0);
     }
     if (o.torque_limit > 0.0) {
         for (a = 0; a < GL_AXES; a++) {

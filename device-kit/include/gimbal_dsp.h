@@ -39,21 +39,25 @@
  * 5-254.75 Hz (1000 lines), any number of periods the protocol carries. It takes the whole
  * store: GL_MS_STORE_BYTES = 8000 bytes of int16 period. Beyond it: step_hz < 0.25 Hz is
  * refused naming step_hz, more than 1000 lines naming end_hz (NACK OutOfRange, "on this
- * unit"). N must also have a factor N2 <= 40 leaving N1 = N/N2 small enough for the
- * preparation's tables (every N = 1000/step_hz of a usual step does: 4000 = 125 x 32; a prime
- * N above ~900, e.g. step_hz = 1000/3989, does not: refused naming step_hz).
+ * unit"), each where the host checks its own, larger limits (periods of 2^20 samples,
+ * 2^28 lines x samples), so the field named is the host's. N must also have a factor
+ * N2 <= 40 leaving N1 = N/N2 small enough for the preparation's tables in the store (below
+ * ~700): every N = 1000/step_hz of a usual step does (4000 = 125 x 32, 2000, 1000, 500, ...);
+ * a prime N above ~750 or e.g. 2 x 1009 does not (about a quarter of all N <= 4000, e.g.
+ * step_hz = 1000/3989): refused naming step_hz.
  *
- * STATIC RAM of this module: 8508 bytes = the store (8000) + one column accumulator (320) +
- * the preparation's state (~190). The objects the firmware allocates: gl_speed 2072 bytes
- * (double build) / 1036 (float build) and gl_excitation 128 bytes, per axis.
+ * STATIC RAM of this module: 8496 bytes = the store (8000) + one column accumulator (320) +
+ * the preparation's state (176). The objects the firmware allocates: gl_speed 2072 bytes
+ * (double build) / 1036 (float build) and gl_excitation 120 / 128 bytes, per axis.
  * One store serves the unit: a StartMultisine on one axis while the other axis's multisine
  * holds it is refused GL_DSP_BUSY; stepped sines need no store.
  *
  * FORMATS (from the plan alone; gl_multisine_info.exact):
  *   - exact: the period as gl_real, for N <= GL_MS_REAL_MAX_PERIOD (double build on a host:
- *     1000, i.e. step_hz >= 1 Hz; float build: 2000), synthesized in gl_real with the host's
- *     phases; agrees with MultisineSchedule::value_at_sample within 1e-12 * max(1, |ref|)
- *     (measured 5e-15). On a CPU without double hardware (__ARM_FP without bit 3, e.g. the
+ *     1000, i.e. step_hz >= 1 Hz; float build: 2000), synthesized in gl_real (double: with the
+ *     host's phases); the double build agrees with MultisineSchedule::value_at_sample within
+ *     1e-12 * max(1, |ref|) (measured 5e-15), a float build within ~2e-7 of the amplitude
+ *     (measured). On a CPU without double hardware (__ARM_FP without bit 3, e.g. the
  *     Cortex-M4F) GL_MS_REAL_MAX_PERIOD defaults to 0 in a double build: soft double would make
  *     the preparation seconds long, so every plan is int16 there.
  *   - int16: N <= 4000: q = round(32767 x / peak), played as q * amplitude / 32767,
@@ -73,26 +77,44 @@
  * column into the store; its tables sit in the store's tail and the last columns, which
  * overwrite them, compute what they lost on the fly. Work is counted in units (about one
  * complex multiply-add): the thesis traverse plan is 627 000 units.
- *   Host (x86-64, gcc -O2, test/timing_test.c): 1.36 ms one shot (2.2 ns/unit).
+ *   Host (x86-64, gcc -O2, test/timing_test.c): 1.3-1.6 ms one shot (2.1-2.5 ns/unit); with
+ *   a budget of 20 000 units, 29 calls of at most 65-80 us.
  *   Cortex-M4F 168 MHz, estimated from operation counts (float FPU, ~12-14 cycles/unit):
  *   45-55 ms, + ~15 ms when the double refinement runs (soft double; it does on the thesis
  *   plans), so ~70 ms at worst: inside the 100 frames after the ACK in which the host looks
  *   for sample 0 (session::sweeps START_SEARCH_FRAMES), but without much margin.
  * gl_excite_prepare(ex, budget) runs from the main loop, outside the tick; a budget of 7000
- * units is about 0.5 ms on the M4F (each call does at least one column, at most ~3500 units
- * for the thesis plan). The excitation plays sample 0 in the first tick after the preparation
- * ends (status bit 5 from that tick on).
+ * units is about 0.5 ms on the M4F (each call does at least one column: 2 800 units for the
+ * thesis plan, up to ~6 500 for a last column that recomputes its tables). The excitation
+ * plays sample 0 in the first tick after the preparation ends (status bit 5 from that tick
+ * on; meanwhile gl_excite_active is true, so a second start is Busy).
+ *
+ * RAM AND FLASH OF THE WHOLE KIT on the Cortex-M4F (make arm: the float build, every global
+ * symbol kept, with a minimal firmware and its startup; 32 KiB / 16 KiB targets): flash
+ * 32 399 bytes, static RAM 15 801 (the store 8000, gl_device 7280). The double build would
+ * take 38 848 / 17 880: soft double throughout, libm's sin and cos (the stepped sine, the
+ * fade-in, the exact multisine kernel) and two 2072-byte speed paths.
+ *
+ * SOFT DOUBLE IN THE FLOAT BUILD: the f64 of the wire is read and written as bits; what stays
+ * double is what must decide exactly as the host does: the plan and section checks, the
+ * multisine start-sample refinement, parameter checks, telemetry packing (value / scale,
+ * rounded, as SignalInfo::encode: ~400 cycles per signal and frame on the M4F) and the
+ * numbers of NACK reasons. The tick's numerics (cascades, limiter, the multisine sample, the
+ * stepped sine's phase as 64-bit fixed point) are single precision; floor, ceil, round,
+ * isfinite come from the bits (no libm).
  *
  * ---------------------------------------------------------------------------------------------
  * Timing of one axis's tick (sections 12 + 12 + 8, a multisine playing in the speed loop)
  * ---------------------------------------------------------------------------------------------
- *   Host measurement (test/timing_test.c, x86-64 gcc -O2, a loaded 2-core machine):
- *     gl_excite_tick + gl_speed_tick: median 0.11 us, 99.9 % 0.18 us; the worst single tick
- *     (14-114 us) is the host's scheduler, not the code.
+ *   Host measurement (test/timing_test.c, x86-64 gcc -O2; each tick's time is its minimum
+ *     over 3 identical runs, which removes the host scheduler's interruptions):
+ *     gl_excite_tick + gl_speed_tick: median 0.12 us, 99.9 % 0.15-0.17 us, worst 0.4-1.7 us
+ *     (double and float builds alike on x86-64).
  *   Cortex-M4F 168 MHz, estimated from operation counts: ~380 floating-point operations
  *     (32 sections x 9, the integral cascade's peek for the clamp 12 x 2, terms, limiter,
  *     saturation, excitation) and ~310 loads/stores:
- *     float build: ~1 000 cycles ~ 6 us per axis and tick;
+ *     float build: ~1 000 cycles ~ 6 us per axis and tick (a multisine sample adds three
+ *     integer divisions, a stepped sine one 64-bit multiply and turn_f);
  *     double build (soft-float, ~50 cycles per libgcc double operation): ~20 000 cycles
  *     ~ 120 us per axis and tick (12 % of the 1 ms tick), + ~20 us for the stepped sine's sin.
  *   So a Cortex-M4F unit should use the float build (-DGL_REAL_FLOAT); the double build is
@@ -141,14 +163,15 @@ enum gl_dsp_status {
  *
  *   "invalid <field>[ section <section> <coeff>] = <value>: allowed <allowed>"
  *
- * where every '%' in `allowed` is replaced by args[0], args[1] in order (numbers formatted as
- * the kit formats numbers, gl_fmt_double). `field` is the name the host's check uses
- * (start_hz, end_hz, step_hz, cycles, amplitude, periods, transient_periods, integral,
+ * where every "%n" in `allowed` is replaced by args[0], args[1] in order (numbers formatted as
+ * the kit formats numbers, gl_fmt_double, as gl_sb_fmt does). `field` is the name the host's
+ * check uses (start_hz, end_hz, step_hz, cycles, amplitude, periods, transient_periods, integral,
  * derivative, chain, ...); for sections it is the cascade's name and `section` (from 1) and
  * `coeff` ("b0" "b1" "b2" "a1" "a2") say where; for a count, section = 0 and coeff = "sections"
  * (printed "<field> sections"). value_text, when not NULL, replaces the number `value` (a
  * count with a comment, as the host writes it). For GL_DSP_BUSY, `allowed` is the whole
- * reason by itself (e.g. "a sweep or multisine already runs on this axis: abort it first").
+ * reason by itself, one sentence sent as it is (e.g. "a sweep already runs on this axis: abort
+ * it first", the host's words for a multisine too); `field` is then "axis".
  * Every string is static.
  */
 typedef struct gl_dsp_error {
@@ -158,7 +181,7 @@ typedef struct gl_dsp_error {
     const char *coeff;     /* "b0".."a2", "sections", or NULL */
     double value;          /* the refused value */
     const char *value_text; /* NULL: print value */
-    const char *allowed;   /* what is allowed; '%' -> args[i] */
+    const char *allowed;   /* what is allowed; "%n" -> args[i] */
     double args[2];
 } gl_dsp_error;
 
@@ -215,7 +238,7 @@ typedef struct gl_multisine_info {
     uint32_t first;         /* harmonic of the first line, start_hz / step_hz */
     uint64_t total;         /* samples of the whole excitation, (periods + transient) N */
     double duration_s;      /* total * 1e-3, the ACK value */
-    uint8_t exact;          /* 1: stored as gl_real (host agreement 1e-12); 0: int16 */
+    uint8_t exact;          /* 1: stored as gl_real (double: host agreement 1e-12); 0: int16 */
     uint16_t n1, n2;        /* the preparation's factorization, N = n1 * n2 */
     uint32_t work;          /* preparation work units (gl_excite_prepare's budget) */
 } gl_multisine_info;
@@ -243,7 +266,8 @@ typedef struct gl_excite_sample {
     double f_hz;        /* sweep_frequency: the step's frequency, a multisine's fundamental
                            1/period; 0 when nothing plays */
     uint8_t playing;    /* 1 when `value` is an excitation sample (enter it into the loop) */
-    uint8_t active;     /* status bit 5 after this tick: still running or preparing */
+    uint8_t active;     /* still running or preparing after this tick (a start is Busy);
+                           status bit 5 needs a sample played too */
     uint8_t loop;       /* enum gl_loop of gl_wire.h: 0 open torque, 1 closed speed */
     uint8_t events;     /* GL_EXEV_* */
     uint16_t index;     /* step index, or period (counted from 0 over transient + analysed) */
@@ -270,13 +294,15 @@ typedef struct gl_excitation {
     uint64_t total;     /* samples in all */
     /* multisine */
     uint32_t period;    /* N */
-    uint32_t jp;        /* sample within the period */
     uint32_t n0;        /* the period's start sample (rest_start) */
     uint16_t cols, rows; /* N = cols x rows: the store holds the period column by column */
-    uint16_t c1, c2;    /* the next sample's column and row */
     uint16_t periods_all, transient;
     uint8_t exact;
-    double out_scale;   /* int16 path: amplitude / 32767 */
+    gl_real out_scale;  /* int16 path: amplitude / 32767 */
+#ifdef GL_REAL_FLOAT
+    float amp_f;        /* the stepped sine's amplitude */
+    uint64_t dphase;    /* its phase step in turns, f ts 2^64 */
+#endif
 } gl_excitation;
 
 void gl_excite_init(gl_excitation *ex, uint8_t axis);
@@ -328,7 +354,7 @@ void gl_excite_abort(gl_excitation *ex);
 /** One 1 kHz tick: the next sample and the events it carries. O(1) (one sin for a sweep). */
 void gl_excite_tick(gl_excitation *ex, gl_excite_sample *out);
 
-/** Whether a sweep or multisine runs or prepares (Busy, status bit 5). */
+/** Whether a sweep or multisine runs or prepares (Busy; status bit 5 only once it plays). */
 bool gl_excite_active(const gl_excitation *ex);
 
 /** Duration (s) of the running excitation, total samples x 1e-3 (the host's duration_s). */
@@ -343,12 +369,14 @@ double gl_multisine_value_at(const gl_excitation *ex, uint64_t k);
 /** The stored period's bound against the host: 0 for an exact period, else GL_MS_Q_BOUND. */
 double gl_multisine_bound(const gl_excitation *ex);
 
+#ifndef GL_NO_TEST_HOOKS /* make arm leaves them out: a firmware has no use for them */
 /** For tests: store every following plan as int16 (to check that path's bound on plans small
  *  enough for the exact one too). Not for firmware. */
 void gl_excite_force_int16(bool on);
 
 /** For tests: how many preparations re-evaluated close start candidates in double. */
 uint32_t gl_excite_refinements(void);
+#endif
 
 /* ==========================================================================================
  * Second-order sections (src/gl_sos.c)

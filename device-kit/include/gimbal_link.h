@@ -55,8 +55,8 @@
  *   single-core MCU the ring needs nothing else; on a multi-core host, call the rx functions
  *   and gl_tick from one thread (as examples/reference_device.c does) or add barriers.
  *
- * C99, no heap, no stdio; depends only on <stdint.h> <stddef.h> <string.h> <math.h> (and
- * <stdbool.h> through gimbal_dsp.h).
+ * C99, no heap, no stdio; depends only on <stdint.h> <stddef.h> <stdarg.h> <string.h> <math.h>
+ * (and <stdbool.h> through gimbal_dsp.h), links no libm function.
  */
 #ifndef GIMBAL_LINK_H
 #define GIMBAL_LINK_H
@@ -347,7 +347,8 @@ void gl_tick(gl_device *dev);
  * multisine after StartMultisine (the period is synthesized once, about 60 ms of M4F time for
  * the largest plan). budget: work units per call (about one complex multiply-add each; 0 =
  * all at once). Returns 1 while work remains. The multisine plays its sample 0 in the first
- * tick after its preparation ends (status bit 5 is set meanwhile).
+ * tick after its preparation ends; status bit 5 is clear until that tick (a second start is
+ * Busy meanwhile).
  */
 int gl_idle(gl_device *dev, uint32_t budget);
 

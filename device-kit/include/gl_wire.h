@@ -13,6 +13,7 @@
 #ifndef GL_WIRE_H
 #define GL_WIRE_H
 
+#include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -189,6 +190,8 @@ void gl_sb_uint(gl_sb *sb, uint32_t v);
 void gl_sb_int(gl_sb *sb, int32_t v);
 void gl_sb_hex4(gl_sb *sb, uint16_t v); /* 0x%04x */
 void gl_sb_num(gl_sb *sb, double v);    /* see gl_fmt_double */
+/** Appends fmt with its arguments, as gl_refusef formats them. */
+void gl_sb_fmt(gl_sb *sb, const char *fmt, ...);
 
 /**
  * Formats a double for a person, without stdio: NaN as "NaN", infinities as "inf"/"-inf",
@@ -206,12 +209,18 @@ size_t gl_fmt_double(char *out, size_t cap, double v);
 
 /** Sets a refusal's code and reason (reason copied, cut to GL_MAX_REASON bytes). */
 void gl_refuse(gl_refusal *why, uint8_t code, const char *reason);
+/**
+ * Sets a refusal's code and a reason built from fmt (cut to GL_MAX_REASON bytes): %s a
+ * string, %n a double (gl_fmt_double), %u an unsigned, %x an unsigned as 0x%04x, %p a
+ * parameter id's name ("traverse.kp"), %g a signal id's name; %% a '%'. Returns code.
+ */
+int gl_refusef(gl_refusal *why, uint8_t code, const char *fmt, ...);
 
 /* ------------------------------------------------------------------------------------------
  * CRC-32/ISO-HDLC and COBS.
  * ---------------------------------------------------------------------------------------- */
 
-/** CRC-32/ISO-HDLC of n bytes ("123456789" gives 0xCBF43926). Table-driven, const table. */
+/** CRC-32/ISO-HDLC of n bytes ("123456789" gives 0xCBF43926); a 16-entry const table. */
 uint32_t gl_crc32(const uint8_t *data, size_t n);
 /** Streaming form: state = gl_crc32_update(0xFFFFFFFF, …) …; crc = state ^ 0xFFFFFFFF. */
 uint32_t gl_crc32_update(uint32_t state, const uint8_t *data, size_t n);
@@ -433,14 +442,17 @@ void gl_put_ev_multisine_progress(gl_writer *w, uint8_t axis, uint16_t period, u
 
 enum gl_wire_type { GL_WIRE_U8, GL_WIRE_I16, GL_WIRE_U16, GL_WIRE_I32, GL_WIRE_F32 };
 
+/** A signal of the catalogue. Both axes share one entry per signal (gl_signal_find); its
+ *  name is gl_sb_signal_name's ("traverse.gyro_rate"), its unit the host's. */
 typedef struct gl_signal_info {
-    uint8_t id;
+    uint8_t offset;   /* enum gl_axis_signal, or the global signal's id */
     uint8_t wire;     /* enum gl_wire_type */
     uint8_t sim_only; /* only a simulated device can supply it */
-    double scale;     /* SI value of one LSB */
-    const char *name;
-    const char *unit;
+    uint8_t scale_index; /* of its LSB (SI value of one count) in gl_signal_scales */
 } gl_signal_info;
+
+/** SI value of one LSB, by gl_signal_info.scale_index: 1e-6, 1e-3, 1e-7, 1, 0.01. */
+extern const double gl_signal_scales[5];
 
 /** Per-axis signal offsets (traverse id = k, elevation id = 32 + k). */
 enum gl_axis_signal {
@@ -466,12 +478,17 @@ enum gl_axis_signal {
 #define GL_GLOBAL_SIGNAL_BASE 64
 #define GL_SIG_SWEEP_FREQUENCY 64
 #define GL_SIG_GYRO_PERIOD 65
+/** Signal ids in the catalogue. */
 #define GL_SIGNAL_COUNT 34
+/** Entries of gl_signal_table: one axis block, then the two global signals. */
+#define GL_SIGNAL_ENTRIES (GL_AXIS_SIGNALS + 2)
 
-extern const gl_signal_info gl_signal_table[GL_SIGNAL_COUNT];
+extern const gl_signal_info gl_signal_table[GL_SIGNAL_ENTRIES];
 
-/** The catalogue entry of id, or NULL. */
+/** The catalogue entry of id (shared by both axes), or NULL. */
 const gl_signal_info *gl_signal_find(uint8_t id);
+/** Appends id's name as the host writes it ("elevation.gyro_rate", "sweep_frequency"). */
+void gl_sb_signal_name(gl_sb *sb, uint8_t id);
 /** Bytes of one sample of a wire type. */
 size_t gl_wire_size(uint8_t wire);
 /** Packs value (SI) into out: rounded to the nearest LSB (half away from zero), clamped to
@@ -521,29 +538,41 @@ enum gl_axis_param {
 #define GL_PARAM_COUNT (2 * GL_AXIS_PARAMS)
 #define GL_PARAM_ID(axis, k) ((uint16_t)(0x0100u * ((unsigned)(axis) + 1u) + (unsigned)(k)))
 
+/** A parameter of the axis block; both axes share one entry per parameter (the host's
+ *  descriptions and enum value names are not carried; names and units are packed strings:
+ *  gl_param_base_name, gl_sb_param_name). */
 typedef struct gl_param_info {
-    uint16_t id;
-    uint8_t kind;    /* enum gl_param_kind */
-    uint8_t n_names; /* enum: number of names */
-    double min, max;
-    double fallback; /* the kit's default value (the firmware may set its own at init) */
-    const char *name;
-    const char *unit;
-    const char *const *names; /* enum value names, or NULL */
+    uint8_t k;        /* enum gl_axis_param */
+    uint8_t kind;     /* enum gl_param_kind */
+    /* indices into gl_param_values: the range, and the traverse's default (gl_param_default
+     * gives each axis's) */
+    uint8_t min_index, max_index, default_index;
+    uint8_t unit;     /* index of its unit (the reason's "Nm/(rad/s)") */
 } gl_param_info;
 
-extern const gl_param_info gl_param_table[GL_PARAM_COUNT];
+extern const gl_param_info gl_param_table[GL_AXIS_PARAMS];
+/** The table's numbers (each once). */
+extern const double gl_param_values[];
 
-/** Table index of id (traverse block then elevation block), or -1. */
+/** Index of id in the device's values (traverse block then elevation block), or -1. */
 int gl_param_index(uint16_t id);
-/** The table entry of id, or NULL. */
+/** The id of index i (0 <= i < GL_PARAM_COUNT). */
+uint16_t gl_param_id(int i);
+/** The table entry of id (shared by both axes), or NULL. */
 const gl_param_info *gl_param_find(uint16_t id);
+/** The kit's default value of id (the firmware may set its own at init); NaN if unknown. */
+double gl_param_default(uint16_t id);
+/** Appends id's name as the host writes it ("elevation.kp"). */
+void gl_sb_param_name(gl_sb *sb, uint16_t id);
+/** Its name without the axis ("kp"), or "?". */
+const char *gl_param_base_name(uint16_t id);
 /**
  * ParamInfo::check: finite, within [min, max], integral for integer/enum/bool kinds.
  * Returns 0, or GL_NACK_OUT_OF_RANGE with why->reason as the host words it:
- * "invalid traverse.kp = 12: allowed a finite number in [0, 10] Nm/(rad/s)".
+ * "invalid traverse.kp = 12: allowed a finite number in [0, 10] Nm/(rad/s)"
+ * (GL_NACK_UNKNOWN_PARAM for an id outside the table).
  */
-int gl_param_check(const gl_param_info *p, double value, gl_refusal *why);
+int gl_param_check(uint16_t id, double value, gl_refusal *why);
 /** True for the realization parameters of §"Second-order sections" (structure, lambda, mu,
  *  realization, approximation_order, ora_low_hz, ora_high_hz). */
 int gl_param_is_realization(uint16_t id);

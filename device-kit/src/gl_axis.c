@@ -21,49 +21,35 @@ static double param(const gl_device *dev, uint8_t axis, unsigned k)
 
 /* ---- reasons --------------------------------------------------------------------------- */
 
-/* "invalid <field>[ section <n> <coeff>| <coeff>] = <value>: allowed <allowed>", every '%'
- * of allowed replaced by the next of args. */
+/* "invalid <field>[ section <n>][ <coeff>] = <value>: allowed <allowed>", allowed formatted
+ * with args (its %n, as gl_refusef). */
 static void dsp_reason(const gl_dsp_error *e, gl_refusal *why)
 {
     gl_sb sb;
-    const char *p;
-    unsigned arg = 0;
     gl_sb_init(&sb, why->reason, sizeof why->reason);
-    gl_sb_str(&sb, "invalid ");
-    gl_sb_str(&sb, e->field != NULL ? e->field : "value");
+    gl_sb_fmt(&sb, "invalid %s", e->field != NULL ? e->field : "value");
     if (e->section > 0) {
-        gl_sb_str(&sb, " section ");
-        gl_sb_uint(&sb, e->section);
+        gl_sb_fmt(&sb, " section %u", (unsigned)e->section);
     }
     if (e->coeff != NULL) {
-        gl_sb_str(&sb, " ");
-        gl_sb_str(&sb, e->coeff);
+        gl_sb_fmt(&sb, " %s", e->coeff);
     }
-    gl_sb_str(&sb, " = ");
     if (e->value_text != NULL) {
-        gl_sb_str(&sb, e->value_text);
+        gl_sb_fmt(&sb, " = %s: allowed ", e->value_text);
     } else {
-        gl_sb_num(&sb, e->value);
+        gl_sb_fmt(&sb, " = %n: allowed ", e->value);
     }
-    gl_sb_str(&sb, ": allowed ");
-    for (p = e->allowed != NULL ? e->allowed : "?"; *p != '\0'; p++) {
-        if (*p == '%' && arg < 2) {
-            gl_sb_num(&sb, e->args[arg++]);
-        } else {
-            char one[2];
-            one[0] = *p;
-            one[1] = '\0';
-            gl_sb_str(&sb, one);
-        }
-    }
+    gl_sb_fmt(&sb, e->allowed != NULL ? e->allowed : "?", e->args[0], e->args[1]);
     why->code = e->code != 0 ? e->code : GL_NACK_INTERNAL;
 }
 
-/* A busy store has its own reason; any other refusal is worded from its fields. */
+/* Busy is a state, not a bad field: its `allowed` is the whole reason (gimbal_dsp.h). Any
+ * other refusal is worded from its fields. */
 static int refused(uint8_t code, const gl_dsp_error *e, gl_refusal *why)
 {
-    if (code == GL_DSP_BUSY && (e->field == NULL || e->allowed == NULL)) {
-        gl_refuse(why, GL_NACK_BUSY, "the unit's multisine store is in use by the other axis");
+    if (code == GL_DSP_BUSY) {
+        gl_refuse(why, GL_NACK_BUSY,
+                  e->allowed != NULL ? e->allowed : "the axis is busy: abort its excitation first");
         return GL_NACK_BUSY;
     }
     dsp_reason(e, why);
@@ -261,33 +247,39 @@ static double report(const gl_speed_out *o, gl_real torque, gl_axis_signals *out
     return (double)torque;
 }
 
-double gl_speed_step(gl_device *dev, uint8_t axis, double speed_request, double rate,
-                     gl_axis_signals *out)
+/* The three services in one body (each called every tick of its mode). */
+enum { SVC_SPEED, SVC_TORQUE, SVC_OFF };
+
+static double service(gl_device *dev, uint8_t axis, int what, double a, double rate,
+                      gl_axis_signals *out)
 {
     gl_speed_out o;
     gl_real t;
+    gl_speed *s = &dev->axis[axis % GL_AXES].speed;
     memset(&o, 0, sizeof o);
-    t = gl_speed_tick(&dev->axis[axis % GL_AXES].speed, (gl_real)speed_request, (gl_real)rate,
-                      0, dev->estop != 0, &o);
+    if (what == SVC_SPEED) {
+        t = gl_speed_tick(s, (gl_real)a, (gl_real)rate, 0, dev->estop != 0, &o);
+    } else if (what == SVC_TORQUE) {
+        t = gl_torque_tick(s, (gl_real)a, dev->estop != 0, &o);
+    } else {
+        t = gl_speed_off(s, (gl_real)rate, &o);
+    }
     return report(&o, t, out);
+}
+
+double gl_speed_step(gl_device *dev, uint8_t axis, double speed_request, double rate,
+                     gl_axis_signals *out)
+{
+    return service(dev, axis, SVC_SPEED, speed_request, rate, out);
 }
 
 double gl_torque_step(gl_device *dev, uint8_t axis, double torque_request,
                       gl_axis_signals *out)
 {
-    gl_speed_out o;
-    gl_real t;
-    memset(&o, 0, sizeof o);
-    t = gl_torque_tick(&dev->axis[axis % GL_AXES].speed, (gl_real)torque_request,
-                       dev->estop != 0, &o);
-    return report(&o, t, out);
+    return service(dev, axis, SVC_TORQUE, torque_request, 0.0, out);
 }
 
 double gl_axis_off(gl_device *dev, uint8_t axis, double rate, gl_axis_signals *out)
 {
-    gl_speed_out o;
-    gl_real t;
-    memset(&o, 0, sizeof o);
-    t = gl_speed_off(&dev->axis[axis % GL_AXES].speed, (gl_real)rate, &o);
-    return report(&o, t, out);
+    return service(dev, axis, SVC_OFF, 0.0, rate, out);
 }

@@ -6,16 +6,10 @@
  * the host's last frame, and the transmit queue that hands whole frames to the firmware's
  * write hook. What each command does is in gl_dispatch.c.
  *
- * REQUEST TO THE NUMERICS (gimbal_dsp.h, from the protocol side):
- *   make arm links the whole kit for a Cortex-M4F within 32 KiB of flash and 16 KiB of
- *   static RAM. Measured now (arm/footprint.awk): RAM 18.2 KB = the numerics' file-scope
- *   multisine store and preparation 8.5 KB + the two gl_speed in gl_device 4.1 KB + the
- *   protocol's part of gl_device 5.0 KB (receive ring 256, frame buffer 1032, TX queue 1280,
- *   retry memory 1288, parameters, signals, command) + libc 0.3 KB; flash 50 KB = protocol
- *   21.6 KB + numerics 15.6 KB + libc/libm/libgcc 13 KB (double and float sin/cos argument
- *   reduction, soft double). Please make the store's size overridable (#ifndef
- *   GL_MS_MAX_PERIOD …) so that make arm can choose a smaller store, and keep the math
- *   library calls to one precision where possible.
+ * RAM: gl_device is 7280 bytes in the float build (9344 double): the receive ring 256, the
+ * frame buffer 1032, the TX queue 1280, the retry memory 1288, parameters, signals, command,
+ * and per axis the excitation and the speed path (1036 / 2072). With the numerics' store it
+ * is the kit's static RAM (make arm, gimbal_dsp.h "RAM AND FLASH").
  */
 #include "gl_internal.h"
 
@@ -96,8 +90,15 @@ void gli_writer(gl_device *dev, gl_writer *w)
     if (dev->tx_read > 0) {
         /* Slide the unsent bytes to the front: the queue stays one contiguous run, so frames
          * go out in order and are never split around a wrap, and the free tail is largest. */
-        memmove(dev->tx, dev->tx + dev->tx_read, (size_t)(dev->tx_write - dev->tx_read));
-        dev->tx_write = (uint16_t)(dev->tx_write - dev->tx_read);
+        size_t k, n = (size_t)(dev->tx_write - dev->tx_read);
+        if (n <= dev->tx_read) {
+            memcpy(dev->tx, dev->tx + dev->tx_read, n); /* the runs do not overlap */
+        } else {
+            for (k = 0; k < n; k++) { /* forward: the destination lies before the source */
+                dev->tx[k] = dev->tx[dev->tx_read + k];
+            }
+        }
+        dev->tx_write = (uint16_t)n;
         dev->tx_read = 0;
     }
     room = GL_TX_BUFFER - dev->tx_write;
@@ -306,7 +307,10 @@ static uint32_t status_word(const gl_device *dev)
     for (a = 0; a < GL_AXES; a++) {
         uint32_t bits = dev->sig.axis[a].status & ~(uint32_t)(GL_ST_SWEEP_ACTIVE |
                                                              GL_ST_SECTIONS_STALE);
-        if (gla_active(dev, a)) {
+        /* Bit 5 from the tick that played sample 0 on, never while a multisine is still
+         * being prepared: the host takes the first frame after the start's ACK showing it as
+         * sample 0. Clear in the tick of the last sample (the excitation is idle by then). */
+        if (dev->axis[a].last.playing && gla_active(dev, a)) {
             bits |= GL_ST_SWEEP_ACTIVE;
         }
         if (dev->axis[a].stale) {
@@ -357,7 +361,7 @@ static void telemetry(gl_device *dev)
             w.overflow = 1;
             break;
         }
-        gl_signal_encode(s, signal_value(dev, s->id), w.buf + w.len);
+        gl_signal_encode(s, signal_value(dev, dev->signals[i]), w.buf + w.len);
         w.len += size;
     }
     if (gli_send(dev, GL_MSG_TELEMETRY, &w)) {
@@ -444,7 +448,7 @@ int gl_init(gl_device *dev, const gl_identity *identity, const gl_hooks *hooks)
     dev->version = GL_PROTOCOL_VERSION;
     dev->divider = 1;
     for (i = 0; i < GL_PARAM_COUNT; i++) {
-        dev->params[i] = gl_param_table[i].fallback;
+        dev->params[i] = gl_param_default(gl_param_id((int)i));
     }
     for (a = 0; a < GL_AXES; a++) {
         gla_init(dev, a);
@@ -459,7 +463,7 @@ int gl_param_init(gl_device *dev, uint16_t id, double value)
     if (i < 0) {
         return GL_NACK_UNKNOWN_PARAM;
     }
-    if (gl_param_check(&gl_param_table[i], value, &why) != 0 ||
+    if (gl_param_check(id, value, &why) != 0 ||
         gli_param_conflict(dev, i, value, &why) != 0) {
         return why.code;
     }

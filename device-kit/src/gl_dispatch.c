@@ -7,6 +7,8 @@
  */
 #include "gl_internal.h"
 
+#include "gl_math.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -25,6 +27,14 @@ static void refuse(gli_reply *r, uint32_t cmd_id, uint8_t code, const char *reas
     gl_refusal why;
     gl_refuse(&why, code, reason);
     gli_nack(r, cmd_id, &why);
+}
+
+/* Unsupported, the command named in fmt's %s (the host knows what it sent). */
+static void unsupported(gli_reply *r, const gl_command *c, const char *fmt)
+{
+    gl_refusal why;
+    gl_refusef(&why, GL_NACK_UNSUPPORTED, fmt, gl_command_name(c->type));
+    gli_nack(r, c->cmd_id, &why);
 }
 
 static void ack_none(gli_reply *r, uint32_t cmd_id)
@@ -69,15 +79,7 @@ static const char *mode_name(uint8_t mode)
 static void invalid_number(gl_refusal *why, uint8_t code, const char *field, double v,
                            const char *allowed)
 {
-    gl_sb sb;
-    gl_sb_init(&sb, why->reason, sizeof why->reason);
-    gl_sb_str(&sb, "invalid ");
-    gl_sb_str(&sb, field);
-    gl_sb_str(&sb, " = ");
-    gl_sb_num(&sb, v);
-    gl_sb_str(&sb, ": allowed ");
-    gl_sb_str(&sb, allowed);
-    why->code = code;
+    gl_refusef(why, code, "invalid %s = %n: allowed %s", field, v, allowed);
 }
 
 /* ---- excitations ----------------------------------------------------------------------- */
@@ -113,8 +115,8 @@ static void start_excitation(gl_device *dev, const gl_command *c, gli_reply *r)
     int rc;
 
     if (dev->hooks.start_excitation == NULL) {
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED,
-               "this device runs no excitations (capability bits 0 and 7)");
+        unsupported(r, c, "this device takes no %s: it runs no excitations (capability bits 0 "
+                          "and 7)");
         return;
     }
     if (gla_active(dev, axis)) {
@@ -122,11 +124,11 @@ static void start_excitation(gl_device *dev, const gl_command *c, gli_reply *r)
         return;
     }
     if (dev->estop) {
-        refuse(r, c->cmd_id, GL_NACK_NOT_ALLOWED,
-               c->type == GL_CMD_START_SWEEP
-                   ? "invalid sweep = start: allowed no sweep while the e-stop is active"
-                   : "invalid multisine = start: allowed no excitation while the e-stop is "
-                     "active");
+        gl_refusef(&why, GL_NACK_NOT_ALLOWED,
+                   "invalid %s = start: allowed no %s while the e-stop is active",
+                   c->type == GL_CMD_START_SWEEP ? "sweep" : "multisine",
+                   c->type == GL_CMD_START_SWEEP ? "sweep" : "excitation");
+        gli_nack(r, c->cmd_id, &why);
         return;
     }
     clear_why(&why);
@@ -150,8 +152,8 @@ static void start_excitation(gl_device *dev, const gl_command *c, gli_reply *r)
 static void abort_sweep(gl_device *dev, const gl_command *c, gli_reply *r)
 {
     if (dev->hooks.start_excitation == NULL) {
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED,
-               "this device runs no excitations (capability bits 0 and 7)");
+        unsupported(r, c, "this device takes no %s: it runs no excitations (capability bits 0 "
+                          "and 7)");
         return;
     }
     gli_abort(dev, c->u.axis_only.axis);
@@ -168,7 +170,7 @@ static void set_mode(gl_device *dev, const gl_command *c, gli_reply *r)
     int rc;
 
     if (dev->hooks.set_mode == NULL) {
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED, "this device takes no mode commands");
+        unsupported(r, c, "this device takes no %s");
         return;
     }
     if (mode == GL_MODE_TRACK && !(dev->capabilities & GL_CAP_TRACKING)) {
@@ -177,12 +179,10 @@ static void set_mode(gl_device *dev, const gl_command *c, gli_reply *r)
         return;
     }
     if (dev->estop && mode != GL_MODE_OFF) {
-        gl_sb sb;
-        gl_sb_init(&sb, why.reason, sizeof why.reason);
-        gl_sb_str(&sb, "invalid mode = ");
-        gl_sb_str(&sb, mode_name(mode));
-        gl_sb_str(&sb, ": allowed off only while the e-stop is active (clear it first)");
-        why.code = GL_NACK_NOT_ALLOWED;
+        gl_refusef(&why, GL_NACK_NOT_ALLOWED,
+                   "invalid mode = %s: allowed off only while the e-stop is active (clear it "
+                   "first)",
+                   mode_name(mode));
         gli_nack(r, c->cmd_id, &why);
         return;
     }
@@ -216,10 +216,10 @@ static void set_demand(gl_device *dev, const gl_command *c, gli_reply *r)
     int rc;
 
     if (dev->hooks.set_demand == NULL) {
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED, "this device takes no demands");
+        unsupported(r, c, "this device takes no %s");
         return;
     }
-    if (!isfinite(value)) {
+    if (!gli_finite(value)) {
         invalid_number(&why, GL_NACK_OUT_OF_RANGE, "demand", value,
                        "a finite number in the unit of the axis's mode");
         gli_nack(r, c->cmd_id, &why);
@@ -240,11 +240,11 @@ static void set_generator(gl_device *dev, const gl_command *c, gli_reply *r)
     int rc;
 
     if (dev->hooks.set_generator == NULL) {
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED, "this device has no demand generators");
+        unsupported(r, c, "this device takes no %s");
         return;
     }
-    if (!isfinite(c->u.set_generator.a) || !isfinite(c->u.set_generator.b)) {
-        int bad_a = !isfinite(c->u.set_generator.a);
+    if (!gli_finite(c->u.set_generator.a) || !gli_finite(c->u.set_generator.b)) {
+        int bad_a = !gli_finite(c->u.set_generator.a);
         invalid_number(&why, GL_NACK_OUT_OF_RANGE, bad_a ? "a" : "b",
                        bad_a ? c->u.set_generator.a : c->u.set_generator.b, "a finite number");
         gli_nack(r, c->cmd_id, &why);
@@ -283,8 +283,7 @@ static void stabilization(gl_device *dev, const gl_command *c, gli_reply *r)
     gl_refusal why;
     int rc;
     if (dev->hooks.stabilization == NULL) {
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED,
-               "this device has no stabilization switch (its feedback is fixed)");
+        unsupported(r, c, "this device takes no %s: its feedback is fixed");
         return;
     }
     clear_why(&why);
@@ -302,11 +301,7 @@ static void stabilization(gl_device *dev, const gl_command *c, gli_reply *r)
 static void unknown_param(gli_reply *r, uint32_t cmd_id, uint16_t id)
 {
     gl_refusal why;
-    gl_sb sb;
-    gl_sb_init(&sb, why.reason, sizeof why.reason);
-    gl_sb_str(&sb, "no parameter with id ");
-    gl_sb_hex4(&sb, id);
-    why.code = GL_NACK_UNKNOWN_PARAM;
+    gl_refusef(&why, GL_NACK_UNKNOWN_PARAM, "no parameter with id %x", (unsigned)id);
     gli_nack(r, cmd_id, &why);
 }
 
@@ -316,7 +311,6 @@ int gli_param_conflict(const gl_device *dev, int i, double value, gl_refusal *wh
     int base = i - (int)k;
     int other;
     int below; /* 1: value must be below the other; 0: above */
-    gl_sb sb;
 
     switch (k) {
     case GL_P_ORA_LOW_HZ:
@@ -341,17 +335,9 @@ int gli_param_conflict(const gl_device *dev, int i, double value, gl_refusal *wh
     if (below ? value < dev->params[other] : value > dev->params[other]) {
         return 0;
     }
-    gl_sb_init(&sb, why->reason, sizeof why->reason);
-    gl_sb_str(&sb, "invalid ");
-    gl_sb_str(&sb, gl_param_table[i].name);
-    gl_sb_str(&sb, " = ");
-    gl_sb_num(&sb, value);
-    gl_sb_str(&sb, below ? ": allowed below " : ": allowed above ");
-    gl_sb_str(&sb, gl_param_table[other].name);
-    gl_sb_str(&sb, " = ");
-    gl_sb_num(&sb, dev->params[other]);
-    why->code = GL_NACK_CONFLICT;
-    return GL_NACK_CONFLICT;
+    return gl_refusef(why, GL_NACK_CONFLICT, "invalid %p = %n: allowed %s %p = %n",
+                      (unsigned)gl_param_id(i), value, below ? "below" : "above",
+                      (unsigned)gl_param_id(other), dev->params[other]);
 }
 
 static void set_param(gl_device *dev, const gl_command *c, gli_reply *r)
@@ -368,7 +354,7 @@ static void set_param(gl_device *dev, const gl_command *c, gli_reply *r)
         unknown_param(r, c->cmd_id, id);
         return;
     }
-    if (gl_param_check(&gl_param_table[i], value, &why) != 0 ||
+    if (gl_param_check(id, value, &why) != 0 ||
         gli_param_conflict(dev, i, value, &why) != 0) {
         gli_nack(r, c->cmd_id, &why);
         return;
@@ -412,7 +398,7 @@ static void get_all_params(gl_device *dev, const gl_command *c, gli_reply *r)
     gl_w_u8(&r->w, GL_ACK_PARAMS);
     gl_w_u8(&r->w, GL_PARAM_COUNT);
     for (i = 0; i < GL_PARAM_COUNT; i++) {
-        gl_w_u16(&r->w, gl_param_table[i].id);
+        gl_w_u16(&r->w, gl_param_id((int)i));
         gl_w_f64(&r->w, dev->params[i]);
     }
     r->type = GL_MSG_ACK;
@@ -423,21 +409,14 @@ static void get_all_params(gl_device *dev, const gl_command *c, gli_reply *r)
 
 static void over_budget(gl_refusal *why, const gl_budget *b, unsigned n, uint16_t divider)
 {
-    gl_sb sb;
-    gl_sb_init(&sb, why->reason, sizeof why->reason);
     /* Worded as the host's Budget::check. */
-    gl_sb_str(&sb, "test channel over budget: ");
-    gl_sb_uint(&sb, n);
-    gl_sb_str(&sb, n == 1 ? " signal needs " : " signals need ");
-    gl_sb_uint(&sb, b->bytes_per_frame);
-    gl_sb_str(&sb, " bytes per frame (worst case with framing) but the line carries ");
-    gl_sb_uint(&sb, b->capacity_per_frame);
-    gl_sb_str(&sb, " bytes per ");
-    gl_sb_uint(&sb, divider);
-    gl_sb_str(&sb, " ms frame, of which ");
-    gl_sb_uint(&sb, b->reserve_per_frame);
-    gl_sb_str(&sb, " are reserved for replies; remove signals or raise the divider");
-    why->code = GL_NACK_OVER_BUDGET;
+    gl_refusef(why, GL_NACK_OVER_BUDGET,
+               "test channel over budget: %u signal%s %u bytes per frame (worst case with "
+               "framing) but the line carries %u bytes per %u ms frame, of which %u are "
+               "reserved for replies; remove signals or raise the divider",
+               n, n == 1 ? " needs" : "s need", (unsigned)b->bytes_per_frame,
+               (unsigned)b->capacity_per_frame, (unsigned)divider,
+               (unsigned)b->reserve_per_frame);
 }
 
 static void configure_channel(gl_device *dev, const gl_command *c, gli_reply *r)
@@ -451,12 +430,9 @@ static void configure_channel(gl_device *dev, const gl_command *c, gli_reply *r)
     for (i = 0; i < n; i++) {
         const gl_signal_info *s = gl_signal_find(c->u.configure.ids[i]);
         if (s->sim_only) {
-            gl_sb sb;
-            gl_sb_init(&sb, why.reason, sizeof why.reason);
-            gl_sb_str(&sb, "this device cannot supply signal ");
-            gl_sb_str(&sb, s->name);
-            gl_sb_str(&sb, " (simulator only)");
-            why.code = GL_NACK_UNSUPPORTED;
+            gl_refusef(&why, GL_NACK_UNSUPPORTED,
+                       "this device cannot supply signal %g (simulator only)",
+                       (unsigned)c->u.configure.ids[i]);
             gli_nack(r, c->cmd_id, &why);
             return;
         }
@@ -551,12 +527,8 @@ void gli_execute(gl_device *dev, const gl_command *c, gli_reply *r)
         break;
     case GL_CMD_SET_DISTURBANCE:
     case GL_CMD_BASE_MOTION:
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED,
-               "disturbance and base-motion injection exist only on the simulator");
-        break;
     case GL_CMD_SET_LINK_FAULTS:
-        refuse(r, c->cmd_id, GL_NACK_UNSUPPORTED,
-               "link-fault injection exists only on the simulator");
+        unsupported(r, c, "%s exists only on the simulator");
         break;
     case GL_CMD_SET_SHAPING:
     case GL_CMD_GET_SHAPING:

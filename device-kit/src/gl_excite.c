@@ -5,29 +5,39 @@
  * sample as the host's schedules (value_at_sample).
  *
  * Stepped sine: O(1) per tick, amplitude * sin(2 pi f (j ts)) from the in-step index, as
- * SweepSchedule::value_in_step (no phase accumulation).
+ * SweepSchedule::value_in_step (no phase accumulation); a float build takes the phase in
+ * 64-bit fixed-point turns, j (f ts 2^64), so its tick needs no soft double.
  *
  * Multisine: one period is prepared at start into the unit's store (see gimbal_dsp.h for the
  * formats, limits and costs) and read back one sample per tick. The host computes
  *     unit[n] = sum_k cos(2 pi m_k n / N + phi_k),   phi_k = -pi k (k - 1) / K,
  *     peak = max |unit[n]|,  n0 = argmin_n |S(n) - mean(S)|,  S(n) = sum_{j<n} unit[j],
  *     table[j] = amplitude / peak * unit[(j + n0) mod N]
- * directly (O(K N) with O(N) buffers). Here, with a few kB:
+ * directly (O(K N) with O(N) buffers). Here, in the 8000-byte store:
  *   - unit[n] = Re sum_m a_m W^(m n) (W = e^(i 2 pi / N), a = e^(i phi)) is a DFT of the line
  *     coefficients, evaluated in two stages: N = N1 N2, n = n1 + N1 n2, m = j2 + N2 j1:
  *         unit[n1 + N1 n2] = Re sum_j2 W_N2^(j2 n2) [W_N^(j2 n1) sum_j1 a_m W_N1^(j1 n1)],
- *     one "column" n1 at a time (its N2 outputs), with tables of W_N1, W_N2 and W_N^r (r < N2);
+ *     one "column" n1 at a time: K multiply-adds into N2 buckets, a twiddle, then an N2-point
+ *     DFT (radix-2 FFT when N2 is a power of two) giving the column's N2 samples;
  *   - S(n) - mean(S) = Re sum_m b_m W^(m n) with b_m = a_m / (W^m - 1) = a_m (-1/2 - i/2
  *     cot(pi m / N)) (a geometric sum; no line at DC, so the mean is -Re sum b_m): a second
  *     multisine evaluated in the same columns, so the start sample needs no O(N) buffer;
- *   - pass 1 finds the peak and n0, pass 2 writes table[(n - n0) mod N].
- * In the single-precision kernel (int16 periods) the start candidates within the float
- * evaluation's error bound of the best are re-evaluated in double ("refine") so that n0 is
- * the host's (up to the host's own rounding, ~1e-12).
+ *   - pass 1 finds the peak and n0; in the single-precision kernel the start candidates within
+ *     the float evaluation's error bound of the best are re-evaluated in double ("refine"),
+ *     so that n0 is the host's (up to the host's own rounding, ~1e-12);
+ *   - pass 2 writes the samples column by column: slot(n) = (n mod N1) N2 + n div N1, which
+ *     the playback computes for each sample (ms_value). The preparation's tables sit at the end
+ *     of the store; the last columns, whose samples overwrite them, recompute on the fly only
+ *     the tables already overwritten (the tail holds them cheapest first);
+ *   - every angle is 2 pi t / m for integers: sin and cos come from an exact reduction to the
+ *     first octant and a Taylor polynomial (turn_d, turn_f), no libm argument reduction.
  *
  * C99, no heap, no stdio.
  */
 #include "gimbal_dsp.h"
+
+#include "gl_build.h"
+#include "gl_math.h"
 
 #include <math.h>
 #include <string.h>
@@ -43,8 +53,8 @@
  * Errors
  * ======================================================================================== */
 
-static uint8_t refuse(gl_dsp_error *err, uint8_t code, const char *field, double value,
-                      const char *allowed, double a0, double a1)
+GL_NOINLINE static uint8_t refuse_args(gl_dsp_error *err, uint8_t code, const char *field,
+                                       double value, const char *allowed, double a0, double a1)
 {
     if (err) {
         err->code = code;
@@ -60,6 +70,13 @@ static uint8_t refuse(gl_dsp_error *err, uint8_t code, const char *field, double
     return code;
 }
 
+/* Most refusals have no %n argument. */
+GL_NOINLINE static uint8_t refuse(gl_dsp_error *err, uint8_t code, const char *field,
+                                  double value, const char *allowed)
+{
+    return refuse_args(err, code, field, value, allowed, 0.0, 0.0);
+}
+
 static void ok(gl_dsp_error *err)
 {
     if (err) {
@@ -67,27 +84,27 @@ static void ok(gl_dsp_error *err)
     }
 }
 
-static int positive(double v)
+GL_NOINLINE static int positive(double v)
 {
-    return isfinite(v) && v > 0.0;
+    return gli_finite(v) && v > 0.0;
 }
 
 /* analysis::sweep::check_band at ts = 1e-3. */
 static uint8_t check_band(double start, double end, double step, gl_dsp_error *err)
 {
     if (!positive(start)) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "start_hz", start, "a finite number > 0", 0, 0);
+        return refuse(err, GL_DSP_OUT_OF_RANGE, "start_hz", start, "a finite number > 0");
     }
-    if (!(isfinite(end) && end > start)) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "end_hz", end,
-                      "a finite frequency above start_hz = %", start, 0);
+    if (!(gli_finite(end) && end > start)) {
+        return refuse_args(err, GL_DSP_OUT_OF_RANGE, "end_hz", end,
+                      "a finite frequency above start_hz = %n", start, 0);
     }
     if (end >= 0.5 / GL_TS_S) {
         return refuse(err, GL_DSP_OUT_OF_RANGE, "end_hz", end,
-                      "below the Nyquist frequency 500 Hz of the 1000 Hz rate", 0, 0);
+                      "below the Nyquist frequency 500 Hz of the 1000 Hz rate");
     }
     if (!positive(step)) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "step_hz", step, "a finite number > 0", 0, 0);
+        return refuse(err, GL_DSP_OUT_OF_RANGE, "step_hz", step, "a finite number > 0");
     }
     return GL_DSP_OK;
 }
@@ -99,7 +116,7 @@ static uint8_t check_band(double start, double end, double step, gl_dsp_error *e
 /* Samples covering at least `cycles` periods of f (SweepPlan's samples_for), saturating. */
 static uint64_t samples_for(uint32_t cycles, double f_hz)
 {
-    double v = ceil((double)cycles / (f_hz * GL_TS_S) - GRID_TOL);
+    double v = gli_ceil((double)cycles / (f_hz * GL_TS_S) - GRID_TOL);
     if (!(v > 0.0)) {
         return 0;
     }
@@ -108,6 +125,15 @@ static uint64_t samples_for(uint32_t cycles, double f_hz)
     }
     return (uint64_t)v;
 }
+
+#ifdef GL_REAL_FLOAT
+/* The stepped sine's phase step as a fraction of a turn in 64-bit fixed point, f ts 2^64
+ * (f ts < 1/2): the phase of sample j is j dphase mod 2^64, exact integer arithmetic. */
+static uint64_t turn_step(double f_hz)
+{
+    return (uint64_t)(f_hz * GL_TS_S * 18446744073709551616.0);
+}
+#endif
 
 uint8_t gl_sweep_check(const gl_sweep_plan *p, gl_dsp_error *err, uint64_t *total,
                        uint32_t *steps_out)
@@ -118,29 +144,28 @@ uint8_t gl_sweep_check(const gl_sweep_plan *p, gl_dsp_error *err, uint64_t *tota
     }
     double steps = (p->end_hz - p->start_hz) / p->step_hz;
     if (steps + 1.0 > (double)GL_MAX_SWEEP_STEPS) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "step_hz", p->step_hz,
-                      "a step giving at most 100000 frequencies between % and % Hz",
+        return refuse_args(err, GL_DSP_OUT_OF_RANGE, "step_hz", p->step_hz,
+                      "a step giving at most 100000 frequencies between %n and %n Hz",
                       p->start_hz, p->end_hz);
     }
     if (p->cycles < 1) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "cycles", 0.0, "a whole number \xe2\x89\xa5 1",
-                      0, 0);
+        return refuse(err, GL_DSP_OUT_OF_RANGE, "cycles", 0.0, "a whole number \xe2\x89\xa5 1");
     }
     uint32_t cycles = p->cycles;
     uint32_t settle = cycles / 5 < cycles - 1 ? cycles / 5 : cycles - 1;
     if (!positive(p->amplitude)) {
         return refuse(err, GL_DSP_OUT_OF_RANGE, "amplitude", p->amplitude,
-                      "a finite number > 0", 0, 0);
+                      "a finite number > 0");
     }
     double window = (double)(cycles - settle) / (p->end_hz * GL_TS_S);
     if (window < (double)MIN_WINDOW_SAMPLES) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "cycles", (double)cycles,
-                      "enough cycles after settling for 12 samples at end_hz = % Hz "
-                      "(at least %)",
+        return refuse_args(err, GL_DSP_OUT_OF_RANGE, "cycles", (double)cycles,
+                      "enough cycles after settling for 12 samples at end_hz = %n Hz "
+                      "(at least %n)",
                       p->end_hz,
-                      ceil((double)MIN_WINDOW_SAMPLES * p->end_hz * GL_TS_S) + (double)settle);
+                      gli_ceil((double)MIN_WINDOW_SAMPLES * p->end_hz * GL_TS_S) + (double)settle);
     }
-    uint32_t n = (uint32_t)floor((p->end_hz - p->start_hz) / p->step_hz + GRID_TOL) + 1u;
+    uint32_t n = (uint32_t)gli_floor((p->end_hz - p->start_hz) / p->step_hz + GRID_TOL) + 1u;
     uint64_t sum = 0;
     for (uint32_t i = 0; i < n; i++) {
         double f = p->start_hz + (double)i * p->step_hz;
@@ -148,7 +173,7 @@ uint8_t gl_sweep_check(const gl_sweep_plan *p, gl_dsp_error *err, uint64_t *tota
         if (s > GL_MAX_SWEEP_SAMPLES - sum) {
             if (err) {
                 refuse(err, GL_DSP_OUT_OF_RANGE, "sweep length", 0.0,
-                       "at most that many (lower cycles or raise start_hz)", 0, 0);
+                       "at most that many (lower cycles or raise start_hz)");
                 err->value_text = "over 1099511627776 samples";
             }
             return GL_DSP_OUT_OF_RANGE;
@@ -229,11 +254,11 @@ static void turn_d(uint32_t t, uint32_t m, double *c, double *s)
     turn_reduce(t, m, &q, &r, &swap);
     double y = HALF_PI * (double)r / (double)m, y2 = y * y;
     double ps = 1.0, pc = 1.0;
-    for (int k = 7; k >= 0; k--) {
-        ps = 1.0 - y2 * SIN_D[k] * ps;
-    }
-    for (int k = 8; k >= 0; k--) {
+    for (int k = 8; k >= 0; k--) { /* both Horner chains, each in its own order */
         pc = 1.0 - y2 * COS_D[k] * pc;
+        if (k < 8) {
+            ps = 1.0 - y2 * SIN_D[k] * ps;
+        }
     }
     double sy = y * ps, cy = pc;
     TURN_FINISH(double)
@@ -309,8 +334,8 @@ static struct prep {
     uint32_t col;
     uint32_t n0;
     double amplitude;
-    double peak;
-    double sum_abs_b;    /* sum |b'_m| = sum 1 / sin(pi m / N): the candidates' margin */
+    gl_real peak;        /* in gl_real: no soft double per sample on a float unit */
+    float sum_abs_b;     /* sum |b'_m| = sum 1 / sin(pi m / N): the candidates' margin */
     cand best[MAX_CANDIDATES];
     uint8_t nbest, ncand;
     uint32_t rline;      /* refinement: next line */
@@ -325,12 +350,16 @@ typedef struct refine_state {
     double w1[2];                   /* W */
 } refine_state;
 
+#ifndef GL_NO_TEST_HOOKS
 static int force_int16;
 
 void gl_excite_force_int16(bool on)
 {
     force_int16 = on ? 1 : 0;
 }
+#else
+#define force_int16 0
+#endif
 
 /* ---- layout and factorization ---- */
 
@@ -465,91 +494,92 @@ static int plan_layout(uint32_t N, uint32_t K, layout *L)
  * Multisine check (MultisinePlan::grid at ts = 1e-3, then this kit's limits)
  * ======================================================================================== */
 
+static uint8_t ms_check(const gl_multisine_plan *p, gl_dsp_error *err, gl_multisine_info *info,
+                        layout *L);
+
 uint8_t gl_multisine_check(const gl_multisine_plan *p, gl_dsp_error *err,
                            gl_multisine_info *info)
+{
+    layout L;
+    return ms_check(p, err, info, &L);
+}
+
+/* gl_multisine_check, also giving the layout (*L) it found. */
+static uint8_t ms_check(const gl_multisine_plan *p, gl_dsp_error *err, gl_multisine_info *info,
+                        layout *L)
 {
     uint8_t st = check_band(p->start_hz, p->end_hz, p->step_hz, err);
     if (st) {
         return st;
     }
     double n_exact = 1.0 / (p->step_hz * GL_TS_S);
-    double n = round(n_exact);
+    double n = gli_round(n_exact);
     if (!(fabs(n_exact - n) <= WHOLE_TOL * n_exact && n >= 2.0)) {
         return refuse(err, GL_DSP_OUT_OF_RANGE, "step_hz", p->step_hz,
                       "a line spacing 1000 Hz / N for a whole N of samples per period "
-                      "(e.g. 0.25 Hz: 4000 samples, 4 s)",
-                      0, 0);
+                      "(e.g. 0.25 Hz: 4000 samples, 4 s)");
     }
-    if (n > (double)GL_MS_HOST_MAX_PERIOD) {
+    /* This kit's period limit where the host checks its own (1048576, larger): the field is
+     * the host's, the reason says what this unit takes. */
+    if (n > (double)GL_MS_MAX_PERIOD) {
         return refuse(err, GL_DSP_OUT_OF_RANGE, "step_hz", p->step_hz,
-                      "a period of at most 1048576 samples (step_hz \xe2\x89\xa5 0.000954 Hz)",
-                      0, 0);
+                      "a period of at most 4000 samples on this unit "
+                      "(step_hz \xe2\x89\xa5 0.25 Hz)");
     }
     double first_exact = p->start_hz / p->step_hz;
-    double first = round(first_exact);
+    double first = gli_round(first_exact);
     if (fabs(first_exact - first) > WHOLE_TOL * first_exact || first < 1.0) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "start_hz", p->start_hz,
-                      "a whole multiple of step_hz = % (every line a harmonic of the period)",
+        return refuse_args(err, GL_DSP_OUT_OF_RANGE, "start_hz", p->start_hz,
+                      "a whole multiple of step_hz = %n (every line a harmonic of the period)",
                       p->step_hz, n * GL_TS_S);
     }
-    uint64_t N = (uint64_t)n;
-    uint64_t f = (uint64_t)first;
-    double last_d = floor((p->end_hz / p->step_hz) * (1.0 + WHOLE_TOL));
-    uint64_t last = last_d > 0.0 ? (uint64_t)last_d : 0;
+    /* N <= 4000, so first, last <= 2000 (start, end < 500 Hz, step >= 0.25 Hz) */
+    uint32_t N = (uint32_t)n;
+    uint32_t f = (uint32_t)first;
+    double last_d = gli_floor((p->end_hz / p->step_hz) * (1.0 + WHOLE_TOL));
+    uint32_t last = last_d > 0.0 ? (uint32_t)last_d : 0;
     if (last > (N - 1) / 2) {
         last = (N - 1) / 2;
     }
     if (last < f) {
         /* cannot happen for end_hz > start_hz; refuse rather than wrap */
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "end_hz", p->end_hz,
-                      "a line between start_hz = % and end_hz", p->start_hz, 0);
+        return refuse_args(err, GL_DSP_OUT_OF_RANGE, "end_hz", p->end_hz,
+                      "a line between start_hz = %n and end_hz", p->start_hz, 0);
     }
-    uint64_t K = last - f + 1;
-    if (K * N > GL_MS_HOST_MAX_LINE_SAMPLES) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "lines \xc3\x97 samples per period",
-                      (double)(K * N),
-                      "at most 268435456: narrow the band or widen step_hz",
-                      0, 0);
+    uint32_t K = last - f + 1;
+    /* This kit's line limit where the host checks lines x samples (2^28, which 1000 x 4000
+     * never reaches). */
+    if (K > GL_MS_MAX_LINES) {
+        return refuse_args(err, GL_DSP_OUT_OF_RANGE, "end_hz", p->end_hz,
+                      "at most 1000 lines on this unit (end_hz \xe2\x89\xa4 %n)",
+                      p->start_hz + 999.0 * p->step_hz, 0);
     }
     if (!positive(p->amplitude)) {
         return refuse(err, GL_DSP_OUT_OF_RANGE, "amplitude", p->amplitude,
-                      "a finite number > 0", 0, 0);
+                      "a finite number > 0");
     }
     if (p->periods < 2) {
         return refuse(err, GL_DSP_OUT_OF_RANGE, "periods", (double)p->periods,
-                      "a whole number in [2, 65535]",
-                      0, 0);
+                      "a whole number in [2, 65535]");
     }
-    /* transient_periods <= 65535 always (u16); total <= 131070 * 2^20 < 2^40 always. */
-    uint64_t total = ((uint64_t)p->periods + p->transient) * N;
-    /* this kit's limits */
-    if (N > GL_MS_MAX_PERIOD) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "step_hz", p->step_hz,
-                      "a period of at most 4000 samples on this unit (step_hz \xe2\x89\xa5 0.25 Hz)",
-                      0, 0);
-    }
-    if (K > GL_MS_MAX_LINES) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "end_hz", p->end_hz,
-                      "at most 1000 lines on this unit (end_hz \xe2\x89\xa4 %)",
-                      p->start_hz + 999.0 * p->step_hz, 0);
-    }
-    layout L;
-    if (!plan_layout((uint32_t)N, (uint32_t)K, &L)) {
-        return refuse(err, GL_DSP_OUT_OF_RANGE, "step_hz", p->step_hz,
-                      "a period of N = 1000/step_hz samples with a factor of at most 40 "
-                      "leaving at most ~700 (0.25 Hz: 4000 = 125 \xc3\x97 32), not N = %",
-                      n, 0);
+    /* transient_periods <= 65535 always (u16); total <= 131070 * 4000 < 2^32 always. */
+    uint32_t total = ((uint32_t)p->periods + p->transient) * N;
+    if (!plan_layout(N, K, L)) {
+        return refuse_args(err, GL_DSP_OUT_OF_RANGE, "step_hz", p->step_hz,
+                           "a period of N = 1000/step_hz samples with a factor of at most 40 "
+                           "leaving at most ~700 (0.25 Hz: 4000 = 125 \xc3\x97 32), not N = %n",
+                           n, 0);
     }
     if (info) {
-        info->period = (uint32_t)N;
-        info->lines = (uint32_t)K;
-        info->first = (uint32_t)f;
+        info->period = N;
+        info->lines = K;
+        info->first = f;
         info->total = total;
         info->duration_s = (double)total * GL_TS_S;
-        info->exact = L.exact;
-        info->n1 = (uint16_t)L.n1;
-        info->n2 = (uint16_t)L.n2;
-        info->work = L.work;
+        info->exact = L->exact;
+        info->n1 = (uint16_t)L->n1;
+        info->n2 = (uint16_t)L->n2;
+        info->work = L->work;
     }
     ok(err);
     return GL_DSP_OK;
@@ -581,16 +611,25 @@ static void cand_push(float d, uint32_t n)
     prep.best[c].n = n;
 }
 
-static float qscale; /* int16: 32767 / peak */
+static float qscale;   /* int16: 32767 / peak */
+static gl_real oscale; /* exact: amplitude / peak */
+
+static void pass2_begin(void)
+{
+    qscale = (float)(32767.0 / (double)prep.peak);
+    oscale = (gl_real)(prep.amplitude / (double)prep.peak);
+    prep.col = 0;
+    prep.phase = PH_PASS2;
+}
 
 /* Pass 2's output at its slot: amplitude / peak * x (exact) or round(32767 x / peak). */
-static void store_sample(uint32_t slot, double x)
+static void store_sample(uint32_t slot, gl_real x)
 {
     if (prep.L.exact) {
 #ifdef GL_REAL_FLOAT
-        ms.f[slot] = (float)(prep.amplitude / prep.peak * x);
+        ms.f[slot] = oscale * x;
 #else
-        ms.d[slot] = prep.amplitude / prep.peak * x;
+        ms.d[slot] = oscale * x;
 #endif
     } else {
         float v = (float)x * qscale;
@@ -749,13 +788,13 @@ static void store_sample(uint32_t slot, double x)
                 }                                                                              \
             }                                                                                  \
             if (pass == 1) {                                                                   \
-                double ax = fabs((double)x);                                                   \
+                gl_real ax = (gl_real)(x < 0 ? -x : x);                                        \
                 if (ax > prep.peak) {                                                          \
                     prep.peak = ax;                                                            \
                 }                                                                              \
-                cand_push((float)fabs((double)d), n1 + N1 * n2);                               \
+                cand_push((float)(d < 0 ? -d : d), n1 + N1 * n2);                              \
             } else {                                                                           \
-                store_sample(n1 * N2 + n2, (double)x);                                         \
+                store_sample(n1 * N2 + n2, (gl_real)x);                                        \
             }                                                                                  \
         }                                                                                      \
     }
@@ -818,6 +857,16 @@ GL_DEFINE_COLUMN(float, f, ms.f, acc.f, turn_f, 0)
 /* ---- setup: the tables at the end of the store, cot at its start ---- */
 
 #define GL_DEFINE_SETUP(T, SUF, MEM, TURN)                                                     \
+    /* at[t] = e^(+-i 2 pi t step / m) for t < count (conj: the minus sign) */                 \
+    static void fill_##SUF(T *at, uint32_t count, uint32_t step, uint32_t m, int conj)         \
+    {                                                                                          \
+        for (uint32_t t = 0; t < count; t++) {                                                 \
+            TURN(t * step, m, &at[2u * t], &at[2u * t + 1u]);                                  \
+            if (conj) {                                                                        \
+                at[2u * t + 1u] = -at[2u * t + 1u];                                            \
+            }                                                                                  \
+        }                                                                                      \
+    }                                                                                          \
     static void setup_##SUF(void)                                                              \
     {                                                                                          \
         const uint32_t N = prep.N, K = prep.K, N1 = prep.L.n1, N2 = prep.L.n2;                 \
@@ -831,27 +880,17 @@ GL_DEFINE_COLUMN(float, f, ms.f, acc.f, turn_f, 0)
         prep.o_th = o += 2u * N2;                                                              \
         prep.o_tl = o += 2u * NH;                                                              \
         prep.o_yb = (K + 1u) & ~1u;                                                            \
-        for (uint32_t t = 0; t < N1; t++) {                                                    \
-            TURN(t, N1, &mem[prep.o_ta + 2u * t], &mem[prep.o_ta + 2u * t + 1u]);              \
-        }                                                                                      \
-        for (uint32_t t = 0; t < N2; t++) {                                                    \
-            TURN(t, N2, &mem[prep.o_tb + 2u * t], &mem[prep.o_tb + 2u * t + 1u]);              \
-            TURN(t, N, &mem[prep.o_tc + 2u * t], &mem[prep.o_tc + 2u * t + 1u]);               \
-        }                                                                                      \
-        for (uint32_t u = 0; u < NH; u++) { /* e^(-i pi u B / K) */                            \
-            TURN(u * B, 2u * K, &mem[prep.o_th + 2u * u], &mem[prep.o_th + 2u * u + 1u]);      \
-            mem[prep.o_th + 2u * u + 1u] = -mem[prep.o_th + 2u * u + 1u];                      \
-        }                                                                                      \
-        for (uint32_t v = 0; v < B; v++) { /* e^(-i pi v / K) */                               \
-            TURN(v, 2u * K, &mem[prep.o_tl + 2u * v], &mem[prep.o_tl + 2u * v + 1u]);          \
-            mem[prep.o_tl + 2u * v + 1u] = -mem[prep.o_tl + 2u * v + 1u];                      \
-        }                                                                                      \
-        double sum = 0;                                                                        \
+        fill_##SUF(mem + prep.o_ta, N1, 1, N1, 0);                                             \
+        fill_##SUF(mem + prep.o_tb, N2, 1, N2, 0);                                             \
+        fill_##SUF(mem + prep.o_tc, N2, 1, N, 0);                                              \
+        fill_##SUF(mem + prep.o_th, NH, B, 2u * K, 1); /* e^(-i pi u B / K) */                 \
+        fill_##SUF(mem + prep.o_tl, B, 1, 2u * K, 1);  /* e^(-i pi v / K) */                   \
+        float sum = 0;                                                                         \
         for (uint32_t i = 0; i < K; i++) { /* cot(pi m / N), |1 + i cot| = 1 / sin */          \
             T c, s;                                                                            \
             TURN(prep.first + i, 2u * N, &c, &s);                                              \
             mem[i] = c / s;                                                                    \
-            sum += 1.0 / (double)s;                                                            \
+            sum += 1.0f / (float)s;                                                            \
         }                                                                                      \
         prep.sum_abs_b = sum;                                                                  \
     }
@@ -861,7 +900,7 @@ GL_DEFINE_SETUP(double, d, ms.d, turn_d)
 #endif
 GL_DEFINE_SETUP(float, f, ms.f, turn_f)
 
-static void setup(void)
+GL_NOINLINE static void setup(void)
 {
 #if !defined(GL_REAL_FLOAT) && GL_MS_REAL_MAX_PERIOD > 0
     if (prep.L.dkernel) {
@@ -877,7 +916,7 @@ static void setup(void)
     prep.col = 0;
 }
 
-static void run_column(int pass)
+GL_NOINLINE static void run_column(int pass)
 {
 #if !defined(GL_REAL_FLOAT) && GL_MS_REAL_MAX_PERIOD > 0
     if (prep.L.dkernel) {
@@ -898,11 +937,12 @@ static refine_state *rs(void)
 static int refine_begin(void)
 {
     const uint32_t N = prep.N;
-    /* candidates within twice the float evaluation's error bound of the best (|D'| units) */
-    double margin = 2.0 * ((double)prep.K / prep.L.n2 + prep.L.n2 + 16.0) * 5.9604644775390625e-8 *
-                    prep.sum_abs_b;
+    /* candidates within twice the float evaluation's error bound of the best (|D'| units);
+     * a bound, so single precision does (no soft double here) */
+    float margin = 2.0f * ((float)prep.K / prep.L.n2 + prep.L.n2 + 16.0f) *
+                   5.9604644775390625e-8f * prep.sum_abs_b;
     uint32_t c = 1;
-    while (c < prep.nbest && (double)prep.best[c].d <= (double)prep.best[0].d + 2.0 * margin) {
+    while (c < prep.nbest && prep.best[c].d <= prep.best[0].d + 2.0f * margin) {
         c++;
     }
     prep.ncand = (uint8_t)c;
@@ -923,6 +963,20 @@ static int refine_begin(void)
     return 1;
 }
 
+/* z *= w in double (one call site per product: soft double is bulky on a float unit). */
+GL_NOINLINE static void cmul_d(double z[2], const double w[2])
+{
+    double zr = z[0], zi = z[1];
+    z[0] = zr * w[0] - zi * w[1];
+    z[1] = zr * w[1] + zi * w[0];
+}
+
+/* Re(b w) in double. */
+GL_NOINLINE static double cre_d(const double b[2], const double w[2])
+{
+    return b[0] * w[0] - b[1] * w[1];
+}
+
 /* Lines [rline, rline + count) of the refinement; returns 1 when all lines are done. */
 static int refine_lines(uint32_t count)
 {
@@ -930,23 +984,19 @@ static int refine_lines(uint32_t count)
     refine_state *r = rs();
     uint32_t end = prep.rline + count > K ? K : prep.rline + count;
     for (uint32_t i = prep.rline; i < end; i++) {
-        double ar, ai;
-        turn_d(prep.col, 2u * K, &ar, &ai);
-        ai = -ai; /* a = e^(-i pi k (k - 1) / K), exactly reduced */
+        double b[2], ct[2];
+        turn_d(prep.col, 2u * K, &b[0], &b[1]);
+        b[1] = -b[1]; /* a = e^(-i pi k (k - 1) / K), exactly reduced */
         prep.col = (prep.col + 2u * (i + 1u)) % (2u * K);
         /* b' = a (1 + i cot(pi m / N)), cot(x / 2) = (1 + cos x) / sin x with W^m = e^(i x) */
-        double ct = (1.0 + r->wm[0]) / r->wm[1];
-        double br = ar - ct * ai, bi = ai + ct * ar;
+        ct[0] = 1.0;
+        ct[1] = (1.0 + r->wm[0]) / r->wm[1];
+        cmul_d(b, ct);
         for (uint32_t c = 0; c < prep.ncand; c++) {
-            double wr = r->w[c][0], wi = r->w[c][1];
-            r->acc[c] += br * wr - bi * wi;
-            double sr = r->step[c][0], si = r->step[c][1];
-            r->w[c][0] = wr * sr - wi * si;
-            r->w[c][1] = wr * si + wi * sr;
+            r->acc[c] += cre_d(b, r->w[c]);
+            cmul_d(r->w[c], r->step[c]);
         }
-        double mr = r->wm[0], mi = r->wm[1];
-        r->wm[0] = mr * r->w1[0] - mi * r->w1[1];
-        r->wm[1] = mr * r->w1[1] + mi * r->w1[0];
+        cmul_d(r->wm, r->w1);
     }
     prep.rline = end;
     return end >= K;
@@ -965,12 +1015,17 @@ static void refine_end(void)
     prep.n0 = prep.best[best].n;
 }
 
+#ifndef GL_NO_TEST_HOOKS
 static uint32_t refines_done; /* how many preparations needed the refinement (tests) */
 
 uint32_t gl_excite_refinements(void)
 {
     return refines_done;
 }
+#define REFINED() refines_done++
+#else
+#define REFINED() ((void)0)
+#endif
 
 /* ==========================================================================================
  * Excitation API
@@ -1001,12 +1056,24 @@ double gl_excite_duration_s(const gl_excitation *ex)
     return (double)ex->total * GL_TS_S;
 }
 
+/* The stepped sine enters step ex->step: its frequency (as SweepSchedule: start + i step)
+ * and length. */
+static void enter_step(gl_excitation *ex)
+{
+    ex->j = 0;
+    ex->f_hz = ex->start_hz + (double)ex->step * ex->step_hz;
+    ex->n_step = samples_for(ex->cycles, ex->f_hz);
+#ifdef GL_REAL_FLOAT
+    ex->dphase = turn_step(ex->f_hz);
+#endif
+}
+
 uint8_t gl_excite_start_sweep(gl_excitation *ex, const gl_sweep_plan *p, uint8_t loop,
                               gl_dsp_error *err)
 {
     if (ex->state != GL_EX_IDLE) {
         return refuse(err, GL_DSP_BUSY, "axis", (double)ex->axis,
-                      "a sweep or multisine already runs on this axis: abort it first", 0, 0);
+                      "a sweep already runs on this axis: abort it first");
     }
     uint64_t total = 0;
     uint32_t steps = 0;
@@ -1021,9 +1088,10 @@ uint8_t gl_excite_start_sweep(gl_excitation *ex, const gl_sweep_plan *p, uint8_t
     ex->cycles = p->cycles;
     ex->steps = steps;
     ex->step = 0;
-    ex->j = 0;
-    ex->f_hz = p->start_hz;
-    ex->n_step = samples_for(ex->cycles, ex->f_hz);
+    enter_step(ex);
+#ifdef GL_REAL_FLOAT
+    ex->amp_f = (float)p->amplitude;
+#endif
     ex->k = 0;
     ex->total = total;
     ex->state = GL_EX_SWEEP;
@@ -1036,21 +1104,19 @@ uint8_t gl_excite_start_multisine(gl_excitation *ex, const gl_multisine_plan *p,
 {
     if (ex->state != GL_EX_IDLE) {
         return refuse(err, GL_DSP_BUSY, "axis", (double)ex->axis,
-                      "a sweep or multisine already runs on this axis: abort it first", 0, 0);
+                      "a sweep already runs on this axis: abort it first");
     }
     gl_multisine_info info;
-    uint8_t st = gl_multisine_check(p, err, &info);
+    layout L;
+    uint8_t st = ms_check(p, err, &info, &L);
     if (st) {
         return st;
     }
     if (prep.owner && prep.owner != ex) {
         return refuse(err, GL_DSP_BUSY, "axis", (double)ex->axis,
                       "the other axis's multisine holds the unit's multisine store (one at a "
-                      "time): abort it first",
-                      0, 0);
+                      "time): abort it first");
     }
-    layout L;
-    plan_layout(info.period, info.lines, &L);
     memset(&prep, 0, sizeof prep);
     prep.owner = ex;
     prep.phase = PH_SETUP;
@@ -1065,7 +1131,6 @@ uint8_t gl_excite_start_multisine(gl_excitation *ex, const gl_multisine_plan *p,
     ex->period = info.period;
     ex->cols = L.n1;
     ex->rows = L.n2;
-    ex->jp = 0;
     ex->k = 0;
     ex->total = info.total;
     ex->transient = p->transient;
@@ -1073,7 +1138,7 @@ uint8_t gl_excite_start_multisine(gl_excitation *ex, const gl_multisine_plan *p,
         (uint16_t)((uint32_t)p->periods + p->transient > 65535u ? 65535u
                                                                 : (uint32_t)p->periods + p->transient);
     ex->exact = L.exact;
-    ex->out_scale = p->amplitude / 32767.0;
+    ex->out_scale = (gl_real)(p->amplitude / 32767.0);
     ex->f_hz = 1.0 / ((double)info.period * GL_TS_S);
     ex->state = GL_EX_PREPARING;
     ok(err);
@@ -1100,12 +1165,11 @@ int gl_excite_prepare(gl_excitation *ex, uint32_t budget)
             if (++prep.col >= prep.L.n1) {
                 prep.col = 0;
                 if (!prep.L.dkernel && refine_begin()) {
-                    refines_done++;
+                    REFINED();
                     prep.phase = PH_REFINE;
                 } else {
                     prep.n0 = prep.best[0].n;
-                    qscale = (float)(32767.0 / prep.peak);
-                    prep.phase = PH_PASS2;
+                    pass2_begin();
                 }
             }
             break;
@@ -1113,9 +1177,7 @@ int gl_excite_prepare(gl_excitation *ex, uint32_t budget)
             spent += 64u * (5u + 2u * prep.ncand);
             if (refine_lines(64)) {
                 refine_end();
-                prep.col = 0;
-                qscale = (float)(32767.0 / prep.peak);
-                prep.phase = PH_PASS2;
+                pass2_begin();
             }
             break;
         case PH_PASS2:
@@ -1124,8 +1186,6 @@ int gl_excite_prepare(gl_excitation *ex, uint32_t budget)
             if (++prep.col >= prep.L.n1) {
                 prep.phase = PH_DONE;
                 ex->n0 = prep.n0;
-                ex->c1 = (uint16_t)(prep.n0 % prep.L.n1);
-                ex->c2 = (uint16_t)(prep.n0 / prep.L.n1);
                 ex->state = GL_EX_MULTISINE;
                 return 0;
             }
@@ -1147,34 +1207,49 @@ void gl_excite_abort(gl_excitation *ex)
     ex->total = 0;
 }
 
-/* The stored sample at slot s, at full amplitude. */
-static double ms_slot(const gl_excitation *ex, uint32_t s)
+/* The stored sample at slot s, at full amplitude (in gl_real: no soft double per tick on a
+ * single-precision unit; within GL_MS_Q_BOUND's 2^-20 margin). */
+static gl_real ms_slot(const gl_excitation *ex, uint32_t s)
 {
     if (ex->exact) {
 #ifdef GL_REAL_FLOAT
-        return (double)ms.f[s];
+        return ms.f[s];
 #else
         return ms.d[s];
 #endif
     }
-    return (double)ms.q[s] * ex->out_scale;
+    return (gl_real)ms.q[s] * ex->out_scale;
 }
 
 /* MultisineSchedule's fade_in: 1/2 (1 - cos(pi (j + 1) / F)) for j + 1 < F = max(N/2, 1). */
-static double fade_in(uint32_t j, uint32_t n)
+static gl_real fade_in(uint32_t j, uint32_t n)
 {
     uint32_t f = n / 2 > 1 ? n / 2 : 1;
     if (j + 1 >= f) {
-        return 1.0;
+        return 1;
     }
 #ifdef GL_REAL_FLOAT
     /* cos(pi (j + 1) / F) = cos(2 pi (j + 1) / 2F), exactly reduced */
     float c, s;
     turn_f(j + 1, 2u * f, &c, &s);
-    return (double)(0.5f * (1.0f - c));
+    return 0.5f * (1.0f - c);
 #else
     return 0.5 * (1.0 - cos(GL_PI * (double)(j + 1) / (double)f));
 #endif
+}
+
+/* Sample k (< 2^32: 131070 periods of at most 4000) of a prepared multisine: sample
+ * (k + n0) mod N of the period, at its slot (n mod N1) N2 + n div N1, faded in over the
+ * first period when there is a transient. The tick plays it too (three divisions a tick). */
+static gl_real ms_value(const gl_excitation *ex, uint32_t k)
+{
+    uint32_t j = k % ex->period;
+    uint32_t n = (j + ex->n0) % ex->period;
+    gl_real v = ms_slot(ex, (n % ex->cols) * ex->rows + n / ex->cols);
+    if (k < ex->period && ex->transient > 0) {
+        v *= fade_in(j, ex->period);
+    }
+    return v;
 }
 
 double gl_multisine_value_at(const gl_excitation *ex, uint64_t k)
@@ -1182,14 +1257,7 @@ double gl_multisine_value_at(const gl_excitation *ex, uint64_t k)
     if (ex->state != GL_EX_MULTISINE || k >= ex->total || ex->period == 0) {
         return 0.0;
     }
-    /* a multisine has fewer than 2^32 samples: 131070 periods of at most 4000 */
-    uint32_t j = (uint32_t)k % ex->period;
-    uint32_t n = (j + ex->n0) % ex->period;
-    double v = ms_slot(ex, (n % ex->cols) * ex->rows + n / ex->cols);
-    if (k < ex->period && ex->transient > 0) {
-        return fade_in(j, ex->period) * v;
-    }
-    return v;
+    return (double)ms_value(ex, (uint32_t)k);
 }
 
 double gl_multisine_bound(const gl_excitation *ex)
@@ -1197,24 +1265,16 @@ double gl_multisine_bound(const gl_excitation *ex)
     return ex->exact ? 0.0 : GL_MS_Q_BOUND(ex->amplitude);
 }
 
-/* Single precision: the phase in whole turns in double, then sin on the reduced fraction. */
-#ifdef GL_REAL_FLOAT
-static float sin_turns_f(double turns)
-{
-    double fr = turns - floor(turns);            /* [0, 1) */
-    uint32_t t = (uint32_t)(fr * 16777216.0);    /* 2^24 steps of a turn */
-    float c, s;
-    turn_f(t, 16777216u, &c, &s);
-    /* the remainder below a step (< 3.7e-7 rad): first order */
-    float e = (float)((fr * 16777216.0 - (double)t) * (GL_TAU / 16777216.0));
-    return s + c * e;
-}
-#endif
-
 static double sweep_value(const gl_excitation *ex)
 {
 #ifdef GL_REAL_FLOAT
-    return (double)((float)ex->amplitude * sin_turns_f(ex->f_hz * ((double)ex->j * GL_TS_S)));
+    /* Single precision without soft double: the top 24 bits of the phase through turn_f, the
+     * rest (< 3.7e-7 rad) to first order. */
+    uint64_t phase = ex->j * ex->dphase;
+    float c, s;
+    turn_f((uint32_t)(phase >> 40), 16777216u, &c, &s);
+    float e = (float)(uint32_t)((phase >> 8) & 0xFFFFFFFFu) * (float)(GL_TAU / 72057594037927936.0);
+    return (double)(ex->amp_f * (s + c * e));
 #else
     double phase = GL_TAU * ex->f_hz * ((double)ex->j * GL_TS_S);
     return ex->amplitude * sin(phase);
@@ -1239,11 +1299,10 @@ void gl_excite_tick(gl_excitation *ex, gl_excite_sample *out)
         ex->k++;
         if (ex->j >= ex->n_step) {
             ex->step++;
-            ex->j = 0;
             if (ex->step < ex->steps) {
-                ex->f_hz = ex->start_hz + (double)ex->step * ex->step_hz;
-                ex->n_step = samples_for(ex->cycles, ex->f_hz);
+                enter_step(ex);
             }
+            ex->j = 0;
         }
         if (ex->k >= ex->total) {
             out->events |= GL_EXEV_DONE;
@@ -1255,29 +1314,16 @@ void gl_excite_tick(gl_excitation *ex, gl_excite_sample *out)
     case GL_EX_MULTISINE: {
         out->playing = 1;
         out->f_hz = ex->f_hz;
-        double v = ms_slot(ex, (uint32_t)ex->c1 * ex->rows + ex->c2);
-        if (ex->k < ex->period && ex->transient > 0) {
-            v *= fade_in(ex->jp, ex->period);
-        }
-        out->value = v;
-        uint32_t period = (uint32_t)ex->k / ex->period;
+        uint32_t k = (uint32_t)ex->k;
+        out->value = (double)ms_value(ex, k);
+        uint32_t period = k / ex->period;
         out->index = (uint16_t)(period > 65535u ? 65535u : period);
         out->total = ex->periods_all;
         out->transient = ex->transient;
-        if (ex->jp == 0) {
+        if (k % ex->period == 0) {
             out->events |= GL_EXEV_PERIOD;
         }
         ex->k++;
-        if (++ex->jp >= ex->period) {
-            ex->jp = 0;
-        }
-        /* the next sample n + 1 of the (rotated) period: column and row */
-        if (++ex->c1 >= ex->cols) {
-            ex->c1 = 0;
-            if (++ex->c2 >= ex->rows) {
-                ex->c2 = 0;
-            }
-        }
         if (ex->k >= ex->total) {
             out->events |= GL_EXEV_DONE;
             ex->state = GL_EX_IDLE;

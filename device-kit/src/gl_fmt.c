@@ -5,6 +5,9 @@
  */
 #include "gl_wire.h"
 
+#include "gl_build.h"
+#include "gl_math.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -33,18 +36,39 @@ void gl_sb_str(gl_sb *sb, const char *s)
     }
 }
 
-/* Digits of v, most significant first, into out (at least 20 bytes); returns the count. */
+/* 10^k for 0 <= k <= 22, exactly: every such power is a double and so is each product on the
+ * way (a loop of multiplications instead of a 184-byte table; reasons are not hot). */
+GL_NOINLINE static double pow10i(int k)
+{
+    double p = 1.0;
+    while (k-- > 0) {
+        p *= 10.0;
+    }
+    return p;
+}
+
+/* 10^k as an integer (k <= 19). */
+GL_NOINLINE static uint64_t top(int k)
+{
+    return (uint64_t)pow10i(k);
+}
+
+/* Digits of v, most significant first, into out (at least 20 bytes); returns the count. By
+ * subtracting powers of ten: a 32-bit MCU then needs no 64-bit division routine. */
 static size_t u64_digits(uint64_t v, char *out)
 {
-    char tmp[20];
     size_t n = 0;
-    size_t i;
-    do {
-        tmp[n++] = (char)('0' + (int)(v % 10u));
-        v /= 10u;
-    } while (v != 0u);
-    for (i = 0; i < n; i++) {
-        out[i] = tmp[n - 1 - i];
+    int k;
+    for (k = 19; k > 0 && v < top(k); k--) {
+    }
+    for (; k >= 0; k--) {
+        char d = '0';
+        uint64_t t = top(k);
+        while (v >= t) {
+            v -= t;
+            d++;
+        }
+        out[n++] = d;
     }
     return n;
 }
@@ -87,11 +111,6 @@ void gl_sb_num(gl_sb *sb, double v)
     gl_sb_str(sb, tmp);
 }
 
-/* Exact powers of ten: every 10^k with k <= 22 is exactly representable in a double. */
-static const double POW10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
-                                 1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
-                                 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
-
 /* a * 10^k for any k, with one rounding per factor of at most 10^22. */
 static double scale10(double a, int k)
 {
@@ -103,55 +122,43 @@ static double scale10(double a, int k)
         a /= 1e22;
         k += 22;
     }
-    return k >= 0 ? a * POW10[k] : a / POW10[-k];
+    return k >= 0 ? a * pow10i(k) : a / pow10i(-k);
 }
 
-/* Decimal exponent of a > 0: the e with 10^e <= a < 10^(e+1) (to within rounding). */
+/* Decimal exponent of a > 0 (finite): the e with 10^e <= a < 10^(e+1), to within one (which
+ * scaled_digits corrects), from the binary exponent: floor(e2 log10 2) ~ e2 78913 / 2^18. */
 static int decimal_exponent(double a)
 {
-    int e = 0;
-    while (a >= 10.0 && e < 400) {
-        /* Big steps first keep the loop short for large magnitudes. */
-        if (a >= 1e16) {
-            a /= 1e16;
-            e += 16;
-        } else {
-            a /= 10.0;
-            e += 1;
+    uint64_t bits;
+    int e2, t;
+    memcpy(&bits, &a, sizeof bits);
+    e2 = (int)((bits >> 52) & 0x7FFu) - 1023;
+    if (e2 == -1023) { /* subnormal: the leading bit lies lower */
+        uint64_t m = bits & 0xFFFFFFFFFFFFFull;
+        while (m < (1ull << 52)) {
+            m <<= 1;
+            e2--;
         }
+        e2++;
     }
-    while (a < 1.0 && e > -400) {
-        if (a < 1e-16) {
-            a *= 1e16;
-            e -= 16;
-        } else {
-            a *= 10.0;
-            e -= 1;
-        }
-    }
-    return e;
+    t = e2 * 78913;
+    return t >= 0 ? t >> 18 : -((-t + 262143) >> 18);
 }
 
 /* The digits of a > 0 (not integral below 1e16) with sig significant digits: m in
  * [10^(sig-1), 10^sig) and the decimal exponent *e of its first digit. */
 static uint64_t scaled_digits(double a, int sig, int *e)
 {
-    static const uint64_t TOP[18] = {1ull, 10ull, 100ull, 1000ull, 10000ull, 100000ull,
-                                     1000000ull, 10000000ull, 100000000ull, 1000000000ull,
-                                     10000000000ull, 100000000000ull, 1000000000000ull,
-                                     10000000000000ull, 100000000000000ull,
-                                     1000000000000000ull, 10000000000000000ull,
-                                     100000000000000000ull};
-    uint64_t m = (uint64_t)floor(scale10(a, sig - 1 - *e) + 0.5);
-    if (m >= TOP[sig]) { /* exponent estimate one too low, or rounding carried a digit */
+    uint64_t m = (uint64_t)gli_floor(scale10(a, sig - 1 - *e) + 0.5);
+    if (m >= top(sig)) { /* exponent estimate one too low, or rounding carried a digit */
         *e += 1;
-        m = (uint64_t)floor(scale10(a, sig - 1 - *e) + 0.5);
-        if (m >= TOP[sig]) {
-            m /= 10u; /* 9.99…95 rounded up to 10.00…0: the dropped digit is a zero */
+        m = (uint64_t)gli_floor(scale10(a, sig - 1 - *e) + 0.5);
+        if (m >= top(sig)) {
+            m = top(sig - 1); /* 9.99…95 rounded up to 10.00…0: one digit less, all zeros */
         }
-    } else if (m < TOP[sig - 1]) { /* the estimate was one too high */
+    } else if (m < top(sig - 1)) { /* the estimate was one too high */
         *e -= 1;
-        m = (uint64_t)floor(scale10(a, sig - 1 - *e) + 0.5);
+        m = (uint64_t)gli_floor(scale10(a, sig - 1 - *e) + 0.5);
     }
     return m;
 }
@@ -167,7 +174,7 @@ size_t gl_fmt_double(char *out, size_t cap, double v)
     double a;
 
     gl_sb_init(&sb, out, cap);
-    if (isnan(v)) {
+    if (gli_isnan(v)) {
         gl_sb_str(&sb, "NaN");
         return sb.len;
     }
@@ -175,11 +182,11 @@ size_t gl_fmt_double(char *out, size_t cap, double v)
         sb_char(&sb, '-');
     }
     a = fabs(v);
-    if (isinf(a)) {
+    if (!gli_finite(a)) {
         gl_sb_str(&sb, "inf");
         return sb.len;
     }
-    if (a < 1e16 && floor(a) == a) {
+    if (a < 1e16 && gli_floor(a) == a) {
         /* Integral: exact, no decimals (0 and -0 included). */
         nd = u64_digits((uint64_t)a, digits);
         for (m = 0; m < nd; m++) {
@@ -244,9 +251,65 @@ size_t gl_fmt_double(char *out, size_t cap, double v)
     return sb.len;
 }
 
+static void sb_vfmt(gl_sb *sb, const char *fmt, va_list ap)
+{
+    for (; *fmt != '\0'; fmt++) {
+        if (*fmt != '%' || fmt[1] == '\0') {
+            sb_char(sb, *fmt);
+            continue;
+        }
+        switch (*++fmt) {
+        case 's':
+            gl_sb_str(sb, va_arg(ap, const char *));
+            break;
+        case 'n':
+            gl_sb_num(sb, va_arg(ap, double));
+            break;
+        case 'u':
+            gl_sb_uint(sb, va_arg(ap, unsigned));
+            break;
+        case 'x':
+            gl_sb_hex4(sb, (uint16_t)va_arg(ap, unsigned));
+            break;
+        case 'p':
+            gl_sb_param_name(sb, (uint16_t)va_arg(ap, unsigned));
+            break;
+        case 'g':
+            gl_sb_signal_name(sb, (uint8_t)va_arg(ap, unsigned));
+            break;
+        default:
+            sb_char(sb, *fmt);
+            break;
+        }
+    }
+}
+
+void gl_sb_fmt(gl_sb *sb, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    sb_vfmt(sb, fmt, ap);
+    va_end(ap);
+}
+
+int gl_refusef(gl_refusal *why, uint8_t code, const char *fmt, ...)
+{
+    va_list ap;
+    gl_sb sb;
+    gl_sb_init(&sb, why->reason, sizeof why->reason);
+    va_start(ap, fmt);
+    sb_vfmt(&sb, fmt, ap);
+    va_end(ap);
+    why->code = code;
+    return code;
+}
+
 void gl_refuse(gl_refusal *why, uint8_t code, const char *reason)
 {
-    size_t n = strlen(reason);
+    size_t n = 0;
+    while (n <= GL_MAX_REASON && reason[n] != '\0') { /* no further than needed */
+        n++;
+    }
     if (n > GL_MAX_REASON) {
         n = GL_MAX_REASON;
         /* Do not cut a UTF-8 character: back up over continuation bytes. */

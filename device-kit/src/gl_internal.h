@@ -91,7 +91,7 @@ void gla_param_changed(gl_device *dev, uint8_t axis, unsigned k);
 int gla_start(gl_device *dev, const gl_command *c, double *duration_s, gl_refusal *why);
 /** This tick's sample of axis's excitation; its events are kept for after the control step. */
 void gla_advance(gl_device *dev, uint8_t axis, gl_excitation_sample *out);
-/** Whether an excitation runs or prepares on axis (Busy, status bit 5). */
+/** Whether an excitation runs or prepares on axis (Busy; status bit 5 once it plays). */
 int gla_active(const gl_device *dev, uint8_t axis);
 /** Stops axis's excitation in the numerics. */
 void gla_abort(gl_device *dev, uint8_t axis);

@@ -5,24 +5,22 @@
  */
 #include "gl_wire.h"
 
+#include "gl_build.h"
+
 #include <string.h>
 
 /* ---- command names --------------------------------------------------------------------- */
 
-static const char *const COMMAND_NAMES[] = {
-    "unknown",        "Hello",          "Heartbeat",     "SetMode",
-    "SetDemand",      "SetGenerator",   "GetParam",      "SetParam",
-    "GetAllParams",   "StartSweep",     "AbortSweep",    "ConfigureChannel",
-    "EStop",          "Stabilization",  "SetDisturbance", "BaseMotion",
-    "SetLinkFaults",  "StartMultisine", "SetShaping",    "GetShaping",
-    "SetControllerSos", "SetChainSos",  "GetSos"};
+/* The names in type order, one string (no table of pointers): "unknown" first. */
+static const char COMMAND_NAMES[] =
+    "unknown\0Hello\0Heartbeat\0SetMode\0SetDemand\0SetGenerator\0GetParam\0SetParam\0"
+    "GetAllParams\0StartSweep\0AbortSweep\0ConfigureChannel\0EStop\0Stabilization\0"
+    "SetDisturbance\0BaseMotion\0SetLinkFaults\0StartMultisine\0SetShaping\0GetShaping\0"
+    "SetControllerSos\0SetChainSos\0GetSos";
 
 const char *gl_command_name(uint8_t type)
 {
-    if (type < sizeof COMMAND_NAMES / sizeof COMMAND_NAMES[0]) {
-        return COMMAND_NAMES[type];
-    }
-    return COMMAND_NAMES[0];
+    return gli_nth(COMMAND_NAMES, type > GL_CMD_GET_SOS ? 0u : type);
 }
 
 /* ---- command decoding ------------------------------------------------------------------ */
@@ -73,16 +71,7 @@ static double rd_f64(reader *r)
 static int bad_value(gl_refusal *why, uint8_t code, const char *field, uint32_t v,
                      const char *allowed)
 {
-    gl_sb sb;
-    gl_sb_init(&sb, why->reason, sizeof why->reason);
-    gl_sb_str(&sb, "invalid ");
-    gl_sb_str(&sb, field);
-    gl_sb_str(&sb, " = ");
-    gl_sb_uint(&sb, v);
-    gl_sb_str(&sb, ": allowed ");
-    gl_sb_str(&sb, allowed);
-    why->code = code;
-    return code;
+    return gl_refusef(why, code, "invalid %s = %u: allowed %s", field, (unsigned)v, allowed);
 }
 
 /* A byte-valued field checked against 0..max as it is read; the first bad one is kept. */
@@ -131,19 +120,9 @@ static void rd_sections(reader *r, field_check *fc, const char *field, uint8_t m
     }
     if (s->n < min || s->n > max) {
         if (!fc->failed) {
-            gl_sb sb;
-            gl_sb_init(&sb, fc->why->reason, sizeof fc->why->reason);
-            gl_sb_str(&sb, "invalid ");
-            gl_sb_str(&sb, field);
-            gl_sb_str(&sb, " count = ");
-            gl_sb_uint(&sb, s->n);
-            gl_sb_str(&sb, ": allowed ");
-            gl_sb_uint(&sb, min);
-            gl_sb_str(&sb, " to ");
-            gl_sb_uint(&sb, max);
-            gl_sb_str(&sb, " sections");
-            fc->why->code = GL_NACK_MALFORMED;
-            fc->failed = GL_NACK_MALFORMED;
+            fc->failed = gl_refusef(fc->why, GL_NACK_MALFORMED,
+                                    "invalid %s count = %u: allowed %u to %u sections", field,
+                                    (unsigned)s->n, (unsigned)min, (unsigned)max);
         }
         s->n = 0;
         r->pos = r->n; /* the rest cannot be parsed with a wrong count */
@@ -204,13 +183,9 @@ static int check_configure(const gl_command *c, gl_refusal *why)
         }
         for (j = 0; j < i; j++) {
             if (c->u.configure.ids[j] == id) {
-                gl_sb sb;
-                gl_sb_init(&sb, why->reason, sizeof why->reason);
-                gl_sb_str(&sb, "invalid signal = ");
-                gl_sb_str(&sb, gl_signal_find(id)->name);
-                gl_sb_str(&sb, ": allowed each signal at most once");
-                why->code = GL_NACK_MALFORMED;
-                return GL_NACK_MALFORMED;
+                return gl_refusef(why, GL_NACK_MALFORMED,
+                                  "invalid signal = %g: allowed each signal at most once",
+                                  (unsigned)id);
             }
         }
     }
@@ -253,7 +228,7 @@ static void rd_shaping(reader *r, field_check *fc, gl_command *c)
 }
 
 /* Reads the arguments of command type t; 0 when the type is known. */
-static int rd_arguments(reader *r, field_check *fc, gl_command *c)
+GL_NOINLINE static int rd_arguments(reader *r, field_check *fc, gl_command *c)
 {
     switch (c->type) {
     case GL_CMD_HELLO:
@@ -355,13 +330,7 @@ static int rd_arguments(reader *r, field_check *fc, gl_command *c)
 
 static int structural(gl_refusal *why, const char *name, const char *what)
 {
-    gl_sb sb;
-    gl_sb_init(&sb, why->reason, sizeof why->reason);
-    gl_sb_str(&sb, "malformed ");
-    gl_sb_str(&sb, name);
-    gl_sb_str(&sb, what);
-    why->code = GL_NACK_MALFORMED;
-    return GL_NACK_MALFORMED;
+    return gl_refusef(why, GL_NACK_MALFORMED, "malformed %s%s", name, what);
 }
 
 int gl_command_decode(const gl_frame *f, gl_command *cmd, gl_refusal *why)
@@ -384,13 +353,10 @@ int gl_command_decode(const gl_frame *f, gl_command *cmd, gl_refusal *why)
     cmd->type = f->type;
     cmd->cmd_id = rd_u32(&r);
     if (rd_arguments(&r, &fc, cmd) != 0) {
-        gl_sb sb;
-        gl_sb_init(&sb, why->reason, sizeof why->reason);
-        gl_sb_str(&sb, "unknown command type ");
-        gl_sb_hex4(&sb, f->type);
-        gl_sb_str(&sb, " (this device speaks protocol version 2 with capability bit 9)");
-        why->code = GL_NACK_UNKNOWN_COMMAND;
-        return GL_NACK_UNKNOWN_COMMAND;
+        return gl_refusef(why, GL_NACK_UNKNOWN_COMMAND,
+                          "unknown command type %x (this device speaks protocol version 2 "
+                          "with capability bit 9)",
+                          (unsigned)f->type);
     }
     if (fc.failed) {
         return fc.failed;

@@ -3,57 +3,91 @@
  * units, kinds, ranges as in src/link/params.rs, plus the kit's default values) with
  * ParamInfo::check, the signal catalogue of §5 with its packing (round to nearest, clamp,
  * NaN as 0, as SignalInfo::encode), and the test-channel budget of §1 (frame_budget).
- * Everything here lives in flash; nothing is mutable.
+ * Everything here lives in flash; nothing is mutable. One axis block serves both axes and the
+ * names sit in packed strings, so the tables cost ~0.9 KB rather than ~3.5 KB.
  */
 #include "gl_wire.h"
+
+#include "gl_build.h"
+#include "gl_math.h"
 
 #include <math.h>
 #include <string.h>
 
 /* ---- parameters ------------------------------------------------------------------------ */
 
-static const char *const STRUCTURES[] = {"PI", "PI^lambda", "PID", "PI^lambda D^mu"};
-static const char *const REALIZATIONS[] = {"muir_tustin",   "oustaloup",
-                                           "cfe_tustin",    "cfe_al_alaoui",
-                                           "pse_grunwald",  "refined_oustaloup",
-                                           "carlson",       "matsuda"};
-static const char *const FEEDBACKS[] = {"encoder", "gyro_integral"};
-
 #define PI_D 3.141592653589793
 
-/* One axis's block. T: id base (0x0100 / 0x0200), A: name prefix, the rest the defaults
- * that differ between the axes (the thesis's simulation-optimal gains, the actuators'
- * torque limits). The kit starts with an integer PI (structure PI, lambda -1) because that
- * is what its default sections (one Tustin integrator) realize: status bit 7 is then clear
- * until a realization parameter changes. */
+/* One axis block serves both axes (ids 0x0100 + k and 0x0200 + k): names without the axis,
+ * which gl_sb_param_name puts in front; the host's descriptions stay on the host. The kit
+ * starts with an integer PI (structure PI, lambda -1) because that is what its default
+ * sections (one Tustin integrator) realize: status bit 7 is then clear until a realization
+ * parameter changes. The defaults that differ between the axes (the thesis's
+ * simulation-optimal gains, the actuators' torque limits) are in ELEVATION_DEFAULTS. */
 #define REAL GL_PARAM_REAL
 #define INT GL_PARAM_INTEGER
 #define ENUM GL_PARAM_ENUM
 #define BOOL GL_PARAM_BOOL
-#define AXIS_BLOCK(T, A, KP, KI, TORQUE)                                                      \
-    {T + 0x00, ENUM, 4, 0.0, 3.0, 0.0, A ".controller_structure", "-", STRUCTURES},          \
-    {T + 0x01, REAL, 0, 0.0, 10.0, KP, A ".kp", "Nm/(rad/s)", NULL},                          \
-    {T + 0x02, REAL, 0, 0.0, 1000.0, KI, A ".ki", "s^lambda", NULL},                          \
-    {T + 0x03, REAL, 0, 0.0, 10.0, 0.0, A ".kd", "Nm s^(1+mu)/rad", NULL},                    \
-    {T + 0x04, REAL, 0, -1.0, 0.0, -1.0, A ".lambda", "-", NULL},                             \
-    {T + 0x05, REAL, 0, 0.0, 1.0, 1.0, A ".mu", "-", NULL},                                   \
-    {T + 0x06, ENUM, 8, 0.0, 7.0, 0.0, A ".realization", "-", REALIZATIONS},                  \
-    {T + 0x07, INT, 0, 1.0, 20.0, 5.0, A ".approximation_order", "-", NULL},                  \
-    {T + 0x08, REAL, 0, 1e-4, 100.0, 0.01, A ".ora_low_hz", "Hz", NULL},                      \
-    {T + 0x09, REAL, 0, 1.0, 500.0, 500.0, A ".ora_high_hz", "Hz", NULL},                     \
-    {T + 0x0a, REAL, 0, 0.0, 30.0, TORQUE, A ".torque_limit", "Nm", NULL},                    \
-    {T + 0x0b, REAL, 0, 0.0, 10.0, 2.0, A ".speed_limit", "rad/s", NULL},                     \
-    {T + 0x0c, REAL, 0, 0.0, 1000.0, 50.0, A ".accel_limit", "rad/s^2", NULL},                \
-    {T + 0x0d, REAL, 0, 0.0, 100.0, 5.0, A ".position_kp", "1/s", NULL},                      \
-    {T + 0x0e, REAL, 0, -PI_D, PI_D, -PI_D, A ".position_min", "rad", NULL},                  \
-    {T + 0x0f, REAL, 0, -PI_D, PI_D, PI_D, A ".position_max", "rad", NULL},                   \
-    {T + 0x10, BOOL, 0, 0.0, 1.0, 1.0, A ".anti_windup", "-", NULL},                          \
-    {T + 0x11, REAL, 0, 0.0, 2.0, 1.0, A ".speed_feedforward", "-", NULL},                    \
-    {T + 0x12, ENUM, 2, 0.0, 1.0, 1.0, A ".position_feedback", "-", FEEDBACKS}
+/* The numbers of the table, each once (an entry holds their indices). */
+enum {
+    V0, V1, V2, V3, V5, V7, V10, V20, V30, V50, V100, V500, V1000, VM1, V1E4, V001, VPI, VMPI,
+    VKP, VKI, VTORQUE, VKP_E, VKI_E, VTORQUE_E
+};
+const double gl_param_values[] = {0.0,    1.0,    2.0,    3.0,     5.0,     7.0,    10.0,
+                                  20.0,   30.0,   50.0,   100.0,   500.0,   1000.0, -1.0,
+                                  1e-4,   0.01,   PI_D,   -PI_D,   0.6395,  19.6296, 18.75,
+                                  0.4141, 14.5674, 6.25};
+/* Names and units packed in one string each (gli_nth), the entries holding indices. */
+static const char PARAM_NAMES[] =
+    "controller_structure\0"
+    "kp\0"
+    "ki\0"
+    "kd\0"
+    "lambda\0"
+    "mu\0"
+    "realization\0"
+    "approximation_order\0"
+    "ora_low_hz\0"
+    "ora_high_hz\0"
+    "torque_limit\0"
+    "speed_limit\0"
+    "accel_limit\0"
+    "position_kp\0"
+    "position_min\0"
+    "position_max\0"
+    "anti_windup\0"
+    "speed_feedforward\0"
+    "position_feedback";
+static const char PARAM_UNITS[] = "-\0" "Nm/(rad/s)\0" "s^lambda\0" "Nm s^(1+mu)/rad\0"
+                                  "Hz\0" "Nm\0" "rad/s\0" "rad/s^2\0" "1/s\0" "rad";
+enum { U_NONE, U_KP, U_KI, U_KD, U_HZ, U_NM, U_RAD_S, U_RAD_S2, U_PER_S, U_RAD };
+#define P(K, UNIT, KIND, MIN, MAX, DEF) {K, KIND, MIN, MAX, DEF, UNIT}
+const gl_param_info gl_param_table[GL_AXIS_PARAMS] = {
+    P(0x00, U_NONE, ENUM, V0, V3, V0),
+    P(0x01, U_KP, REAL, V0, V10, VKP),
+    P(0x02, U_KI, REAL, V0, V1000, VKI),
+    P(0x03, U_KD, REAL, V0, V10, V0),
+    P(0x04, U_NONE, REAL, VM1, V0, VM1),
+    P(0x05, U_NONE, REAL, V0, V1, V1),
+    P(0x06, U_NONE, ENUM, V0, V7, V0),
+    P(0x07, U_NONE, INT, V1, V20, V5),
+    P(0x08, U_HZ, REAL, V1E4, V100, V001),
+    P(0x09, U_HZ, REAL, V1, V500, V500),
+    P(0x0a, U_NM, REAL, V0, V30, VTORQUE),
+    P(0x0b, U_RAD_S, REAL, V0, V10, V2),
+    P(0x0c, U_RAD_S2, REAL, V0, V1000, V50),
+    P(0x0d, U_PER_S, REAL, V0, V100, V5),
+    P(0x0e, U_RAD, REAL, VMPI, VPI, VMPI),
+    P(0x0f, U_RAD, REAL, VMPI, VPI, VPI),
+    P(0x10, U_NONE, BOOL, V0, V1, V1),
+    P(0x11, U_NONE, REAL, V0, V2, V1),
+    P(0x12, U_NONE, ENUM, V0, V1, V1)};
 
-const gl_param_info gl_param_table[GL_PARAM_COUNT] = {
-    AXIS_BLOCK(0x0100, "traverse", 0.6395, 19.6296, 18.75),
-    AXIS_BLOCK(0x0200, "elevation", 0.4141, 14.5674, 6.25)};
+/* The elevation's own defaults (the table holds the traverse's). */
+static const uint8_t ELEVATION_DEFAULTS[][2] = {
+    {GL_P_KP, VKP_E}, {GL_P_KI, VKI_E}, {GL_P_TORQUE_LIMIT, VTORQUE_E}};
+
+static const char *const AXIS_NAMES[GL_AXES] = {"traverse.", "elevation."};
 
 int gl_param_index(uint16_t id)
 {
@@ -68,7 +102,46 @@ int gl_param_index(uint16_t id)
 const gl_param_info *gl_param_find(uint16_t id)
 {
     int i = gl_param_index(id);
-    return i < 0 ? NULL : &gl_param_table[i];
+    return i < 0 ? NULL : &gl_param_table[i % GL_AXIS_PARAMS];
+}
+
+uint16_t gl_param_id(int index)
+{
+    return GL_PARAM_ID(index / GL_AXIS_PARAMS, index % GL_AXIS_PARAMS);
+}
+
+double gl_param_default(uint16_t id)
+{
+    const gl_param_info *p = gl_param_find(id);
+    size_t i;
+    if (p == NULL) {
+        return NAN;
+    }
+    if ((id >> 8) == 2) {
+        for (i = 0; i < sizeof ELEVATION_DEFAULTS / sizeof ELEVATION_DEFAULTS[0]; i++) {
+            if (ELEVATION_DEFAULTS[i][0] == p->k) {
+                return gl_param_values[ELEVATION_DEFAULTS[i][1]];
+            }
+        }
+    }
+    return gl_param_values[p->default_index];
+}
+
+const char *gl_param_base_name(uint16_t id)
+{
+    const gl_param_info *p = gl_param_find(id);
+    return p == NULL ? "?" : gli_nth(PARAM_NAMES, p->k);
+}
+
+void gl_sb_param_name(gl_sb *sb, uint16_t id)
+{
+    const gl_param_info *p = gl_param_find(id);
+    if (p == NULL) {
+        gl_sb_str(sb, "?");
+        return;
+    }
+    gl_sb_str(sb, AXIS_NAMES[(id >> 8) - 1]);
+    gl_sb_str(sb, gli_nth(PARAM_NAMES, p->k));
 }
 
 int gl_param_is_realization(uint16_t id)
@@ -80,104 +153,113 @@ int gl_param_is_realization(uint16_t id)
             k == GL_P_ORA_HIGH_HZ);
 }
 
-/* "what is allowed", worded as ParamInfo::check does. */
-static void allowed_text(gl_sb *sb, const gl_param_info *p)
+int gl_param_check(uint16_t id, double value, gl_refusal *why)
 {
-    unsigned i;
-    switch (p->kind) {
-    case GL_PARAM_REAL:
-        gl_sb_str(sb, "a finite number in [");
-        gl_sb_num(sb, p->min);
-        gl_sb_str(sb, ", ");
-        gl_sb_num(sb, p->max);
-        gl_sb_str(sb, "] ");
-        gl_sb_str(sb, p->unit);
-        break;
-    case GL_PARAM_INTEGER:
-        gl_sb_str(sb, "an integer in [");
-        gl_sb_num(sb, p->min);
-        gl_sb_str(sb, ", ");
-        gl_sb_num(sb, p->max);
-        gl_sb_str(sb, "]");
-        break;
-    case GL_PARAM_BOOL:
-        gl_sb_str(sb, "0 (off) or 1 (on)");
-        break;
-    default:
-        gl_sb_str(sb, "one of ");
-        for (i = 0; i < p->n_names; i++) {
-            if (i > 0) {
-                gl_sb_str(sb, ", ");
-            }
-            gl_sb_uint(sb, i);
-            gl_sb_str(sb, " ");
-            gl_sb_str(sb, p->names[i]);
-        }
-        break;
-    }
-}
-
-int gl_param_check(const gl_param_info *p, double value, gl_refusal *why)
-{
-    int integral = p->kind != GL_PARAM_REAL;
+    const gl_param_info *p = gl_param_find(id);
     gl_sb sb;
+    if (p == NULL) {
+        return gl_refusef(why, GL_NACK_UNKNOWN_PARAM, "no parameter with id %x", (unsigned)id);
+    }
     /* !(a && b) rather than a chain of ||: a NaN fails every comparison and must fail here. */
-    if (isfinite(value) && value >= p->min && value <= p->max &&
-        (!integral || floor(value) == value)) {
+    double min = gl_param_values[p->min_index], max = gl_param_values[p->max_index];
+    if (gli_finite(value) && value >= min && value <= max &&
+        (p->kind == GL_PARAM_REAL || gli_floor(value) == value)) {
         why->code = 0;
         why->reason[0] = '\0';
         return 0;
     }
+    /* What is allowed, worded as ParamInfo::check does. */
     gl_sb_init(&sb, why->reason, sizeof why->reason);
-    gl_sb_str(&sb, "invalid ");
-    gl_sb_str(&sb, p->name);
-    gl_sb_str(&sb, " = ");
-    gl_sb_num(&sb, value);
-    gl_sb_str(&sb, ": allowed ");
-    allowed_text(&sb, p);
+    gl_sb_fmt(&sb, "invalid %p = %n: allowed ", (unsigned)id, value);
+    switch (p->kind) {
+    case GL_PARAM_REAL:
+        gl_sb_fmt(&sb, "a finite number in [%n, %n] %s", min, max, gli_nth(PARAM_UNITS, p->unit));
+        break;
+    case GL_PARAM_BOOL:
+        gl_sb_str(&sb, "0 (off) or 1 (on)");
+        break;
+    default: /* integer and enum (the enum's value names are the host's, ParamInfo) */
+        gl_sb_fmt(&sb, "an integer in [%n, %n]", min, max);
+        break;
+    }
     why->code = GL_NACK_OUT_OF_RANGE;
     return GL_NACK_OUT_OF_RANGE;
 }
 
 /* ---- signals --------------------------------------------------------------------------- */
 
-#define SIG(ID, NAME, UNIT, WIRE, SCALE, SIM) {ID, WIRE, SIM, SCALE, NAME, UNIT}
-#define AXIS_SIGNALS(B, A)                                                                    \
-    SIG(B + 0, A ".speed_demand", "rad/s", GL_WIRE_I32, 1e-6, 0),                             \
-    SIG(B + 1, A ".gyro_rate", "rad/s", GL_WIRE_I32, 1e-6, 0),                                \
-    SIG(B + 2, A ".speed_error", "rad/s", GL_WIRE_I32, 1e-6, 0),                              \
-    SIG(B + 3, A ".torque_command", "Nm", GL_WIRE_I16, 1e-3, 0),                              \
-    SIG(B + 4, A ".torque_feedback", "Nm", GL_WIRE_I16, 1e-3, 0),                             \
-    SIG(B + 5, A ".encoder_position", "rad", GL_WIRE_I32, 1e-7, 0),                           \
-    SIG(B + 6, A ".position_demand", "rad", GL_WIRE_I32, 1e-7, 0),                            \
-    SIG(B + 7, A ".boresight_error", "rad", GL_WIRE_I32, 1e-7, 0),                            \
-    SIG(B + 8, A ".p_term", "Nm", GL_WIRE_I16, 1e-3, 0),                                      \
-    SIG(B + 9, A ".i_term", "Nm", GL_WIRE_I16, 1e-3, 0),                                      \
-    SIG(B + 10, A ".d_term", "Nm", GL_WIRE_I16, 1e-3, 0),                                     \
-    SIG(B + 11, A ".saturation", "-", GL_WIRE_U8, 1.0, 0),                                    \
-    SIG(B + 12, A ".true_rate", "rad/s", GL_WIRE_I32, 1e-6, 1),                               \
-    SIG(B + 13, A ".base_rate", "rad/s", GL_WIRE_I32, 1e-6, 1),                               \
-    SIG(B + 14, A ".mode", "-", GL_WIRE_U8, 1.0, 0),                                          \
-    SIG(B + 15, A ".disturbance_estimate", "Nm", GL_WIRE_I16, 1e-3, 0)
+/* One axis block for both axes (ids k and 32 + k; names without the axis), then the two
+ * global signals. */
+const double gl_signal_scales[5] = {1e-6, 1e-3, 1e-7, 1.0, 0.01};
+enum { S_1E6, S_1E3, S_1E7, S_1, S_1E2 };
 
-const gl_signal_info gl_signal_table[GL_SIGNAL_COUNT] = {
-    AXIS_SIGNALS(0, "traverse"), AXIS_SIGNALS(32, "elevation"),
-    SIG(64, "sweep_frequency", "Hz", GL_WIRE_U16, 0.01, 0),
-    SIG(65, "gyro_period", "s", GL_WIRE_U16, 1e-7, 0)};
+/* Names packed in one string (gli_nth, by table index); the units are the host's. */
+static const char SIGNAL_NAMES[] =
+    "speed_demand\0"
+    "gyro_rate\0"
+    "speed_error\0"
+    "torque_command\0"
+    "torque_feedback\0"
+    "encoder_position\0"
+    "position_demand\0"
+    "boresight_error\0"
+    "p_term\0"
+    "i_term\0"
+    "d_term\0"
+    "saturation\0"
+    "true_rate\0"
+    "base_rate\0"
+    "mode\0"
+    "disturbance_estimate\0"
+    "sweep_frequency\0"
+    "gyro_period";
+#define SIG(OFF, WIRE, SCALE, SIM) {OFF, WIRE, SIM, SCALE}
+const gl_signal_info gl_signal_table[GL_SIGNAL_ENTRIES] = {
+    SIG(0, GL_WIRE_I32, S_1E6, 0),
+    SIG(1, GL_WIRE_I32, S_1E6, 0),
+    SIG(2, GL_WIRE_I32, S_1E6, 0),
+    SIG(3, GL_WIRE_I16, S_1E3, 0),
+    SIG(4, GL_WIRE_I16, S_1E3, 0),
+    SIG(5, GL_WIRE_I32, S_1E7, 0),
+    SIG(6, GL_WIRE_I32, S_1E7, 0),
+    SIG(7, GL_WIRE_I32, S_1E7, 0),
+    SIG(8, GL_WIRE_I16, S_1E3, 0),
+    SIG(9, GL_WIRE_I16, S_1E3, 0),
+    SIG(10, GL_WIRE_I16, S_1E3, 0),
+    SIG(11, GL_WIRE_U8, S_1, 0),
+    SIG(12, GL_WIRE_I32, S_1E6, 1),
+    SIG(13, GL_WIRE_I32, S_1E6, 1),
+    SIG(14, GL_WIRE_U8, S_1, 0),
+    SIG(15, GL_WIRE_I16, S_1E3, 0),
+    SIG(64, GL_WIRE_U16, S_1E2, 0),
+    SIG(65, GL_WIRE_U16, S_1E7, 0)};
 
 const gl_signal_info *gl_signal_find(uint8_t id)
 {
-    /* Ids are three dense blocks: 0..15, 32..47, 64..65 (table order). */
+    /* Ids are three dense blocks: 0..15, 32..47, 64..65. */
     if (id < GL_AXIS_SIGNALS) {
         return &gl_signal_table[id];
     }
     if (id >= GL_ELEVATION_SIGNAL_BASE && id < GL_ELEVATION_SIGNAL_BASE + GL_AXIS_SIGNALS) {
-        return &gl_signal_table[id - GL_ELEVATION_SIGNAL_BASE + GL_AXIS_SIGNALS];
+        return &gl_signal_table[id - GL_ELEVATION_SIGNAL_BASE];
     }
     if (id == GL_SIG_SWEEP_FREQUENCY || id == GL_SIG_GYRO_PERIOD) {
-        return &gl_signal_table[2 * GL_AXIS_SIGNALS + (id - GL_GLOBAL_SIGNAL_BASE)];
+        return &gl_signal_table[GL_AXIS_SIGNALS + (id - GL_GLOBAL_SIGNAL_BASE)];
     }
     return NULL;
+}
+
+void gl_sb_signal_name(gl_sb *sb, uint8_t id)
+{
+    const gl_signal_info *s = gl_signal_find(id);
+    if (s == NULL) {
+        gl_sb_str(sb, "?");
+        return;
+    }
+    if (id < GL_GLOBAL_SIGNAL_BASE) {
+        gl_sb_str(sb, AXIS_NAMES[id >= GL_ELEVATION_SIGNAL_BASE]);
+    }
+    gl_sb_str(sb, gli_nth(SIGNAL_NAMES, (unsigned)(s - gl_signal_table)));
 }
 
 size_t gl_wire_size(uint8_t wire)
@@ -193,34 +275,28 @@ size_t gl_wire_size(uint8_t wire)
     }
 }
 
-static double clamp(double q, double lo, double hi)
-{
-    return q < lo ? lo : (q > hi ? hi : q);
-}
+/* The integer wire types' ranges, by enum gl_wire_type (f32 is not clamped). */
+static const double WIRE_RANGE[4][2] = {
+    {0.0, 255.0}, {-32768.0, 32767.0}, {0.0, 65535.0}, {-2147483648.0, 2147483647.0}};
 
 void gl_signal_encode(const gl_signal_info *info, double value, uint8_t *out)
 {
-    double v = isnan(value) ? 0.0 : value;
-    /* Divide (not multiply by 1/scale) and round half away from zero: SignalInfo::encode. */
-    double q = round(v / info->scale);
-    gl_writer w;
-    gl_w_init(&w, out, 4);
-    switch (info->wire) {
-    case GL_WIRE_U8:
-        gl_w_u8(&w, (uint8_t)clamp(q, 0.0, 255.0));
-        break;
-    case GL_WIRE_I16:
-        gl_w_u16(&w, (uint16_t)(int16_t)clamp(q, -32768.0, 32767.0));
-        break;
-    case GL_WIRE_U16:
-        gl_w_u16(&w, (uint16_t)clamp(q, 0.0, 65535.0));
-        break;
-    case GL_WIRE_I32:
-        gl_w_u32(&w, (uint32_t)(int32_t)clamp(q, -2147483648.0, 2147483647.0));
-        break;
-    default:
-        gl_w_f32(&w, (float)v);
-        break;
+    double v = gli_isnan(value) ? 0.0 : value;
+    uint32_t bits;
+    size_t i, n = gl_wire_size(info->wire);
+    if (info->wire == GL_WIRE_F32) {
+        float f = (float)v;
+        memcpy(&bits, &f, sizeof bits);
+    } else {
+        /* Divide (not multiply by 1/scale) and round half away from zero: SignalInfo::encode;
+         * clamped to the type, then its two's complement bytes. */
+        const double *r = WIRE_RANGE[info->wire];
+        double q = gli_round(v / gl_signal_scales[info->scale_index]);
+        q = q < r[0] ? r[0] : (q > r[1] ? r[1] : q);
+        bits = (uint32_t)(int32_t)q;
+    }
+    for (i = 0; i < n; i++) {
+        out[i] = (uint8_t)(bits >> (8u * i));
     }
 }
 
@@ -234,7 +310,9 @@ void gl_frame_budget(uint16_t divider, const uint8_t *ids, size_t n, uint32_t ba
     size_t body;
     size_t i;
 
-    out->capacity_per_frame = (uint32_t)((uint64_t)baud * d / 10000u);
+    /* floor(baud d / 10000) without a 64-bit division (none is linked for it) */
+    out->capacity_per_frame =
+        (uint32_t)((uint64_t)(baud / 10000u) * d + (baud % 10000u) * d / 10000u);
     out->reserve_per_frame = GL_RESERVE_PER_MS * d;
     if (n == 0) {
         out->bytes_per_frame = 0;

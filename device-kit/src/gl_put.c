@@ -97,9 +97,12 @@ void gl_w_f64(gl_writer *w, double v)
 
 void gl_w_str(gl_writer *w, const char *s, size_t max_len)
 {
-    size_t n = strlen(s);
+    size_t n = 0;
     if (max_len > 255) {
         max_len = 255;
+    }
+    while (n <= max_len && s[n] != '\0') { /* no further than needed */
+        n++;
     }
     if (n > max_len) {
         n = max_len;

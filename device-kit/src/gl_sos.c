@@ -10,6 +10,9 @@
  */
 #include "gimbal_dsp.h"
 
+#include "gl_build.h"
+#include "gl_math.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -22,7 +25,7 @@
 #define GL_INTEGRATOR_TOL_STORED GL_INTEGRATOR_TOL
 #endif
 
-static const char *const coeff_name[5] = {"b0", "b1", "b2", "a1", "a2"};
+static const char COEFF_NAMES[] = "b0\0b1\0b2\0a1\0a2";
 
 static const char *cascade_name(enum gl_cascade which)
 {
@@ -81,65 +84,70 @@ static void set_error(gl_dsp_error *err, uint8_t code, const char *field, uint8_
     err->args[1] = 0.0;
 }
 
-/* One pass over the rows; `stored` checks them as gl_real stores them. */
+/* One pass over the rows; `stored` checks them as gl_real stores them. One exit for every
+ * refusal (its fields are gathered on the way). */
 static uint8_t check_rows(const gl_rows *rows, enum gl_cascade which, gl_dsp_error *err,
                           int stored)
 {
-    const char *name = cascade_name(which);
-    unsigned lo = which == GL_CASCADE_INTEGRAL ? 1u : 0u;
+    static const char *const COUNTS[3] = {"1 to 12 sections", "0 to 12 sections",
+                                          "0 to 8 sections"};
     unsigned hi = which == GL_CASCADE_CHAIN ? GL_MAX_CHAIN_SECTIONS : GL_MAX_SECTIONS;
-    unsigned n = rows->n;
-    if (n < lo || n > hi) {
-        set_error(err, n > hi ? GL_DSP_MALFORMED : GL_DSP_OUT_OF_RANGE, name, 0, "sections",
-                  (double)n,
-                  which == GL_CASCADE_INTEGRAL ? "1 to 12 sections"
-                  : which == GL_CASCADE_DERIVATIVE ? "0 to 12 sections"
-                                                   : "0 to 8 sections");
-        return err ? err->code : (n > hi ? GL_DSP_MALFORMED : GL_DSP_OUT_OF_RANGE);
-    }
+    unsigned n = rows->n, integrators = 0, i;
     double tol = stored ? GL_INTEGRATOR_TOL_STORED : GL_INTEGRATOR_TOL;
-    unsigned integrators = 0;
-    for (unsigned i = 0; i < n; i++) {
+    uint8_t code = GL_DSP_OUT_OF_RANGE, section = 0;
+    const char *coeff = "sections", *allowed = COUNTS[which];
+    double value = (double)n;
+    if (n > hi) {
+        code = GL_DSP_MALFORMED;
+        goto refused;
+    }
+    if (n < (which == GL_CASCADE_INTEGRAL ? 1u : 0u)) {
+        goto refused;
+    }
+    for (i = 0; i < n; i++) {
         double r[5];
+        int c;
         get_row(rows, i, r);
-        if (stored) {
-            for (int c = 0; c < 5; c++) {
+        section = (uint8_t)(i + 1);
+        for (c = 0; c < 5; c++) {
+            if (stored) {
                 r[c] = (double)(gl_real)r[c];
             }
-        }
-        for (int c = 0; c < 5; c++) {
-            if (!isfinite(r[c])) {
-                set_error(err, GL_DSP_OUT_OF_RANGE, name, (uint8_t)(i + 1), coeff_name[c],
-                          r[c], stored ? "a finite number in single precision"
-                                       : "a finite number");
-                return GL_DSP_OUT_OF_RANGE;
+            if (!gli_finite(r[c])) {
+                coeff = gli_nth(COEFF_NAMES, (unsigned)c);
+                value = r[c];
+                allowed = stored ? "a finite number in single precision" : "a finite number";
+                goto refused;
             }
         }
         double a1 = r[3], a2 = r[4];
         /* Jury: both poles inside iff |a2| < 1 and |a1| < 1 + a2; a pole at 1: 1 + a1 + a2 = 0. */
         int at_one = fabs(1.0 + a1 + a2) <= tol * (1.0 + fabs(a1) + fabs(a2));
         int stable = fabs(a2) < 1.0 && fabs(a1) < 1.0 + a2;
-        int integrator = which == GL_CASCADE_INTEGRAL && at_one && fabs(a2) < 1.0;
-        if (integrator) {
-            integrators++;
-            if (integrators > 1) {
-                set_error(err, GL_DSP_OUT_OF_RANGE, name, (uint8_t)(i + 1), "a1", a1,
-                          "at most one pole at z = 1 in the integral cascade (one integrator)");
-                return GL_DSP_OUT_OF_RANGE;
+        if (which == GL_CASCADE_INTEGRAL && at_one && fabs(a2) < 1.0) {
+            if (++integrators > 1) {
+                coeff = "a1";
+                value = a1;
+                allowed = "at most one pole at z = 1 in the integral cascade (one integrator)";
+                goto refused;
             }
         } else if (!stable) {
-            int w = fabs(a2) >= 1.0 ? 4 : 3;
-            set_error(err, GL_DSP_OUT_OF_RANGE, name, (uint8_t)(i + 1), coeff_name[w], r[w],
-                      which == GL_CASCADE_INTEGRAL
+            c = fabs(a2) >= 1.0 ? 4 : 3;
+            coeff = gli_nth(COEFF_NAMES, (unsigned)c);
+            value = r[c];
+            allowed = which == GL_CASCADE_INTEGRAL
                           ? "a stable section (|a2| < 1, |a1| < 1 + a2) or one pole at z = 1 "
                             "exactly"
                           : (stored ? "a stable section (|a2| < 1, |a1| < 1 + a2) in single "
                                       "precision"
-                                    : "a stable section (|a2| < 1, |a1| < 1 + a2)"));
-            return GL_DSP_OUT_OF_RANGE;
+                                    : "a stable section (|a2| < 1, |a1| < 1 + a2)");
+            goto refused;
         }
     }
     return GL_DSP_OK;
+refused:
+    set_error(err, code, cascade_name(which), section, coeff, value, allowed);
+    return code;
 }
 
 uint8_t gl_sections_check(const gl_rows *rows, enum gl_cascade which, gl_dsp_error *err)
@@ -218,11 +226,17 @@ static void cas_affine(const gl_real (*c)[5], const gl_real (*s)[2], unsigned n,
     *q = qq;
 }
 
+static gl_real real_abs(gl_real v)
+{
+    return v < 0 ? -v : v;
+}
+
+/* In gl_real: a float unit has no double arithmetic to spare (the tolerance is 1e-6 there). */
 static int cas_integrating(const gl_real *c)
 {
     gl_real d = (gl_real)1 + c[3] + c[4];
-    return fabs((double)d) <=
-           GL_INTEGRATOR_TOL_STORED * (1.0 + fabs((double)c[3]) + fabs((double)c[4]));
+    return real_abs(d) <= (gl_real)GL_INTEGRATOR_TOL_STORED *
+                              ((gl_real)1 + real_abs(c[3]) + real_abs(c[4]));
 }
 
 static void cas_set_section(const gl_real (*c)[5], gl_real (*s)[2], unsigned i, gl_real v,
@@ -232,12 +246,12 @@ static void cas_set_section(const gl_real (*c)[5], gl_real (*s)[2], unsigned i, 
     s[i][0] = c[i][1] * v - c[i][3] * y + s[i][1];
 }
 
-static gl_real dc_num(const gl_real *c)
+GL_NOINLINE static gl_real dc_num(const gl_real *c)
 {
     return c[0] + c[1] + c[2];
 }
 
-static gl_real dc_den(const gl_real *c)
+GL_NOINLINE static gl_real dc_den(const gl_real *c)
 {
     return (gl_real)1 + c[3] + c[4];
 }
@@ -267,14 +281,17 @@ static bool cas_steady_input(const gl_real (*c)[5], gl_real (*s)[2], unsigned n,
 
 static int finite_nonzero(gl_real v)
 {
-    return isfinite((double)v) && v != 0;
+    return isfinite(v) && v != 0;
 }
 
+/* No integrator: the input whose steady output is y, y / (product of the DC gains), then
+ * the cascade from it. One integrator k: held at output y / (the DC gain after it) with zero
+ * input (the sections before it at rest), then the rest from that. More: none exists. */
 static bool cas_steady_output(const gl_real (*c)[5], gl_real (*s)[2], unsigned n, gl_real y,
                               gl_real *xin)
 {
-    unsigned count = 0, k = 0;
-    for (unsigned i = 0; i < n; i++) {
+    unsigned count = 0, k = 0, from, i;
+    for (i = 0; i < n; i++) {
         if (cas_integrating(c[i])) {
             if (count == 0) {
                 k = i;
@@ -282,50 +299,31 @@ static bool cas_steady_output(const gl_real (*c)[5], gl_real (*s)[2], unsigned n
             count++;
         }
     }
-    if (count == 0) {
-        gl_real h = 1;
-        for (unsigned i = 0; i < n; i++) {
-            h = h * (dc_num(c[i]) / dc_den(c[i]));
-        }
-        if (!finite_nonzero(h)) {
-            cas_reset(s, n);
-            return false;
-        }
-        gl_real x = y / h;
-        if (!cas_steady_input(c, s, n, x, NULL)) {
-            return false;
-        }
-        if (xin) {
-            *xin = x;
-        }
-        return true;
+    from = count ? k + 1 : 0;
+    gl_real g = 1;
+    for (i = from; i < n; i++) {
+        g = g * (dc_num(c[i]) / dc_den(c[i]));
     }
-    if (count == 1) {
-        gl_real after = 1;
-        for (unsigned i = k + 1; i < n; i++) {
-            after = after * (dc_num(c[i]) / dc_den(c[i]));
-        }
-        if (!finite_nonzero(after)) {
-            cas_reset(s, n);
-            return false;
-        }
-        gl_real v = y / after;
-        for (unsigned i = 0; i < k; i++) {
+    if (count > 1 || !finite_nonzero(g)) {
+        cas_reset(s, n);
+        return false;
+    }
+    gl_real v = y / g;
+    if (xin) {
+        *xin = count ? 0 : v;
+    }
+    if (count) {
+        for (i = 0; i < k; i++) {
             cas_set_section(c, s, i, 0, 0);
         }
         cas_set_section(c, s, k, 0, v);
-        for (unsigned i = k + 1; i < n; i++) {
-            gl_real o = dc_num(c[i]) / dc_den(c[i]) * v;
-            cas_set_section(c, s, i, v, o);
-            v = o;
-        }
-        if (xin) {
-            *xin = 0;
-        }
-        return true;
     }
-    cas_reset(s, n);
-    return false;
+    for (i = from; i < n; i++) {
+        gl_real o = dc_num(c[i]) / dc_den(c[i]) * v;
+        cas_set_section(c, s, i, v, o);
+        v = o;
+    }
+    return true;
 }
 
 static void cas_in_force(const gl_real (*c)[5], unsigned n, gl_sections *out)
@@ -456,7 +454,7 @@ static gl_real path_step(gl_path *p, gl_real a, gl_real decay)
 }
 
 /* Path::change with a gain only. */
-static void path_change_gain(gl_path *p, gl_real gain)
+GL_NOINLINE static void path_change_gain(gl_path *p, gl_real gain)
 {
     if (gain == p->gain) {
         return;
@@ -500,7 +498,7 @@ static void path_change_filter(gl_path *p, const gl_rows *rows)
     }
 }
 
-static void path_reset(gl_path *p)
+GL_NOINLINE static void path_reset(gl_path *p)
 {
     if (p->has_filter) {
         gl_sos_reset(&p->f);

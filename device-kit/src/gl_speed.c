@@ -9,9 +9,11 @@
  */
 #include "gimbal_dsp.h"
 
+#include "gl_build.h"
+
 #include <string.h>
 
-static gl_real clamp_sym(gl_real x, gl_real m)
+GL_NOINLINE static gl_real clamp_sym(gl_real x, gl_real m)
 {
     if (x < -m) {
         return -m;
@@ -48,7 +50,7 @@ void gl_speed_set_limits(gl_speed *s, double speed_limit, double accel_limit,
     gl_controller_set_limit(&s->ctl, torque_limit);
 }
 
-static gl_real saturate(gl_speed *s, gl_real request, bool estop, gl_speed_out *out)
+GL_NOINLINE static gl_real saturate(gl_speed *s, gl_real request, bool estop, gl_speed_out *out)
 {
     gl_real x = estop ? 0 : request;
     gl_real torque = clamp_sym(x, s->torque_max);

@@ -624,9 +624,10 @@ static void test_budget_and_telemetry(void)
     char want[80];
     boot(1);
     hello(1);
-    for (i = 0; i < GL_SIGNAL_COUNT; i++) {
-        if (!gl_signal_table[i].sim_only) {
-            ids[n++] = gl_signal_table[i].id;
+    for (i = 0; i < 256; i++) {
+        const gl_signal_info *s = gl_signal_find((uint8_t)i);
+        if (s != NULL && !s->sim_only) {
+            ids[n++] = (uint8_t)i;
         }
     }
     configure(2, 1, ids, n);
@@ -986,8 +987,9 @@ static void test_parameters(void)
     for (i = 0; r != NULL && i < GL_PARAM_COUNT; i++) {
         uint16_t id = gl_get_u16(r->payload + 6 + 10 * i);
         double v = gl_get_f64(r->payload + 8 + 10 * i);
-        CHECK(id == gl_param_table[i].id, "param %zu id 0x%04x", i, id);
-        CHECK(v == (id == kp ? 0.7 : gl_param_table[i].fallback), "param 0x%04x = %g", id, v);
+        CHECK(id == GL_PARAM_ID(i / GL_AXIS_PARAMS, i % GL_AXIS_PARAMS), "param %zu id 0x%04x",
+              i, id);
+        CHECK(v == (id == kp ? 0.7 : gl_param_default(id)), "param 0x%04x = %g", id, v);
     }
     call(GL_CMD_GET_PARAM, 3, unknown, 2);
     CHECK(nack_code(reply(3)) == GL_NACK_UNKNOWN_PARAM &&
@@ -1076,9 +1078,22 @@ static int sos_is(const sent *s, uint8_t axis, uint8_t which, size_t na, const d
     if (!is_ack(s, GL_ACK_SOS)) {
         return 0;
     }
+    /* What the unit stores: the coefficients as gl_real (rounded in a float build). */
+    double ra[GL_MAX_SECTIONS][5], rb[GL_MAX_SECTIONS][5];
+    size_t i, j;
+    for (i = 0; i < na || i < nb; i++) {
+        for (j = 0; j < 5; j++) {
+            if (i < na) {
+                ra[i][j] = (double)(gl_real)a[i][j];
+            }
+            if (i < nb) {
+                rb[i][j] = (double)(gl_real)b[i][j];
+            }
+        }
+    }
     gl_w_init(&w, want, sizeof want);
-    gl_put_ack_sos(&w, gl_get_u32(s->payload), axis, which, na, na ? &a[0][0] : NULL, nb,
-                   nb ? &b[0][0] : NULL);
+    gl_put_ack_sos(&w, gl_get_u32(s->payload), axis, which, na, na ? &ra[0][0] : NULL, nb,
+                   nb ? &rb[0][0] : NULL);
     return w.len == s->len && memcmp(want, s->payload, w.len) == 0;
 }
 
@@ -1287,6 +1302,7 @@ static void test_excitations(void)
           "mode off during a sweep");
 
     /* A multisine: prepared in the background, one event per period. */
+    configure(52, 1, sig, 1);
     w = args_begin(&a);
     gl_w_u8(w, 0);
     gl_w_f64(w, 10.0);
@@ -1299,10 +1315,61 @@ static void test_excitations(void)
     call_args(GL_CMD_START_MULTISINE, 5, &a);
     CHECK(is_ack(reply(5), GL_ACK_VALUE) && gl_get_f64(reply(5)->payload + 5) == 0.6,
           "StartMultisine: %s", nack_reason(reply(5)));
-    while (gl_idle(&dev, 500)) {
+    /* Status bit 5 stays clear while the period is prepared (ticks in between, as on a unit
+     * whose main loop prepares it), and is set from the frame of the tick that plays sample
+     * 0 on: the host takes that frame as sample 0 (session::sweeps). */
+    {
+        int prep_ticks = 0, bit_early = 0, played_early = 0;
+        const sent *first;
+        size_t from;
+        CHECK(!sweep_bit_set() && !F.last_in.excitation[0].playing &&
+                  F.last_in.excitation[0].active,
+              "the StartMultisine tick: bit 5 %d, playing %u, active %u", sweep_bit_set(),
+              F.last_in.excitation[0].playing, F.last_in.excitation[0].active);
+        /* Busy meanwhile, in one sentence */
+        call_args(GL_CMD_START_MULTISINE, 51, &a);
+        CHECK(nack_code(reply(51)) == GL_NACK_BUSY &&
+                  strcmp(nack_reason(reply(51)),
+                         "a sweep already runs on this axis: abort it first") == 0,
+              "a start while the first is prepared: %s", nack_reason(reply(51)));
+        bit_early |= sweep_bit_set();
+        while (gl_idle(&dev, 500)) {
+            gl_tick(&dev);
+            prep_ticks++;
+            bit_early |= sweep_bit_set();
+            played_early |= F.last_in.excitation[0].playing;
+        }
+        CHECK(prep_ticks >= 2, "the preparation took %d ticks: not a test of the wait",
+              prep_ticks);
+        CHECK(!bit_early && !played_early, "bit 5 %d or a sample %d before sample 0", bit_early,
+              played_early);
+        from = n_out;
         gl_tick(&dev);
+        first = last_telemetry();
+        CHECK(first != NULL && index_of(first) >= from && sweep_bit_set(),
+              "no frame with bit 5 in the tick of sample 0");
+        CHECK(F.last_in.excitation[0].playing &&
+                  F.last_in.excitation[0].value ==
+                      gl_multisine_value_at(&dev.axis[0].ex, 0) &&
+                  F.last_in.excitation[0].value != 0.0,
+              "the first frame with bit 5 is not sample 0's: %g vs %g",
+              F.last_in.excitation[0].value, gl_multisine_value_at(&dev.axis[0].ex, 0));
+        i = event_from(from, GL_EV_MULTISINE_PROGRESS);
+        CHECK(i < index_of(first) && gl_get_u16(out[i].payload + 2) == 0,
+              "MultisineProgress{0} in the tick of sample 0");
+        CHECK(gl_get_u16(first->payload + 9) == 500, "sweep_frequency of sample 0: %u",
+              gl_get_u16(first->payload + 9));
     }
-    ticks_connected(601);
+    /* The other axis meanwhile: the one store is taken, said in one sentence. */
+    a.b[0] = GL_ELEVATION;
+    call_args(GL_CMD_START_MULTISINE, 53, &a);
+    a.b[0] = GL_TRAVERSE;
+    CHECK(nack_code(reply(53)) == GL_NACK_BUSY &&
+              strcmp(nack_reason(reply(53)),
+                     "the other axis's multisine holds the unit's multisine store (one at a "
+                     "time): abort it first") == 0,
+          "a multisine on the other axis: %s", nack_reason(reply(53)));
+    ticks_connected(600);
     CHECK(count_events(GL_EV_MULTISINE_PROGRESS) == 3, "%d period events",
           count_events(GL_EV_MULTISINE_PROGRESS));
     i = event_from(0, GL_EV_MULTISINE_PROGRESS);

@@ -270,10 +270,10 @@ static void check_multisine_against_ref(const gl_multisine_plan *p, int force_q,
         }
     }
     checks++;
-    printf("  multisine %6.2f-%6.2f Hz step %5.2f: N %4u K %4u n0 %4u %-5s worst |err| %.3g "
-           "(%.4f LSB of the int16 peak), refinements so far %u\n",
-           p->start_hz, p->end_hz, p->step_hz, the_ref.N, the_ref.K, the_ref.n0,
-           bound > 0 ? "int16" : "exact", worst, worst / (p->amplitude / 32767.0),
+    printf("  multisine %6.2f-%6.2f Hz step %5.2f: N %4u = %3u x %2u K %4u n0 %4u %-5s worst "
+           "|err| %.3g (%.4f LSB of the int16 peak), refinements so far %u\n",
+           p->start_hz, p->end_hz, p->step_hz, the_ref.N, ex.cols, ex.rows, the_ref.K,
+           the_ref.n0, bound > 0 ? "int16" : "exact", worst, worst / (p->amplitude / 32767.0),
            gl_excite_refinements());
     /* playing agrees with random access; events and the end */
     gl_excite_sample s;
@@ -387,6 +387,18 @@ static void test_multisine(void)
     gl_excite_abort(&a);
     CHECK(gl_excite_start_multisine(&b, &plans[1], 1, &err) == GL_DSP_OK, "b after abort");
     CHECK(gl_excite_duration_s(&b) == 0.6, "duration %g", gl_excite_duration_s(&b));
+    gl_excite_abort(&b);
+    /* aborted half-way through its preparation, the store is free for the other axis */
+    CHECK(gl_excite_start_multisine(&a, &plans[5], 0, &err) == GL_DSP_OK, "thesis on a");
+    CHECK(gl_excite_prepare(&a, 3000) == 1, "prepares in steps");
+    gl_excite_abort(&a);
+    CHECK(!gl_excite_active(&a) && gl_excite_prepare(&a, 0) == 0, "aborted");
+    CHECK(gl_excite_start_multisine(&b, &plans[0], 0, &err) == GL_DSP_OK, "b after a's abort");
+    while (gl_excite_prepare(&b, 0)) {
+    }
+    ref_multisine(&plans[0], &the_ref);
+    CHECK(fabs(gl_multisine_value_at(&b, 777) - ref_ms_value(&the_ref, 777)) < 1e-6,
+          "b's period is its own after a's aborted preparation");
     gl_excite_abort(&b);
 }
 
@@ -509,6 +521,15 @@ static void test_sections(void)
                   i);
         }
     }
+    /* stable in double, on the unit circle once rounded to float: a float unit refuses it */
+    double edge[1][5] = {{1, 0, 0, 0, 0.999999999}};
+    gl_rows re = gl_rows_array(1, (const double(*)[5])edge);
+    gl_dsp_error ee;
+    uint8_t st_edge = gl_sections_check(&re, GL_CASCADE_CHAIN, &ee);
+    CHECK(sizeof(gl_real) == sizeof(double) ? st_edge == GL_DSP_OK
+                                            : st_edge == GL_DSP_OUT_OF_RANGE &&
+                                                  strcmp(ee.coeff, "a2") == 0,
+          "a section rounding onto the unit circle: status %u", st_edge);
     /* the cascade: steady states and peek */
     double rows[3][5] = {{0.2, 0.2, 0, -0.6, 0}, {1.0, 0.5, 0.1, -0.3, 0.02}, {2, 0, 0, 0, 0}};
     gl_rows r = gl_rows_array(2, (const double(*)[5])rows);
@@ -695,22 +716,37 @@ static void test_speed(void)
  * The plant
  * ========================================================================================== */
 
-/* The host's alias sum (1 - e^-jwT) sum_m G(j w_m) / (j w_m T). */
-static void alias_frf(double J, double tau, double fr, double zr, double f, long M, double *re,
+/* The host's alias sum (1 - e^-jwT) sum_m G(j w_m) / (j w_m T) (AxisModel::
+ * sampled_frequency_response) for G = L (1/(J s)) B e^(-s tau): the resonance fr, zr with the
+ * anti-resonance fa, za as a host bi-quad (fa 0: poles only), the torque loop ft, zt. */
+static void alias_frf(const gl_plant_config *pc, double tau, double f, long M, double *re,
                       double *im)
 {
-    double T = 1e-3, w = TAU * f, ws = TAU / T, wr = TAU * fr;
+    double T = 1e-3, w = TAU * f, ws = TAU / T, wr = TAU * pc->res_hz, wa = TAU * pc->anti_hz;
+    double wt = TAU * pc->tl_hz;
     double sr = 0, si = 0;
     for (long m = -M; m <= M; m++) {
         double wm = w + ws * (double)m;
-        /* G(jwm) / (jwm T) = e^(-j wm tau) R(jwm) / (J (j wm)^2 T) */
-        double gr = -1.0 / (J * wm * wm * T), gi = 0.0;
-        if (fr > 0) {
-            /* R = wr^2 / (wr^2 - wm^2 + j 2 z wr wm) */
-            double dr = wr * wr - wm * wm, di = 2.0 * zr * wr * wm;
+        /* G(jwm) / (jwm T) = e^(-j wm tau) L B / (J (j wm)^2 T) */
+        double gr = -1.0 / (pc->J * wm * wm * T), gi = 0.0;
+        if (pc->res_hz > 0) {
+            double nr = wr * wr, ni = 0.0;
+            if (pc->anti_hz > 0) {
+                nr = (wa * wa - wm * wm) * wr * wr / (wa * wa);
+                ni = 2.0 * pc->anti_zeta * wa * wm * wr * wr / (wa * wa);
+            }
+            double dr = wr * wr - wm * wm, di = 2.0 * pc->res_zeta * wr * wm;
             double d2 = dr * dr + di * di;
-            double rr = wr * wr * dr / d2, ri = -wr * wr * di / d2;
-            double tr = gr * rr - gi * ri, ti = gr * ri + gi * rr;
+            double br = (nr * dr + ni * di) / d2, bi = (ni * dr - nr * di) / d2;
+            double tr = gr * br - gi * bi, ti = gr * bi + gi * br;
+            gr = tr;
+            gi = ti;
+        }
+        if (pc->tl_hz > 0) {
+            double dr = wt * wt - wm * wm, di = 2.0 * pc->tl_zeta * wt * wm;
+            double d2 = dr * dr + di * di;
+            double lr = wt * wt * dr / d2, li = -wt * wt * di / d2;
+            double tr = gr * lr - gi * li, ti = gr * li + gi * lr;
             gr = tr;
             gi = ti;
         }
@@ -721,6 +757,27 @@ static void alias_frf(double J, double tau, double fr, double zr, double f, long
     double hr = 1.0 - cos(-w * T), hi = -sin(-w * T);
     *re = sr * hr - si * hi;
     *im = sr * hi + si * hr;
+}
+
+static gl_plant_config plant_cfg(double J, double delay, double fr, double zr, double fa,
+                                 double za, double ft, double zt)
+{
+    gl_plant_config c;
+    c.J = J;
+    c.delay_s = delay;
+    c.res_hz = fr;
+    c.res_zeta = zr;
+    c.anti_hz = fa;
+    c.anti_zeta = za;
+    c.tl_hz = ft;
+    c.tl_zeta = zt;
+    return c;
+}
+
+static int plant_init(gl_plant *p, double J, double delay, double fr, double zr)
+{
+    gl_plant_config c = plant_cfg(J, delay, fr, zr, 0, 0, 0, 0);
+    return gl_plant_init(p, &c);
 }
 
 /* Least-squares fit of y[k] = a cos + b sin + c + d k over a window: the complex amplitude. */
@@ -763,31 +820,43 @@ static double plant_y[20000];
 
 static void test_plant(void)
 {
-    struct {
-        double J, tau, fr, zr;
-    } cases[] = {{0.52, 2.7e-3, 120.0, 0.05}, {0.05, 1.0e-3, 60.0, 0.02}, {1.3, 0.35e-3, 0, 0},
-                 {0.8, 4.0e-3, 0, 0}};
+    /* J, delay, resonance, anti-resonance, torque loop */
+    gl_plant_config cases[] = {
+        plant_cfg(0.52, 2.7e-3, 120.0, 0.05, 0, 0, 0, 0),
+        plant_cfg(0.05, 1.0e-3, 60.0, 0.02, 0, 0, 0, 0),
+        plant_cfg(1.3, 0.35e-3, 0, 0, 0, 0, 0, 0),
+        plant_cfg(0.8, 4.0e-3, 0, 0, 0, 0, 0, 0),
+        plant_cfg(0.05, 4.0e-3, 45.0, 0.03, 40.0, 0.05, 250.0, 0.7),
+        plant_cfg(0.0567, 5.902e-3, 125.0, 0.03, 122.0, 0.03, 250.0, 0.7),
+        plant_cfg(0.2, 0.5e-3, 0, 0, 0, 0, 250.0, 0.7), /* delay below 2 zt / wt: T = 0 */
+    };
     double freqs[] = {3.0, 17.5, 55.0, 119.0, 240.0, 430.0};
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
         gl_plant p;
-        CHECK(gl_plant_init(&p, cases[c].J, cases[c].tau, cases[c].fr, cases[c].zr) == 0,
-              "plant init");
+        const gl_plant_config *pc = &cases[c];
+        /* the delay is a model file's delay_s: the torque loop's 2 zt / wt is inside it */
+        double tau = pc->delay_s;
+        if (pc->tl_hz > 0) {
+            tau = fmax(0.0, tau - 2.0 * pc->tl_zeta / (TAU * pc->tl_hz));
+        }
+        CHECK(gl_plant_init(&p, pc) == 0, "plant init");
+        CHECK(fabs(p.transport_s - tau) < 1e-15, "plant %zu transport delay %g, want %g", c,
+              p.transport_s, tau);
         for (size_t i = 0; i < sizeof freqs / sizeof freqs[0]; i++) {
             double gr, gi, ar, ai;
             gl_plant_frf(&p, freqs[i], &gr, &gi);
-            if (cases[c].fr > 0) {
-                alias_frf(cases[c].J, cases[c].tau, cases[c].fr, cases[c].zr, freqs[i], 4000, &ar,
-                          &ai);
+            if (pc->res_hz > 0 || pc->tl_hz > 0) {
+                alias_frf(pc, tau, freqs[i], pc->tl_hz > 0 ? 400 : 4000, &ar, &ai);
             } else {
                 /* rigid body: (T/J)(e z^(-d-2) + (1 - e) z^(-d-1)) / (1 - z^-1) */
-                double T = 1e-3, t = cases[c].tau / T;
+                double T = 1e-3, t = tau / T;
                 int d = (int)floor(t + 1e-12);
                 double e = t - d, th = TAU * freqs[i] * T;
                 double nr = e * cos(-th * (d + 2)) + (1 - e) * cos(-th * (d + 1));
                 double ni = e * sin(-th * (d + 2)) + (1 - e) * sin(-th * (d + 1));
                 double dr = 1 - cos(-th), di = -sin(-th), d2 = dr * dr + di * di;
-                ar = T / cases[c].J * (nr * dr + ni * di) / d2;
-                ai = T / cases[c].J * (ni * dr - nr * di) / d2;
+                ar = T / pc->J * (nr * dr + ni * di) / d2;
+                ai = T / pc->J * (ni * dr - nr * di) / d2;
             }
             double err = hypot(gr - ar, gi - ai) / hypot(ar, ai);
             CHECK(err < 1e-6, "plant %zu FRF at %g Hz: relative error %.3g", c, freqs[i], err);
@@ -808,16 +877,29 @@ static void test_plant(void)
         double err = hypot(fr - gr, fi - gi) / hypot(gr, gi);
         CHECK(err < 1e-6, "plant %zu time response vs FRF: %.3g", c, err);
     }
+    /* a held torque: the torque loop settles to it, the mode's DC gain is 1 */
+    {
+        gl_plant p;
+        gl_plant_init(&p, &cases[4]);
+        for (int k = 0; k < 2000; k++) {
+            gl_plant_step(&p, 0.5);
+        }
+        CHECK(close_to(gl_plant_torque(&p), 0.5, 1e-9), "torque feedback %g",
+              gl_plant_torque(&p));
+        double body = p.x[0];
+        CHECK(close_to(gl_plant_rate(&p), body, 1e-3 * body), "gyro %g vs body %g",
+              gl_plant_rate(&p), body);
+    }
     /* the angle integrates the body rate; the noise is seeded and only on the output */
     gl_plant p, q;
-    gl_plant_init(&p, 1.0, 0.0, 0.0, 0.0);
+    plant_init(&p, 1.0, 0.0, 0.0, 0.0);
     for (int k = 0; k < 1000; k++) {
         gl_plant_step(&p, 1.0);
     }
     CHECK(close_to(gl_plant_rate(&p), 1.0, 1e-12) && close_to(gl_plant_angle(&p), 0.5, 1e-12),
           "rigid body: rate %g angle %g", gl_plant_rate(&p), gl_plant_angle(&p));
-    gl_plant_init(&p, 0.5, 1e-3, 100, 0.1);
-    gl_plant_init(&q, 0.5, 1e-3, 100, 0.1);
+    plant_init(&p, 0.5, 1e-3, 100, 0.1);
+    plant_init(&q, 0.5, 1e-3, 100, 0.1);
     gl_plant_set_noise(&q, 1e-3, 42);
     double s2 = 0;
     for (int k = 0; k < 4000; k++) {
@@ -827,7 +909,7 @@ static void test_plant(void)
     double sd = sqrt(s2 / 4000);
     CHECK(sd > 0.9e-3 && sd < 1.1e-3 && gl_plant_rate(&p) == gl_plant_rate(&q),
           "noise sd %g, state untouched", sd);
-    CHECK(gl_plant_init(&p, -1, 0, 0, 0) == -1 && gl_plant_init(&p, 1, 0.2, 0, 0) == -1,
+    CHECK(plant_init(&p, -1, 0, 0, 0) == -1 && plant_init(&p, 1, 0.2, 0, 0) == -1,
           "plant refuses out-of-range values");
 }
 

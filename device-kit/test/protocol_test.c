@@ -676,6 +676,7 @@ static void check_param(golden_rec *r)
     int64_t id, code;
     double v, held;
     char result[8];
+    char name[64];
     const gl_param_info *p;
     gl_refusal why;
     int got;
@@ -689,7 +690,10 @@ static void check_param(golden_rec *r)
         failf(r, "the parameter is not in the kit's table");
         return;
     }
-    got = gl_param_check(p, v, &why);
+    /* the host's name: the axis, then the table's */
+    snprintf(name, sizeof name, "%s.%s", (id >> 8) == 1 ? "traverse" : "elevation",
+             gl_param_base_name((uint16_t)id));
+    got = gl_param_check((uint16_t)id, v, &why);
     if (strcmp(result, "ok") == 0) {
         if (!golden_f64(r, "held", &held)) {
             failf(r, "unreadable");
@@ -704,7 +708,10 @@ static void check_param(golden_rec *r)
             failf(r, "unreadable");
         } else if (got != code) {
             failf(r, "the kit's answer differs");
-        } else if (strstr(why.reason, p->name) == NULL || strstr(why.reason, "allowed") == NULL) {
+        } else if (strncmp(why.reason, "invalid ", 8) != 0 ||
+                   strncmp(why.reason + 8, name, strlen(name)) != 0 ||
+                   strncmp(why.reason + 8 + strlen(name), " = ", 3) != 0 ||
+                   strstr(why.reason, ": allowed ") == NULL) {
             failf(r, "the reason does not name the parameter and what is allowed");
         }
     }

@@ -3,7 +3,8 @@
  * a process, it prints `pty: /dev/pts/N`; over that pseudo-terminal it answers Hello (in the
  * version of the Hello's frame, with capabilities 0, 1, 7 and 9), streams telemetry, trips
  * its watchdog exactly 250 ms of device time after the host's last command, clears it on the
- * next one, holds a speed demand in closed loop, and exits 0 on SIGTERM. The same script run
+ * next one, holds a speed demand in closed loop, refuses controller parameters as the host's
+ * controller model does, and exits 0 on SIGTERM. The same script run
  * on build/reference-device-broken must find the watchdog at 500 ms and everything else
  * the same, so the broken build breaks exactly that one rule. Host-only (POSIX).
  */
@@ -180,6 +181,96 @@ static int open_link(host_link *l, const char *path)
     return 0;
 }
 
+/* SetParam id = value; returns the reply's type and the ACK's value or the NACK's reason. */
+static uint8_t set_param(host_link *l, uint32_t cmd_id, uint8_t axis, unsigned k, double value,
+                         double *held, char *reason, size_t cap)
+{
+    uint8_t args[10];
+    gl_writer w;
+    msg m;
+    gl_w_init(&w, args, sizeof args);
+    gl_w_u16(&w, GL_PARAM_ID(axis, k));
+    gl_w_f64(&w, value);
+    send_cmd(l, 2, GL_CMD_SET_PARAM, cmd_id, args, w.len);
+    reason[0] = '\0';
+    if (!reply_to(l, cmd_id, &m, 2.0)) {
+        return 0;
+    }
+    if (m.type == GL_MSG_ACK && m.len >= 15) {
+        *held = gl_get_f64(m.p + 7);
+    } else if (m.type == GL_MSG_NACK && m.len >= 6) {
+        size_t n = m.p[5] < cap - 1 ? m.p[5] : cap - 1;
+        memcpy(reason, m.p + 6, n);
+        reason[n] = '\0';
+    }
+    return m.type;
+}
+
+static double get_param(host_link *l, uint32_t cmd_id, uint8_t axis, unsigned k)
+{
+    uint8_t args[2];
+    msg m;
+    args[0] = (uint8_t)GL_PARAM_ID(axis, k);
+    args[1] = (uint8_t)(GL_PARAM_ID(axis, k) >> 8);
+    send_cmd(l, 2, GL_CMD_GET_PARAM, cmd_id, args, 2);
+    return reply_to(l, cmd_id, &m, 2.0) && m.type == GL_MSG_ACK && m.len >= 15
+               ? gl_get_f64(m.p + 7)
+               : NAN;
+}
+
+/* The controller parameters are refused as the host's controller model (and the simulator)
+ * refuses them, worded as FopidParams::validate; a new structure resets lambda, mu, kd. */
+static void controller_params(host_link *l)
+{
+    char why[GL_MAX_REASON + 1];
+    double held = NAN;
+    const uint8_t e = GL_ELEVATION;
+    CHECK(get_param(l, 20, e, GL_P_CONTROLLER_STRUCTURE) == 1.0 &&
+              get_param(l, 21, e, GL_P_LAMBDA) == -1.0,
+          "the boot controller is not PI^lambda at lambda = -1");
+    CHECK(set_param(l, 22, e, GL_P_LAMBDA, -0.9, &held, why, sizeof why) == GL_MSG_ACK &&
+              held == -0.9,
+          "lambda -0.9 with PI^lambda: %s", why);
+    CHECK(set_param(l, 23, e, GL_P_CONTROLLER_STRUCTURE, 0.0, &held, why, sizeof why) ==
+                  GL_MSG_ACK &&
+              get_param(l, 24, e, GL_P_LAMBDA) == -1.0,
+          "structure PI does not reset lambda: %s", why);
+    CHECK(set_param(l, 25, e, GL_P_LAMBDA, -0.9, &held, why, sizeof why) == GL_MSG_NACK &&
+              strcmp(why, "invalid lambda = -0.9: allowed exactly -1 for structure PI (choose "
+                          "PI^\xce\xbb or PI^\xce\xbb"
+                          "D^\xce\xbc for a fractional integral)") == 0,
+          "lambda -0.9 with PI: %s", why);
+    CHECK(set_param(l, 26, e, GL_P_KD, 0.1, &held, why, sizeof why) == GL_MSG_NACK &&
+              strcmp(why, "invalid kd = 0.1: allowed 0 for structure PI (no derivative term; "
+                          "choose PID or PI^\xce\xbb"
+                          "D^\xce\xbc)") == 0,
+          "kd 0.1 with PI: %s", why);
+    CHECK(set_param(l, 27, e, GL_P_CONTROLLER_STRUCTURE, 2.0, &held, why, sizeof why) ==
+              GL_MSG_ACK,
+          "structure PID: %s", why);
+    CHECK(set_param(l, 28, e, GL_P_MU, 0.5, &held, why, sizeof why) == GL_MSG_NACK &&
+              strcmp(why, "invalid mu = 0.5: allowed exactly 1 for structure PID (choose "
+                          "PI^\xce\xbb"
+                          "D^\xce\xbc for a fractional derivative)") == 0,
+          "mu 0.5 with PID: %s", why);
+    CHECK(set_param(l, 29, e, GL_P_LAMBDA, -0.9, &held, why, sizeof why) == GL_MSG_NACK,
+          "lambda -0.9 with PID accepted");
+    CHECK(set_param(l, 30, e, GL_P_CONTROLLER_STRUCTURE, 3.0, &held, why, sizeof why) ==
+                  GL_MSG_ACK &&
+              set_param(l, 31, e, GL_P_MU, 0.5, &held, why, sizeof why) == GL_MSG_ACK &&
+              set_param(l, 32, e, GL_P_LAMBDA, -0.9, &held, why, sizeof why) == GL_MSG_ACK,
+          "PI^lambda D^mu with lambda -0.9, mu 0.5: %s", why);
+    CHECK(set_param(l, 33, e, GL_P_MU, 0.0, &held, why, sizeof why) == GL_MSG_NACK &&
+              strncmp(why, "invalid mu = 0: allowed a finite number in (0, 2)", 49) == 0,
+          "mu 0 with PI^lambda D^mu: %s", why);
+    /* back to the boot controller */
+    CHECK(set_param(l, 34, e, GL_P_CONTROLLER_STRUCTURE, 1.0, &held, why, sizeof why) ==
+                  GL_MSG_ACK &&
+              set_param(l, 35, e, GL_P_LAMBDA, -1.0, &held, why, sizeof why) == GL_MSG_ACK &&
+              set_param(l, 36, e, GL_P_MU, 1.0, &held, why, sizeof why) == GL_MSG_ACK,
+          "back to PI^lambda: %s", why);
+}
+
 /* The whole script; returns the watchdog delay it measured in device µs (0: none). */
 static uint32_t script(const char *exe)
 {
@@ -215,6 +306,8 @@ static uint32_t script(const char *exe)
           "Hello in version %u with capabilities 0x%08x", m.version, (unsigned)gl_get_u32(m.p + 7));
     CHECK(next_msg(&l, &m, 1.0) && m.type == GL_MSG_EVENT && m.p[0] == GL_EV_CHANNEL_CONFIG,
           "no ChannelConfig after the Hello ACK");
+
+    controller_params(&l);
 
     /* Telemetry at 1 kHz, then silence: the watchdog, in device time. */
     send_cmd(&l, 2, GL_CMD_CONFIGURE_CHANNEL, 2, sig, sizeof sig);
@@ -292,8 +385,17 @@ static uint32_t script(const char *exe)
 
 int main(int argc, char **argv)
 {
-    const char *good = argc > 1 ? argv[1] : "build/reference-device";
-    const char *broken = argc > 2 ? argv[2] : "build/reference-device-broken";
+    /* By default the two devices built beside this test (build/ or make test-float's
+     * build/float/). */
+    static char good_path[512], broken_path[512];
+    const char *slash = strrchr(argv[0], '/');
+    int dir = slash != NULL ? (int)(slash - argv[0]) : 1;
+    const char *base = slash != NULL ? argv[0] : ".";
+    const char *good, *broken;
+    snprintf(good_path, sizeof good_path, "%.*s/reference-device", dir, base);
+    snprintf(broken_path, sizeof broken_path, "%.*s/reference-device-broken", dir, base);
+    good = argc > 1 ? argv[1] : good_path;
+    broken = argc > 2 ? argv[2] : broken_path;
     uint32_t d;
     int before;
     d = script(good);

@@ -32,6 +32,7 @@ static int cmp_double(const void *a, const void *b)
 }
 
 #define TICKS 200000
+#define REPS 3
 static double dt[TICKS];
 
 /* Stable sections with poles near z = 1, like an Oustaloup cascade. */
@@ -59,27 +60,45 @@ static double sink;
 static void report(const char *what, double *t, int n)
 {
     qsort(t, (size_t)n, sizeof t[0], cmp_double);
-    printf("  %-44s median %6.3f us, 99.9%% %6.3f us, worst %6.3f us\n", what, t[n / 2],
-           t[(int)(n * 0.999)], t[n - 1]);
+    printf("  %-36s median %6.3f us, 99.9%% %6.3f us, worst %6.3f us (min of %d runs)\n", what,
+           t[n / 2],
+           t[(int)(n * 0.999)], t[n - 1], REPS);
 }
+
+/* The same TICKS ticks REPS times from the same state; each tick's time is its minimum over
+ * the repetitions, which removes the host scheduler's interruptions (they rarely hit the same
+ * tick every time). */
+static double dmin[TICKS];
 
 static int run(gl_excitation *ex, gl_speed *sp, const char *what)
 {
-    double rate = 0.0;
+    static gl_excitation ex0;
+    static gl_speed sp0;
+    ex0 = *ex;
+    sp0 = *sp;
     for (int k = 0; k < TICKS; k++) {
-        double t0 = now_us();
-        gl_excite_sample s;
-        gl_excite_tick(ex, &s);
-        gl_speed_out o;
-        gl_real torque = gl_speed_tick(sp, (gl_real)(0.2 + (s.loop ? s.value : 0.0)),
-                                       (gl_real)rate, 0, false, &o);
-        double t1 = now_us();
-        dt[k] = t1 - t0;
-        /* a crude plant outside the timed part: a damped integrator */
-        rate = 0.999 * rate + 1e-3 * (double)torque;
-        sink += (double)torque;
+        dmin[k] = 1e30;
     }
-    report(what, dt, TICKS);
+    for (int rep = 0; rep < REPS; rep++) {
+        *ex = ex0;
+        *sp = sp0;
+        double rate = 0.0;
+        for (int k = 0; k < TICKS; k++) {
+            double t0 = now_us();
+            gl_excite_sample s;
+            gl_excite_tick(ex, &s);
+            gl_speed_out o;
+            gl_real torque = gl_speed_tick(sp, (gl_real)(0.2 + (s.loop ? s.value : 0.0)),
+                                           (gl_real)rate, 0, false, &o);
+            double t1 = now_us();
+            dt[k] = t1 - t0;
+            dmin[k] = dt[k] < dmin[k] ? dt[k] : dmin[k];
+            /* a crude plant outside the timed part: a damped integrator */
+            rate = 0.999 * rate + 1e-3 * (double)torque;
+            sink += (double)torque;
+        }
+    }
+    report(what, dmin, TICKS);
     return 0;
 }
 
@@ -127,22 +146,34 @@ int main(void)
            "(%.1f ns/unit)\n",
            info.period, info.n1, info.n2, info.lines, info.exact ? "exact" : "int16", info.work,
            best, 1e3 * best / info.work);
-    gl_excite_abort(&ex);
-    gl_excite_start_multisine(&ex, &ms, 1u /* closed speed */, &err);
+    /* incremental: per call the minimum over REPS preparations (the calls are the same) */
+    static double call_us[4096];
     int calls = 0;
-    double worst_call = 0.0;
-    for (;;) {
-        double t0 = now_us();
-        int more = gl_excite_prepare(&ex, 20000);
-        double t = now_us() - t0;
-        worst_call = t > worst_call ? t : worst_call;
-        calls++;
-        if (!more) {
-            break;
+    for (int rep = 0; rep < REPS; rep++) {
+        gl_excite_abort(&ex);
+        gl_excite_start_multisine(&ex, &ms, 1u /* closed speed */, &err);
+        int c = 0;
+        for (;;) {
+            double t0 = now_us();
+            int more = gl_excite_prepare(&ex, 20000);
+            double t = now_us() - t0;
+            if (c < 4096) {
+                call_us[c] = rep == 0 || t < call_us[c] ? t : call_us[c];
+            }
+            c++;
+            if (!more) {
+                break;
+            }
         }
+        calls = c;
     }
-    printf("  incremental preparation, budget 20000 units: %d calls, longest %.1f us\n", calls,
-           worst_call);
+    double worst_call = 0.0;
+    for (int c = 0; c < calls && c < 4096; c++) {
+        worst_call = call_us[c] > worst_call ? call_us[c] : worst_call;
+    }
+    printf("  incremental preparation, budget 20000 units: %d calls, longest %.1f us (min of %d "
+           "runs)\n",
+           calls, worst_call, REPS);
     fail |= ex.state != GL_EX_MULTISINE;
 
     run(&ex, &sp, "tick: multisine + speed path");

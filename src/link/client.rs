@@ -56,6 +56,8 @@ impl Default for ClientConfig {
 }
 
 /// An acknowledged result, owned.
+// The sections of a `Sos` reply stay inline, as in the message they came in.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reply {
     None,

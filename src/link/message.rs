@@ -356,6 +356,9 @@ impl WireShaping {
 
 /// A host → device command. Every command travels with a command id and is answered by one
 /// ACK or NACK with that id.
+// Copy on purpose, like every message: uploaded sections make this variant ~1 KB, and a
+// parsed frame must never allocate.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Command {
     /// Opens a session; answered with the device's [`Hello`]. Clears the de-duplication memory.
@@ -861,6 +864,9 @@ impl<'a> ParamList<'a> {
 }
 
 /// What an ACK carries back.
+// Copy on purpose, like every message: uploaded sections make this variant ~1 KB, and a
+// parsed frame must never allocate.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AckValue<'a> {
     /// Nothing beyond "applied".
@@ -993,6 +999,9 @@ pub enum Event {
 }
 
 /// Anything the device sends.
+// Copy on purpose, like every message: uploaded sections make this variant ~1 KB, and a
+// parsed frame must never allocate.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DeviceMsg<'a> {
     Ack { cmd_id: u32, value: AckValue<'a> },

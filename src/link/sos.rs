@@ -240,6 +240,9 @@ impl WireSections {
 
 /// What a device runs on one axis as sections (ACK tag 7, the answer to `SetControllerSos`,
 /// `SetChainSos` and `GetSos`).
+// Copy on purpose, like every message: uploaded sections make this variant ~1 KB, and a
+// parsed frame must never allocate.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WireSos {
     Controller {

@@ -533,7 +533,7 @@ fn samples_and_budgets(out: &mut String) {
         -5e-7,
         0.6395,
         -1.25,
-        3.14159265,
+        3.2517,
         40.0,
         -40.0,
         1e9,
@@ -791,7 +791,7 @@ fn controllers(out: &mut String) {
     ora.integral.method = Method::Oustaloup;
     ora.integral.order = 3;
     ora.integral.band = Some((0.01 * std::f64::consts::TAU, 400.0 * std::f64::consts::TAU));
-    ora.derivative = ora.integral.clone();
+    ora.derivative = ora.integral;
     let pi = FopidParams::pi(0.6562, 19.998);
     let mut no_aw = pi.clone();
     no_aw.anti_windup = AntiWindup::None;
@@ -875,8 +875,8 @@ fn controllers(out: &mut String) {
                 let gains_only = FopidParams {
                     lambda: p.lambda,
                     mu: p.mu,
-                    integral: p.integral.clone(),
-                    derivative: p.derivative.clone(),
+                    integral: p.integral,
+                    derivative: p.derivative,
                     derivative_filter: p.derivative_filter,
                     structure: p.structure,
                     kd: if p.structure.has_derivative() {

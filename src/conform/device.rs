@@ -1206,65 +1206,75 @@ fn sections(client: &Client, hello: &Hello, axis: Axis, rec: &mut Recorder) {
             bad.join("; ")
         },
     );
-    // 11.4: change λ by a little; the device realizes it itself or flags its sections stale.
-    let lambda_id = ParamId::axis(axis, AxisParam::Lambda);
-    let old = params.lambda;
-    let new = if old > -0.95 { old - 0.02 } else { old + 0.02 };
-    let _ = client.configure_channel(channel(axis));
-    let set = client.set_param(lambda_id, new);
-    drain(client);
-    let stale_now = collect(client, Duration::from_millis(40))
-        .last()
-        .is_some_and(|s| s.status.axis_has(axis, StatusFlags::SECTIONS_STALE));
-    let realized_anew = {
+    // 11.4: change a realization parameter a little — λ where the structure lets it be free,
+    // else the approximation order — and the device realizes it itself or flags its sections
+    // stale until the next upload.
+    let (what, id, old, new, want) = if params.structure.free_lambda() {
+        let old = params.lambda;
+        let new = if old > -0.95 { old - 0.02 } else { old + 0.02 };
         let want = crate::control::FopidParams {
             lambda: new,
             ..params.clone()
         };
-        match (
-            Client::controller_sos_command(axis, &want),
-            client.get_sos(axis, SosWhich::Controller),
-        ) {
-            (
-                Ok(Command::SetControllerSos {
-                    integral,
-                    derivative,
-                    ..
-                }),
-                Ok(got),
-            ) => same_sos(
-                &WireSos::Controller {
-                    integral,
-                    derivative,
-                },
-                &got,
-            ),
-            _ => false,
-        }
+        ("λ", AxisParam::Lambda, old, new, want)
+    } else {
+        let old = params.integral.order as f64;
+        let new = if old < 20.0 { old + 1.0 } else { old - 1.0 };
+        let mut want = params.clone();
+        want.integral.order = new as usize;
+        want.derivative.order = new as usize;
+        (
+            "approximation_order",
+            AxisParam::ApproximationOrder,
+            old,
+            new,
+            want,
+        )
     };
-    let reupload = client.set_controller_sos(
-        axis,
-        &crate::control::FopidParams {
-            lambda: new,
-            ..params.clone()
-        },
-    );
+    let param_id = ParamId::axis(axis, id);
+    let _ = client.configure_channel(channel(axis));
+    let set = client.set_param(param_id, new);
+    drain(client);
+    let stale_now = collect(client, Duration::from_millis(40))
+        .last()
+        .is_some_and(|s| s.status.axis_has(axis, StatusFlags::SECTIONS_STALE));
+    let realized_anew = match (
+        Client::controller_sos_command(axis, &want),
+        client.get_sos(axis, SosWhich::Controller),
+    ) {
+        (
+            Ok(Command::SetControllerSos {
+                integral,
+                derivative,
+                ..
+            }),
+            Ok(got),
+        ) => same_sos(
+            &WireSos::Controller {
+                integral,
+                derivative,
+            },
+            &got,
+        ),
+        _ => false,
+    };
+    let reupload = client.set_controller_sos(axis, &want);
     drain(client);
     let stale_after = collect(client, Duration::from_millis(40))
         .last()
         .is_some_and(|s| s.status.axis_has(axis, StatusFlags::SECTIONS_STALE));
-    let _ = client.set_param(lambda_id, old);
+    let _ = client.set_param(param_id, old);
     let _ = client.set_controller_sos(axis, &params);
     put(
         rec,
         "11.4",
         set.is_ok() && (realized_anew || stale_now) && reupload.is_ok() && !stale_after,
         format!(
-            "λ {old} → {new}: {}; then {}; after a new upload status bit 7 is {}",
+            "{what} {old} → {new}: {}; then {}; after a new upload status bit 7 is {}",
             set.as_ref()
                 .map_or_else(|e| e.to_string(), |v| format!("held {v}")),
             if realized_anew {
-                "the device runs its own realization of the new λ"
+                "the device runs its own realization of the new parameters"
             } else if stale_now {
                 "status bit 7 (sections stale) set"
             } else {

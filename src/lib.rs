@@ -20,6 +20,7 @@ pub mod gui;
 pub mod ident;
 pub mod link;
 pub mod lti;
+pub mod output;
 pub mod plant;
 pub mod report;
 pub mod review;

@@ -15,7 +15,8 @@ use crate::tune::campaign::{self, CampaignOptions, Models};
 /// Arguments of `campaign`.
 #[derive(Debug, ClapArgs)]
 pub struct Args {
-    /// Output directory for campaign.md and campaign.json; must not exist yet.
+    /// Output directory for campaign.md and campaign.json; must not exist yet (written whole
+    /// once every run finished, or not at all).
     #[arg(long)]
     pub out: PathBuf,
     /// Directory holding traverse.json and elevation.json (model files, docs/model-schema.md);
@@ -36,12 +37,7 @@ pub const MIN_BUDGET: usize = 200;
 
 /// Runs `campaign`.
 pub fn run(args: Args) -> Result<()> {
-    if args.out.exists() {
-        bail!(
-            "invalid --out {}: it exists already; choose a new directory (nothing was overwritten)",
-            args.out.display()
-        );
-    }
+    super::check_output("out", &args.out, crate::output::Kind::Folder, None)?;
     if !(MIN_BUDGET..=1_000_000).contains(&args.budget) {
         bail!(
             "invalid --budget {}: allowed [{MIN_BUDGET}, 1000000] evaluations per run",
@@ -102,32 +98,25 @@ pub fn run(args: Args) -> Result<()> {
         );
     })
     .map_err(|e| anyhow!("{e}"))?;
-    // Written only once every run succeeded: no half campaign on disk.
-    std::fs::create_dir_all(
-        args.out
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new(".")),
-    )
-    .with_context(|| {
-        format!(
-            "invalid --out {}: cannot create its parent",
-            args.out.display()
-        )
-    })?;
-    std::fs::create_dir(&args.out).with_context(|| {
-        format!(
-            "invalid --out {}: cannot create the directory",
-            args.out.display()
-        )
-    })?;
-    let mut md = super::create_output("out", &args.out.join("campaign.md"), false)?;
-    md.write_all(campaign::markdown(&c).as_bytes())
-        .context("cannot write campaign.md")?;
-    let json = super::create_output("out", &args.out.join("campaign.json"), false)?;
-    let mut w = std::io::BufWriter::new(json);
-    serde_json::to_writer(&mut w, &c).context("cannot write campaign.json")?;
-    w.flush().context("cannot write campaign.json")?;
+    // Written only once every run succeeded, into a temporary folder renamed into place when
+    // both files are complete: no half campaign on disk.
+    let folder = crate::output::NewFolder::create(&args.out, false)
+        .map_err(|e| e.for_option("out", false))?;
+    let written = (|| -> Result<()> {
+        std::fs::write(folder.path().join("campaign.md"), campaign::markdown(&c))
+            .context("campaign.md")?;
+        let json = std::fs::File::create(folder.path().join("campaign.json"))
+            .context("campaign.json")?;
+        let mut w = std::io::BufWriter::new(json);
+        serde_json::to_writer(&mut w, &c).context("campaign.json")?;
+        w.flush().context("campaign.json")?;
+        Ok(())
+    })();
+    match written {
+        Ok(()) => folder.commit(),
+        Err(e) => Err(folder.fail(format!("{e:#}"))),
+    }
+    .map_err(|e| e.for_option("out", false))?;
     eprintln!(
         "campaign: {} runs in {:.1} s wall time; wrote {} and {}",
         c.runs.len(),

@@ -1,11 +1,9 @@
 //! `gimbal-bench export`: a recorded session's telemetry as CSV (decoded through the link's
 //! decoder), and/or its manifest with the recovery report as JSON.
 
-use std::fs::OpenOptions;
-use std::io::BufWriter;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
 use clap::Args as ClapArgs;
 
 use crate::session::{SessionReader, decode, write_csv};
@@ -23,7 +21,7 @@ pub struct Args {
     /// Print the manifest with the recovery report and the decoded totals as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Overwrite an existing CSV file.
+    /// Replace an existing CSV file (kept until the new one is complete).
     #[arg(long)]
     pub force: bool,
 }
@@ -32,36 +30,15 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let reader = SessionReader::open(&args.session)
         .map_err(|e| anyhow!("invalid --session = {}: {e:#}", args.session.display()))?;
-    if let Some(path) = &args.csv
-        && path.exists()
-        && !args.force
-    {
-        bail!(
-            "invalid --csv = {}: the file exists (nothing was overwritten); allowed a new file, \
-             or add --force",
-            path.display()
-        );
+    if let Some(path) = &args.csv {
+        super::check_output("csv", path, crate::output::Kind::File, Some(args.force))?;
     }
     let decoded = decode(&reader);
     let mut rows = None;
     if let Some(path) = &args.csv {
-        let file = OpenOptions::new()
-            .write(true)
-            .create(true)
-            .create_new(!args.force)
-            .truncate(args.force)
-            .open(path)
-            .map_err(|e| {
-                anyhow!(
-                    "invalid --csv = {}: cannot create the file: {e}",
-                    path.display()
-                )
-            })?;
-        let mut out = BufWriter::new(file);
-        rows = Some(
-            write_csv(&decoded.samples, &mut out)
-                .with_context(|| format!("--csv {}", path.display()))?,
-        );
+        rows = Some(super::write_output("csv", path, Some(args.force), |w| {
+            write_csv(&decoded.samples, w)
+        })?);
     }
     if args.json {
         let mut v = serde_json::to_value(&reader.manifest).context("encoding the manifest")?;

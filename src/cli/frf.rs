@@ -6,7 +6,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use clap::Args as ClapArgs;
 use serde_json::{Value, json};
 
@@ -164,21 +164,16 @@ impl Measured {
     }
 }
 
-/// Writes `f_hz,mag_db,phase_deg,coherence` rows to a new file (never overwrites).
+/// Writes `f_hz,mag_db,phase_deg,coherence` rows to a new file, atomically (never
+/// overwrites; complete or not at all).
 pub(crate) fn write_csv(path: &Path, frf: &[FrfPoint]) -> Result<()> {
-    let f = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(path)
-        .with_context(|| format!("cannot write --csv {}", path.display()))?;
-    let mut w = std::io::BufWriter::new(f);
-    writeln!(w, "f_hz,mag_db,phase_deg,coherence")?;
-    for p in frf {
-        writeln!(w, "{},{},{},{}", p.f_hz, p.mag_db, p.phase_deg, p.coherence)?;
-    }
-    w.flush()
-        .with_context(|| format!("cannot write --csv {}", path.display()))?;
-    Ok(())
+    super::write_output("csv", path, None, |w| {
+        writeln!(w, "f_hz,mag_db,phase_deg,coherence")?;
+        for p in frf {
+            writeln!(w, "{},{},{},{}", p.f_hz, p.mag_db, p.phase_deg, p.coherence)?;
+        }
+        Ok(())
+    })
 }
 
 /// Runs `frf`.
@@ -188,13 +183,8 @@ pub fn run(args: Args) -> Result<()> {
         .as_deref()
         .map(|a| a.parse().map_err(|e: Error| anyhow!("invalid --axis: {e}")))
         .transpose()?;
-    if let Some(csv) = &args.csv
-        && csv.exists()
-    {
-        bail!(
-            "invalid --csv = {}: the file exists (nothing was overwritten); allowed a new file",
-            csv.display()
-        );
+    if let Some(csv) = &args.csv {
+        super::check_output("csv", csv, crate::output::Kind::File, None)?;
     }
     let session = args.session.display().to_string();
     let reader = SessionReader::open(&args.session)

@@ -1,6 +1,7 @@
 //! `gimbal-bench ident`: identifies an axis model (J, delay, bi-quads) from a measured FRF and
 //! writes it as a model file; the fit's figures on stdout. A thin wrapper over `ident::identify`.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Result, anyhow, bail};
@@ -39,7 +40,7 @@ pub struct Args {
     /// Fit only the points inside LO_HZ:HI_HZ.
     #[arg(long)]
     pub band: Option<String>,
-    /// Overwrite an existing --out file.
+    /// Replace an existing --out file (kept until the new one is complete).
     #[arg(long)]
     pub force: bool,
     /// Print the fit's figures as one JSON object.
@@ -63,13 +64,7 @@ pub fn run(args: Args) -> Result<()> {
             args.axis
         )
     })?;
-    if args.out.exists() && !args.force {
-        bail!(
-            "invalid --out = {}: the file exists (nothing was overwritten); allowed a new file, \
-             or add --force",
-            args.out.display()
-        );
-    }
+    super::check_output("out", &args.out, crate::output::Kind::File, Some(args.force))?;
     let base = match &args.base {
         Some(path) => AxisModel::load(path).map_err(|e| anyhow!("invalid --base: {e}"))?,
         None => AxisModel::default_for(axis),
@@ -197,12 +192,12 @@ fn session_frf(
     ))
 }
 
-/// Writes the model file; a file that exists is refused unless `force`.
+/// Writes the model file atomically; a file that exists is refused unless `force`, and then
+/// kept until the new one is complete.
 fn write_model(path: &std::path::Path, model: &AxisModel, force: bool) -> Result<()> {
-    use std::io::Write;
-    let mut f = super::create_output("out", path, force)?;
-    f.write_all(model.to_json_string().as_bytes())
-        .and_then(|_| f.write_all(b"\n"))
-        .map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
-    Ok(())
+    super::write_output("out", path, Some(force), |f| {
+        f.write_all(model.to_json_string().as_bytes())?;
+        f.write_all(b"\n")?;
+        Ok(())
+    })
 }

@@ -85,26 +85,30 @@ fn parse_speed(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Opens the new output file of option `--{option}`: one that exists is refused (nothing is
-/// overwritten) unless `force`.
-pub(crate) fn create_output(
+/// Refuses the output of option `--{option}` before the command's work (see
+/// [`crate::output::check`]): one that exists, unless `force` is `Some(true)`; `force` is
+/// `None` for a command without `--force` (the message then offers only a new name).
+pub(crate) fn check_output(
     option: &str,
     path: &std::path::Path,
-    force: bool,
-) -> anyhow::Result<std::fs::File> {
-    let mut opts = std::fs::OpenOptions::new();
-    opts.write(true);
-    if force {
-        opts.create(true).truncate(true);
-    } else {
-        opts.create_new(true);
-    }
-    opts.open(path).map_err(|e| {
-        anyhow::anyhow!(
-            "invalid --{option} = {}: cannot create the file: {e}",
-            path.display()
-        )
-    })
+    kind: crate::output::Kind,
+    force: Option<bool>,
+) -> anyhow::Result<()> {
+    crate::output::check(path, kind, force == Some(true))
+        .map_err(|e| e.for_option(option, force.is_some()))
+}
+
+/// Writes the output file of option `--{option}` atomically with `fill` (see
+/// [`crate::output::NewFile`]): complete or not at all, an existing one replaced only when
+/// `force` is `Some(true)` and only once the new one is complete.
+pub(crate) fn write_output<T>(
+    option: &str,
+    path: &std::path::Path,
+    force: Option<bool>,
+    fill: impl FnOnce(&mut crate::output::NewFile) -> anyhow::Result<T>,
+) -> anyhow::Result<T> {
+    crate::output::write_file_with(path, force == Some(true), fill)
+        .map_err(|e| e.for_option(option, force.is_some()))
 }
 
 /// The subcommands. Each variant's arguments live in the module of the same name.

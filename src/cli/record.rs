@@ -147,11 +147,15 @@ pub fn run(args: Args) -> Result<()> {
     while recorder.is_running() && !interrupted.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(20));
     }
-    let manifest = recorder.stop()?;
+    // The totals are printed even when the close failed (a full disk): what was written
+    // stays in the folder, and the line says how much that is.
+    let (summary, closed) = recorder.stop_with_summary();
     // Leave the channel off: the next user of the port starts from a quiet line.
     let _ = client.configure_channel(ChannelConfig::off());
     client.close();
-    let s = manifest.summary.unwrap_or_default();
+    let s = summary
+        .or_else(|| closed.as_ref().ok().and_then(|m| m.summary.clone()))
+        .unwrap_or_default();
     let line = serde_json::json!({
         "frames": s.frames,
         "lost": s.lost,
@@ -164,6 +168,14 @@ pub fn run(args: Args) -> Result<()> {
         "path": args.out.display().to_string(),
     });
     println!("{line}");
+    if let Err(e) = closed {
+        bail!(
+            "the recording stopped after {:.3} s: {e:#}; the session up to then is in {} \
+             (opening it recovers what was written)",
+            s.duration_s,
+            args.out.display()
+        );
+    }
     if s.stop_reason == "device lost" {
         bail!(
             "the device was lost after {:.3} s; the session up to then is in {}",

@@ -12,7 +12,8 @@ use crate::report::{self, session, sim, sim_doc};
 /// Arguments of `report`.
 #[derive(Debug, ClapArgs)]
 pub struct Args {
-    /// Output folder (refused if it exists, unless --force): report.md and fig/*.svg, *.png.
+    /// Output folder (refused if it exists, unless --force): report.md and fig/*.svg, *.png,
+    /// written whole or not at all.
     #[arg(long)]
     pub out: PathBuf,
     /// Run the experiments on DIR/traverse.json and DIR/elevation.json instead of the shipped
@@ -22,7 +23,8 @@ pub struct Args {
     /// Report on this recorded session instead (repeatable: one section per session).
     #[arg(long, value_name = "DIR")]
     pub session: Vec<PathBuf>,
-    /// Replace the report's files in an existing --out folder.
+    /// Replace the report's report.md and fig/ in an existing --out folder (the old ones are
+    /// kept until the new ones are complete; nothing else in the folder is touched).
     #[arg(long)]
     pub force: bool,
 }
@@ -30,12 +32,7 @@ pub struct Args {
 /// Runs `report`.
 pub fn run(args: Args) -> Result<()> {
     // Refuse an existing --out before minutes of simulation.
-    if args.out.exists() && !args.force {
-        anyhow::bail!(
-            "invalid --out {}: it exists already: choose another --out or pass --force (nothing was overwritten)",
-            args.out.display()
-        );
-    }
+    super::check_output("out", &args.out, crate::output::Kind::Folder, Some(args.force))?;
     let (markdown, figures) = if args.session.is_empty() {
         let models = match &args.model_dir {
             Some(dir) => sim::Models::load(dir)?,

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args as ClapArgs;
 
 use crate::analysis::multisine::MultisinePlan;
@@ -64,7 +64,7 @@ pub struct Args {
     /// CSV file to write (refused if it exists, unless --force).
     #[arg(long)]
     pub out: PathBuf,
-    /// Overwrite an existing --out file.
+    /// Replace an existing --out file (kept until the new one is complete).
     #[arg(long)]
     pub force: bool,
     /// Print the measured figures as one JSON object.
@@ -305,12 +305,7 @@ pub(crate) fn load_model(path: Option<&std::path::Path>, axis: Axis) -> Result<A
 /// Runs `sim`.
 pub fn run(args: Args) -> Result<()> {
     let axis: Axis = args.axis.parse().map_err(|e: Error| anyhow::anyhow!(e))?;
-    if args.out.exists() && !args.force {
-        bail!(
-            "output file {} exists already: choose another --out or pass --force (nothing was overwritten)",
-            args.out.display()
-        );
-    }
+    super::check_output("out", &args.out, crate::output::Kind::File, Some(args.force))?;
     let mut model = load_model(args.model.as_deref(), axis)?;
     if let Some(p) = args.gyro_period {
         if !(p.is_finite() && (0.5e-3..=2e-3).contains(&p)) {
@@ -418,15 +413,12 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Writes the CSV to a file that must not exist yet (unless `force`).
+/// Writes the CSV atomically: a file that exists is kept unless `force`, and then until the new
+/// one is complete.
 fn write_new(path: &std::path::Path, result: &scenario::ScenarioResult, force: bool) -> Result<()> {
-    use std::io::Write;
-    let f = super::create_output("out", path, force)?;
-    let mut w = std::io::BufWriter::new(f);
-    scenario::write_csv(result, &mut w)
-        .and_then(|_| w.flush())
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    super::write_output("out", path, Some(force), |w| {
+        Ok(scenario::write_csv(result, w)?)
+    })
 }
 
 /// The torque-disturbance sine of `--disturbance freq=HZ,amplitude=NM` (default 10 Hz, 1 Nm).

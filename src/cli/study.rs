@@ -7,7 +7,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use clap::Args as ClapArgs;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -46,7 +46,7 @@ pub struct Args {
     /// Write the responses as CSV: time, then one gyro-rate column per value.
     #[arg(long)]
     pub csv: Option<PathBuf>,
-    /// Overwrite an existing --csv file.
+    /// Replace an existing --csv file (kept until the new one is complete).
     #[arg(long)]
     pub force: bool,
     /// Print the study as one JSON object.
@@ -232,14 +232,8 @@ pub fn run(args: Args) -> Result<()> {
     {
         bail!("invalid --duration {d}: allowed (0.2, 600] s");
     }
-    if let Some(path) = &args.csv
-        && path.exists()
-        && !args.force
-    {
-        bail!(
-            "invalid --csv {}: the file exists already; choose another or pass --force (nothing was overwritten)",
-            path.display()
-        );
+    if let Some(path) = &args.csv {
+        super::check_output("csv", path, crate::output::Kind::File, Some(args.force))?;
     }
     let model = super::sim::load_model(args.model.as_deref(), axis)?;
     // Every value is checked before anything runs.
@@ -328,15 +322,13 @@ fn write_csv(
     values: &[f64],
     runs: &[(scenario::ScenarioResult, LoopCheck)],
 ) -> Result<()> {
-    let f = super::create_output("csv", path, force)?;
-    let mut w = std::io::BufWriter::new(f);
     let mut header = vec!["time [s]".to_string()];
     header.extend(
         values
             .iter()
             .map(|v| format!("gyro_rate {}={v} [deg/s]", vary.key)),
     );
-    let write = |w: &mut std::io::BufWriter<std::fs::File>| -> std::io::Result<()> {
+    super::write_output("csv", path, Some(force), |w| {
         writeln!(w, "{}", header.join(","))?;
         let n = runs.iter().map(|(r, _)| r.rows.len()).min().unwrap_or(0);
         for k in 0..n {
@@ -346,9 +338,8 @@ fn write_csv(
             }
             w.write_all(b"\n")?;
         }
-        w.flush()
-    };
-    write(&mut w).with_context(|| format!("cannot write {}", path.display()))
+        Ok(())
+    })
 }
 
 fn opt(v: Option<f64>, prec: usize) -> String {

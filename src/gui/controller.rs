@@ -594,7 +594,11 @@ fn poll_dialog(app: &mut BenchApp, i: usize) {
             let preset = app.controller[i].preset();
             let res = serde_json::to_string_pretty(&preset)
                 .map_err(|e| e.to_string())
-                .and_then(|s| std::fs::write(&p, s).map_err(|e| e.to_string()));
+                // The file dialog asked before replacing; the old preset is kept until the new
+                // one is complete.
+                .and_then(|s| {
+                    crate::output::write_file(&p, true, s.as_bytes()).map_err(|e| e.to_string())
+                });
             match res {
                 Ok(()) => app
                     .log

@@ -457,7 +457,9 @@ impl IdentWorkspace {
             &today(),
         );
         let text = model.to_json_string() + "\n";
-        match std::fs::write(path, text) {
+        // Atomic: a failed save leaves the old file (or none), never a partial one; without
+        // `overwrite` a file that appeared meanwhile is not replaced either.
+        match crate::output::write_file(path, overwrite, text.as_bytes()) {
             Ok(()) => {
                 let name = file_name(path);
                 log.push(

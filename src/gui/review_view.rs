@@ -280,7 +280,11 @@ impl ReviewUi {
         let title = title.clone();
         self.write = Some(WriteJob::start(move || {
             fig.write_png(&png).map_err(|e| format!("{e:#}"))?;
-            fig.write_svg(&svg).map_err(|e| format!("{e:#}"))?;
+            // Both or neither: the PNG (a new file, never a replaced one) goes with the SVG.
+            fig.write_svg(&svg).map_err(|e| {
+                let _ = std::fs::remove_file(&png);
+                format!("{e:#}")
+            })?;
             Ok(format!(
                 "exported the {title} plot to {} and {}",
                 png.display(),

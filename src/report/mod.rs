@@ -15,10 +15,12 @@ pub mod session;
 pub mod sim;
 pub mod sim_doc;
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 
+use crate::output::{Kind, NewFile, NewFolder};
 use figures::Figure;
 
 /// The report's files: `dir/report.md` and `dir/fig/NAME.svg`, `.png`.
@@ -28,49 +30,75 @@ pub struct Written {
     pub figures: Vec<PathBuf>,
 }
 
-/// Writes `markdown` to `out/report.md` and every figure as `out/fig/NAME.svg` and `.png`.
-/// An existing `out` is refused (nothing is written) unless `force`, which replaces the
-/// report's own files and leaves anything else in the folder alone. Every figure is drawn
-/// before any file is written, so a figure that cannot be drawn leaves no half report.
+/// Writes `markdown` to `out/report.md` and every figure as `out/fig/NAME.svg` and `.png`,
+/// atomically ([`crate::output`]): all or nothing. An existing `out` is refused (nothing is
+/// written) unless `force`, which replaces the report's own entries, `report.md` and the
+/// folder `fig/` (whole), and leaves anything else in the folder alone. Every figure is drawn
+/// before any file is written; a new `out` is built under a temporary name and renamed into
+/// place when complete; in an existing one the new `fig/` and `report.md` are built beside the
+/// old ones and put in place only when both are complete (the old `fig/` comes back if the
+/// new `report.md` cannot be put in place).
 pub fn write(
     out: &Path,
     force: bool,
     markdown: &str,
     figs: &[(String, Figure)],
 ) -> Result<Written> {
-    if out.exists() && !force {
-        bail!(
-            "invalid --out {}: it exists already: choose another --out or pass --force (nothing was overwritten)",
-            out.display()
-        );
-    }
-    if out.exists() && !out.is_dir() {
-        bail!(
-            "invalid --out {}: it is a file, not a folder",
-            out.display()
-        );
-    }
+    crate::output::check(out, Kind::Folder, force).map_err(|e| e.for_option("out", true))?;
     let svgs = figs
         .iter()
         .map(|(name, f)| figures::to_svg(f).with_context(|| format!("figure {name}")))
         .collect::<Result<Vec<String>>>()?;
+    let draw = |fig_dir: &Path| -> Result<Vec<String>> {
+        let mut names = Vec::new();
+        for ((name, f), svg) in figs.iter().zip(&svgs) {
+            let svg_name = format!("{name}.svg");
+            std::fs::write(fig_dir.join(&svg_name), svg).context(svg_name.clone())?;
+            let png_name = format!("{name}.png");
+            figures::to_png(f, &fig_dir.join(&png_name))
+                .with_context(|| format!("figure {name}"))?;
+            names.push(svg_name);
+            names.push(png_name);
+        }
+        Ok(names)
+    };
+    let names = if out.exists() {
+        let fig = NewFolder::create(&out.join("fig"), true).map_err(|e| e.for_option("out", true))?;
+        let names = match draw(fig.path()) {
+            Ok(n) => n,
+            Err(e) => return Err(fig.fail(format!("{e:#}")).into()),
+        };
+        let mut md = NewFile::create(&out.join("report.md"), true)
+            .map_err(|e| e.for_option("out", true))?;
+        if let Err(e) = md.write_all(markdown.as_bytes()) {
+            return Err(md.fail(e).into());
+        }
+        let swapped = fig.swap()?;
+        // A report.md that cannot be put in place drops `swapped`: the old fig/ comes back.
+        md.commit()?;
+        swapped.finish();
+        names
+    } else {
+        let folder = NewFolder::create(out, false).map_err(|e| e.for_option("out", true))?;
+        let fig_dir = folder.path().join("fig");
+        let drawn = std::fs::create_dir(&fig_dir)
+            .context("fig")
+            .and_then(|()| draw(&fig_dir))
+            .and_then(|n| {
+                std::fs::write(folder.path().join("report.md"), markdown).context("report.md")?;
+                Ok(n)
+            });
+        match drawn {
+            Ok(n) => {
+                folder.commit()?;
+                n
+            }
+            Err(e) => return Err(folder.fail(format!("{e:#}")).into()),
+        }
+    };
     let fig_dir = out.join("fig");
-    std::fs::create_dir_all(&fig_dir)
-        .with_context(|| format!("invalid --out {}: cannot create the folder", out.display()))?;
-    let mut written = Vec::new();
-    for ((name, f), svg) in figs.iter().zip(svgs) {
-        let svg_path = fig_dir.join(format!("{name}.svg"));
-        std::fs::write(&svg_path, svg)
-            .with_context(|| format!("cannot write {}", svg_path.display()))?;
-        let png_path = fig_dir.join(format!("{name}.png"));
-        figures::to_png(f, &png_path).with_context(|| format!("figure {name}"))?;
-        written.push(svg_path);
-        written.push(png_path);
-    }
-    let md = out.join("report.md");
-    std::fs::write(&md, markdown).with_context(|| format!("cannot write {}", md.display()))?;
     Ok(Written {
-        markdown: md,
-        figures: written,
+        markdown: out.join("report.md"),
+        figures: names.iter().map(|n| fig_dir.join(n)).collect(),
     })
 }

@@ -6,7 +6,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 
 use super::Review;
 use crate::link::TelemetrySample;
@@ -47,19 +47,10 @@ pub fn write_span_csv(
     write_csv_columns(&samples, &review.columns, out)
 }
 
-/// Writes the span as a new CSV file at `path` (one that exists is refused).
+/// Writes the span as a new CSV file at `path`, atomically (one that exists is refused;
+/// complete or not at all).
 pub fn export_span_csv(review: &Review, t0_s: f64, t1_s: f64, path: &Path) -> Result<usize> {
-    let file = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(path)
-        .with_context(|| {
-            format!(
-                "cannot create {} (an existing file is never overwritten)",
-                path.display()
-            )
-        })?;
-    let mut w = std::io::BufWriter::new(file);
-    write_span_csv(review, t0_s, t1_s, &mut w)
-        .with_context(|| format!("writing {}", path.display()))
+    Ok(crate::output::write_file_with(path, false, |w| {
+        write_span_csv(review, t0_s, t1_s, w)
+    })?)
 }

@@ -4,8 +4,9 @@
 
 use std::path::Path;
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 
+use crate::output::NewFile;
 use crate::report::figures::{self, AxisSpec, Figure, Style};
 
 /// One line of a plot.
@@ -69,36 +70,21 @@ impl PlotFigure {
         figures::to_svg(&self.figure()?)
     }
 
-    /// Writes the plot as SVG to a new file (an existing one is never overwritten).
+    /// Writes the plot as SVG to a new file, atomically (an existing one is never
+    /// overwritten; complete or not at all).
     pub fn write_svg(&self, path: &Path) -> Result<()> {
         let svg = self.to_svg_string()?;
-        write_new(path, svg.as_bytes())
+        Ok(crate::output::write_file(path, false, svg.as_bytes())?)
     }
 
-    /// Writes the plot as PNG to a new file (an existing one is never overwritten).
+    /// Writes the plot as PNG to a new file, atomically (an existing one is never
+    /// overwritten; complete or not at all).
     pub fn write_png(&self, path: &Path) -> Result<()> {
-        if path.exists() {
-            bail!(
-                "cannot create {}: the file exists (an existing file is never overwritten)",
-                path.display()
-            );
+        let fig = self.figure()?;
+        let f = NewFile::create(path, false)?;
+        match figures::to_png(&fig, f.temp_path()) {
+            Ok(()) => Ok(f.commit()?),
+            Err(e) => Err(f.fail(format!("{e:#}")).into()),
         }
-        figures::to_png(&self.figure()?, path)
     }
-}
-
-fn write_new(path: &Path, bytes: &[u8]) -> Result<()> {
-    use std::io::Write;
-    let mut f = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(path)
-        .map_err(|e| {
-            anyhow!(
-                "cannot create {} ({e}; an existing file is never overwritten)",
-                path.display()
-            )
-        })?;
-    f.write_all(bytes)
-        .map_err(|e| anyhow!("writing {}: {e}", path.display()))
 }

@@ -18,7 +18,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::{self, File};
-use std::io::{Read, Seek, SeekFrom, Write};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -126,8 +126,9 @@ pub fn load_annotations(dir: &Path) -> Result<Annotations> {
 }
 
 /// Saves the notes and tags of the session in `dir` into its sidecar, atomically: a temporary
-/// file, synced, renamed over `annotations.json`. Refused (nothing written) when they do not
-/// pass [`Annotations::validate`] or `dir` is not a session. The recorded files are not opened.
+/// file, synced, renamed over `annotations.json` ([`crate::output`]). Refused (nothing written)
+/// when they do not pass [`Annotations::validate`] or `dir` is not a session. The recorded
+/// files are not opened.
 pub fn save_annotations(dir: &Path, a: &Annotations) -> Result<()> {
     a.validate()?;
     if !dir.join(MANIFEST_FILE).is_file() {
@@ -137,19 +138,8 @@ pub fn save_annotations(dir: &Path, a: &Annotations) -> Result<()> {
         )));
     }
     let path = dir.join(ANNOTATIONS_FILE);
-    let tmp = dir.join(format!("{ANNOTATIONS_FILE}.tmp"));
-    let io = |e: std::io::Error| Error::Other(format!("cannot write {}: {e}", path.display()));
     let text = serde_json::to_vec_pretty(a).map_err(|e| Error::Other(e.to_string()))?;
-    let mut f = File::create(&tmp).map_err(io)?;
-    f.write_all(&text).and_then(|_| f.sync_all()).map_err(io)?;
-    drop(f);
-    fs::rename(&tmp, &path).map_err(io)?;
-    // The rename is durable only once the folder's entry is (best effort: not every file
-    // system syncs directories).
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    crate::output::write_file(&path, true, &text).map_err(|e| Error::Other(e.to_string()))
 }
 
 /// Whether a session closed cleanly and whether its files look intact, from sizes alone.
@@ -1048,7 +1038,12 @@ mod tests {
         };
         save_annotations(&dir, &b).unwrap();
         assert_eq!(crcs(&dir), before, "the recorded files are untouched");
-        assert!(!dir.join("annotations.json.tmp").exists());
+        let partial = fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+            .count();
+        assert_eq!(partial, 0, "no temporary is left");
         assert_eq!(load_annotations(&dir).unwrap(), b);
         // They survive re-listing, and the filter finds them.
         let l = list_sessions(tmp.path()).unwrap();

@@ -51,6 +51,9 @@ pub struct RecorderStatus {
     pub host_time_s: f64,
     /// Why it stopped, once stopped.
     pub stop_reason: Option<String>,
+    /// The totals at the close, once stopped: known even when they could not be written into
+    /// the manifest (a full disk).
+    pub summary: Option<Summary>,
 }
 
 enum Control {
@@ -182,6 +185,16 @@ impl Recorder {
         self.join()
     }
 
+    /// Stops (if still running) and closes the session; returns the totals at the close with
+    /// the outcome of the close. The totals are there even when the close failed (a full disk:
+    /// the session keeps what was written, without its summary), so a caller can still report
+    /// them; `None` only if the recorder thread panicked.
+    pub fn stop_with_summary(mut self) -> (Option<Summary>, Result<Manifest>) {
+        let _ = self.control.send(Control::Stop("requested"));
+        let closed = self.join();
+        (self.status().summary, closed)
+    }
+
     /// Waits until the recording stops by itself, then returns the manifest.
     pub fn wait(mut self) -> Result<Manifest> {
         self.join()
@@ -298,15 +311,11 @@ impl Worker {
         st.host_time_s = self.writer.now_us() as f64 / 1e6;
     }
 
-    /// Takes what is already queued, then closes with the summary.
+    /// Takes what is already queued, then closes with the summary. The summary is published
+    /// first, and the close is tried even when taking the queue failed (a full disk): the
+    /// first error is returned.
     fn close(mut self, reason: &str) -> Result<Manifest> {
-        while let Ok(b) = self.raw.try_recv() {
-            self.writer.append(&b)?;
-            self.decoder.feed(&b, |_| {});
-        }
-        while let Ok(c) = self.commands.try_recv() {
-            self.command(c)?;
-        }
+        let drained = self.drain();
         self.publish();
         let s = self.decoder.stats();
         let summary = Summary {
@@ -321,6 +330,23 @@ impl Worker {
             leading_fragment: s.leading_fragment,
             stop_reason: reason.to_string(),
         };
-        self.writer.close(summary)
+        self.status
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .summary = Some(summary.clone());
+        let closed = self.writer.close(summary);
+        drained.and(closed)
+    }
+
+    /// Appends the bytes and commands already queued.
+    fn drain(&mut self) -> Result<()> {
+        while let Ok(b) = self.raw.try_recv() {
+            self.writer.append(&b)?;
+            self.decoder.feed(&b, |_| {});
+        }
+        while let Ok(c) = self.commands.try_recv() {
+            self.command(c)?;
+        }
+        Ok(())
     }
 }

@@ -243,17 +243,11 @@ impl SessionWriter {
     }
 }
 
-/// Writes the manifest atomically (temporary file, sync, rename).
+/// Writes the manifest atomically (temporary file, sync, rename: [`crate::output`]); a write
+/// that fails leaves the previous manifest and no temporary.
 fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<()> {
-    let tmp = dir.join(format!("{MANIFEST_FILE}.tmp"));
     let text = serde_json::to_vec_pretty(manifest).context("cannot encode session.json")?;
-    let mut f = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.write_all(&text)
-        .and_then(|_| f.sync_all())
-        .with_context(|| format!("cannot write {}", tmp.display()))?;
-    fs::rename(&tmp, dir.join(MANIFEST_FILE))
-        .with_context(|| format!("cannot write {}", dir.join(MANIFEST_FILE).display()))?;
-    sync_dir(dir);
+    crate::output::write_file(&dir.join(MANIFEST_FILE), true, &text)?;
     Ok(())
 }
 

@@ -12,6 +12,7 @@ mod analysis_indexes;
 mod analysis_props;
 mod analysis_step;
 mod approx_properties;
+mod atomic_outputs;
 mod approx_published;
 mod cli_approx;
 mod cli_fractional;

@@ -263,7 +263,11 @@ impl NewFile {
     /// Flushes and syncs the file, then renames it over the target (onto a free name only,
     /// without `replace`) and syncs the folder's entry.
     pub fn commit(mut self) -> Result<(), OutputError> {
-        if let Err(e) = self.file.flush().and_then(|_| self.file.get_ref().sync_all()) {
+        if let Err(e) = self
+            .file
+            .flush()
+            .and_then(|_| self.file.get_ref().sync_all())
+        {
             return Err(self.fail(e));
         }
         let renamed = if self.replace {
@@ -545,16 +549,18 @@ fn remove_stale(target: &Path) {
         let Some(rest) = rest.strip_suffix(ext) else {
             continue;
         };
+        // PID-N, both numbers: anything else is not ours.
         let Some((pid, n)) = rest.split_once('-') else {
             continue;
         };
-        let (Ok(pid), true) = (
-            pid.parse::<i32>(),
-            !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()),
-        ) else {
+        let Ok(pid) = pid.parse::<i32>() else {
             continue;
         };
-        if pid <= 0 || pid as u32 == std::process::id() || process_runs(pid) {
+        if n.parse::<u64>().is_err()
+            || pid <= 0
+            || pid as u32 == std::process::id()
+            || process_runs(pid)
+        {
             continue;
         }
         let path = entry.path();
@@ -587,6 +593,12 @@ fn rename_noreplace(from: &Path, to: &Path) -> io::Result<()> {
             Err(e) => return Err(e.into()),
         }
     }
+    rename_noreplace_portable(from, to)
+}
+
+/// [`rename_noreplace`] without `renameat2`: a hard link for a file (it fails on an existing
+/// name, atomically), else a look before the rename.
+fn rename_noreplace_portable(from: &Path, to: &Path) -> io::Result<()> {
     if from.is_file() {
         // A hard link fails on an existing name, atomically.
         match fs::hard_link(from, to) {
@@ -614,13 +626,25 @@ fn exchange(new: &Path, target: &Path) -> io::Result<PathBuf> {
     {
         use nix::errno::Errno;
         use nix::fcntl::{AT_FDCWD, RenameFlags, renameat2};
-        match renameat2(AT_FDCWD, new, AT_FDCWD, target, RenameFlags::RENAME_EXCHANGE) {
+        match renameat2(
+            AT_FDCWD,
+            new,
+            AT_FDCWD,
+            target,
+            RenameFlags::RENAME_EXCHANGE,
+        ) {
             Ok(()) => return Ok(new.to_path_buf()),
             Err(Errno::EINVAL | Errno::ENOSYS | Errno::EOPNOTSUPP) => {}
             Err(e) => return Err(e.into()),
         }
     }
-    // Two renames: the old one aside under a name no stale sweep removes, the new one in.
+    exchange_by_renames(new, target)
+}
+
+/// [`exchange`] without `renameat2`: two renames, the old one aside under a name no stale
+/// sweep removes (`.NAME.old-PID-N`), then the new one in; the first is undone if the second
+/// fails.
+fn exchange_by_renames(new: &Path, target: &Path) -> io::Result<PathBuf> {
     let aside = temp_path(target, "old")?;
     fs::rename(target, &aside)?;
     if let Err(e) = fs::rename(new, target) {
@@ -698,7 +722,10 @@ mod tests {
         assert_eq!(fs::read(&p).unwrap(), b"a,b\n");
         f.commit().unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"new");
-        assert_eq!(fs::metadata(&p).unwrap().permissions().mode() & 0o777, 0o640);
+        assert_eq!(
+            fs::metadata(&p).unwrap().permissions().mode() & 0o777,
+            0o640
+        );
     }
 
     #[test]
@@ -706,7 +733,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("m.json");
         fs::write(&p, "old").unwrap();
-        let e = write_file_with(&p, true, |f| {
+        let e = write_file_with(&p, true, |f| -> anyhow::Result<()> {
             f.write_all(b"half")?;
             anyhow::bail!("the encoder failed")
         })
@@ -776,7 +803,10 @@ mod tests {
         let f = NewFolder::create(&p, true).unwrap();
         fs::write(f.path().join("a.txt"), "half").unwrap();
         let e = f.fail("no space");
-        assert!(e.to_string().ends_with("the previous folder is unchanged"), "{e}");
+        assert!(
+            e.to_string().ends_with("the previous folder is unchanged"),
+            "{e}"
+        );
         assert_eq!(names(p.parent().unwrap()), ["rep"]);
         assert_eq!(names(&p), ["a.txt", "fig"]);
         // Replaced whole.
@@ -798,6 +828,41 @@ mod tests {
             NewFolder::create(&file, true),
             Err(OutputError::WrongKind { .. })
         ));
+    }
+
+    #[test]
+    fn the_portable_renames_do_what_renameat2_does() {
+        let d = tempfile::tempdir().unwrap();
+        let (a, b) = (d.path().join("a"), d.path().join("b"));
+        fs::write(&a, "new").unwrap();
+        fs::write(&b, "old").unwrap();
+        let e = rename_noreplace_portable(&a, &b).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::AlreadyExists);
+        assert_eq!(fs::read(&b).unwrap(), b"old");
+        fs::remove_file(&b).unwrap();
+        rename_noreplace_portable(&a, &b).unwrap();
+        assert_eq!(
+            (fs::read(&b).unwrap(), a.exists()),
+            (b"new".to_vec(), false)
+        );
+        // Folders: swapped, the old one aside until it is deleted.
+        let (new, target) = (d.path().join(".t.partial-1-0"), d.path().join("t"));
+        fs::create_dir(&new).unwrap();
+        fs::write(new.join("n"), "").unwrap();
+        fs::create_dir(&target).unwrap();
+        fs::write(target.join("o"), "").unwrap();
+        let old = exchange_by_renames(&new, &target).unwrap();
+        assert!(target.join("n").exists() && old.join("o").exists() && !new.exists());
+        assert!(
+            old.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with(".t.old-"),
+            "{}",
+            old.display()
+        );
+        let back = exchange(&old, &target).unwrap();
+        assert!(target.join("o").exists() && back.join("n").exists());
     }
 
     #[test]

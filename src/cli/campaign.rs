@@ -105,8 +105,8 @@ pub fn run(args: Args) -> Result<()> {
     let written = (|| -> Result<()> {
         std::fs::write(folder.path().join("campaign.md"), campaign::markdown(&c))
             .context("campaign.md")?;
-        let json = std::fs::File::create(folder.path().join("campaign.json"))
-            .context("campaign.json")?;
+        let json =
+            std::fs::File::create(folder.path().join("campaign.json")).context("campaign.json")?;
         let mut w = std::io::BufWriter::new(json);
         serde_json::to_writer(&mut w, &c).context("campaign.json")?;
         w.flush().context("campaign.json")?;

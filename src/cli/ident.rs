@@ -64,7 +64,12 @@ pub fn run(args: Args) -> Result<()> {
             args.axis
         )
     })?;
-    super::check_output("out", &args.out, crate::output::Kind::File, Some(args.force))?;
+    super::check_output(
+        "out",
+        &args.out,
+        crate::output::Kind::File,
+        Some(args.force),
+    )?;
     let base = match &args.base {
         Some(path) => AxisModel::load(path).map_err(|e| anyhow!("invalid --base: {e}"))?,
         None => AxisModel::default_for(axis),

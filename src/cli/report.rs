@@ -32,7 +32,12 @@ pub struct Args {
 /// Runs `report`.
 pub fn run(args: Args) -> Result<()> {
     // Refuse an existing --out before minutes of simulation.
-    super::check_output("out", &args.out, crate::output::Kind::Folder, Some(args.force))?;
+    super::check_output(
+        "out",
+        &args.out,
+        crate::output::Kind::Folder,
+        Some(args.force),
+    )?;
     let (markdown, figures) = if args.session.is_empty() {
         let models = match &args.model_dir {
             Some(dir) => sim::Models::load(dir)?,

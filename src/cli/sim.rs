@@ -305,7 +305,12 @@ pub(crate) fn load_model(path: Option<&std::path::Path>, axis: Axis) -> Result<A
 /// Runs `sim`.
 pub fn run(args: Args) -> Result<()> {
     let axis: Axis = args.axis.parse().map_err(|e: Error| anyhow::anyhow!(e))?;
-    super::check_output("out", &args.out, crate::output::Kind::File, Some(args.force))?;
+    super::check_output(
+        "out",
+        &args.out,
+        crate::output::Kind::File,
+        Some(args.force),
+    )?;
     let mut model = load_model(args.model.as_deref(), axis)?;
     if let Some(p) = args.gyro_period {
         if !(p.is_finite() && (0.5e-3..=2e-3).contains(&p)) {

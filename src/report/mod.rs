@@ -63,13 +63,14 @@ pub fn write(
         Ok(names)
     };
     let names = if out.exists() {
-        let fig = NewFolder::create(&out.join("fig"), true).map_err(|e| e.for_option("out", true))?;
+        let fig =
+            NewFolder::create(&out.join("fig"), true).map_err(|e| e.for_option("out", true))?;
         let names = match draw(fig.path()) {
             Ok(n) => n,
             Err(e) => return Err(fig.fail(format!("{e:#}")).into()),
         };
-        let mut md = NewFile::create(&out.join("report.md"), true)
-            .map_err(|e| e.for_option("out", true))?;
+        let mut md =
+            NewFile::create(&out.join("report.md"), true).map_err(|e| e.for_option("out", true))?;
         if let Err(e) = md.write_all(markdown.as_bytes()) {
             return Err(md.fail(e).into());
         }

@@ -203,8 +203,16 @@ fn sim_on_a_full_disk_keeps_the_old_csv_leaves_no_partial_one_and_a_retry_succee
 /// of writing its CSV, before it can clean anything up.
 fn sim_killed_mid_file(out: &Path, limit: u64, extra: &[&str]) {
     let mut cmd = Command::new(BIN);
-    cmd.args(["sim", "--axis", "traverse", "--scenario", "step", "--out", p(out)])
-        .args(extra);
+    cmd.args([
+        "sim",
+        "--axis",
+        "traverse",
+        "--scenario",
+        "step",
+        "--out",
+        p(out),
+    ])
+    .args(extra);
     // SAFETY: only setrlimit, async-signal-safe, between fork and exec.
     unsafe {
         cmd.pre_exec(move || {
@@ -534,7 +542,10 @@ fn export_frf_and_report_on_a_full_disk_are_all_or_nothing() {
     let e = gimbal_bench::review::export::export_span_csv(&r, t0, t1, &span).unwrap_err();
     assert!(format!("{e:#}").contains("No space left"), "{e:#}");
     let e = fig.write_png(&png).unwrap_err();
-    assert!(format!("{e:#}").contains("no partial file was left"), "{e:#}");
+    assert!(
+        format!("{e:#}").contains("no partial file was left"),
+        "{e:#}"
+    );
     let e = fig.write_svg(&svg).unwrap_err();
     assert!(format!("{e:#}").contains("No space left"), "{e:#}");
     assert_eq!(small.names(), names);

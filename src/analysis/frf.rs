@@ -220,12 +220,34 @@ pub fn estimate_frf(
     input: &[f64],
     output: &[f64],
 ) -> Result<Vec<FrfPoint>> {
-    check_same_len("input", input, "output", output)?;
     check_finite("input", input)?;
     check_finite("output", output)?;
+    estimate_frf_over_gaps(schedule, input, output)
+}
+
+/// [`estimate_frf`] of a record with gaps: a sample that is missing (a recording's lost
+/// frames) is NaN, and a step whose analysis window holds one is left out — never filled in —
+/// while the steps on either side are estimated as usual (each frequency's window stands on
+/// its own). Errs like [`estimate_frf`] when no step is left.
+pub fn estimate_frf_over_gaps(
+    schedule: &SweepSchedule,
+    input: &[f64],
+    output: &[f64],
+) -> Result<Vec<FrfPoint>> {
+    check_same_len("input", input, "output", output)?;
+    for (name, x) in [("input", input), ("output", output)] {
+        if let Some(v) = x.iter().find(|v| v.is_infinite()) {
+            return Err(Error::param(
+                name,
+                v,
+                "finite samples (NaN: a sample missing)",
+            ));
+        }
+    }
     let ts = schedule.sample_period();
     let len = input.len() as u64;
     let mut points = Vec::new();
+    let mut cut = 0;
     for step in schedule.steps() {
         if step.end_sample() > len {
             break;
@@ -235,9 +257,18 @@ pub fn estimate_frf(
         let (Some(u_win), Some(y_win)) = (input.get(a..b), output.get(a..b)) else {
             break;
         };
+        if u_win.iter().chain(y_win).any(|v| v.is_nan()) {
+            cut += 1;
+            continue;
+        }
         let u = fit_window(step.f_hz, ts, u_win, step.settle_samples)?;
         let y = fit_window(step.f_hz, ts, y_win, step.settle_samples)?;
         points.push(ratio(step.f_hz, &u, &y)?);
+    }
+    if points.is_empty() && cut > 0 {
+        // Every step the record reaches is cut by a gap: nothing to estimate, which is no
+        // error of the input's length.
+        return Ok(points);
     }
     if points.is_empty() {
         let need = schedule.steps().first().map_or(0, |s| s.end_sample());

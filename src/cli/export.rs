@@ -43,6 +43,7 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let decoded = decode(&reader);
+    let integrity = &decoded.integrity;
     let mut rows = None;
     if let Some(path) = &args.csv {
         let file = OpenOptions::new()
@@ -68,6 +69,7 @@ pub fn run(args: Args) -> Result<()> {
         if let Some(m) = v.as_object_mut() {
             m.insert("recovery".into(), serde_json::to_value(&reader.recovery)?);
             m.insert("decoded".into(), serde_json::to_value(decoded.stats)?);
+            m.insert("integrity".into(), serde_json::to_value(integrity)?);
             // The command log of a crashed session lives in commands.jsonl.
             m.insert("commands".into(), serde_json::to_value(&reader.commands)?);
         }
@@ -81,12 +83,30 @@ pub fn run(args: Args) -> Result<()> {
                 "csv": path.display().to_string(),
                 "crc_errors": decoded.stats.crc_errors,
                 "lost": decoded.stats.lost,
-                "recovered_cleanly": reader.recovery.is_clean(),
+                "recovered_cleanly": integrity.clean,
+                "frames_expected": integrity.frames_expected,
+                "frames_lost": integrity.frames_lost,
+                "seconds_lost": integrity.seconds_lost,
+                "gaps": integrity.losses.len(),
             })
             .to_string(),
         );
     }
+    // What the rows lack, said where a person reads it (the JSON holds it too).
+    if !integrity.clean {
+        note_integrity(integrity);
+    }
     Ok(())
+}
+
+/// One `note:` line on stderr per remark of a damaged session's integrity.
+pub(crate) fn note_integrity(integrity: &crate::session::Integrity) {
+    use std::io::Write;
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(err, "note: the session is {}", integrity.headline());
+    for r in &integrity.remarks {
+        let _ = writeln!(err, "note: {r}");
+    }
 }
 
 /// Prints to stdout; a closed pipe (`| head`) is not an error worth a panic.

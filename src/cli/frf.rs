@@ -14,7 +14,7 @@ use crate::analysis::FrfPoint;
 use crate::error::Error;
 use crate::link::Axis;
 use crate::session::SessionReader;
-use crate::session::sweeps::{RecordedSweep, SweepEnd, SweepExcitation, find_sweeps, loop_name};
+use crate::session::sweeps::{RecordedSweep, SweepExcitation, find_sweeps, loop_name};
 
 /// Arguments of `frf`.
 #[derive(Debug, ClapArgs)]
@@ -65,7 +65,8 @@ impl Measured {
             "excitation": s.excitation.name(),
             "plan": s.excitation.plan_json(),
             "loop": loop_name(s.sweep_loop),
-            "complete": s.end == SweepEnd::Completed,
+            "complete": s.is_complete(),
+            "gaps": s.gaps,
             "end": s.end,
             "frequencies_completed": self.frf.len(),
             "frequencies_planned": self.planned,
@@ -226,6 +227,9 @@ pub fn run(args: Args) -> Result<()> {
         .into_iter()
         .map(Measured::of)
         .collect::<Result<Vec<_>>>()?;
+    if !found.integrity.clean {
+        super::export::note_integrity(&found.integrity);
+    }
     for r in &found.remarks {
         eprintln!("note: {r}");
     }
@@ -282,6 +286,7 @@ pub fn run(args: Args) -> Result<()> {
     if args.json {
         let v = json!({
             "session": session,
+            "integrity": found.integrity,
             "sweeps": measured.iter().map(Measured::json).collect::<Vec<_>>(),
         });
         writeln!(out, "{v}")?;

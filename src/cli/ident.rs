@@ -172,6 +172,9 @@ fn session_frf(
         .map_err(|e| anyhow!("invalid --session = {}: {e:#}", dir.display()))?;
     let found = crate::session::sweeps::find_sweeps(&reader, None)
         .map_err(|e| anyhow!("invalid --session = {}: {e:#}", dir.display()))?;
+    if !found.integrity.clean {
+        super::export::note_integrity(&found.integrity);
+    }
     let count = found.sweeps.iter().filter(|s| s.axis == axis).count();
     let Some(sweep) = found.sweeps.into_iter().rev().find(|s| s.axis == axis) else {
         bail!(

@@ -39,18 +39,43 @@ pub fn run(args: Args) -> Result<()> {
     let reader = SessionReader::open(&args.session)
         .map_err(|e| anyhow!("invalid --session = {}: {e:#}", args.session.display()))?;
     let v = validate(&reader, axis, &model).map_err(|e| anyhow!("validate: {e}"))?;
+    if !v.integrity.clean {
+        super::export::note_integrity(&v.integrity);
+    }
     if args.json {
         println!("{}", serde_json::to_string(&v)?);
         return Ok(());
     }
     println!(
-        "{} on {}: {} frames, simulated gyro rate against the recorded one: rms {:.2} %, worst {:.2} % of the peak rate",
+        "{} on {}: {} frames ({} compared), simulated gyro rate against the recorded one: rms {:.2} %, worst {:.2} % of the peak rate",
         args.model.display(),
         args.session.display(),
         v.frames,
+        v.frames_compared,
         v.rms_pct,
         v.worst_pct
     );
+    println!("recording: {}", v.integrity.headline());
+    if !v.gaps.is_empty() {
+        println!(
+            "gaps (the replay holds the last inputs through each; not compared after one until it lines up again if they changed):"
+        );
+        for g in &v.gaps {
+            println!(
+                "  {:>8.3}–{:<8.3} s {} frames ({:.3} s) missing: {}{}",
+                g.from_s,
+                g.to_s,
+                g.frames,
+                g.seconds,
+                g.cause,
+                if g.inputs_changed {
+                    ", inputs changed across it"
+                } else {
+                    ""
+                }
+            );
+        }
+    }
     for (title, list) in [("segments", &v.segments), ("steps", &v.steps)] {
         println!("{title}:");
         for s in list {

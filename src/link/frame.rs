@@ -317,6 +317,15 @@ impl Decoder {
         self.last_seq = None;
     }
 
+    /// Drops the bytes of a frame begun but not yet delimited, without counting an error: the
+    /// stream is known to break here (a reader skipped a damaged stretch of a recording), so
+    /// those bytes and the next ones up to a delimiter belong to no frame. The sequence number
+    /// is kept: the frames missing across the break count as lost.
+    pub fn discard_partial(&mut self) {
+        self.len = 0;
+        self.overflow = false;
+    }
+
     /// Feeds a chunk of received bytes; calls `on_frame` for every accepted frame in it.
     pub fn feed(&mut self, mut data: &[u8], mut on_frame: impl FnMut(Frame<'_>)) {
         self.stats.bytes += data.len() as u64;

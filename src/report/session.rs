@@ -11,12 +11,10 @@ use anyhow::{Result, bail};
 
 use super::figures::{AxisSpec, Figure, Panel, Series, Style};
 use super::markdown::{fixed, table};
-use crate::link::{AxisSignal, PROTOCOL_VERSION, SignalId};
+use crate::link::{AxisSignal, SignalId};
 use crate::plant::Axis;
 use crate::session::describe::{hello_from_json, params_from_json};
-use crate::session::export::decode;
-use crate::session::manifest::SESSION_FORMAT;
-use crate::session::sweeps::{SweepEnd, find_sweeps, loop_name};
+use crate::session::sweeps::{find_sweeps, loop_name};
 use crate::session::{MANIFEST_FILE, SessionReader};
 use crate::store::{CaptureState, StepCapture, StepCaptureSpec, StepRecord, TelemetryStore};
 
@@ -46,24 +44,8 @@ pub fn open(dir: &Path) -> Result<SessionReader> {
             dir.display()
         )
     })?;
-    if let Some(f) = v.get("format").and_then(|f| f.as_u64())
-        && f > u64::from(SESSION_FORMAT)
-    {
-        bail!(
-            "invalid --session {}: session format {f} is newer than this gimbal-bench reads ({SESSION_FORMAT}); update gimbal-bench",
-            dir.display()
-        );
-    }
-    if let Some(p) = v
-        .get("hello")
-        .and_then(|h| h.get("protocol_version"))
-        .and_then(|p| p.as_u64())
-        && p > u64::from(PROTOCOL_VERSION)
-    {
-        bail!(
-            "invalid --session {}: recorded with protocol version {p}, newer than this gimbal-bench speaks ({PROTOCOL_VERSION}); update gimbal-bench",
-            dir.display()
-        );
+    if let Err(why) = crate::session::check_readable(&v) {
+        bail!("invalid --session {}: {why}", dir.display());
     }
     SessionReader::open(dir)
         .map_err(|e| anyhow::anyhow!("invalid --session {}: {}", dir.display(), one_line(&e)))
@@ -87,6 +69,8 @@ pub struct SweepFrf {
     pub excitation: String,
     pub sweep_loop: String,
     pub complete: bool,
+    /// Samples missing inside its record, in words (their frequencies are left out).
+    pub gaps: Vec<String>,
     pub frf: Vec<crate::analysis::FrfPoint>,
     pub planned: usize,
 }
@@ -115,6 +99,8 @@ pub struct SessionReport {
     /// Frames decoded from the recording now.
     pub decoded_frames: usize,
     pub recovery: crate::session::reader::Recovery,
+    /// What the recording lost, as every reader reports it.
+    pub integrity: crate::session::Integrity,
     pub steps: Vec<FoundStep>,
     pub sweeps: Vec<SweepFrf>,
     pub sweep_remarks: Vec<String>,
@@ -139,7 +125,6 @@ fn outcome(v: &serde_json::Value) -> String {
 /// Reads a session and gathers its report.
 pub fn analyse(reader: &SessionReader) -> Result<SessionReport> {
     let m = &reader.manifest;
-    let decoded = decode(reader);
     let device = hello_from_json(&m.hello).map_or_else(
         || "unknown device".to_string(),
         |h| {
@@ -156,23 +141,20 @@ pub fn analyse(reader: &SessionReader) -> Result<SessionReport> {
     // device time of that frame is where the host's view of device time stood at the latest
     // (a capture armed early only searches longer; one armed late would miss its step).
     let mut host_to_device: Vec<(u64, f64)> = Vec::new();
-    {
-        let mut d = crate::session::stream::StreamDecoder::with_layouts(&m.known_layouts());
-        for (host, bytes) in reader.chunks() {
-            let mut first = None;
-            d.feed(bytes, |s| {
-                first.get_or_insert(s.time_us as f64 / 1e6);
-            });
-            if let Some(t) = first {
-                host_to_device.push((host, t));
+    let mut samples = Vec::new();
+    let decoded = reader.decode_items(|host, item| {
+        if let crate::session::StreamItem::Telemetry(s) = item {
+            if host_to_device.last().is_none_or(|&(h, _)| h != host) {
+                host_to_device.push((host, s.time_us as f64 / 1e6));
             }
+            samples.push(*s);
         }
-    }
+    });
     let device_at = |host_us: u64| -> Option<f64> {
         let i = host_to_device.partition_point(|x| x.0 <= host_us);
         i.checked_sub(1).map(|i| host_to_device[i].1)
     };
-    let steps = find_steps(reader, &decoded.samples, &device_at);
+    let steps = find_steps(reader, &samples, &device_at);
     let (sweeps, sweep_remarks) = match find_sweeps(reader, None) {
         Ok(found) => {
             let mut out = Vec::new();
@@ -183,7 +165,8 @@ pub fn analyse(reader: &SessionReader) -> Result<SessionReport> {
                     axis: s.axis,
                     excitation: s.excitation.name().to_string(),
                     sweep_loop: loop_name(s.sweep_loop).to_string(),
-                    complete: s.end == SweepEnd::Completed,
+                    complete: s.is_complete(),
+                    gaps: s.gaps.iter().map(|g| g.describe()).collect(),
                     frf,
                     planned,
                 });
@@ -222,8 +205,9 @@ pub fn analyse(reader: &SessionReader) -> Result<SessionReport> {
             .map_or(reader.duration_us() as f64 / 1e6, |s| s.duration_s),
         closed_cleanly: reader.recovery.closed_cleanly,
         summary: m.summary.clone(),
-        decoded_frames: decoded.samples.len(),
+        decoded_frames: samples.len(),
         recovery: reader.recovery.clone(),
+        integrity: decoded.integrity,
         steps,
         sweeps,
         sweep_remarks,
@@ -396,8 +380,20 @@ pub fn markdown(r: &SessionReport, prefix: &str) -> String {
         "torn tail (bytes)".into(),
         r.recovery.truncated_tail.to_string(),
     ]);
+    rows.push(vec!["recording".into(), r.integrity.headline()]);
     s.push_str(&table(&["", "value"], &rows));
     s.push('\n');
+    if !r.integrity.remarks.is_empty() {
+        let _ = writeln!(
+            s,
+            "What the recording lost or holds out of place (its steps and sweeps are measured on \
+             what remains; a sweep's frequencies that a gap cuts are left out):\n"
+        );
+        for remark in &r.integrity.remarks {
+            let _ = writeln!(s, "- {remark}");
+        }
+        s.push('\n');
+    }
     let _ = writeln!(s, "### Speed steps\n");
     if r.steps.is_empty() {
         let _ = writeln!(
@@ -506,7 +502,12 @@ pub fn markdown(r: &SessionReport, prefix: &str) -> String {
     for remark in &r.sweep_remarks {
         let _ = writeln!(s, "- {remark}");
     }
-    if !r.sweep_remarks.is_empty() {
+    for w in &r.sweeps {
+        for g in &w.gaps {
+            let _ = writeln!(s, "- {} {}: {g}", w.axis, w.excitation);
+        }
+    }
+    if !r.sweep_remarks.is_empty() || r.sweeps.iter().any(|w| !w.gaps.is_empty()) {
         s.push('\n');
     }
     let _ = writeln!(s, "### Parameters\n");

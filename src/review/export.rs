@@ -12,7 +12,7 @@ use super::Review;
 use crate::link::TelemetrySample;
 use crate::session::export::write_csv_columns;
 use crate::session::reader::{ScanEvent, SessionReader};
-use crate::session::stream::StreamDecoder;
+use crate::session::stream::{StreamDecoder, StreamItem};
 
 /// The frames with device time in `[t0_s, t1_s]`, decoded from the session's file (streamed:
 /// only the span is held).
@@ -24,13 +24,23 @@ pub fn span_samples(review: &Review, t0_s: f64, t1_s: f64) -> Result<Vec<Telemet
     let mut out = Vec::new();
     // Device time in µs as the frames carry it, so the comparison is exact.
     let (a, b) = ((t0_s * 1e6).ceil() as u64, (t1_s * 1e6).floor() as u64);
-    SessionReader::open_streaming(&review.dir, |e| {
-        if let ScanEvent::Chunk { bytes, .. } = e {
-            dec.feed(bytes, |s| {
-                if (a..=b).contains(&s.time_us) {
-                    out.push(*s);
-                }
-            });
+    // Through the same breaks as the whole decode, so the frames are export's frames.
+    SessionReader::open_streaming(&review.dir, |e| match e {
+        ScanEvent::Chunk {
+            host_time_us,
+            bytes,
+            ..
+        } => dec.feed_chunk(host_time_us, bytes, |item| {
+            if let StreamItem::Telemetry(s) = item
+                && (a..=b).contains(&s.time_us)
+            {
+                out.push(*s);
+            }
+        }),
+        other => {
+            if let Some(k) = other.as_break() {
+                dec.mark_loss(k.kind, k.len, k.host_time_us);
+            }
         }
     })?;
     Ok(out)

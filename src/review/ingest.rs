@@ -25,56 +25,10 @@ pub struct Answer {
     pub nack: bool,
 }
 
-/// What kind of data a lost region held.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LossKind {
-    /// A damaged stretch of `telemetry.bin` that recovery skipped.
-    Damaged,
-    /// A torn end of `telemetry.bin` (the last write of a killed recorder).
-    TruncatedTail,
-    /// Telemetry frames missing between two received ones (device time jumps).
-    FrameGap,
-}
-
-/// A stretch of the recording that is not in the review.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct LostRegion {
-    pub kind: LossKind,
-    /// Device time of the last frame before the loss, s (`None`: at the very start).
-    pub from_s: Option<f64>,
-    /// Device time of the first frame after it, s (`None`: at the very end).
-    pub to_s: Option<f64>,
-    /// File bytes lost (damaged or torn), or frames missing (a gap).
-    pub amount: u64,
-}
-
-impl LostRegion {
-    /// In words, for the view and for messages.
-    pub fn describe(&self) -> String {
-        let at = |t: Option<f64>| t.map_or("the start".to_string(), |t| format!("{t:.3} s"));
-        let end = |t: Option<f64>| t.map_or("the end".to_string(), |t| format!("{t:.3} s"));
-        match self.kind {
-            LossKind::Damaged => format!(
-                "{} damaged bytes skipped between {} and {}",
-                self.amount,
-                at(self.from_s),
-                end(self.to_s)
-            ),
-            LossKind::TruncatedTail => format!(
-                "a torn end of {} bytes after {} (the last write of the recording)",
-                self.amount,
-                at(self.from_s)
-            ),
-            LossKind::FrameGap => format!(
-                "about {} telemetry frames missing between {} and {}",
-                self.amount,
-                at(self.from_s),
-                end(self.to_s)
-            ),
-        }
-    }
-}
+/// A stretch of the recording that is not in the review: the session's own [`Loss`].
+pub use crate::session::integrity::Loss as LostRegion;
+/// What a lost region held: the session's own loss kinds ([`crate::session::integrity`]).
+pub use crate::session::integrity::LossKind;
 
 /// The ingest in progress.
 pub(crate) struct Ingest {
@@ -88,13 +42,10 @@ pub(crate) struct Ingest {
     pub chunk_times: Vec<(u64, f64)>,
     /// Answers by command id.
     pub answers: HashMap<u32, Answer>,
-    pub lost: Vec<LostRegion>,
-    /// A loss met in the file, waiting for the next frame to say where it ends.
-    pending_loss: Option<(LossKind, u64)>,
     /// CSV columns: every signal carried, in order of first appearance.
     pub columns: Vec<SignalId>,
     last_config: Option<u8>,
-    /// Frames not stored because their device time did not increase (a device restart).
+    /// Frames the store refused (their time did not increase in its resolution).
     pub not_increasing: u64,
     /// Bytes of intact chunks seen so far (progress).
     pub bytes_seen: u64,
@@ -115,8 +66,6 @@ impl Ingest {
             expected_frames,
             chunk_times: Vec::new(),
             answers: HashMap::new(),
-            lost: Vec::new(),
-            pending_loss: None,
             columns: Vec::new(),
             last_config: None,
             not_increasing: 0,
@@ -130,8 +79,9 @@ impl Ingest {
         self.decoder.stats()
     }
 
-    fn newest_s(&self) -> Option<f64> {
-        self.store.newest_time()
+    /// The losses the decoder met, in stream order.
+    pub fn losses(&self) -> &[LostRegion] {
+        self.decoder.losses()
     }
 
     /// Takes one event of the file scan.
@@ -142,32 +92,17 @@ impl Ingest {
                 bytes,
                 ..
             } => self.on_chunk(host_time_us, bytes),
-            ScanEvent::Damaged { len, .. } => {
-                let amount = match self.pending_loss {
-                    Some((_, a)) => a + len,
-                    None => len,
-                };
-                self.pending_loss = Some((LossKind::Damaged, amount));
+            other => {
+                if let Some(b) = other.as_break() {
+                    self.decoder.mark_loss(b.kind, b.len, b.host_time_us);
+                }
             }
-            ScanEvent::TruncatedTail { len, .. } => self.lost.push(LostRegion {
-                kind: LossKind::TruncatedTail,
-                from_s: self.newest_s(),
-                to_s: None,
-                amount: len,
-            }),
         }
     }
 
     /// Ends the ingest: a loss still pending reached the end of the file.
     pub fn finish(&mut self) {
-        if let Some((kind, amount)) = self.pending_loss.take() {
-            self.lost.push(LostRegion {
-                kind,
-                from_s: self.newest_s(),
-                to_s: None,
-                amount,
-            });
-        }
+        self.decoder.end();
     }
 
     fn on_chunk(&mut self, host_time_us: u64, bytes: &[u8]) {
@@ -177,31 +112,32 @@ impl Ingest {
         let answers = &mut self.answers;
         // The answer's place: after every frame stored so far and those earlier in this chunk.
         let mut newest = self.store.newest_time();
-        self.decoder.feed_items(bytes, |item| match item {
-            StreamItem::Telemetry(s) => {
-                newest = Some(s.time_us as f64 / 1e6);
-                chunk.push(*s);
-            }
-            StreamItem::Ack { cmd_id } => {
-                answers.insert(
-                    cmd_id,
-                    Answer {
-                        device_s: newest,
-                        nack: false,
-                    },
-                );
-            }
-            StreamItem::Nack { cmd_id } => {
-                answers.insert(
-                    cmd_id,
-                    Answer {
-                        device_s: newest,
-                        nack: true,
-                    },
-                );
-            }
-            StreamItem::Event(_) => {}
-        });
+        self.decoder
+            .feed_chunk(host_time_us, bytes, |item| match item {
+                StreamItem::Telemetry(s) => {
+                    newest = Some(s.time_us as f64 / 1e6);
+                    chunk.push(*s);
+                }
+                StreamItem::Ack { cmd_id } => {
+                    answers.insert(
+                        cmd_id,
+                        Answer {
+                            device_s: newest,
+                            nack: false,
+                        },
+                    );
+                }
+                StreamItem::Nack { cmd_id } => {
+                    answers.insert(
+                        cmd_id,
+                        Answer {
+                            device_s: newest,
+                            nack: true,
+                        },
+                    );
+                }
+                StreamItem::Event(_) => {}
+            });
         if !chunk.is_empty() && !self.sized {
             self.size_store(bytes.len(), chunk.len());
         }
@@ -247,9 +183,6 @@ impl Ingest {
             }
         }
         let t = s.time_us as f64 / 1e6;
-        // The channel's frame period: the device's 1 kHz loop over the divider.
-        let nominal = f64::from(s.config.divider.max(1)) * 1e-3;
-        let prev = self.store.newest_time();
         if self.store.len() == self.store.capacity() {
             // An estimate that fell short: grow by half (the store never wraps here).
             let cap = self.store.capacity();
@@ -261,34 +194,10 @@ impl Ingest {
             .iter()
             .map(|id| id.0)
             .zip(s.values().iter().copied());
+        // The decoder hands on frames in increasing device time only; two frames a few ns
+        // apart could still meet as one time in the store's seconds.
         if self.store.push_frame(t, samples).is_err() {
             self.not_increasing += 1;
-            return;
-        }
-        if let Some(p) = prev {
-            let dt = t - p;
-            if let Some((kind, amount)) = self.pending_loss.take() {
-                self.lost.push(LostRegion {
-                    kind,
-                    from_s: Some(p),
-                    to_s: Some(t),
-                    amount,
-                });
-            } else if dt > 2.5 * nominal {
-                self.lost.push(LostRegion {
-                    kind: LossKind::FrameGap,
-                    from_s: Some(p),
-                    to_s: Some(t),
-                    amount: ((dt / nominal).round() as u64).saturating_sub(1),
-                });
-            }
-        } else if let Some((kind, amount)) = self.pending_loss.take() {
-            self.lost.push(LostRegion {
-                kind,
-                from_s: None,
-                to_s: Some(t),
-                amount,
-            });
         }
     }
 }

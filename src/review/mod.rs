@@ -30,6 +30,7 @@ use serde_json::Value;
 
 use crate::analysis::FrfPoint;
 use crate::link::{Axis, ParamId, SignalId};
+use crate::session::integrity::Integrity;
 use crate::session::manifest::{Manifest, SESSION_FORMAT};
 use crate::session::reader::{Recovery, SessionReader};
 use crate::session::stream::StreamStats;
@@ -239,10 +240,15 @@ pub struct Review {
     pub store: TelemetryStore,
     pub stats: StreamStats,
     pub recovery: Recovery,
-    /// What is not in the review: damaged and torn parts of the file, telemetry gaps.
+    /// What is not in the review: damaged and torn parts of the file, chunks missing, telemetry
+    /// gaps, frames left out because their device time went back — the session's
+    /// [`Integrity`]'s losses.
     pub lost: Vec<LostRegion>,
-    /// Frames not stored because device time went backwards (a device restarted mid-session).
+    /// Frames not stored because device time did not increase (left out by the decoder, see
+    /// [`LossKind::TimeBackwards`], or refused by the store).
     pub not_increasing: u64,
+    /// The session's integrity, as every reader reports it.
+    pub integrity: Integrity,
     /// In log order.
     pub commands: Vec<ReviewCommand>,
     /// Parameter sets in order of time; the first from the start.
@@ -301,12 +307,15 @@ pub fn load_with(
         bytes: file_len,
         total: file_len,
     });
+    let stats = ing.stats();
+    let integrity = Integrity::assess(&reader.recovery, &reader.manifest, &stats, ing.losses());
     let mut review = Review {
         dir: dir.to_path_buf(),
-        stats: ing.stats(),
+        stats,
         recovery: reader.recovery.clone(),
-        lost: std::mem::take(&mut ing.lost),
-        not_increasing: ing.not_increasing,
+        lost: integrity.losses.clone(),
+        not_increasing: ing.not_increasing + stats.out_of_order,
+        integrity,
         commands: Vec::new(),
         param_sets: Vec::new(),
         steps: Vec::new(),
@@ -523,24 +532,20 @@ impl Review {
                 .sum::<usize>()
     }
 
-    /// Whether recovery lost anything (damage, a torn end, unreadable command lines, gaps).
+    /// Whether recovery lost anything (damage, a torn end, unreadable command lines, gaps,
+    /// disagreement with the manifest).
     pub fn lost_anything(&self) -> bool {
-        !self.recovery.is_clean() || !self.lost.is_empty() || self.not_increasing > 0
+        !self.integrity.clean || !self.lost.is_empty() || self.not_increasing > 0
     }
 
-    /// What was lost, in sentences (empty when nothing).
+    /// What was lost, in sentences (empty when nothing): the session's integrity remarks
+    /// (as every reader gives them), then the link's errors.
     pub fn loss_report(&self) -> Vec<String> {
-        let mut out: Vec<String> = self.lost.iter().map(LostRegion::describe).collect();
-        if self.recovery.bad_command_lines > 0 {
+        let mut out = self.integrity.remarks.clone();
+        if self.not_increasing > self.stats.out_of_order {
             out.push(format!(
-                "{} line(s) of the command log could not be read",
-                self.recovery.bad_command_lines
-            ));
-        }
-        if self.not_increasing > 0 {
-            out.push(format!(
-                "{} frames not shown: their device time did not increase (a device restart)",
-                self.not_increasing
+                "{} frames not shown: their device time did not increase",
+                self.not_increasing - self.stats.out_of_order
             ));
         }
         if self.stats.crc_errors + self.stats.framing_errors > 0 {
@@ -548,9 +553,6 @@ impl Review {
                 "{} frames failed their CRC or framing on the link",
                 self.stats.crc_errors + self.stats.framing_errors
             ));
-        }
-        if !self.recovery.closed_cleanly {
-            out.push("the recording was not closed cleanly (the recorder stopped abruptly)".into());
         }
         out
     }

@@ -11,26 +11,32 @@ use std::io::Write;
 use anyhow::{Context, Result};
 
 use crate::link::{SignalId, TelemetrySample};
+use crate::session::integrity::Integrity;
 use crate::session::reader::SessionReader;
-use crate::session::stream::{StreamDecoder, StreamStats};
+use crate::session::stream::{StreamItem, StreamStats};
 
 /// A session's telemetry, decoded.
 #[derive(Debug, Clone)]
 pub struct Decoded {
+    /// Every telemetry frame in the order recorded, device time always increasing.
     pub samples: Vec<TelemetrySample>,
     pub stats: StreamStats,
+    /// What the session lost, and whether it agrees with its manifest and index.
+    pub integrity: Integrity,
 }
 
-/// Decodes every recovered chunk of a session.
+/// Decodes every recovered chunk of a session ([`SessionReader::decode_items`]).
 pub fn decode(reader: &SessionReader) -> Decoded {
-    let mut d = StreamDecoder::with_layouts(&reader.manifest.known_layouts());
     let mut samples = Vec::new();
-    for (_, bytes) in reader.chunks() {
-        d.feed(bytes, |s| samples.push(*s));
-    }
+    let d = reader.decode_items(|_, item| {
+        if let StreamItem::Telemetry(s) = item {
+            samples.push(*s);
+        }
+    });
     Decoded {
         samples,
-        stats: d.stats(),
+        stats: d.stats,
+        integrity: d.integrity,
     }
 }
 

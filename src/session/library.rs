@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, ParamError, Result};
 use crate::session::format::{CHUNK_HEADER, CHUNK_MAGIC, FILE_MAGIC, INDEX_ENTRY};
-use crate::session::manifest::{CommandLogEntry, Manifest, SESSION_FORMAT};
+use crate::session::manifest::{CommandLogEntry, Manifest};
 use crate::session::{COMMANDS_FILE, INDEX_FILE, MANIFEST_FILE, TELEMETRY_FILE};
 
 /// The sidecar file of the user's notes and tags, beside the recording.
@@ -335,30 +335,11 @@ fn describe(dir: &Path) -> std::result::Result<SessionInfo, String> {
     // The format is checked before the fields: a newer layout may have changed them.
     let value: serde_json::Value = serde_json::from_slice(&text)
         .map_err(|e| format!("{MANIFEST_FILE} is not valid JSON: {e}"))?;
-    let format = value.get("format").and_then(|f| f.as_u64());
-    match format {
-        Some(f) if f > SESSION_FORMAT as u64 => {
-            return Err(format!(
-                "session format {f} is newer than this gimbal-bench reads (format \
-                 {SESSION_FORMAT}): open it with a newer gimbal-bench"
-            ));
-        }
-        Some(_) => {}
-        None => return Err(format!("{MANIFEST_FILE} has no session format number")),
-    }
+    crate::session::manifest::check_readable(&value)?;
     let protocol = value
         .get("hello")
         .and_then(|h| h.get("protocol_version"))
         .and_then(|p| p.as_u64());
-    if let Some(p) = protocol
-        && p > crate::link::PROTOCOL_VERSION as u64
-    {
-        return Err(format!(
-            "recorded with protocol {p}, newer than this gimbal-bench speaks (protocol {}): \
-             open it with a newer gimbal-bench",
-            crate::link::PROTOCOL_VERSION
-        ));
-    }
     let m: Manifest = serde_json::from_value(value)
         .map_err(|e| format!("{MANIFEST_FILE} is not a valid session manifest: {e}"))?;
     let hello_str = |k: &str| {
@@ -891,7 +872,7 @@ mod tests {
         record(&root.join("f-newer"), 10, true);
         let mpath = root.join("f-newer").join(MANIFEST_FILE);
         let mut v: serde_json::Value = serde_json::from_slice(&fs::read(&mpath).unwrap()).unwrap();
-        v["format"] = serde_json::json!(SESSION_FORMAT + 1);
+        v["format"] = serde_json::json!(crate::session::manifest::SESSION_FORMAT + 1);
         v["summary"] = serde_json::json!("a field of the future");
         fs::write(&mpath, serde_json::to_vec(&v).unwrap()).unwrap();
         record(&root.join("g-protocol"), 10, true);
@@ -965,7 +946,7 @@ mod tests {
             err(5)
         );
         assert!(
-            err(6).starts_with("recorded with protocol 99, newer"),
+            err(6).starts_with("recorded with protocol version 99, newer"),
             "{}",
             err(6)
         );

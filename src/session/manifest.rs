@@ -9,6 +9,43 @@ use serde::{Deserialize, Serialize};
 /// Version of the session folder layout.
 pub const SESSION_FORMAT: u32 = 1;
 
+/// Refuses, in one line, a manifest this build cannot read — read loosely as JSON first, so a
+/// newer layout is named as newer rather than as broken: a `format` newer than
+/// [`SESSION_FORMAT`] (or none), or a hello of a newer link protocol than
+/// [`crate::link::PROTOCOL_VERSION`] (its frames would not decode). Every reader of sessions
+/// (the session reader, the review, the report, the library) refuses through here.
+pub fn check_readable(manifest: &serde_json::Value) -> Result<(), String> {
+    let format = manifest.get("format").and_then(|f| f.as_u64());
+    match format {
+        Some(f) if f > u64::from(SESSION_FORMAT) => {
+            let tool = manifest
+                .get("tool_version")
+                .and_then(|t| t.as_str())
+                .unwrap_or("unknown");
+            return Err(format!(
+                "session format {f} is newer than this gimbal-bench reads (format \
+                 {SESSION_FORMAT}; written by gimbal-bench {tool}): open it with a newer \
+                 gimbal-bench"
+            ));
+        }
+        Some(_) => {}
+        None => return Err("session.json has no session format number".into()),
+    }
+    if let Some(p) = manifest
+        .get("hello")
+        .and_then(|h| h.get("protocol_version"))
+        .and_then(|p| p.as_u64())
+        && p > u64::from(crate::link::PROTOCOL_VERSION)
+    {
+        return Err(format!(
+            "recorded with protocol version {p}, newer than this gimbal-bench decodes (version \
+             {}): open it with a newer gimbal-bench",
+            crate::link::PROTOCOL_VERSION
+        ));
+    }
+    Ok(())
+}
+
 /// The manifest of a session.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {

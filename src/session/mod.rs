@@ -26,6 +26,7 @@
 pub mod describe;
 pub mod export;
 pub mod format;
+pub mod integrity;
 pub mod library;
 pub mod manifest;
 pub mod reader;
@@ -36,17 +37,19 @@ pub mod sweeps;
 pub mod writer;
 
 pub use export::{Decoded, decode, write_csv};
+pub use integrity::{Integrity, Loss, LossKind};
 pub use library::{
     Annotations, Column, Condition, Listing, SessionEntry, SessionInfo, list_sessions,
     load_annotations, save_annotations,
 };
-pub use manifest::{CommandLogEntry, Manifest, Summary};
-pub use reader::{Recovery, SessionReader};
+pub use manifest::{CommandLogEntry, Manifest, Summary, check_readable};
+pub use reader::{Break, Decoding, Recovery, ScanEvent, SessionReader};
 pub use recorder::{Recorder, RecorderOptions, RecorderStatus};
 pub use replay::{Replay, ReplayPacing};
 pub use stream::{StreamDecoder, StreamItem, StreamStats};
 pub use sweeps::{
-    RecordedSchedule, RecordedSweep, SessionSweeps, SweepEnd, SweepExcitation, find_sweeps,
+    RecordedSchedule, RecordedSweep, SessionSweeps, SweepEnd, SweepExcitation, SweepGap,
+    find_sweeps,
 };
 pub use writer::SessionWriter;
 

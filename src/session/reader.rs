@@ -6,6 +6,8 @@ use std::fs;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+use std::collections::HashSet;
+
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
@@ -14,7 +16,10 @@ use crate::session::describe::params_from_json;
 use crate::session::format::{
     CHUNK_HEADER, CHUNK_MAGIC, ChunkRef, FILE_MAGIC, INDEX_ENTRY, MAX_CHUNK, Parse, parse_chunk,
 };
+use crate::session::integrity::{Integrity, LossKind};
+pub use crate::session::manifest::check_readable;
 use crate::session::manifest::{CommandLogEntry, Manifest};
+use crate::session::stream::{StreamDecoder, StreamItem, StreamStats};
 use crate::session::{COMMANDS_FILE, INDEX_FILE, MANIFEST_FILE, TELEMETRY_FILE};
 
 /// What recovery found.
@@ -33,13 +38,58 @@ pub struct Recovery {
     pub bad_command_lines: usize,
     /// Whether the session was closed cleanly (the manifest has a summary).
     pub closed_cleanly: bool,
+    /// Chunks found a second time (the host time and checksum of one already read): (file
+    /// offset, host time µs). The repeat is skipped.
+    #[serde(default)]
+    pub repeated: Vec<(u64, u64)>,
+    /// Chunks out of order in the file that were put back in the order recorded (host time).
+    #[serde(default)]
+    pub reordered: usize,
+    /// Chunks found after chunks recorded later, too far from their place to put back: (file
+    /// offset, host time µs). Left out (their place shows as a gap).
+    #[serde(default)]
+    pub misplaced: Vec<(u64, u64)>,
+    /// Chunks `index.bin` lists that `telemetry.bin` does not hold, outside its damaged and
+    /// torn stretches: (host time µs, offset the index gives). Removed, or the file was cut
+    /// short after a chunk.
+    #[serde(default)]
+    pub missing: Vec<(u64, u64)>,
+    /// `index.bin` does not list its chunks in order, so it cannot say which are missing.
+    #[serde(default)]
+    pub index_unusable: bool,
 }
 
 impl Recovery {
-    /// Whether nothing at all was lost.
+    /// Whether nothing at all was lost or out of place (the index may have been rebuilt).
     pub fn is_clean(&self) -> bool {
-        self.damaged.is_empty() && self.truncated_tail == 0 && self.bad_command_lines == 0
+        self.damaged.is_empty()
+            && self.truncated_tail == 0
+            && self.bad_command_lines == 0
+            && self.repeated.is_empty()
+            && self.reordered == 0
+            && self.misplaced.is_empty()
+            && self.missing.is_empty()
     }
+}
+
+/// A break in the recorded stream that the reader met between two chunks it delivers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Break {
+    /// [`LossKind::Damaged`], [`LossKind::TruncatedTail`] or [`LossKind::MissingChunk`].
+    pub kind: LossKind,
+    /// File offset (for a missing chunk, the one the index gives) and bytes.
+    pub offset: u64,
+    pub len: u64,
+    /// Host time of the chunk(s) lost, when the index knows it.
+    pub host_time_us: Option<u64>,
+}
+
+/// What the reader delivers, in order: the intact chunks in the order recorded, with the
+/// breaks between them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Piece {
+    Chunk(ChunkRef),
+    Break(Break),
 }
 
 /// An opened session.
@@ -51,10 +101,12 @@ pub struct SessionReader {
     pub recovery: Recovery,
     data: Vec<u8>,
     chunks: Vec<ChunkRef>,
+    pieces: Vec<Piece>,
 }
 
 impl SessionReader {
-    /// Opens a session folder, recovering what it can.
+    /// Opens a session folder, recovering what it can. A session of a newer format, or
+    /// recorded with a newer link protocol, is refused (see [`check_readable`]).
     pub fn open(dir: &Path) -> Result<Self> {
         check_dir(dir)?;
         let manifest = read_manifest(dir)?;
@@ -66,15 +118,31 @@ impl SessionReader {
                 tpath.display()
             );
         }
-        let (chunks, recovery) = scan(&data);
-        Ok(Self::finish(dir, manifest, recovery, data, chunks))
+        let index = read_index(&dir.join(INDEX_FILE));
+        let mut seq = Sequencer::new(index.as_deref());
+        let mut pieces = Vec::new();
+        let start = FILE_MAGIC.len();
+        // Reading from memory cannot fail.
+        let _ = scan_stream(&data[start..], start as u64, |raw| {
+            seq.arrive(raw, &mut |out: Out<()>| pieces.push(out.piece()));
+        });
+        let recovery = seq.finish(&mut |out: Out<()>| pieces.push(out.piece()));
+        Ok(Self::finish(
+            dir,
+            manifest,
+            recovery,
+            data,
+            pieces,
+            index.is_some(),
+        ))
     }
 
     /// Opens a session like [`open`](Self::open) but streams its telemetry instead of holding
-    /// it: the file is read in windows of a few MB and every intact chunk and every loss goes
-    /// to `on` in file order. The reader returned holds no telemetry bytes ([`chunks`](Self::chunks)
-    /// yields nothing; [`holds_telemetry`](Self::holds_telemetry) is false) but everything else:
-    /// manifest, command log, recovery, chunk times, [`parameters_at`](Self::parameters_at).
+    /// it: the file is read in windows of a few MB and every intact chunk and every break goes
+    /// to `on` in the order [`open`](Self::open) delivers them. The reader returned holds no
+    /// telemetry bytes ([`chunks`](Self::chunks) yields nothing;
+    /// [`holds_telemetry`](Self::holds_telemetry) is false) but everything else: manifest,
+    /// command log, recovery, chunk times, [`parameters_at`](Self::parameters_at).
     /// For sessions too long to hold twice (the file and what is built from it).
     pub fn open_streaming(dir: &Path, mut on: impl FnMut(ScanEvent<'_>)) -> Result<Self> {
         check_dir(dir)?;
@@ -89,13 +157,26 @@ impl SessionReader {
                 tpath.display()
             );
         }
-        let mut chunks = Vec::new();
-        let recovery = scan_stream(file, FILE_MAGIC.len() as u64, |e| {
-            chunks.extend(chunk_ref(&e));
-            on(e);
+        let index = read_index(&dir.join(INDEX_FILE));
+        let mut seq = Sequencer::<Vec<u8>>::new(index.as_deref());
+        let mut pieces = Vec::new();
+        let mut emit = |out: Out<Vec<u8>>| {
+            pieces.push(out.piece());
+            on(out.event());
+        };
+        scan_stream(file, FILE_MAGIC.len() as u64, |raw| {
+            seq.arrive(raw, &mut emit)
         })
         .with_context(|| format!("cannot read {}", tpath.display()))?;
-        Ok(Self::finish(dir, manifest, recovery, Vec::new(), chunks))
+        let recovery = seq.finish(&mut emit);
+        Ok(Self::finish(
+            dir,
+            manifest,
+            recovery,
+            Vec::new(),
+            pieces,
+            index.is_some(),
+        ))
     }
 
     fn finish(
@@ -103,9 +184,17 @@ impl SessionReader {
         manifest: Manifest,
         mut recovery: Recovery,
         data: Vec<u8>,
-        chunks: Vec<ChunkRef>,
+        pieces: Vec<Piece>,
+        has_index: bool,
     ) -> Self {
-        recovery.index_rebuilt = !index_matches(&dir.join(INDEX_FILE), &chunks);
+        let chunks: Vec<ChunkRef> = pieces
+            .iter()
+            .filter_map(|p| match p {
+                Piece::Chunk(c) => Some(*c),
+                Piece::Break(_) => None,
+            })
+            .collect();
+        recovery.index_rebuilt = !has_index || !index_matches(&dir.join(INDEX_FILE), &chunks);
         let (commands, bad) = read_commands(&dir.join(COMMANDS_FILE));
         recovery.bad_command_lines = bad;
         recovery.closed_cleanly = manifest.summary.is_some();
@@ -122,7 +211,39 @@ impl SessionReader {
             recovery,
             data,
             chunks,
+            pieces,
         }
+    }
+
+    /// Decodes the whole recording once, in the order recorded, through one
+    /// [`StreamDecoder`] that is told of every break: `on_item` gets each message with the
+    /// host time of its chunk, and the result holds the counters and the session's
+    /// [`Integrity`] (every gap, repeat and reordering, with frames and seconds lost, against
+    /// the manifest and the index). Every reader of a whole session decodes through here.
+    pub fn decode_items(&self, mut on_item: impl FnMut(u64, StreamItem<'_>)) -> Decoding {
+        let mut d = StreamDecoder::with_layouts(&self.manifest.known_layouts());
+        for p in &self.pieces {
+            match *p {
+                Piece::Chunk(c) => {
+                    let a = c.payload_offset as usize;
+                    let Some(bytes) = self.data.get(a..a + c.len) else {
+                        continue;
+                    };
+                    d.feed_chunk(c.host_time_us, bytes, |item| on_item(c.host_time_us, item));
+                }
+                Piece::Break(b) => d.mark_loss(b.kind, b.len, b.host_time_us),
+            }
+        }
+        d.end();
+        let stats = d.stats();
+        let integrity = Integrity::assess(&self.recovery, &self.manifest, &stats, d.losses());
+        Decoding { stats, integrity }
+    }
+
+    /// The session's [`Integrity`] (decodes the recording once; see
+    /// [`decode_items`](Self::decode_items)).
+    pub fn integrity(&self) -> Integrity {
+        self.decode_items(|_, _| {}).integrity
     }
 
     /// Whether the telemetry bytes are held (false after [`open_streaming`](Self::open_streaming)).
@@ -180,7 +301,7 @@ impl SessionReader {
     }
 }
 
-/// What the scan of `telemetry.bin` meets, in file order (see
+/// What the scan of `telemetry.bin` delivers, in the order recorded (see
 /// [`SessionReader::open_streaming`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ScanEvent<'a> {
@@ -194,6 +315,69 @@ pub enum ScanEvent<'a> {
     Damaged { offset: u64, len: u64 },
     /// Bytes at the end of the file that form no complete chunk (a torn last write).
     TruncatedTail { offset: u64, len: u64 },
+    /// Chunks `index.bin` lists here that the file does not hold: the offset the index gives,
+    /// their bytes as it spans them, and the host time of the first.
+    Missing {
+        offset: u64,
+        len: u64,
+        host_time_us: u64,
+    },
+}
+
+impl ScanEvent<'_> {
+    /// The break this event is, if it is one.
+    pub fn as_break(&self) -> Option<Break> {
+        match *self {
+            ScanEvent::Chunk { .. } => None,
+            ScanEvent::Damaged { offset, len } => Some(Break {
+                kind: LossKind::Damaged,
+                offset,
+                len,
+                host_time_us: None,
+            }),
+            ScanEvent::TruncatedTail { offset, len } => Some(Break {
+                kind: LossKind::TruncatedTail,
+                offset,
+                len,
+                host_time_us: None,
+            }),
+            ScanEvent::Missing {
+                offset,
+                len,
+                host_time_us,
+            } => Some(Break {
+                kind: LossKind::MissingChunk,
+                offset,
+                len,
+                host_time_us: Some(host_time_us),
+            }),
+        }
+    }
+}
+
+/// The counters and integrity of a whole decode ([`SessionReader::decode_items`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decoding {
+    pub stats: StreamStats,
+    pub integrity: Integrity,
+}
+
+/// What the file scan meets, in file order, before the [`Sequencer`] puts it in order.
+enum Raw<'a> {
+    Chunk {
+        offset: u64,
+        host_time_us: u64,
+        crc: u32,
+        bytes: &'a [u8],
+    },
+    Damaged {
+        offset: u64,
+        len: u64,
+    },
+    TruncatedTail {
+        offset: u64,
+        len: u64,
+    },
 }
 
 /// Bytes the streaming scan reads ahead beyond the largest chunk.
@@ -243,12 +427,7 @@ impl<R: Read> Window<R> {
 /// Walks the chunks of `src` (the telemetry file from offset `start`, just after its magic)
 /// in bounded memory; on damage, scans forward for the next valid chunk. Every intact chunk
 /// and every loss goes to `on` in file order.
-fn scan_stream<R: Read>(
-    src: R,
-    start: u64,
-    mut on: impl FnMut(ScanEvent<'_>),
-) -> std::io::Result<Recovery> {
-    let mut rec = Recovery::default();
+fn scan_stream<R: Read>(src: R, start: u64, mut on: impl FnMut(Raw<'_>)) -> std::io::Result<()> {
     let mut w = Window {
         src,
         buf: Vec::new(),
@@ -269,13 +448,13 @@ fn scan_stream<R: Read>(
             total,
         } = parsed
         {
-            on(ScanEvent::Chunk {
+            let crc = u32::from_le_bytes(w.buf[pos + 16..pos + 20].try_into().unwrap_or([0; 4]));
+            on(Raw::Chunk {
                 offset: w.base + pos as u64,
                 host_time_us,
+                crc,
                 bytes: &w.buf[pos + CHUNK_HEADER..pos + CHUNK_HEADER + len],
             });
-            rec.chunks += 1;
-            rec.bytes += len as u64;
             pos += total;
             continue;
         }
@@ -295,8 +474,7 @@ fn scan_stream<R: Read>(
         match next {
             Some(n) => {
                 let len = w.base + n as u64 - bad_at;
-                rec.damaged.push((bad_at, len));
-                on(ScanEvent::Damaged {
+                on(Raw::Damaged {
                     offset: bad_at,
                     len,
                 });
@@ -306,14 +484,12 @@ fn scan_stream<R: Read>(
                 // At the end of the source: everything from `bad_at` on is lost.
                 let len = w.base + w.buf.len() as u64 - bad_at;
                 if matches!(parsed, Parse::Truncated) {
-                    rec.truncated_tail = len;
-                    on(ScanEvent::TruncatedTail {
+                    on(Raw::TruncatedTail {
                         offset: bad_at,
                         len,
                     });
                 } else {
-                    rec.damaged.push((bad_at, len));
-                    on(ScanEvent::Damaged {
+                    on(Raw::Damaged {
                         offset: bad_at,
                         len,
                     });
@@ -322,36 +498,326 @@ fn scan_stream<R: Read>(
             }
         }
     }
-    Ok(rec)
+    Ok(())
 }
 
-/// Walks the telemetry file held in memory (see [`scan_stream`]).
-/// Where an intact chunk of a scan lies (`None` for the other events).
-fn chunk_ref(e: &ScanEvent<'_>) -> Option<ChunkRef> {
-    match *e {
-        ScanEvent::Chunk {
-            offset,
-            host_time_us,
-            bytes,
-        } => Some(ChunkRef {
-            offset,
-            host_time_us,
-            payload_offset: offset + CHUNK_HEADER as u64,
-            len: bytes.len(),
-        }),
-        _ => None,
+/// Chunks the reader holds back to put a chunk that comes early in the file back in its place
+/// (a swap of neighbours, a chunk written twice around another). A chunk that comes later
+/// than this many chunks recorded after it is left out ([`Recovery::misplaced`]).
+pub const REORDER_WINDOW: usize = 32;
+
+/// An entry of `index.bin` and what became of it.
+#[derive(Debug, Clone, Copy)]
+struct IndexEntry {
+    host_time_us: u64,
+    offset: u64,
+    state: Listed,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Listed {
+    /// Not met yet.
+    Pending,
+    /// A chunk of that host time was read.
+    Found,
+    /// Inside a damaged or torn stretch: that loss accounts for it.
+    InLoss,
+}
+
+/// What the sequencer holds back: a chunk (its payload as `P`: nothing when the file is held,
+/// a copy when streamed) or a break.
+enum Held<P> {
+    Chunk { r: ChunkRef, payload: P, seq: u64 },
+    Break(Break),
+}
+
+/// What the sequencer delivers.
+struct Out<P> {
+    held: Held<P>,
+}
+
+impl<P: AsRef<[u8]>> Out<P> {
+    fn event(&self) -> ScanEvent<'_> {
+        match &self.held {
+            Held::Chunk { r, payload, .. } => ScanEvent::Chunk {
+                offset: r.offset,
+                host_time_us: r.host_time_us,
+                bytes: payload.as_ref(),
+            },
+            Held::Break(b) => match b.kind {
+                LossKind::TruncatedTail => ScanEvent::TruncatedTail {
+                    offset: b.offset,
+                    len: b.len,
+                },
+                LossKind::MissingChunk => ScanEvent::Missing {
+                    offset: b.offset,
+                    len: b.len,
+                    host_time_us: b.host_time_us.unwrap_or(0),
+                },
+                _ => ScanEvent::Damaged {
+                    offset: b.offset,
+                    len: b.len,
+                },
+            },
+        }
     }
 }
 
-fn scan(data: &[u8]) -> (Vec<ChunkRef>, Recovery) {
-    let mut chunks = Vec::new();
-    let start = FILE_MAGIC.len().min(data.len());
-    let rec = scan_stream(&data[start..], start as u64, |e| {
-        chunks.extend(chunk_ref(&e));
-    })
-    // Reading from memory cannot fail.
-    .unwrap_or_default();
-    (chunks, rec)
+impl<P> Out<P> {
+    fn piece(&self) -> Piece {
+        match &self.held {
+            Held::Chunk { r, .. } => Piece::Chunk(*r),
+            Held::Break(b) => Piece::Break(*b),
+        }
+    }
+}
+
+/// A payload the sequencer can hold: nothing (the file is in memory) or a copy.
+trait Payload: Sized {
+    fn from_bytes(bytes: &[u8]) -> Self;
+}
+
+impl Payload for () {
+    fn from_bytes(_: &[u8]) -> Self {}
+}
+
+impl Payload for Vec<u8> {
+    fn from_bytes(bytes: &[u8]) -> Self {
+        bytes.to_vec()
+    }
+}
+
+/// Puts the scan's chunks in the order recorded: skips repeats (a chunk with the host time and
+/// checksum of one already read), puts back a chunk that comes early (held back up to
+/// [`REORDER_WINDOW`] chunks), leaves out one that comes too late, and places the breaks
+/// between the chunks — damaged and torn stretches, and the chunks `index.bin` lists that the
+/// file lacks. The same for a file held whole and one streamed, so both deliver the same.
+struct Sequencer<P> {
+    window: BTreeMap<(u64, u64), Held<P>>,
+    next_seq: u64,
+    /// Host time of the last intact chunk in file order (a break found after it sorts after it).
+    file_host: u64,
+    released: Option<(u64, u64)>,
+    max_released_seq: Option<u64>,
+    seen: HashSet<(u64, u32)>,
+    index: Vec<IndexEntry>,
+    next_index: usize,
+    rec: Recovery,
+}
+
+impl<P: Payload> Sequencer<P> {
+    fn new(index: Option<&[(u64, u64)]>) -> Self {
+        let mut rec = Recovery::default();
+        let entries = match index {
+            Some(e) if index_in_order(e) => e
+                .iter()
+                .map(|&(host_time_us, offset)| IndexEntry {
+                    host_time_us,
+                    offset,
+                    state: Listed::Pending,
+                })
+                .collect(),
+            Some(_) => {
+                rec.index_unusable = true;
+                Vec::new()
+            }
+            None => Vec::new(),
+        };
+        Sequencer {
+            window: BTreeMap::new(),
+            next_seq: 0,
+            file_host: 0,
+            released: None,
+            max_released_seq: None,
+            seen: HashSet::new(),
+            index: entries,
+            next_index: 0,
+            rec,
+        }
+    }
+
+    fn arrive(&mut self, raw: Raw<'_>, emit: &mut impl FnMut(Out<P>)) {
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        match raw {
+            Raw::Chunk {
+                offset,
+                host_time_us: t,
+                crc,
+                bytes,
+            } => {
+                if !self.seen.insert((t, crc)) {
+                    self.rec.repeated.push((offset, t));
+                    return;
+                }
+                if self.released.is_some_and(|(r, _)| t < r) {
+                    self.rec.misplaced.push((offset, t));
+                    return;
+                }
+                // The index entry of this host time is found.
+                let i = self.index.partition_point(|e| e.host_time_us < t);
+                if let Some(e) = self.index[i..]
+                    .iter_mut()
+                    .take_while(|e| e.host_time_us == t)
+                    .find(|e| e.state == Listed::Pending)
+                {
+                    e.state = Listed::Found;
+                }
+                self.file_host = t;
+                let r = ChunkRef {
+                    offset,
+                    host_time_us: t,
+                    payload_offset: offset + CHUNK_HEADER as u64,
+                    len: bytes.len(),
+                };
+                self.window.insert(
+                    (t, seq),
+                    Held::Chunk {
+                        r,
+                        payload: P::from_bytes(bytes),
+                        seq,
+                    },
+                );
+            }
+            Raw::Damaged { offset, len } | Raw::TruncatedTail { offset, len } => {
+                let kind = if matches!(raw, Raw::TruncatedTail { .. }) {
+                    self.rec.truncated_tail = len;
+                    LossKind::TruncatedTail
+                } else {
+                    self.rec.damaged.push((offset, len));
+                    LossKind::Damaged
+                };
+                // The index entries inside the stretch: this loss accounts for them, and the
+                // first says when it was recorded.
+                let end = offset.saturating_add(len);
+                let a = self.index.partition_point(|e| e.offset < offset);
+                let mut host = None;
+                for e in self.index[a..].iter_mut().take_while(|e| e.offset < end) {
+                    if e.state == Listed::Pending {
+                        e.state = Listed::InLoss;
+                        host.get_or_insert(e.host_time_us);
+                    }
+                }
+                let b = Break {
+                    kind,
+                    offset,
+                    len,
+                    host_time_us: host,
+                };
+                let key = (host.unwrap_or(self.file_host).max(self.file_host), seq);
+                if self.released.is_some_and(|r| key < r) {
+                    self.release(Held::Break(b), emit);
+                } else {
+                    self.window.insert(key, Held::Break(b));
+                }
+            }
+        }
+        while self.window.len() > REORDER_WINDOW {
+            if let Some((key, held)) = self.window.pop_first() {
+                self.released = Some(key);
+                self.release(held, emit);
+            }
+        }
+    }
+
+    /// Delivers one item: first the chunks the index lists before it that were never found.
+    fn release(&mut self, held: Held<P>, emit: &mut impl FnMut(Out<P>)) {
+        if let Held::Chunk { r, seq, .. } = &held {
+            self.missing_before(Some(r.host_time_us), emit);
+            if self.max_released_seq.is_some_and(|m| m > *seq) {
+                self.rec.reordered += 1;
+            }
+            self.max_released_seq = Some(self.max_released_seq.map_or(*seq, |m| m.max(*seq)));
+            self.rec.chunks += 1;
+            self.rec.bytes += r.len as u64;
+        }
+        emit(Out { held });
+    }
+
+    /// Breaks for the index entries before host time `before` (all of them: `None`) that no
+    /// chunk and no loss accounts for, one per run.
+    fn missing_before(&mut self, before: Option<u64>, emit: &mut impl FnMut(Out<P>)) {
+        let mean_chunk = if self.rec.chunks > 0 {
+            self.rec.bytes / self.rec.chunks as u64 + CHUNK_HEADER as u64
+        } else {
+            CHUNK_HEADER as u64
+        };
+        let mut run: Option<Break> = None;
+        while let Some(e) = self.index.get(self.next_index).copied() {
+            if before.is_some_and(|t| e.host_time_us >= t) {
+                break;
+            }
+            self.next_index += 1;
+            if e.state != Listed::Pending {
+                if let Some(b) = run.take() {
+                    self.emit_missing(b, emit);
+                }
+                continue;
+            }
+            self.rec.missing.push((e.host_time_us, e.offset));
+            let len = self
+                .index
+                .get(self.next_index)
+                .map_or(mean_chunk, |n| n.offset.saturating_sub(e.offset));
+            match &mut run {
+                Some(b) => b.len += len,
+                None => {
+                    run = Some(Break {
+                        kind: LossKind::MissingChunk,
+                        offset: e.offset,
+                        len,
+                        host_time_us: Some(e.host_time_us),
+                    })
+                }
+            }
+        }
+        if let Some(b) = run {
+            self.emit_missing(b, emit);
+        }
+    }
+
+    fn emit_missing(&mut self, b: Break, emit: &mut impl FnMut(Out<P>)) {
+        emit(Out {
+            held: Held::Break(b),
+        });
+    }
+
+    /// Delivers what is held back, then the chunks the index lists after the last one read.
+    fn finish(mut self, emit: &mut impl FnMut(Out<P>)) -> Recovery {
+        while let Some((key, held)) = self.window.pop_first() {
+            self.released = Some(key);
+            self.release(held, emit);
+        }
+        self.missing_before(None, emit);
+        self.rec
+    }
+}
+
+/// Whether index entries can be trusted to say which chunks exist: offsets past the file magic
+/// and increasing, host times not decreasing.
+fn index_in_order(entries: &[(u64, u64)]) -> bool {
+    entries
+        .first()
+        .is_none_or(|e| e.1 >= FILE_MAGIC.len() as u64)
+        && entries
+            .windows(2)
+            .all(|w| w[1].1 > w[0].1 && w[1].0 >= w[0].0)
+}
+
+/// The entries of `index.bin` (a torn last entry left out), or `None` without the file.
+fn read_index(path: &Path) -> Option<Vec<(u64, u64)>> {
+    let bytes = fs::read(path).ok()?;
+    Some(
+        bytes
+            .chunks_exact(INDEX_ENTRY)
+            .map(|e| {
+                (
+                    u64::from_le_bytes(e[..8].try_into().unwrap_or([0; 8])),
+                    u64::from_le_bytes(e[8..].try_into().unwrap_or([0; 8])),
+                )
+            })
+            .collect(),
+    )
 }
 
 fn check_dir(dir: &Path) -> Result<()> {
@@ -364,10 +830,17 @@ fn check_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Reads the manifest, refusing first (before its fields are read, which a newer layout may
+/// have changed) a session this build cannot read: see [`check_readable`].
 fn read_manifest(dir: &Path) -> Result<Manifest> {
     let mpath = dir.join(MANIFEST_FILE);
     let text = fs::read(&mpath).with_context(|| format!("cannot read {}", mpath.display()))?;
-    serde_json::from_slice(&text)
+    let value: serde_json::Value = serde_json::from_slice(&text)
+        .with_context(|| format!("{} is not a valid session manifest", mpath.display()))?;
+    if let Err(why) = check_readable(&value) {
+        bail!("{}: {why}", dir.display());
+    }
+    serde_json::from_value(value)
         .with_context(|| format!("{} is not a valid session manifest", mpath.display()))
 }
 
@@ -564,6 +1037,7 @@ mod tests {
             ScanEvent::Chunk { bytes: b, .. } => bytes.extend_from_slice(b),
             ScanEvent::Damaged { offset, len } => losses.push((offset, len, false)),
             ScanEvent::TruncatedTail { offset, len } => losses.push((offset, len, true)),
+            ScanEvent::Missing { offset, len, .. } => losses.push((offset, len, false)),
         })
         .unwrap();
         assert_eq!(streamed.recovery, full.recovery);
@@ -575,5 +1049,119 @@ mod tests {
         assert_eq!(bytes, held);
         assert_eq!(losses.len(), 3);
         assert!(losses[2].2, "the torn end comes last");
+    }
+
+    /// The chunks of a recording's file: (offset, bytes of the whole chunk).
+    fn chunk_spans(data: &[u8]) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        let mut pos = FILE_MAGIC.len();
+        while let Parse::Chunk { total, .. } = parse_chunk(&data[pos..]) {
+            out.push((pos, total));
+            pos += total;
+        }
+        out
+    }
+
+    /// The file with chunk `i` cut out, or put twice, or chunks `i` and `j` swapped.
+    fn edit(data: &[u8], f: impl Fn(&[&[u8]]) -> Vec<Vec<u8>>) -> Vec<u8> {
+        let spans = chunk_spans(data);
+        let chunks: Vec<&[u8]> = spans.iter().map(|&(o, n)| &data[o..o + n]).collect();
+        let mut out = FILE_MAGIC.to_vec();
+        for c in f(&chunks) {
+            out.extend_from_slice(&c);
+        }
+        out
+    }
+
+    /// Both ways of opening give the same chunks, bytes and recovery.
+    fn open_both(dir: &Path) -> (SessionReader, Vec<u8>) {
+        let full = SessionReader::open(dir).unwrap();
+        let mut streamed_bytes = Vec::new();
+        let streamed = SessionReader::open_streaming(dir, |e| {
+            if let ScanEvent::Chunk { bytes, .. } = e {
+                streamed_bytes.extend_from_slice(bytes);
+            }
+        })
+        .unwrap();
+        let held: Vec<u8> = full.chunks().flat_map(|(_, b)| b.iter().copied()).collect();
+        assert_eq!(streamed_bytes, held);
+        assert_eq!(streamed.recovery, full.recovery);
+        assert_eq!(streamed.pieces, full.pieces);
+        (full, held)
+    }
+
+    #[test]
+    fn repeated_swapped_removed_and_cut_chunks_are_found_and_put_right_where_they_can_be() {
+        let tmp = tempfile::tempdir().unwrap();
+        let base = tmp.path().join("base");
+        let sent = record(&base, 1000);
+        let data = fs::read(base.join(TELEMETRY_FILE)).unwrap();
+        let case = |name: &str, f: &dyn Fn(&[&[u8]]) -> Vec<Vec<u8>>| {
+            let dir = tmp.path().join(name);
+            fs::create_dir(&dir).unwrap();
+            for file in [MANIFEST_FILE, INDEX_FILE, COMMANDS_FILE] {
+                fs::copy(base.join(file), dir.join(file)).unwrap();
+            }
+            fs::write(dir.join(TELEMETRY_FILE), edit(&data, f)).unwrap();
+            open_both(&dir)
+        };
+        let per_chunk = 21 * 92;
+        // A repeat: skipped, every byte once.
+        let (r, got) = case("repeat", &|c| {
+            let mut v: Vec<Vec<u8>> = c.iter().map(|x| x.to_vec()).collect();
+            v.insert(11, c[10].to_vec());
+            v
+        });
+        assert_eq!(got, sent);
+        assert_eq!(r.recovery.repeated.len(), 1);
+        assert!(!r.recovery.is_clean() && r.recovery.missing.is_empty());
+        // Neighbours swapped, and a chunk moved 20 places early: put back.
+        let (r, got) = case("swap", &|c| {
+            let mut v: Vec<Vec<u8>> = c.iter().map(|x| x.to_vec()).collect();
+            v.swap(5, 6);
+            let late = v.remove(30);
+            v.insert(10, late);
+            v
+        });
+        assert_eq!(got, sent);
+        assert_eq!(r.recovery.reordered, 2, "{:?}", r.recovery);
+        assert!(r.recovery.misplaced.is_empty() && !r.recovery.is_clean());
+        // A chunk moved far later than the window: left out, its place reported missing.
+        let (r, got) = case("late", &|c| {
+            let mut v: Vec<Vec<u8>> = c.iter().map(|x| x.to_vec()).collect();
+            let early = v.remove(2);
+            v.insert(2 + REORDER_WINDOW + 5, early);
+            v
+        });
+        assert_eq!(got.len(), sent.len() - per_chunk);
+        assert_eq!(r.recovery.misplaced.len(), 1);
+        assert_eq!(r.recovery.missing.len(), 1);
+        assert_eq!(r.recovery.missing[0].0, 2 * 21_000);
+        // A chunk removed from the middle: the index names it, at its host time.
+        let (r, got) = case("removed", &|c| {
+            let mut v: Vec<Vec<u8>> = c.iter().map(|x| x.to_vec()).collect();
+            v.remove(20);
+            v
+        });
+        assert_eq!(got.len(), sent.len() - per_chunk);
+        assert_eq!(
+            r.recovery.missing,
+            vec![(20 * 21_000, (8 + 20 * (20 + per_chunk)) as u64)]
+        );
+        assert!(
+            r.pieces
+                .iter()
+                .any(|p| matches!(p, Piece::Break(b) if b.kind == LossKind::MissingChunk))
+        );
+        // Cut just after a chunk, and to the file magic alone: every chunk after it missing.
+        let (r, _) = case("cut", &|c| c[..30].iter().map(|x| x.to_vec()).collect());
+        assert_eq!((r.recovery.chunks, r.recovery.missing.len()), (30, 18));
+        assert_eq!(r.recovery.truncated_tail, 0);
+        assert!(
+            matches!(r.pieces.last(), Some(Piece::Break(b)) if b.kind == LossKind::MissingChunk)
+        );
+        let (r, _) = case("magic", &|_| Vec::new());
+        assert_eq!((r.recovery.chunks, r.recovery.missing.len()), (0, 48));
+        assert!(!r.recovery.is_clean());
     }
 }

@@ -50,16 +50,17 @@ use std::collections::HashMap;
 use anyhow::{Result, bail};
 use serde::Serialize;
 
-use crate::analysis::frf::{FrfPoint, estimate_frf};
+use crate::analysis::frf::{FrfPoint, estimate_frf_over_gaps};
 use crate::analysis::multisine::{MultisinePlan, MultisineSchedule};
 use crate::analysis::multisine_frf::estimate_multisine_frf;
 use crate::analysis::sweep::{
     DEFAULT_SETTLE_CYCLES, SERVO_SAMPLE_PERIOD_S, SweepPlan, SweepSchedule,
 };
 use crate::link::{Axis, AxisSignal, GlobalSignal, SignalId, StatusFlags, SweepLoop};
+use crate::session::integrity::Integrity;
 use crate::session::manifest::CommandLogEntry;
 use crate::session::reader::SessionReader;
-use crate::session::stream::{StreamDecoder, StreamItem};
+use crate::session::stream::StreamItem;
 
 /// Start of the session note in which `gimbal-bench sweep` stores its plan.
 pub const PLAN_NOTE_PREFIX: &str = "sweep plan ";
@@ -253,6 +254,10 @@ pub struct RecordedSweep {
     pub reason: Option<String>,
     /// Samples filled by interpolation over short telemetry gaps.
     pub filled_samples: u64,
+    /// Longer runs of samples missing inside a stepped sine's record (a gap in the recording,
+    /// or frames the link lost): NaN in the record, and every frequency whose analysis window
+    /// they cut is left out of the FRF; the frequencies on either side stand.
+    pub gaps: Vec<SweepGap>,
     /// Samples whose recorded `sweep_frequency` differs from the schedule's (0 if not recorded).
     pub frequency_mismatches: u64,
     /// Samples whose `sweep_frequency` was checked.
@@ -262,7 +267,37 @@ pub struct RecordedSweep {
     pub gyro_rate: Vec<f64>,
 }
 
+/// Samples missing from a recorded sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SweepGap {
+    /// The first missing sample and how many are missing.
+    pub from_sample: u64,
+    pub samples: u64,
+    /// Device time of the frames on either side, s.
+    pub from_s: f64,
+    pub to_s: f64,
+}
+
+impl SweepGap {
+    /// In words.
+    pub fn describe(&self) -> String {
+        format!(
+            "samples {}–{} missing ({} frames between {:.3} s and {:.3} s)",
+            self.from_sample,
+            self.from_sample + self.samples - 1,
+            self.samples,
+            self.from_s,
+            self.to_s
+        )
+    }
+}
+
 impl RecordedSweep {
+    /// Whether every sample of the schedule is in the record (completed, nothing missing).
+    pub fn is_complete(&self) -> bool {
+        self.end == SweepEnd::Completed && self.gaps.is_empty()
+    }
+
     /// The plan's schedule at the servo unit's 1 kHz.
     pub fn schedule(&self) -> crate::error::Result<RecordedSchedule> {
         self.excitation.schedule()
@@ -289,7 +324,7 @@ impl RecordedSweep {
                 if (self.samples() as u64) < first {
                     return Ok(Vec::new());
                 }
-                estimate_frf(&schedule, &self.torque_command, &self.gyro_rate)
+                estimate_frf_over_gaps(&schedule, &self.torque_command, &self.gyro_rate)
             }
             RecordedSchedule::Multisine(schedule) => {
                 let need = schedule.transient_samples() + 2 * schedule.period_samples();
@@ -310,6 +345,8 @@ pub struct SessionSweeps {
     pub sweeps: Vec<RecordedSweep>,
     /// Remarks for the user: refused sweeps, sweeps in the telemetry that the log lacks.
     pub remarks: Vec<String>,
+    /// The session's integrity, from the same decode.
+    pub integrity: Integrity,
 }
 
 /// One telemetry frame, reduced to what a sweep needs.
@@ -385,7 +422,8 @@ pub fn find_sweeps(reader: &SessionReader, settle: Option<u32>) -> Result<Sessio
         .iter()
         .filter_map(|n| parse_note(&n.text).map(|(a, l, p)| (n.host_time_us, a, l, p)))
         .collect();
-    let (frames, acks) = decode_frames(reader);
+    let (frames, acks, integrity) = decode_frames(reader);
+    out.integrity = integrity;
     let mut next_index = [0usize; 2];
     let mut matched_starts: Vec<(Axis, usize)> = Vec::new();
     for s in started {
@@ -432,6 +470,7 @@ pub fn find_sweeps(reader: &SessionReader, settle: Option<u32>) -> Result<Sessio
             end: SweepEnd::NotSeen,
             reason: Some("no telemetry frame after the command shows the sweep running".into()),
             filled_samples: 0,
+            gaps: Vec::new(),
             frequency_mismatches: 0,
             frequency_checked: 0,
             torque_command: Vec::new(),
@@ -563,33 +602,30 @@ fn note_for<'a>(
         .map(|(_, _, _, p)| p)
 }
 
-/// Every telemetry frame of the session (reduced), and for each acknowledged command id the
-/// number of frames decoded before its ACK.
-fn decode_frames(reader: &SessionReader) -> (Vec<Frame>, HashMap<u32, usize>) {
-    let mut d = StreamDecoder::with_layouts(&reader.manifest.known_layouts());
+/// Every telemetry frame of the session (reduced), for each acknowledged command id the
+/// number of frames decoded before its ACK, and the session's integrity.
+fn decode_frames(reader: &SessionReader) -> (Vec<Frame>, HashMap<u32, usize>, Integrity) {
     let mut frames = Vec::new();
     let mut acks = HashMap::new();
     let ids = |kind| Axis::ALL.map(|a| SignalId::axis(a, kind));
     let (tq, gy) = (ids(AxisSignal::TorqueCommand), ids(AxisSignal::GyroRate));
     let sweep_id = SignalId::global(GlobalSignal::SweepFrequency);
-    for (host_us, bytes) in reader.chunks() {
-        d.feed_items(bytes, |item| match item {
-            StreamItem::Telemetry(s) => frames.push(Frame {
-                time_us: s.time_us,
-                host_us,
-                status: s.status,
-                divider: s.config.divider,
-                torque: [s.get(tq[0]), s.get(tq[1])],
-                gyro: [s.get(gy[0]), s.get(gy[1])],
-                sweep_hz: s.get(sweep_id),
-            }),
-            StreamItem::Ack { cmd_id } => {
-                acks.entry(cmd_id).or_insert(frames.len());
-            }
-            _ => {}
-        });
-    }
-    (frames, acks)
+    let d = reader.decode_items(|host_us, item| match item {
+        StreamItem::Telemetry(s) => frames.push(Frame {
+            time_us: s.time_us,
+            host_us,
+            status: s.status,
+            divider: s.config.divider,
+            torque: [s.get(tq[0]), s.get(tq[1])],
+            gyro: [s.get(gy[0]), s.get(gy[1])],
+            sweep_hz: s.get(sweep_id),
+        }),
+        StreamItem::Ack { cmd_id } => {
+            acks.entry(cmd_id).or_insert(frames.len());
+        }
+        _ => {}
+    });
+    (frames, acks, d.integrity)
 }
 
 /// The index of sample 0's frame, searching from frame `from` on.
@@ -628,9 +664,11 @@ fn collect(frames: &[Frame], j0: usize, schedule: &RecordedSchedule, sweep: &mut
     let n = schedule.total_samples();
     let t0 = frames[j0].time_us;
     sweep.start_time_us = Some(t0);
+    let is_stepped = matches!(schedule, RecordedSchedule::Stepped(_));
     let (u, y) = (&mut sweep.torque_command, &mut sweep.gyro_rate);
     let mut end = SweepEnd::RecordingEnded;
     let mut reason = None;
+    let mut prev_time_us = t0;
     for f in &frames[j0..] {
         let k = (f.time_us.saturating_sub(t0) + 500) / 1000;
         let have = u.len() as u64;
@@ -669,14 +707,28 @@ fn collect(frames: &[Frame], j0: usize, schedule: &RecordedSchedule, sweep: &mut
         }
         let gap = k - have;
         if gap > MAX_FILLED_GAP {
-            end = SweepEnd::TelemetryGap;
-            reason = Some(format!(
-                "{gap} telemetry frames are missing after sample {}",
-                have.saturating_sub(1)
-            ));
-            break;
-        }
-        if gap > 0 {
+            // A stepped sine's frequencies each stand on their own window: the record goes on
+            // after the gap with the missing samples marked, and only the frequencies whose
+            // windows the gap cuts are left out. A multisine needs whole periods in a row: its
+            // record ends at the gap.
+            if is_stepped && have > 0 {
+                sweep.gaps.push(SweepGap {
+                    from_sample: have,
+                    samples: gap,
+                    from_s: prev_time_us as f64 / 1e6,
+                    to_s: f.time_us as f64 / 1e6,
+                });
+                u.extend(std::iter::repeat_n(f64::NAN, gap as usize));
+                y.extend(std::iter::repeat_n(f64::NAN, gap as usize));
+            } else {
+                end = SweepEnd::TelemetryGap;
+                reason = Some(format!(
+                    "{gap} telemetry frames are missing after sample {}",
+                    have.saturating_sub(1)
+                ));
+                break;
+            }
+        } else if gap > 0 {
             let Some((&u0, &y0)) = u.last().zip(y.last()) else {
                 end = SweepEnd::TelemetryGap;
                 reason = Some("the first samples of the sweep are missing".into());
@@ -698,6 +750,7 @@ fn collect(frames: &[Frame], j0: usize, schedule: &RecordedSchedule, sweep: &mut
         }
         u.push(tq);
         y.push(gy);
+        prev_time_us = f.time_us;
     }
     if u.len() as u64 == n {
         end = SweepEnd::Completed;
@@ -708,6 +761,24 @@ fn collect(frames: &[Frame], j0: usize, schedule: &RecordedSchedule, sweep: &mut
             u.len(),
             sweep.excitation.name_in_words()
         ));
+    }
+    if !sweep.gaps.is_empty() {
+        let missing: u64 = sweep.gaps.iter().map(|g| g.samples).sum();
+        let gaps = format!(
+            "{missing} samples missing in {} gap{} ({}): the frequencies they cut are left out",
+            sweep.gaps.len(),
+            if sweep.gaps.len() == 1 { "" } else { "s" },
+            sweep
+                .gaps
+                .iter()
+                .map(SweepGap::describe)
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
+        reason = Some(match reason {
+            Some(r) => format!("{r}; {gaps}"),
+            None => gaps,
+        });
     }
     sweep.end = end;
     sweep.reason = reason;
@@ -740,6 +811,7 @@ mod tests {
             end: SweepEnd::NotSeen,
             reason: None,
             filled_samples: 0,
+            gaps: Vec::new(),
             frequency_mismatches: 0,
             frequency_checked: 0,
             torque_command: Vec::new(),
@@ -790,7 +862,7 @@ mod tests {
     }
 
     #[test]
-    fn short_gaps_are_filled_long_ones_cut_the_record() {
+    fn short_gaps_are_filled_long_ones_leave_out_the_frequencies_they_cut() {
         let schedule = RecordedSchedule::Stepped(plan().schedule(1e-3).unwrap());
         let mut f = frames(&schedule);
         f.drain(50..52); // samples 50 and 51 lost: filled
@@ -800,18 +872,53 @@ mod tests {
             (s.end, s.filled_samples, s.samples()),
             (SweepEnd::Completed, 2, 300)
         );
-        f.drain(220..223); // three more in a row, in the second frequency: cut there
+        assert!(s.is_complete());
+        // Three more in a row in the second frequency's settling (samples 222–224): the
+        // record goes on, and both frequencies stand (the settling is not analysed).
+        let mut g = f.clone();
+        g.drain(220..223);
+        let mut s = sweep();
+        collect(&g, 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::Completed, 300));
+        assert!(!s.is_complete());
+        assert_eq!(s.gaps.len(), 1);
+        assert_eq!((s.gaps[0].from_sample, s.gaps[0].samples), (222, 3));
+        assert!(
+            s.reason.as_deref().unwrap().contains("3 samples missing"),
+            "{:?}",
+            s.reason
+        );
+        assert_eq!(s.frf().unwrap().len(), 2);
+        // In its analysis window (samples 262–264): that frequency is left out, the first
+        // stands.
+        f.drain(260..263);
         let mut s = sweep();
         collect(&f, 0, &schedule, &mut s);
-        assert_eq!(s.end, SweepEnd::TelemetryGap);
-        assert_eq!(s.samples(), 222);
-        assert!(
-            s.reason
-                .as_deref()
-                .unwrap()
-                .contains("3 telemetry frames are missing")
+        assert_eq!((s.end, s.samples()), (SweepEnd::Completed, 300));
+        let frf = s.frf().unwrap();
+        assert_eq!(frf.len(), 1, "the first frequency is complete");
+        assert_eq!(frf[0].f_hz, 10.0);
+        // A gap in the first frequency's window instead: the second still stands.
+        let mut f = frames(&schedule);
+        f.drain(150..160);
+        let mut s = sweep();
+        collect(&f, 0, &schedule, &mut s);
+        let frf = s.frf().unwrap();
+        assert_eq!(frf.len(), 1);
+        assert_eq!(frf[0].f_hz, 20.0);
+        assert!((frf[0].mag_db + 6.0206).abs() < 1e-3);
+        // A multisine needs whole periods in a row: its record ends at a gap.
+        let schedule = multisine().schedule().unwrap();
+        let mut f = frames(&schedule);
+        f.drain(3200..3210);
+        let mut s = multisine();
+        collect(&f, 0, &schedule, &mut s);
+        assert_eq!((s.end, s.samples()), (SweepEnd::TelemetryGap, 3200));
+        assert_eq!(
+            s.frf().unwrap().len(),
+            11,
+            "two analysed periods before the gap"
         );
-        assert_eq!(s.frf().unwrap().len(), 1, "the first frequency is complete");
     }
 
     #[test]

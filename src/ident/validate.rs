@@ -241,6 +241,7 @@ fn gaps(frames: &[Frame], integrity: &Integrity) -> (Vec<Gap>, Vec<Option<usize>
                         LossKind::MissingChunk => "chunks missing from telemetry.bin".to_string(),
                         LossKind::Damaged => "a damaged stretch of telemetry.bin".to_string(),
                         LossKind::TruncatedTail => "a torn end of telemetry.bin".to_string(),
+                        LossKind::MissingFrames => "frames missing from the recording".to_string(),
                         LossKind::TimeBackwards => {
                             "frames left out (device time went back)".to_string()
                         }

@@ -40,6 +40,11 @@ pub enum LossKind {
     /// Frames whose device time does not come after the previous frame's (a repeated stretch
     /// or a device restart): left out, never moved to a time of their own.
     TimeBackwards,
+    /// Telemetry frames the manifest's summary counts that the file does not hold, where
+    /// nothing in the file marks the place: a gap between intact chunks when the summary says
+    /// the link lost nothing (a chunk removed without a trace in the index), or frames missing
+    /// with no gap to put them in (from/to unknown).
+    MissingFrames,
 }
 
 impl LossKind {
@@ -74,8 +79,8 @@ pub struct Loss {
 }
 
 impl Loss {
-    /// In words: "a damaged stretch of 2068 bytes between 1.234 s and 1.256 s: 21 frames
-    /// (0.021 s) lost".
+    /// In words: "2068 damaged bytes of telemetry.bin skipped between 1.234 s and 1.256 s: 21
+    /// frames (0.021 s) lost".
     pub fn describe(&self) -> String {
         let at = |t: Option<f64>| t.map_or("the start".to_string(), |t| format!("{t:.3} s"));
         let to = |t: Option<f64>| t.map_or("the end".to_string(), |t| format!("{t:.3} s"));
@@ -88,7 +93,7 @@ impl Loss {
         );
         match self.kind {
             LossKind::Damaged => format!(
-                "a damaged stretch of {} bytes of telemetry.bin between {} and {}: {lost}",
+                "{} damaged bytes of telemetry.bin skipped between {} and {}: {lost}",
                 self.bytes,
                 at(self.from_s),
                 to(self.to_s)
@@ -114,6 +119,21 @@ impl Loss {
             LossKind::LinkGap => format!(
                 "{} telemetry frame{} ({:.3} s) missing between {} and {}: lost on the link \
                  while recording",
+                self.frames,
+                if self.frames == 1 { "" } else { "s" },
+                self.seconds,
+                at(self.from_s),
+                to(self.to_s)
+            ),
+            LossKind::MissingFrames if self.from_s.is_none() && self.to_s.is_none() => format!(
+                "{lost}: the manifest's summary counts {} more telemetry frame{} than \
+                 telemetry.bin holds, and nothing in the file marks where they were",
+                self.frames,
+                if self.frames == 1 { "" } else { "s" }
+            ),
+            LossKind::MissingFrames => format!(
+                "{} telemetry frame{} ({:.3} s) missing from the recording between {} and {} \
+                 (the summary says the link lost none)",
                 self.frames,
                 if self.frames == 1 { "" } else { "s" },
                 self.seconds,
@@ -150,6 +170,9 @@ pub struct Integrity {
     pub losses: Vec<Loss>,
     /// Telemetry frames read now (unpacked, or of an unknown layout).
     pub frames_read: u64,
+    /// Of those, frames whose layout the recording does not announce (its announcement lost
+    /// with a damaged start, say): read but not unpacked, so no rows.
+    pub frames_without_layout: u64,
     /// Telemetry frames the summary counts (a clean close only).
     pub frames_expected: Option<u64>,
     /// Frames and device seconds the recording lost (damage; link gaps not counted).
@@ -179,24 +202,68 @@ impl Integrity {
         losses: &[Loss],
     ) -> Integrity {
         let mut losses = losses.to_vec();
+        let summary = manifest.summary.as_ref();
+        // A closed session's summary counts what the link lost while recording: when it says
+        // nothing, a gap between intact frames is the file's, not the link's.
+        if summary.is_some_and(|s| s.lost == 0) {
+            for l in &mut losses {
+                if l.kind == LossKind::LinkGap {
+                    l.kind = LossKind::MissingFrames;
+                }
+            }
+        }
         // A gap in the recording's telemetry (frames left out for their time are not missing).
         let gap = |l: &Loss| l.kind.is_damage() && l.kind != LossKind::TimeBackwards;
         let frames_read = stats.telemetry + stats.unknown_layout;
-        let summary = manifest.summary.as_ref();
         let frames_expected = summary.map(|s| s.frames);
-        // A loss at the end has no frame after it: its size comes from the summary when
-        // there is one.
+        // A loss at the start or the end has no frame on one side: its size is an estimate
+        // from host time, and the summary, when there is one, says it exactly — what it counts
+        // beyond the frames read and the gaps measured between frames (the end gets it first).
         if let Some(expected) = frames_expected {
-            let counted: u64 = losses
+            let exact: u64 = losses
                 .iter()
-                .filter(|l| gap(l) && l.to_s.is_some())
+                .filter(|l| gap(l) && !l.estimated)
                 .map(|l| l.frames)
                 .sum();
-            let unaccounted = expected.saturating_sub(frames_read + counted);
-            if let Some(end) = losses.iter_mut().rev().find(|l| l.to_s.is_none()) {
-                end.frames = unaccounted;
-                end.seconds = unaccounted as f64 * end.period_s;
-                end.estimated = true;
+            let mut left = expected.saturating_sub(frames_read + exact);
+            let end = losses.iter().rposition(|l| gap(l) && l.to_s.is_none());
+            let start = losses
+                .iter()
+                .position(|l| gap(l) && l.from_s.is_none())
+                .filter(|&i| Some(i) != end);
+            // Exact when one loss takes it all; split between two, each is an estimate.
+            let exact = start.is_none() || end.is_none();
+            let set = |l: &mut Loss, frames: u64| {
+                l.frames = frames;
+                l.seconds = frames as f64 * l.period_s;
+                l.estimated = !exact;
+            };
+            if let Some(i) = start {
+                let f = if end.is_some() {
+                    losses[i].frames.min(left)
+                } else {
+                    left
+                };
+                set(&mut losses[i], f);
+                left -= f;
+            }
+            if let Some(i) = end {
+                set(&mut losses[i], left);
+                left = 0;
+            }
+            if left > 0 {
+                // No loss in the file to put them in: the summary alone knows.
+                losses.push(Loss {
+                    kind: LossKind::MissingFrames,
+                    from_s: None,
+                    to_s: None,
+                    host_s: None,
+                    frames: left,
+                    seconds: left as f64 * losses.last().map_or(1e-3, |l| l.period_s),
+                    bytes: 0,
+                    estimated: false,
+                    period_s: 1e-3,
+                });
             }
         }
         let damage = |l: &&Loss| l.kind.is_damage();
@@ -242,6 +309,23 @@ impl Integrity {
             remarks.push(
                 "index.bin does not list chunks in order: not used to find missing chunks".into(),
             );
+        }
+        let announced_missing = summary.map_or(stats.unknown_layout, |s| {
+            stats.unknown_layout.saturating_sub(s.unknown_layout)
+        });
+        if stats.unknown_layout > 0 {
+            disagrees |= announced_missing > 0;
+            remarks.push(format!(
+                "{} telemetry frame{} of a layout the recording does not announce{}: read but \
+                 not unpacked",
+                stats.unknown_layout,
+                plural(stats.unknown_layout as usize),
+                if announced_missing > 0 && summary.is_some() {
+                    " (its announcement was lost)"
+                } else {
+                    ""
+                }
+            ));
         }
         if stats.version_errors > 0 {
             disagrees = true;
@@ -305,6 +389,7 @@ impl Integrity {
             clean,
             losses,
             frames_read,
+            frames_without_layout: stats.unknown_layout,
             frames_expected,
             frames_lost,
             seconds_lost,

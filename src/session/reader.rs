@@ -311,10 +311,20 @@ pub enum ScanEvent<'a> {
         host_time_us: u64,
         bytes: &'a [u8],
     },
-    /// A damaged region skipped: file offset and length.
-    Damaged { offset: u64, len: u64 },
-    /// Bytes at the end of the file that form no complete chunk (a torn last write).
-    TruncatedTail { offset: u64, len: u64 },
+    /// A damaged region skipped: file offset and length, and the host time of the first
+    /// chunk the index lists inside it (if any).
+    Damaged {
+        offset: u64,
+        len: u64,
+        host_time_us: Option<u64>,
+    },
+    /// Bytes at the end of the file that form no complete chunk (a torn last write), and the
+    /// host time of the chunk the index lists there (if any).
+    TruncatedTail {
+        offset: u64,
+        len: u64,
+        host_time_us: Option<u64>,
+    },
     /// Chunks `index.bin` lists here that the file does not hold: the offset the index gives,
     /// their bytes as it spans them, and the host time of the first.
     Missing {
@@ -329,17 +339,25 @@ impl ScanEvent<'_> {
     pub fn as_break(&self) -> Option<Break> {
         match *self {
             ScanEvent::Chunk { .. } => None,
-            ScanEvent::Damaged { offset, len } => Some(Break {
+            ScanEvent::Damaged {
+                offset,
+                len,
+                host_time_us,
+            } => Some(Break {
                 kind: LossKind::Damaged,
                 offset,
                 len,
-                host_time_us: None,
+                host_time_us,
             }),
-            ScanEvent::TruncatedTail { offset, len } => Some(Break {
+            ScanEvent::TruncatedTail {
+                offset,
+                len,
+                host_time_us,
+            } => Some(Break {
                 kind: LossKind::TruncatedTail,
                 offset,
                 len,
-                host_time_us: None,
+                host_time_us,
             }),
             ScanEvent::Missing {
                 offset,
@@ -548,6 +566,7 @@ impl<P: AsRef<[u8]>> Out<P> {
                 LossKind::TruncatedTail => ScanEvent::TruncatedTail {
                     offset: b.offset,
                     len: b.len,
+                    host_time_us: b.host_time_us,
                 },
                 LossKind::MissingChunk => ScanEvent::Missing {
                     offset: b.offset,
@@ -557,6 +576,7 @@ impl<P: AsRef<[u8]>> Out<P> {
                 _ => ScanEvent::Damaged {
                     offset: b.offset,
                     len: b.len,
+                    host_time_us: b.host_time_us,
                 },
             },
         }
@@ -1035,8 +1055,8 @@ mod tests {
         let mut losses = Vec::new();
         let streamed = SessionReader::open_streaming(&dir, |e| match e {
             ScanEvent::Chunk { bytes: b, .. } => bytes.extend_from_slice(b),
-            ScanEvent::Damaged { offset, len } => losses.push((offset, len, false)),
-            ScanEvent::TruncatedTail { offset, len } => losses.push((offset, len, true)),
+            ScanEvent::Damaged { offset, len, .. } => losses.push((offset, len, false)),
+            ScanEvent::TruncatedTail { offset, len, .. } => losses.push((offset, len, true)),
             ScanEvent::Missing { offset, len, .. } => losses.push((offset, len, false)),
         })
         .unwrap();

@@ -47,6 +47,7 @@ mod report_cli;
 mod review;
 mod session_cli;
 mod session_e2e;
+mod session_integrity;
 mod session_library;
 mod shaping;
 mod sim_cli;

@@ -31,6 +31,9 @@ pub struct ParamError {
 }
 
 impl ParamError {
+    /// A rejected parameter. The value is shown as [`shown_value`] renders it: a number in
+    /// its shortest round-trip form (`1e308`, not 309 digits), control characters escaped, a
+    /// long text cut — so every message echoes what was given in one readable line.
     pub fn new(
         name: impl Into<String>,
         value: impl fmt::Display,
@@ -38,10 +41,70 @@ impl ParamError {
     ) -> Self {
         Self {
             name: name.into(),
-            value: value.to_string(),
+            value: shown_value(&value.to_string()),
             allowed: allowed.into(),
         }
     }
+}
+
+/// A number as messages and outputs show it: the shortest decimal that reads back to the same
+/// f64 (round-trip exact), in plain notation for magnitudes in [1e-4, 1e15) and in exponent
+/// notation otherwise (`1e308`, `2.5e-7`), so that no value is echoed as hundreds of digits.
+pub fn fmt_num(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || !a.is_finite() || (1e-4..1e15).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// A number formatted by [`fmt_num`] in `format!` arguments: `format!("[{}, {}]", Num(lo), Num(hi))`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Num(pub f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&fmt_num(self.0))
+    }
+}
+
+/// Longest value text a message echoes (in characters); longer ones are cut with "…".
+pub const SHOWN_VALUE_MAX_CHARS: usize = 80;
+
+/// The text of a value as a message shows it (what [`ParamError::new`] does to every value):
+/// - a number printed by f64's `Display` (which never uses an exponent: 1e308 is 309 digits)
+///   in the form of [`fmt_num`], the same number;
+/// - control characters (a NUL byte, a newline, an escape) escaped as `\0`, `\n`, `\u{1b}`,
+///   so a message stays one line and shows what was there;
+/// - cut to [`SHOWN_VALUE_MAX_CHARS`] characters with "…" (the value is there to be recognised).
+pub fn shown_value(text: &str) -> String {
+    let renumbered = renumber(text);
+    let text = renumbered.as_deref().unwrap_or(text);
+    let mut out = String::with_capacity(text.len().min(4 * SHOWN_VALUE_MAX_CHARS));
+    for (i, c) in text.chars().enumerate() {
+        if i == SHOWN_VALUE_MAX_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// `Some(fmt_num(x))` when `text` is exactly f64's `Display` of some x and `fmt_num` writes it
+/// shorter; `None` otherwise (integers, words, a number written by hand are left alone).
+fn renumber(text: &str) -> Option<String> {
+    if text.len() <= 16 || !text.bytes().all(|b| b.is_ascii_digit() || b == b'.' || b == b'-') {
+        return None;
+    }
+    let x: f64 = text.parse().ok()?;
+    let short = fmt_num(x);
+    (format!("{x}") == text && short.len() < text.len()).then_some(short)
 }
 
 impl fmt::Display for ParamError {
@@ -83,7 +146,7 @@ pub fn check_range(name: &str, value: f64, lo: f64, hi: f64) -> Result<f64> {
         Err(Error::param(
             name,
             value,
-            format!("a finite number in [{lo}, {hi}]"),
+            format!("a finite number in [{}, {}]", Num(lo), Num(hi)),
         ))
     }
 }
@@ -111,5 +174,29 @@ mod tests {
         assert!(check_range("alpha", f64::NAN, -2.0, 2.0).is_err());
         assert!(check_positive("ts", 0.0).is_err());
         assert_eq!(check_positive("ts", 1e-3).unwrap(), 1e-3);
+    }
+
+    #[test]
+    fn values_are_shown_short_and_on_one_line() {
+        // f64's Display writes 1e308 as 309 digits and 1e-300 as 302 characters.
+        assert_eq!(Error::param("x", 1e308, "y").to_string(), "invalid x = 1e308: allowed y");
+        assert_eq!(Error::param("x", 1e-300, "y").to_string(), "invalid x = 1e-300: allowed y");
+        assert_eq!(Error::param("x", -2.5e-7, "y").to_string(), "invalid x = -2.5e-7: allowed y");
+        // Ordinary numbers, integers and words are as given.
+        assert_eq!(shown_value("0.30000000000000004"), "0.30000000000000004");
+        assert_eq!(shown_value("18446744073709551615"), "18446744073709551615");
+        assert_eq!(shown_value("12.5"), "12.5");
+        assert_eq!(shown_value("NaN"), "NaN");
+        // Control characters escaped, long text cut.
+        assert_eq!(shown_value("a\0b\nc"), "a\\0b\\nc");
+        let long = "x".repeat(500);
+        assert_eq!(shown_value(&long).chars().count(), SHOWN_VALUE_MAX_CHARS + 1);
+        assert_eq!(
+            check_range("a", 1e300, -1e-300, 1e20).unwrap_err().to_string(),
+            "invalid a = 1e300: allowed a finite number in [-1e-300, 1e20]"
+        );
+        assert_eq!(fmt_num(1e15), "1e15");
+        assert_eq!(fmt_num(123.25), "123.25");
+        assert_eq!(fmt_num(f64::NAN), "NaN");
     }
 }

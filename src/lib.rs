@@ -18,6 +18,7 @@ pub mod fractional;
 #[cfg(feature = "gui")]
 pub mod gui;
 pub mod ident;
+pub mod input;
 pub mod link;
 pub mod lti;
 pub mod plant;

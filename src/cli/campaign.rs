@@ -66,7 +66,7 @@ pub fn run(args: Args) -> Result<()> {
                         path.display()
                     );
                 }
-                let m = super::sim::load_model(Some(&path), axis)?;
+                let m = super::sim::load_model_of("model-dir", Some(&path), axis)?;
                 Ok((m, path.display().to_string()))
             };
             Models {

@@ -84,12 +84,7 @@ pub fn parse_argument(text: &str) -> Result<Argument, String> {
 /// Formats a real so that it reads back to the same f64 (shortest round-trip), in plain
 /// notation for moderate magnitudes and in exponent notation otherwise.
 pub fn format_real(x: f64) -> String {
-    let a = x.abs();
-    if a == 0.0 || (1e-4..1e15).contains(&a) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
+    crate::error::fmt_num(x)
 }
 
 /// Formats a complex number as `re+imj` / `re-imj`, each part round-trip exact.

@@ -279,16 +279,26 @@ fn sweep_plan(axis: Axis, text: Option<&str>) -> Result<(SweepPlan, SweepLoop)> 
     Ok((plan, sweep_loop))
 }
 
-/// The `--model` file of `axis` (validated, and for that axis), or its shipped model.
+/// The `--model` file of `axis` (validated, and for that axis), or its shipped model. Errors
+/// name the option (`invalid --model: model file X: …`; `option` is the one that gave the path).
 pub(crate) fn load_model(path: Option<&std::path::Path>, axis: Axis) -> Result<AxisModel> {
+    load_model_of("model", path, axis)
+}
+
+/// [`load_model`] for a path given by `--{option}`.
+pub(crate) fn load_model_of(
+    option: &str,
+    path: Option<&std::path::Path>,
+    axis: Axis,
+) -> Result<AxisModel> {
     let model = match path {
         // Parse errors already name the file; validation errors name the field only.
         Some(path) => AxisModel::load(path).map_err(|e| {
             let msg = e.to_string();
             if msg.contains(&path.display().to_string()) {
-                anyhow::anyhow!(msg)
+                anyhow::anyhow!("invalid --{option}: {msg}")
             } else {
-                anyhow::anyhow!("model file {}: {msg}", path.display())
+                anyhow::anyhow!("invalid --{option}: model file {}: {msg}", path.display())
             }
         })?,
         None => AxisModel::default_for(axis),

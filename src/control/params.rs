@@ -14,12 +14,10 @@ use crate::error::{Error, Result};
 use crate::fractional::approx::{Method, Rule};
 use crate::lti::Discretization;
 
-/// Highest approximation order accepted for the power-series method (its order is a memory
-/// length in samples).
-pub const MAX_ORDER_PSE: usize = 4096;
-/// Highest approximation order accepted for every other method (recursion degree, pole/zero
-/// pairs, iterations or points; beyond this the realizations are numerically meaningless).
-pub const MAX_ORDER: usize = 64;
+/// Highest approximation order accepted, for every method: the realization's own limit
+/// ([`crate::fractional::approx::MAX_ORDER`]), so that the controller never accepts an order
+/// its realization then refuses with another range.
+pub const MAX_ORDER: usize = crate::fractional::approx::MAX_ORDER;
 
 /// Which terms the controller has and which orders are free.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -164,11 +162,7 @@ impl Default for TermRealization {
 impl TermRealization {
     /// Validates the fields; errors are named `<term>.order`, `<term>.band`.
     pub fn validate(&self, term: &str) -> Result<()> {
-        let max = if self.method == Method::Pse {
-            MAX_ORDER_PSE
-        } else {
-            MAX_ORDER
-        };
+        let max = MAX_ORDER;
         if self.order == 0 || self.order > max {
             return Err(Error::param(
                 format!("{term}.order"),

@@ -57,7 +57,20 @@ pub fn parse_controller(spec: &str) -> Result<FopidParams> {
     let (mut wb, mut wh) = (None, None);
     let mut has_d = false;
     let mut seen = Vec::new();
-    for pair in rest.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+    let items: Vec<&str> = if rest.trim().is_empty() {
+        Vec::new()
+    } else {
+        rest.split(',').map(str::trim).collect()
+    };
+    for pair in items {
+        if pair.is_empty() {
+            return Err(Error::param(
+                "controller spec",
+                spec.trim(),
+                "KEY=VALUE pairs separated by single commas (there is an empty pair: ',,' or a \
+                 ',' at an end)",
+            ));
+        }
         let Some((key, value)) = pair.split_once('=') else {
             return Err(Error::param(
                 "controller spec",
@@ -113,9 +126,14 @@ pub fn parse_controller(spec: &str) -> Result<FopidParams> {
                 p.derivative.method = m;
             }
             "order" => {
+                let max = crate::fractional::approx::MAX_ORDER;
                 let n = value
                     .parse::<usize>()
-                    .map_err(|_| Error::param("controller order", value, "a whole number ≥ 1"))?;
+                    .ok()
+                    .filter(|n| (1..=max).contains(n))
+                    .ok_or_else(|| {
+                        Error::param("controller order", value, format!("a whole number in [1, {max}]"))
+                    })?;
                 p.integral.order = n;
                 p.derivative.order = n;
             }
@@ -124,8 +142,21 @@ pub fn parse_controller(spec: &str) -> Result<FopidParams> {
                 p.integral.rule = Some(r);
                 p.derivative.rule = Some(r);
             }
-            "wb" => wb = Some(num()?),
-            "wh" => wh = Some(num()?),
+            "wb" | "wh" => {
+                let w = num()?;
+                if w <= 0.0 {
+                    return Err(Error::param(
+                        format!("controller {key}"),
+                        value,
+                        "a band edge > 0 in rad/s",
+                    ));
+                }
+                if key == "wb" {
+                    wb = Some(w);
+                } else {
+                    wh = Some(w);
+                }
+            }
             "discretize" => {
                 let d = match value {
                     "tustin" => Discretization::Tustin,
@@ -191,11 +222,12 @@ pub fn parse_controller(spec: &str) -> Result<FopidParams> {
             p.derivative.band = Some((b, h));
         }
         (None, None) => {}
-        _ => {
+        (Some(b), None) | (None, Some(b)) => {
+            let (given, missing) = if wb.is_some() { ("wb", "wh") } else { ("wh", "wb") };
             return Err(Error::param(
-                "controller band",
-                format!("wb={wb:?}, wh={wh:?}"),
-                "both wb and wh (rad/s), or neither",
+                format!("controller {given}"),
+                crate::error::Num(b),
+                format!("only with {missing}: the band is both wb and wh (rad/s), or neither"),
             ));
         }
     }
@@ -355,11 +387,42 @@ mod tests {
             ("fopid:kp=1,speed=3", "controller key"),
             ("pi:kp=1,lambda=-0.5", "controller lambda"),
             ("fopid:kp=1,method=foo", "method"),
-            ("fopid:kp=1,wb=0.1", "controller band"),
+            ("fopid:kp=1,wb=0.1", "controller wb"),
             ("fopid:kp=1,kp=2", "each key once"),
         ] {
             let e = parse_controller(spec).unwrap_err().to_string();
             assert!(e.contains(needle), "{spec}: {e}");
         }
+    }
+
+    #[test]
+    fn messages_say_what_was_given_and_agree_with_each_other() {
+        for (spec, want) in [
+            (
+                "fopid:kp=1,wb=-1",
+                "invalid controller wb = -1: allowed a band edge > 0 in rad/s",
+            ),
+            (
+                "fopid:kp=1,wb=0.1",
+                "invalid controller wb = 0.1: allowed only with wh: the band is both wb and wh \
+                 (rad/s), or neither",
+            ),
+            (
+                "fopid:kp=1,order=0",
+                "invalid controller order = 0: allowed a whole number in [1, 30]",
+            ),
+            (
+                "fopid:kp=1,order=64",
+                "invalid controller order = 64: allowed a whole number in [1, 30]",
+            ),
+        ] {
+            assert_eq!(parse_controller(spec).unwrap_err().to_string(), want);
+        }
+        for spec in ["fopid:kp=1,,ki=1", "fopid:kp=1,", "pi:,kp=1"] {
+            let e = parse_controller(spec).unwrap_err().to_string();
+            assert!(e.contains("empty pair"), "{spec}: {e}");
+        }
+        assert!(parse_controller("fopid:").is_ok());
+        assert!(parse_controller("fopid").is_ok());
     }
 }

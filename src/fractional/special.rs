@@ -164,7 +164,9 @@ fn check_ml_params(alpha: f64, beta: f64) -> Result<()> {
 /// returns closed forms for (α, β) = (1, 1), (2, 1), (4, 1), (1, 2), (2, 2), used here too; its
 /// form for (3, 1) is off by a factor 3 in version 0.3.0, so that case is computed here. Where
 /// the power series converges fast without cancellation (|z|^(1/α) ≤ 4) it is summed directly,
-/// which is more accurate than the contour integral for large α.
+/// which is more accurate than the contour integral for large α. From |z| =
+/// [`ASYMPTOTIC_MIN_ABS_Z`] (1e50) on, where the contour integral underflows to a wrong 0,
+/// E_{α,β} (α < 2) is its asymptotic expansion ([`asymptotic`]); for α ≥ 2 such a z is refused.
 ///
 /// Accuracy: ≤ 3e-14 relative against closed forms, erfcx, the series and the recurrence
 /// E_{α,β}(z) = 1/Γ(β) + z E_{α,α+β}(z) (`tests/integration/special_functions.rs`). A one-off comparison with
@@ -187,6 +189,19 @@ pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Com
         Some(closed)
     } else if let Some(sum) = series_without_cancellation(alpha, beta, z) {
         Some(sum)
+    } else if z.norm() >= ASYMPTOTIC_MIN_ABS_Z {
+        if alpha >= 2.0 {
+            return Err(Error::param(
+                "z",
+                z,
+                format!(
+                    "|z| below {} for alpha = {alpha} ≥ 2 (beyond it E_{{α,β}} is not evaluated: \
+                     the contour integral loses it and its expansion has many exponential branches)",
+                    crate::error::Num(ASYMPTOTIC_MIN_ABS_Z)
+                ),
+            ));
+        }
+        Some(asymptotic(alpha, beta, z)?)
     } else {
         use mittagleffler::MittagLefflerAlgorithm;
         mittagleffler::GarrappaMittagLeffler::default().evaluate(z, alpha, beta)
@@ -248,6 +263,52 @@ fn series_without_cancellation(alpha: f64, beta: f64, z: Complex64) -> Option<Co
     None
 }
 
+/// From this |z| on, E_{α,β}(z) (0 < α < 2) is its asymptotic expansion ([`asymptotic`]):
+/// Garrappa's contour integral (the `mittagleffler` crate) returns 0 for E_{1/2}(−2e154), about
+/// 2.8e-155, and for every |z| from about 1e154 on.
+pub const ASYMPTOTIC_MIN_ABS_Z: f64 = 1e50;
+
+/// E_{α,β}(z) for 0 < α < 2 and |z| ≥ [`ASYMPTOTIC_MIN_ABS_Z`] by its asymptotic expansion
+/// (Podlubny 1999, theorems 1.3 and 1.4; Gorenflo, Kilbas, Mainardi & Rogosin 2014, §4.7):
+/// `(1/α) Σ_k w_k^(1−β) e^(w_k) − Σ_{j=1..8} z^(−j)/Γ(β − αj)`, the first sum over the roots
+/// `w_k = |z|^(1/α) e^(i(arg z + 2πk)/α)` with `|arg z + 2πk| ≤ απ`. At |z| ≥ 1e50 the
+/// remainder, O(|z|^(−9)) of the algebraic part, is far below rounding, and the exponential
+/// terms either overflow (the function does: an error), vanish in f64, or are kept.
+/// Every quantity is formed from |z| and arg z, so nothing overflows on the way (z^(−1) of
+/// |z| = 1e300 is not 1/(z z̄)·z̄).
+fn asymptotic(alpha: f64, beta: f64, z: Complex64) -> Result<Complex64> {
+    use std::f64::consts::PI;
+    let (abs_z, theta) = (z.norm(), z.arg());
+    let mut sum = Complex64::new(0.0, 0.0);
+    let ln_w = abs_z.ln() / alpha;
+    for k in -1i32..=1 {
+        let a = theta + 2.0 * PI * f64::from(k);
+        if a.abs() > alpha * PI {
+            continue;
+        }
+        let phi = a / alpha;
+        // c = (1 − β) ln w + w; the term is e^c / α.
+        let w_abs = ln_w.exp();
+        let re_c = (1.0 - beta) * ln_w + if phi.cos() == 0.0 { 0.0 } else { w_abs * phi.cos() };
+        if re_c < -745.0 {
+            continue; // below the smallest f64
+        }
+        if !(w_abs.is_finite() && re_c <= 709.0) {
+            return Ok(Complex64::new(f64::INFINITY, 0.0)); // the function overflows
+        }
+        let im_c = (1.0 - beta) * phi + w_abs * phi.sin();
+        sum += Complex64::new(re_c, im_c).exp() / alpha;
+    }
+    let inv_abs = 1.0 / abs_z;
+    for j in 1..=8i32 {
+        let r = reciprocal_gamma(beta - alpha * f64::from(j))?;
+        if r != 0.0 {
+            sum -= Complex64::from_polar(inv_abs.powi(j), -theta * f64::from(j)) * r;
+        }
+    }
+    Ok(sum)
+}
+
 /// E_{α,β}(x) for real x: [`mittag_leffler_complex`] on the real axis, where the function is
 /// real (the imaginary round-off of the contour integral is dropped).
 pub fn mittag_leffler(alpha: f64, beta: f64, x: f64) -> Result<f64> {
@@ -298,5 +359,33 @@ mod tests {
                 .contains("z")
         );
         assert!(mittag_leffler(1.0, 1.0, 1000.0).is_err()); // e^1000 overflows
+    }
+
+    #[test]
+    fn huge_arguments_follow_the_asymptotic_expansion() {
+        // E_{1/2}(−x) = erfcx(x) → 1/(x√π): the contour integral gave 0 for x = 2e154.
+        let rel = |a: f64, b: f64| ((a - b) / b).abs();
+        for x in [1e50, 2e154, 1e300, f64::MAX] {
+            let v = mittag_leffler(0.5, 1.0, -x).unwrap();
+            let want = 1.0 / (x * std::f64::consts::PI.sqrt());
+            assert!(v > 0.0 && rel(v, want) < 1e-14, "x {x}: {v} vs {want}");
+        }
+        // Where both apply (|z| just below and at 1e50), the two evaluations agree.
+        for (a, b) in [(0.3, 1.0), (0.9, 1.2), (1.5, 0.7), (1.9, 1.0)] {
+            let below = mittag_leffler(a, b, -0.999e50).unwrap();
+            let at = mittag_leffler(a, b, -1e50).unwrap();
+            assert!(rel(at, below * 0.999) < 1e-9, "{a} {b}: {at} vs {below}");
+        }
+        // The leading term −z^(−1)/Γ(β − α): E_{0.5,0.5}(−x) starts with z^(−2).
+        let v = mittag_leffler(0.8, 2.0, -1e100).unwrap();
+        let want = 1e-100 / libm::tgamma(2.0 - 0.8);
+        assert!(rel(v, want) < 1e-14, "{v} vs {want}");
+        // Growing branches overflow (an error), as E_1(1e60) = e^(1e60) does.
+        assert!(mittag_leffler_complex(1.5, 1.0, Complex64::new(0.0, 1e60)).is_err());
+        assert!(mittag_leffler(0.7, 1.0, 1e60).is_err());
+        // α ≥ 2 beyond 1e50 is refused, naming z (E_2(−x) = cos √x has its closed form).
+        let e = mittag_leffler(2.5, 1.0, -1e60).unwrap_err().to_string();
+        assert!(e.starts_with("invalid z = "), "{e}");
+        assert!(mittag_leffler(2.0, 1.0, -1e60).is_ok());
     }
 }

@@ -606,7 +606,7 @@ fn poll_dialog(app: &mut BenchApp, i: usize) {
             }
         }
         DialogResult::Load(Some(p)) => {
-            let res = std::fs::read_to_string(&p)
+            let res = crate::input::read_text_capped(&p, &crate::input::PRESET_FILE)
                 .map_err(|e| e.to_string())
                 .and_then(|s| {
                     serde_json::from_str::<BTreeMap<String, f64>>(&s).map_err(|e| e.to_string())

@@ -13,7 +13,7 @@ pub const MIN_POINTS: usize = 8;
 
 /// Reads an FRF file: JSON (an object with an `frf` array, or the array itself) or CSV.
 pub fn load_frf(path: &Path) -> Result<Vec<FrfPoint>> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::input::read_text_capped(path, &crate::input::FRF_FILE)
         .map_err(|e| Error::Other(format!("FRF file {}: {e}", path.display())))?;
     parse_frf(&text).map_err(|e| match e {
         Error::Other(s) => Error::Other(format!("FRF file {}: {s}", path.display())),
@@ -33,8 +33,13 @@ pub fn parse_frf(text: &str) -> Result<Vec<FrfPoint>> {
 }
 
 fn parse_json(text: &str) -> Result<Vec<FrfPoint>> {
-    let v: serde_json::Value =
-        serde_json::from_str(text).map_err(|e| Error::Other(format!("not valid JSON: {e}")))?;
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        let hint = match crate::input::non_json_number_at(text, &e) {
+            Some(t) => format!(" ({t}: JSON has no NaN or infinity; a number is required)"),
+            None => String::new(),
+        };
+        Error::Other(format!("not valid JSON: {e}{hint}"))
+    })?;
     let array = match &v {
         serde_json::Value::Array(_) => v.clone(),
         serde_json::Value::Object(o) => o.get("frf").cloned().ok_or_else(|| {

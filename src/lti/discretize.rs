@@ -82,8 +82,7 @@ fn bilinear(h: &Zpk, ts: f64, c: f64) -> Result<Zpk> {
             format!("root {p} maps to infinity (s = 2/T)"),
         ));
     }
-    let num: Complex64 = h.zeros.iter().map(|a| cc - a).product();
-    let den: Complex64 = h.poles.iter().map(|a| cc - a).product();
+    let ratio = crate::lti::zpk::root_ratio(cc, &h.zeros, &h.poles);
     let mut zeros: Vec<Complex64> = h.zeros.iter().map(map).collect();
     let poles: Vec<Complex64> = h.poles.iter().map(map).collect();
     // Each pole factor also leaves a 1/(z+1) that a zero factor's (z+1) cancels: the excess
@@ -99,7 +98,7 @@ fn bilinear(h: &Zpk, ts: f64, c: f64) -> Result<Zpk> {
     Zpk::new(
         zeros,
         poles,
-        h.gain * (num / den).re,
+        h.gain * ratio.re,
         Domain::Discrete { ts },
     )
 }

@@ -98,9 +98,7 @@ impl Zpk {
 
     /// Evaluates H at a complex point (s or z).
     pub fn eval(&self, x: Complex64) -> Complex64 {
-        let num: Complex64 = self.zeros.iter().map(|&z| x - z).product();
-        let den: Complex64 = self.poles.iter().map(|&p| x - p).product();
-        num / den * self.gain
+        root_ratio(x, &self.zeros, &self.poles) * self.gain
     }
 
     /// Frequency response at `w` rad/s: H(jω), or H(e^{jωT}) for a discrete system.
@@ -205,6 +203,33 @@ fn conjugates_paired(set: &[Complex64]) -> bool {
         }
     }
     true
+}
+
+/// `Π (x − z_i) / Π (x − p_j)`. The two products are formed and divided when that is safe;
+/// when either leaves f64's range (47 factors of 2000 are 1e155, and dividing by a complex of
+/// norm 1e155 squares it: inf, then NaN — ORA of order 23 at 1 ms did this), the factors are
+/// taken in alternation instead, each quotient near 1.
+pub(crate) fn root_ratio(x: Complex64, zeros: &[Complex64], poles: &[Complex64]) -> Complex64 {
+    let num: Complex64 = zeros.iter().map(|&z| x - z).product();
+    let den: Complex64 = poles.iter().map(|&p| x - p).product();
+    let d2 = den.norm_sqr();
+    let finite = |c: Complex64| c.re.is_finite() && c.im.is_finite();
+    if finite(num) && d2.is_finite() && d2 > f64::MIN_POSITIVE {
+        let q = num / den;
+        if finite(q) {
+            return q;
+        }
+    }
+    let mut q = Complex64::new(1.0, 0.0);
+    for i in 0..zeros.len().max(poles.len()) {
+        if let Some(&z) = zeros.get(i) {
+            q *= x - z;
+        }
+        if let Some(&p) = poles.get(i) {
+            q /= x - p;
+        }
+    }
+    q
 }
 
 #[cfg(test)]

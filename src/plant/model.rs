@@ -230,8 +230,10 @@ impl AxisModel {
         let model: AxisModel = serde_path_to_error::deserialize(&mut de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
-            // JSON has no NaN or infinity: serializers write them as null.
-            let hint = if inner.to_string().contains("null") {
+            // JSON has no NaN or infinity: serializers write them as null, people as NaN.
+            let hint = if inner.to_string().contains("null")
+                || crate::input::non_json_number_at(text, &inner).is_some()
+            {
                 " (JSON has no NaN or infinity; a number is required)"
             } else {
                 ""
@@ -249,7 +251,7 @@ impl AxisModel {
     /// Reads, parses and validates a model file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
+        let text = crate::input::read_text_capped(path, &crate::input::MODEL_FILE)
             .map_err(|e| Error::Other(format!("model file {}: {e}", path.display())))?;
         Self::parse(&text, &format!("model file {}", path.display()))
     }

@@ -38,8 +38,10 @@ pub fn open(dir: &Path) -> Result<SessionReader> {
     }
     // The manifest's versions first: a newer session must be refused by its version, not by
     // whatever field this version fails to parse.
-    let text = std::fs::read(dir.join(MANIFEST_FILE))
-        .map_err(|e| anyhow::anyhow!("invalid --session {}: {e}", dir.display()))?;
+    let text = crate::input::read_capped(&dir.join(MANIFEST_FILE), &crate::input::SESSION_JSON)
+        .map_err(|e| {
+            anyhow::anyhow!("invalid --session {}: {MANIFEST_FILE}: {e}", dir.display())
+        })?;
     let v: serde_json::Value = serde_json::from_slice(&text).map_err(|e| {
         anyhow::anyhow!(
             "invalid --session {}: {MANIFEST_FILE} is not JSON: {e}",

@@ -275,8 +275,9 @@ pub fn load_with(
     };
     // The manifest is read twice (here for the layouts and the size, then by the reader):
     // it is small, and the ingest must exist before the scan starts.
-    let manifest: Manifest = std::fs::read(dir.join(MANIFEST_FILE))
-        .map_err(anyhow::Error::from)
+    let manifest: Manifest =
+        crate::input::read_capped(&dir.join(MANIFEST_FILE), &crate::input::SESSION_JSON)
+            .map_err(anyhow::Error::from)
         .and_then(|b| Ok(serde_json::from_slice(&b)?))
         .map_err(|e| LoadError::NotASession {
             dir: dir.to_path_buf(),
@@ -345,9 +346,11 @@ fn precheck(dir: &Path) -> Result<u64, LoadError> {
     if !mpath.is_file() {
         return Err(not(format!("it has no {MANIFEST_FILE}")));
     }
-    let text = std::fs::read(&mpath).map_err(|e| LoadError::Unreadable {
-        dir: dir.to_path_buf(),
-        why: format!("cannot read {MANIFEST_FILE}: {e}"),
+    let text = crate::input::read_capped(&mpath, &crate::input::SESSION_JSON).map_err(|e| {
+        LoadError::Unreadable {
+            dir: dir.to_path_buf(),
+            why: format!("cannot read {MANIFEST_FILE}: {e}"),
+        }
     })?;
     // Read loosely first: a newer format may not parse as this build's manifest, and must be
     // named as newer, not as broken.

@@ -112,9 +112,11 @@ impl Annotations {
 /// not parse is an error, never silently replaced.
 pub fn load_annotations(dir: &Path) -> Result<Annotations> {
     let path = dir.join(ANNOTATIONS_FILE);
-    let text = match fs::read(&path) {
+    let text = match crate::input::read_capped(&path, &crate::input::SESSION_JSON) {
         Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Annotations::default()),
+        Err(crate::input::ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Ok(Annotations::default());
+        }
         Err(e) => return Err(Error::Other(format!("cannot read {}: {e}", path.display()))),
     };
     serde_json::from_slice(&text).map_err(|e| {
@@ -331,7 +333,8 @@ fn describe(dir: &Path) -> std::result::Result<SessionInfo, String> {
             "{MANIFEST_FILE} is {size} bytes, more than a manifest can be ({MAX_MANIFEST_BYTES})"
         ));
     }
-    let text = fs::read(&mpath).map_err(|e| format!("cannot read {MANIFEST_FILE}: {e}"))?;
+    let text = crate::input::read_capped(&mpath, &crate::input::SESSION_JSON)
+        .map_err(|e| format!("cannot read {MANIFEST_FILE}: {e}"))?;
     // The format is checked before the fields: a newer layout may have changed them.
     let value: serde_json::Value = serde_json::from_slice(&text)
         .map_err(|e| format!("{MANIFEST_FILE} is not valid JSON: {e}"))?;

@@ -366,7 +366,8 @@ fn check_dir(dir: &Path) -> Result<()> {
 
 fn read_manifest(dir: &Path) -> Result<Manifest> {
     let mpath = dir.join(MANIFEST_FILE);
-    let text = fs::read(&mpath).with_context(|| format!("cannot read {}", mpath.display()))?;
+    let text = crate::input::read_capped(&mpath, &crate::input::SESSION_JSON)
+        .with_context(|| format!("cannot read {}", mpath.display()))?;
     serde_json::from_slice(&text)
         .with_context(|| format!("{} is not a valid session manifest", mpath.display()))
 }

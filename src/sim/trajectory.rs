@@ -259,7 +259,7 @@ impl LosTrajectory {
 
     /// Loads a trajectory file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::input::read_text_capped(path, &crate::input::TRAJECTORY_FILE)
             .map_err(|e| Error::Other(format!("cannot read trajectory {}: {e}", path.display())))?;
         Self::from_csv(&text)
     }

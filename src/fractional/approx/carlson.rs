@@ -22,16 +22,28 @@ use crate::lti::{Domain, Zpk, poly};
 /// Highest degree Carlson's iteration may reach (root finding stays accurate below it).
 pub const CARLSON_MAX_DEGREE: usize = 15;
 
+/// Largest q of β = ±1/q: a second iteration reaches degree q + 2 ≤ [`CARLSON_MAX_DEGREE`].
+/// Bounding q also bounds the work (each iteration raises H to the power q: with α = 1e-300,
+/// q = 1e300, it never ended).
+pub const CARLSON_MAX_Q: usize = CARLSON_MAX_DEGREE - 2;
+
 /// Carlson's approximation of `s^beta` (β = ±1/q, |β| ≤ 1) after `n` iterations, centred on
 /// √(wb·wh) rad/s.
 pub fn carlson(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
     let q_real = 1.0 / beta.abs();
     let q = q_real.round();
+    let allowed = format!(
+        "for carlson, an integer plus or minus 1/q with q = 1, 2, …, {CARLSON_MAX_Q}: e.g. ±0.5, \
+         ±1/3, 1.25"
+    );
     if !(beta.is_finite() && beta != 0.0 && q >= 1.0 && (q_real - q).abs() < 1e-9 * q) {
+        return Err(Error::param("alpha", beta, allowed));
+    }
+    if q > CARLSON_MAX_Q as f64 {
         return Err(Error::param(
             "alpha",
             beta,
-            "for carlson, an integer plus or minus 1/q (q = 1, 2, 3, …): e.g. ±0.5, ±1/3, 1.25",
+            format!("{allowed} (this is 1/q with q = {})", crate::error::Num(q)),
         ));
     }
     super::check_band(wb, wh)?;
@@ -106,5 +118,21 @@ mod tests {
         }
         assert!(carlson(0.4, 2, 0.1, 10.0).is_err());
         assert!(carlson(0.5, 4, 0.1, 10.0).is_err());
+    }
+
+    #[test]
+    fn tiny_beta_is_refused_at_once() {
+        // 1/q with q = 1e300 ran forever (H raised to the power q).
+        for beta in [1e-300, -1e-9, 1.0 / 14.0] {
+            let e = carlson(beta, 1, 0.1, 10.0).unwrap_err().to_string();
+            assert!(e.starts_with("invalid alpha = "), "{e}");
+            assert!(e.contains("q = 1, 2, …, 13"), "{e}");
+        }
+        assert_eq!(
+            carlson(1e-300, 1, 0.1, 10.0).unwrap_err().to_string(),
+            "invalid alpha = 1e-300: allowed for carlson, an integer plus or minus 1/q with q = \
+             1, 2, …, 13: e.g. ±0.5, ±1/3, 1.25 (this is 1/q with q = 1e300)"
+        );
+        assert!(carlson(1.0 / 13.0, 1, 0.1, 10.0).is_ok());
     }
 }

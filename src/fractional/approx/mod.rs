@@ -288,7 +288,7 @@ pub fn realize(spec: &ApproxSpec, ts: Option<f64>) -> Result<Realization> {
             return Err(Error::param(
                 "wh",
                 wh,
-                format!("a finite frequency above wb = {wb} rad/s"),
+                format!("a finite frequency above wb = {} rad/s", crate::error::Num(wb)),
             ));
         }
     }
@@ -403,7 +403,7 @@ pub(crate) fn check_band(wb: f64, wh: f64) -> Result<()> {
         return Err(Error::param(
             "wh",
             wh,
-            format!("a frequency above wb = {wb} rad/s"),
+            format!("a frequency above wb = {} rad/s", crate::error::Num(wb)),
         ));
     }
     Ok(())

@@ -99,7 +99,10 @@ pub fn shown_value(text: &str) -> String {
 /// `Some(fmt_num(x))` when `text` is exactly f64's `Display` of some x and `fmt_num` writes it
 /// shorter; `None` otherwise (integers, words, a number written by hand are left alone).
 fn renumber(text: &str) -> Option<String> {
-    if text.len() <= 16 || !text.bytes().all(|b| b.is_ascii_digit() || b == b'.' || b == b'-') {
+    if !text
+        .bytes()
+        .all(|b| b.is_ascii_digit() || b == b'.' || b == b'-')
+    {
         return None;
     }
     let x: f64 = text.parse().ok()?;
@@ -136,6 +139,47 @@ impl Error {
             reason: reason.into(),
         }
     }
+}
+
+/// The items of a list such as `KEY=VALUE,KEY=VALUE` (the options `--sweep`, `--bounds`,
+/// `--constraints`, …): split at `sep` and trimmed. An empty item (`kp=1,,ki=1`, or a `sep` at
+/// an end) is an error naming `field`, and with `unique_keys` so is a key given twice (the key
+/// is what precedes `=`): before, the last one silently won. An empty `text` has no items.
+pub fn list_items<'a>(
+    field: &str,
+    text: &'a str,
+    sep: char,
+    unique_keys: bool,
+) -> Result<Vec<&'a str>> {
+    if text.trim().is_empty() {
+        return Ok(Vec::new());
+    }
+    let items: Vec<&str> = text.split(sep).map(str::trim).collect();
+    if items.iter().any(|i| i.is_empty()) {
+        return Err(Error::param(
+            field,
+            text.trim(),
+            format!(
+                "items separated by single '{sep}' (there is an empty one: '{sep}{sep}' or a \
+                 '{sep}' at an end)"
+            ),
+        ));
+    }
+    if unique_keys {
+        let key = |i: &str| i.split_once('=').map_or(i, |(k, _)| k).trim().to_string();
+        for (n, item) in items.iter().enumerate() {
+            if let Some(first) = items[..n].iter().find(|f| key(f) == key(item)) {
+                let k = key(item);
+                let value = item.split_once('=').map_or("", |(_, v)| v.trim());
+                return Err(Error::param(
+                    format!("{field} {k}"),
+                    value,
+                    format!("each key once ({first} came first)"),
+                ));
+            }
+        }
+    }
+    Ok(items)
 }
 
 /// Checks that `value` is finite and within `[lo, hi]`; the error names `name` and the range.
@@ -179,9 +223,26 @@ mod tests {
     #[test]
     fn values_are_shown_short_and_on_one_line() {
         // f64's Display writes 1e308 as 309 digits and 1e-300 as 302 characters.
-        assert_eq!(Error::param("x", 1e308, "y").to_string(), "invalid x = 1e308: allowed y");
-        assert_eq!(Error::param("x", 1e-300, "y").to_string(), "invalid x = 1e-300: allowed y");
-        assert_eq!(Error::param("x", -2.5e-7, "y").to_string(), "invalid x = -2.5e-7: allowed y");
+        assert_eq!(
+            Error::param("x", 1e308, "y").to_string(),
+            "invalid x = 1e308: allowed y"
+        );
+        assert_eq!(
+            Error::param("x", 1e-300, "y").to_string(),
+            "invalid x = 1e-300: allowed y"
+        );
+        assert_eq!(
+            Error::param("x", -2.5e-7, "y").to_string(),
+            "invalid x = -2.5e-7: allowed y"
+        );
+        assert_eq!(
+            Error::param("x", -1e-9, "y").to_string(),
+            "invalid x = -1e-9: allowed y"
+        );
+        assert_eq!(
+            Error::param("x", 0.001, "y").to_string(),
+            "invalid x = 0.001: allowed y"
+        );
         // Ordinary numbers, integers and words are as given.
         assert_eq!(shown_value("0.30000000000000004"), "0.30000000000000004");
         assert_eq!(shown_value("18446744073709551615"), "18446744073709551615");
@@ -190,12 +251,35 @@ mod tests {
         // Control characters escaped, long text cut.
         assert_eq!(shown_value("a\0b\nc"), "a\\0b\\nc");
         let long = "x".repeat(500);
-        assert_eq!(shown_value(&long).chars().count(), SHOWN_VALUE_MAX_CHARS + 1);
         assert_eq!(
-            check_range("a", 1e300, -1e-300, 1e20).unwrap_err().to_string(),
+            shown_value(&long).chars().count(),
+            SHOWN_VALUE_MAX_CHARS + 1
+        );
+        assert_eq!(
+            check_range("a", 1e300, -1e-300, 1e20)
+                .unwrap_err()
+                .to_string(),
             "invalid a = 1e300: allowed a finite number in [-1e-300, 1e20]"
         );
         assert_eq!(fmt_num(1e15), "1e15");
+        assert_eq!(
+            list_items("--sweep", "amplitude=1, amplitude=2", ',', true)
+                .unwrap_err()
+                .to_string(),
+            "invalid --sweep amplitude = 2: allowed each key once (amplitude=1 came first)"
+        );
+        assert_eq!(
+            list_items("--bounds", "kp=0:1,,ki=0:2", ',', true)
+                .unwrap_err()
+                .to_string(),
+            "invalid --bounds = kp=0:1,,ki=0:2: allowed items separated by single ',' (there is \
+             an empty one: ',,' or a ',' at an end)"
+        );
+        assert_eq!(
+            list_items("x", " a=1 ;a=2", ';', false).unwrap(),
+            vec!["a=1", "a=2"]
+        );
+        assert!(list_items("x", "  ", ',', true).unwrap().is_empty());
         assert_eq!(fmt_num(123.25), "123.25");
         assert_eq!(fmt_num(f64::NAN), "NaN");
     }

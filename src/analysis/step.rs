@@ -17,7 +17,9 @@
 //!   it exists only if every sample of that window lies within ±`settling_band · |Δ|` of `y_ss`.
 //!   Otherwise the response has not settled within the record and the
 //!   settling time, steady-state value, error and final overshoot are `None`.
-//! - **settling time**: the time after which `y` stays within ±`settling_band · |Δ|` of `y_ss`.
+//! - **settling time**: the time after which `y` stays within ±`settling_band · |Δ|` of `y_ss`;
+//!   `None` when the response never departed (never reached `departure`): a response that
+//!   never moved has not settled, it never started (it reported 0 s for a loop with Kp = 0).
 //! - **steady-state error**: `r − y_ss`.
 //!
 //! Noise: crossings are first crossings, so noise larger than the `departure` band makes the dead
@@ -169,7 +171,11 @@ pub fn step_metrics_with(
     let settled = tail.iter().all(|&v| (v - x_ss).abs() <= band);
     let (settling, ss_value, ss_error, os_final) = if settled {
         let y_ss = y0 + x_ss * delta;
-        let settling = settling_time(tp, &x, x_ss, band).map(rel);
+        let settling = if dead.is_some() {
+            settling_time(tp, &x, x_ss, band).map(rel)
+        } else {
+            None
+        };
         let os_final = if x_ss > 0.0 {
             Some((100.0 * (x_peak - x_ss) / x_ss).max(0.0))
         } else {

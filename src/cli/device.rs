@@ -39,13 +39,6 @@ pub struct Args {
     pub model: Vec<std::path::PathBuf>,
 }
 
-fn check_rate(name: &str, v: f64, max: f64) -> Result<()> {
-    if !(v.is_finite() && (0.0..=max).contains(&v)) {
-        bail!("invalid --{name} {v}: allowed a probability in [0, {max}]");
-    }
-    Ok(())
-}
-
 /// Runs `device`.
 pub fn run(args: Args) -> Result<()> {
     if !args.pty {
@@ -53,15 +46,17 @@ pub fn run(args: Args) -> Result<()> {
             "missing --pty: the simulated device serves on a pseudo-terminal (gimbal-bench device --pty)"
         );
     }
-    check_rate("bit-flip-rate", args.bit_flip_rate, 0.01)?;
-    check_rate("drop-rate", args.drop_rate, 0.1)?;
-    check_rate("insert-rate", args.insert_rate, 0.1)?;
-    if args.stall_ms > 60_000 {
-        bail!(
-            "invalid --stall-ms {}: allowed at most 60000",
-            args.stall_ms
-        );
-    }
+    // The device's own check of SetLinkFaults, its fields named as the options.
+    let faults = LinkFaults {
+        bit_flip_rate: args.bit_flip_rate,
+        drop_rate: args.drop_rate,
+        insert_rate: args.insert_rate,
+        stall_ms: args.stall_ms,
+    };
+    faults.validate().map_err(|mut e| {
+        e.name = format!("--{}", e.name.replace('_', "-"));
+        anyhow::anyhow!(e)
+    })?;
     let mut config = crate::sim::unit::UnitConfig::thesis_defaults(args.seed)?;
     let mut given = Vec::new();
     for path in &args.model {
@@ -90,12 +85,7 @@ pub fn run(args: Args) -> Result<()> {
             ..ServerConfig::default()
         },
     );
-    server.set_link_faults(LinkFaults {
-        bit_flip_rate: args.bit_flip_rate,
-        drop_rate: args.drop_rate,
-        insert_rate: args.insert_rate,
-        stall_ms: args.stall_ms,
-    });
+    server.set_link_faults(faults);
     println!("pty: {}", port.slave_path);
     use std::io::Write;
     let _ = std::io::stdout().flush();

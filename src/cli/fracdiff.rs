@@ -1,7 +1,7 @@
 //! `gimbal-bench fracdiff`: the fractional differintegral of a sampled signal read from stdin,
 //! one sample per line, written to stdout one value per line (see `docs/cli/fracdiff.md`).
 
-use std::io::{BufRead, BufWriter, Write};
+use std::io::{BufRead, BufWriter, Read, Write};
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -33,22 +33,88 @@ fn parse_definition(text: &str) -> Result<Definition, String> {
     text.parse().map_err(|e: crate::Error| e.to_string())
 }
 
-/// Reads one finite number per line; the error names the line number and its content.
-pub fn read_samples(input: impl BufRead) -> anyhow::Result<Vec<f64>> {
+/// Most samples read from stdin (80 MB of input values, as much again of output).
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Longest line of stdin, in bytes (a number is at most 25 characters): a longer one, such as
+/// the single endless line of /dev/zero, is refused when the bound is passed.
+pub const MAX_LINE_BYTES: usize = 256;
+
+/// Most work accepted, N × min(N, M) multiply-adds for N samples and a memory of M samples
+/// (about 10 s on one core): the full-memory differintegral is O(N²), so 10 million samples
+/// without `--memory` would take hours. Without `--memory` that is at most 100 000 samples.
+pub const MAX_WORK: f64 = 1e10;
+
+/// Reads one finite number per line; the error names the line number and its content. At most
+/// [`MAX_SAMPLES`] lines of at most [`MAX_LINE_BYTES`] bytes, and (with `memory` samples of
+/// memory, `None` for the whole signal) no more samples than [`MAX_WORK`] allows: refused as
+/// soon as a bound is passed, before anything is computed.
+pub fn read_samples_bounded(
+    mut input: impl BufRead,
+    memory: Option<usize>,
+    memory_text: &dyn Fn(usize) -> String,
+) -> anyhow::Result<Vec<f64>> {
     let mut samples = Vec::new();
-    for (i, line) in input.lines().enumerate() {
-        let line = line.with_context(|| format!("reading stdin line {}", i + 1))?;
-        let text = line.trim();
+    let mut line = Vec::new();
+    for i in 0.. {
+        line.clear();
+        let n = (&mut input)
+            .take(MAX_LINE_BYTES as u64 + 1)
+            .read_until(b'\n', &mut line)
+            .with_context(|| format!("reading stdin line {}", i + 1))?;
+        if n == 0 {
+            break;
+        }
+        if line.len() > MAX_LINE_BYTES && line.last() != Some(&b'\n') {
+            bail!(
+                "stdin line {}: longer than {MAX_LINE_BYTES} bytes: allowed one number per line",
+                i + 1
+            );
+        }
+        let text = String::from_utf8_lossy(&line);
+        let text = text.trim();
         match text.parse::<f64>() {
             Ok(x) if x.is_finite() => samples.push(x),
             _ => bail!(
                 "stdin line {}: expected a finite number, got '{}'",
                 i + 1,
-                text
+                crate::error::shown_value(text)
             ),
+        }
+        let count = samples.len();
+        if count > MAX_SAMPLES {
+            bail!("stdin: more than {MAX_SAMPLES} samples: allowed at most {MAX_SAMPLES}");
+        }
+        let window = memory.map_or(count, |m| m.min(count));
+        if count as f64 * window as f64 > MAX_WORK {
+            bail!("{}", memory_text(count));
         }
     }
     Ok(samples)
+}
+
+/// Reads one finite number per line, without the work bound ([`read_samples_bounded`]).
+pub fn read_samples(input: impl BufRead) -> anyhow::Result<Vec<f64>> {
+    read_samples_bounded(input, Some(1), &|_| String::new())
+}
+
+/// The message when `count` samples with `memory` (samples; `None`: the whole signal) pass
+/// [`MAX_WORK`]: what the cost is and what fits.
+fn over_work(count: usize, memory: Option<usize>, dt: f64) -> String {
+    let full = MAX_WORK.sqrt() as usize;
+    let fits = (MAX_WORK / count as f64).floor().max(1.0) as usize;
+    let given = match memory {
+        None => "none (the whole signal)".to_string(),
+        Some(m) => format!("{} ({m} samples)", crate::error::Num(m as f64 * dt)),
+    };
+    format!(
+        "invalid --memory = {given}: allowed, for more than {} samples, at most {} s ({fits} \
+         samples at --dt {}): the work N × memory is bounded at 1e10 multiply-adds (about \
+         10 s); the whole signal is the memory up to {full} samples",
+        count - 1,
+        crate::error::Num(fits as f64 * dt),
+        crate::error::Num(dt),
+    )
 }
 
 /// Runs `fracdiff`: checks the arguments before reading stdin, then prints the differintegral.
@@ -61,7 +127,10 @@ pub fn run(args: FracdiffArgs) -> anyhow::Result<()> {
     };
     // An empty signal checks order, dt and memory without waiting for input.
     differintegral(&[], dt, order, args.definition, args.memory)?;
-    let samples = read_samples(std::io::stdin().lock())?;
+    let memory = crate::fractional::differint::memory_samples(args.memory, dt)?;
+    let samples = read_samples_bounded(std::io::stdin().lock(), memory, &|n| {
+        over_work(n, memory, dt)
+    })?;
     let out = differintegral(&samples, dt, order, args.definition, args.memory)?;
     let mut w = BufWriter::new(std::io::stdout().lock());
     for v in out {
@@ -90,6 +159,47 @@ mod tests {
         assert_eq!(
             read_samples("1\r\n-2e-3\n".as_bytes()).unwrap(),
             vec![1.0, -2e-3]
+        );
+        assert_eq!(read_samples("1\n2".as_bytes()).unwrap(), vec![1.0, 2.0]);
+    }
+
+    #[test]
+    fn endless_lines_and_quadratic_work_are_refused_before_computing() {
+        // /dev/zero is one endless line: refused at the line bound, not read to the end.
+        let zeros = std::io::BufReader::new(std::io::repeat(0));
+        let e = read_samples(zeros).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "stdin line 1: longer than 256 bytes: allowed one number per line"
+        );
+        // A NUL byte inside a line is shown escaped.
+        let e = read_samples("1\n2\x003\n".as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "stdin line 2: expected a finite number, got '2\\03'");
+        // Whole-signal memory: 100 000 samples are accepted, the 100 001st is refused.
+        let text = "1\n".repeat(100_001);
+        let e = read_samples_bounded(text.as_bytes(), None, &|n| over_work(n, None, 0.001))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "invalid --memory = none (the whole signal): allowed, for more than 100000 samples, \
+             at most 99.999 s (99999 samples at --dt 0.001): the work N × memory is bounded at \
+             1e10 multiply-adds (about 10 s); the whole signal is the memory up to 100000 samples"
+        );
+        assert_eq!(
+            read_samples_bounded("1\n".repeat(100_000).as_bytes(), None, &|_| String::new())
+                .unwrap()
+                .len(),
+            100_000
+        );
+        // With a memory of 1000 samples ten times as many are fine.
+        assert!(
+            read_samples_bounded("1\n".repeat(1_000_000).as_bytes(), Some(1000), &|_| {
+                String::new()
+            })
+            .is_ok()
         );
     }
 }

@@ -107,6 +107,41 @@ pub(crate) fn create_output(
     })
 }
 
+/// A library error about the field `field` as the CLI says it: the field renamed to the option
+/// `--{option}` that gave it (`invalid duration = 0.05` → `invalid --duration = 0.05`); any
+/// other error as it is.
+pub(crate) fn as_option(e: crate::Error, field: &str, option: &str) -> anyhow::Error {
+    match e {
+        crate::Error::Param(mut p) if p.name == field => {
+            p.name = format!("--{option}");
+            anyhow::anyhow!(p)
+        }
+        other => anyhow::anyhow!(other),
+    }
+}
+
+/// `invalid --{option} = VALUE: allowed ALLOWED`, the one style of every message (the value
+/// shown as [`crate::error::ParamError`] shows it).
+pub(crate) fn invalid(
+    option: &str,
+    value: impl std::fmt::Display,
+    allowed: impl Into<String>,
+) -> anyhow::Error {
+    anyhow::anyhow!(crate::error::ParamError::new(
+        format!("--{option}"),
+        value,
+        allowed
+    ))
+}
+
+/// Prints each warning of a result as one line on stderr (`warning: …`); JSON outputs carry
+/// them in their `warnings` array as well.
+pub(crate) fn print_warnings(warnings: &[String]) {
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
 /// The subcommands. Each variant's arguments live in the module of the same name.
 #[derive(Debug, Subcommand)]
 pub enum Command {

@@ -47,9 +47,11 @@ impl ScenarioArgs {
             "step" => {
                 let a = self.step.unwrap_or(10.0);
                 if !(a.is_finite() && a != 0.0 && a.abs() <= 100.0) {
-                    bail!(
-                        "invalid --step {a}: allowed a non-zero speed step in deg/s, |step| ≤ 100"
-                    );
+                    return Err(super::invalid(
+                        "step",
+                        crate::error::Num(a),
+                        "a non-zero speed step in deg/s, |step| ≤ 100",
+                    ));
                 }
                 Scenario::Step {
                     amplitude: a.to_radians(),
@@ -62,7 +64,13 @@ impl ScenarioArgs {
             "stewart" => Scenario::Stewart {
                 motion: super::sim::base_motion(self.stewart.as_deref().unwrap_or("all"))?,
             },
-            other => bail!("invalid --scenario {other}: allowed step, disturbance or stewart"),
+            other => {
+                return Err(super::invalid(
+                    "scenario",
+                    other,
+                    "step, disturbance or stewart",
+                ));
+            }
         })
     }
 
@@ -71,7 +79,11 @@ impl ScenarioArgs {
         if let Some(d) = self.duration
             && !(d.is_finite() && (0.2..=60.0).contains(&d))
         {
-            bail!("invalid --duration {d}: allowed [0.2, 60] s");
+            return Err(super::invalid(
+                "duration",
+                crate::error::Num(d),
+                "[0.2, 60] s",
+            ));
         }
         Ok(match self.to_sim()? {
             Scenario::Step { amplitude, at_s } => TuneScenario::Step {

@@ -75,7 +75,7 @@ pub struct Args {
 /// Parses `key=value,key=value` into pairs, naming the option on error.
 fn pairs<'a>(option: &str, text: &'a str, keys: &[&str]) -> Result<Vec<(&'a str, &'a str)>> {
     let mut out = Vec::new();
-    for p in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+    for p in crate::error::list_items(&format!("--{option}"), text, ',', true)? {
         let Some((k, v)) = p.split_once('=') else {
             bail!(
                 "invalid --{option} item '{p}': allowed KEY=VALUE with keys {}",
@@ -98,7 +98,7 @@ fn number(option: &str, key: &str, v: &str) -> Result<f64> {
     v.parse::<f64>()
         .ok()
         .filter(|x| x.is_finite())
-        .ok_or_else(|| anyhow::anyhow!("invalid --{option} {key}={v}: allowed a finite number"))
+        .ok_or_else(|| super::invalid(&format!("{option} {key}"), v, "a finite number"))
 }
 
 /// The `sweep` scenario from `--sweep KEY=VALUE,...` ([`parse_sweep`]).
@@ -214,9 +214,8 @@ fn parse_sweep_keys(axis: Axis, text: Option<&str>) -> Result<(SweepRequest, Swe
 }
 
 pub(crate) fn base_motion(preset: &str) -> Result<BaseMotion> {
-    BaseMotion::preset(preset).ok_or_else(|| {
-        anyhow::anyhow!("invalid --stewart '{preset}': allowed all, yaw, pitch or roll (table 7.6)")
-    })
+    BaseMotion::preset(preset)
+        .ok_or_else(|| super::invalid("stewart", preset, "all, yaw, pitch or roll (table 7.6)"))
 }
 
 /// The stepped-sine keys of `--sweep` ([`parse_sweep`]): unnamed keys keep the axis's thesis
@@ -324,7 +323,11 @@ pub fn run(args: Args) -> Result<()> {
     let mut model = load_model(args.model.as_deref(), axis)?;
     if let Some(p) = args.gyro_period {
         if !(p.is_finite() && (0.5e-3..=2e-3).contains(&p)) {
-            bail!("invalid --gyro-period {p}: allowed a period in [0.0005, 0.002] s");
+            return Err(super::invalid(
+                "gyro-period",
+                crate::error::Num(p),
+                "a period in [0.0005, 0.002] s",
+            ));
         }
         model.gyro.period_s = p;
         model.validate()?;
@@ -363,8 +366,12 @@ pub fn run(args: Args) -> Result<()> {
     let scenario = match args.scenario.as_str() {
         "step" => {
             let a = args.step.unwrap_or(10.0);
-            if !(a.is_finite() && a != 0.0) {
-                bail!("invalid --step {a}: allowed a non-zero speed step in deg/s");
+            if !(a.is_finite() && a != 0.0 && a.abs() <= 1e4) {
+                return Err(super::invalid(
+                    "step",
+                    crate::error::Num(a),
+                    "a non-zero speed step in deg/s, |step| ≤ 10000",
+                ));
             }
             Scenario::Step {
                 amplitude: a * deg,
@@ -389,14 +396,18 @@ pub fn run(args: Args) -> Result<()> {
                 with_base_motion,
             }
         }
-        other => bail!(
-            "invalid --scenario '{other}': allowed step, sweep, disturbance, stewart or track"
-        ),
+        other => {
+            return Err(super::invalid(
+                "scenario",
+                other,
+                "step, sweep, disturbance, stewart or track",
+            ));
+        }
     };
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("invalid --duration {d}: allowed a number of seconds > 0");
+    if let Some(d) = args.duration {
+        scenario
+            .check_duration(d)
+            .map_err(|e| super::as_option(e, "duration", "duration"))?;
     }
     let shaping = match &args.filters {
         Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
@@ -413,8 +424,11 @@ pub fn run(args: Args) -> Result<()> {
             seed: args.seed,
         },
         &shaping,
-    )?;
+    )
+    // The servo unit refuses an excitation it would clip, naming its amplitude.
+    .map_err(|e| super::as_option(e, "amplitude", "sweep amplitude"))?;
     write_new(&args.out, &result, args.force)?;
+    super::print_warnings(&result.warnings);
     if args.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {
@@ -451,7 +465,11 @@ pub(crate) fn disturbance_sines(text: Option<&str>) -> Result<Vec<Sine>> {
         }
     }
     if !(f > 0.0 && f < 500.0) {
-        bail!("invalid --disturbance freq={f}: allowed (0, 500) Hz");
+        return Err(super::invalid(
+            "disturbance freq",
+            crate::error::Num(f),
+            "(0, 500) Hz",
+        ));
     }
     let s = Sine::new(f, a);
     s.validate("disturbance")?;

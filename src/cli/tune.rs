@@ -215,7 +215,8 @@ pub fn problem(args: &Args) -> Result<Problem> {
         robust,
         seed: args.seed,
     };
-    p.validate().map_err(|e| anyhow!("{e}"))?;
+    p.validate()
+        .map_err(|e| super::as_option(e, "duration", "duration"))?;
     Ok(p)
 }
 
@@ -223,12 +224,13 @@ pub fn problem(args: &Args) -> Result<Problem> {
 pub fn run(args: Args) -> Result<()> {
     let problem = problem(&args)?;
     let optimizer: Optimizer = args.optimizer.parse().map_err(|e: Error| anyhow!("{e}"))?;
-    if args.budget < optimizer.min_budget() || args.budget > 1_000_000 {
-        bail!(
-            "invalid --budget {}: allowed [{}, 1000000] evaluations for {optimizer}",
-            args.budget,
-            optimizer.min_budget()
-        );
+    // Checked before the header line: a refusal is the only line printed.
+    if args.budget < crate::tune::run::min_budget(&problem, optimizer) || args.budget > 1_000_000 {
+        return Err(super::as_option(
+            crate::tune::run::budget_error(&problem, optimizer, args.budget),
+            "budget",
+            "budget",
+        ));
     }
     let interrupted = Arc::new(AtomicBool::new(false));
     on_interrupt(interrupted.clone());

@@ -304,43 +304,34 @@ fn commands(raw: &mut RawLink, rec: &mut Recorder, version: u8, caps: Capabiliti
         format!("type 0x7f: {}", describe(&a)),
     );
 
-    // 4.2: fields out of their range or cut short; each refused, none applied.
-    let mut cases: Vec<(&str, u8, Vec<u8>, &[NackCode])> = vec![
-        (
-            "SetMode axis 7",
-            kind::SET_MODE,
-            vec![7, 0],
-            &[NackCode::Malformed, NackCode::OutOfRange],
-        ),
-        (
-            "SetMode mode 9",
-            kind::SET_MODE,
-            vec![0, 9],
-            &[NackCode::Malformed, NackCode::OutOfRange],
-        ),
-        (
-            "EStop engage 2",
-            kind::ESTOP,
-            vec![2],
-            &[NackCode::Malformed, NackCode::OutOfRange],
-        ),
+    // 4.2: fields out of their range or cut short; each refused, none applied, and a field
+    // out of its range named in the reason (§3: "invalid axis = 7: allowed …").
+    let mo: &[NackCode] = &[NackCode::Malformed, NackCode::OutOfRange];
+    let f64s = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let mut cases: Vec<(&str, u8, Vec<u8>, &[NackCode], &str)> = vec![
+        ("SetMode axis 7", kind::SET_MODE, vec![7, 0], mo, "axis"),
+        ("SetMode mode 9", kind::SET_MODE, vec![0, 9], mo, "mode"),
+        ("EStop engage 2", kind::ESTOP, vec![2], mo, "engage"),
         (
             "SetDemand cut short",
             kind::SET_DEMAND,
             vec![0, 1, 2],
             &[NackCode::Malformed],
+            "",
         ),
         (
             "SetGenerator kind 9",
             kind::SET_GENERATOR,
             [vec![0, 9], vec![0; 16]].concat(),
-            &[NackCode::Malformed, NackCode::OutOfRange],
+            mo,
+            "generator",
         ),
         (
             "ConfigureChannel with 65 signals",
             kind::CONFIGURE_CHANNEL,
             [vec![1, 0, 65], (0..65).collect()].concat(),
-            &[NackCode::Malformed, NackCode::OutOfRange],
+            mo,
+            "signal",
         ),
         (
             "ConfigureChannel with signal id 99",
@@ -351,12 +342,34 @@ fn commands(raw: &mut RawLink, rec: &mut Recorder, version: u8, caps: Capabiliti
                 NackCode::OutOfRange,
                 NackCode::Unsupported,
             ],
+            "signal",
         ),
         (
             "ConfigureChannel with divider 0",
             kind::CONFIGURE_CHANNEL,
             vec![0, 0, 1, 1],
-            &[NackCode::Malformed, NackCode::OutOfRange],
+            mo,
+            "divider",
+        ),
+        // Refused by the simulator (OutOfRange, naming the field) and by hardware (Unsupported):
+        // never ACKed (a 4e9 ms stall left the simulator mute).
+        (
+            "SetLinkFaults drop rate NaN",
+            kind::LINK_FAULTS,
+            [f64s(&[0.0, f64::NAN, 0.0]), 0u32.to_le_bytes().to_vec()].concat(),
+            &[NackCode::OutOfRange, NackCode::Unsupported],
+            "drop_rate",
+        ),
+        (
+            "SetLinkFaults stall 4e9 ms",
+            kind::LINK_FAULTS,
+            [
+                f64s(&[0.0, 0.0, 0.0]),
+                4_000_000_000u32.to_le_bytes().to_vec(),
+            ]
+            .concat(),
+            &[NackCode::OutOfRange, NackCode::Unsupported],
+            "stall_ms",
         ),
     ];
     let sos = caps.has(Capabilities::SOS);
@@ -374,18 +387,23 @@ fn commands(raw: &mut RawLink, rec: &mut Recorder, version: u8, caps: Capabiliti
         kind::SET_CONTROLLER_SOS,
         vec![0, 13],
         sos_codes,
+        "integral",
     ));
     cases.push((
         "SetChainSos with 9 sections",
         kind::SET_CHAIN_SOS,
         vec![0, 9],
         sos_codes,
+        "chain",
     ));
     let mut bad = Vec::new();
     let mut seen = Vec::new();
-    for (what, k, args, codes) in &cases {
+    for (what, k, args, codes, field) in &cases {
         let (_, a) = raw.call(version, *k, args, WAIT);
-        let ok = matches!(&a, Some(Answer::Nack(_, n)) if codes.contains(&n.code) && !n.reason.as_str().is_empty());
+        let ok = matches!(&a, Some(Answer::Nack(_, n)) if codes.contains(&n.code)
+            && !n.reason.as_str().is_empty()
+            && (!matches!(n.code, NackCode::Malformed | NackCode::OutOfRange)
+                || n.reason.as_str().contains(field)));
         if !ok {
             bad.push(format!("{what}: {}", describe(&a)));
         }
@@ -393,7 +411,7 @@ fn commands(raw: &mut RawLink, rec: &mut Recorder, version: u8, caps: Capabiliti
     }
     rec.check(
         "4.2",
-        "every command's fields are checked: out of range or cut short is refused with a reason",
+        "every command's fields are checked: out of range or cut short is refused with a reason naming the field",
         S_COMMANDS,
         bad.is_empty(),
         if bad.is_empty() {

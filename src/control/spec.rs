@@ -132,7 +132,11 @@ pub fn parse_controller(spec: &str) -> Result<FopidParams> {
                     .ok()
                     .filter(|n| (1..=max).contains(n))
                     .ok_or_else(|| {
-                        Error::param("controller order", value, format!("a whole number in [1, {max}]"))
+                        Error::param(
+                            "controller order",
+                            value,
+                            format!("a whole number in [1, {max}]"),
+                        )
                     })?;
                 p.integral.order = n;
                 p.derivative.order = n;
@@ -223,7 +227,11 @@ pub fn parse_controller(spec: &str) -> Result<FopidParams> {
         }
         (None, None) => {}
         (Some(b), None) | (None, Some(b)) => {
-            let (given, missing) = if wb.is_some() { ("wb", "wh") } else { ("wh", "wb") };
+            let (given, missing) = if wb.is_some() {
+                ("wb", "wh")
+            } else {
+                ("wh", "wb")
+            };
             return Err(Error::param(
                 format!("controller {given}"),
                 crate::error::Num(b),

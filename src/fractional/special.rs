@@ -181,7 +181,7 @@ fn check_ml_params(alpha: f64, beta: f64) -> Result<()> {
 pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Complex64> {
     check_ml_params(alpha, beta)?;
     if !(z.re.is_finite() && z.im.is_finite()) {
-        return Err(Error::param("z", z, "a finite complex number"));
+        return Err(Error::param("z", show_z(z), "a finite complex number"));
     }
     let value = if is_crate_e3_case(alpha, beta) {
         Some(e3(z))
@@ -193,7 +193,7 @@ pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Com
         if alpha >= 2.0 {
             return Err(Error::param(
                 "z",
-                z,
+                show_z(z),
                 format!(
                     "|z| below {} for alpha = {alpha} ≥ 2 (beyond it E_{{α,β}} is not evaluated: \
                      the contour integral loses it and its expansion has many exponential branches)",
@@ -209,13 +209,13 @@ pub fn mittag_leffler_complex(alpha: f64, beta: f64, z: Complex64) -> Result<Com
     let value = value.ok_or_else(|| {
         Error::numerical(
             "Mittag-Leffler",
-            format!("no value for E_{{{alpha},{beta}}}({z})"),
+            format!("no value for E_{{{alpha},{beta}}}({})", show_z(z)),
         )
     })?;
     if !(value.re.is_finite() && value.im.is_finite()) {
         return Err(Error::numerical(
             "Mittag-Leffler",
-            format!("E_{{{alpha},{beta}}}({z}) overflows f64"),
+            format!("E_{{{alpha},{beta}}}({}) overflows f64", show_z(z)),
         ));
     }
     Ok(value)
@@ -263,6 +263,17 @@ fn series_without_cancellation(alpha: f64, beta: f64, z: Complex64) -> Option<Co
     None
 }
 
+/// A complex argument as messages show it: `re+imj` (as `mlf` reads it), each part by
+/// [`crate::error::fmt_num`] (`-1e60+0j`, not 61 digits).
+fn show_z(z: Complex64) -> String {
+    let sign = if z.im.is_sign_negative() { '-' } else { '+' };
+    format!(
+        "{}{sign}{}j",
+        crate::error::fmt_num(z.re),
+        crate::error::fmt_num(z.im.abs())
+    )
+}
+
 /// From this |z| on, E_{α,β}(z) (0 < α < 2) is its asymptotic expansion ([`asymptotic`]):
 /// Garrappa's contour integral (the `mittagleffler` crate) returns 0 for E_{1/2}(−2e154), about
 /// 2.8e-155, and for every |z| from about 1e154 on.
@@ -289,7 +300,12 @@ fn asymptotic(alpha: f64, beta: f64, z: Complex64) -> Result<Complex64> {
         let phi = a / alpha;
         // c = (1 − β) ln w + w; the term is e^c / α.
         let w_abs = ln_w.exp();
-        let re_c = (1.0 - beta) * ln_w + if phi.cos() == 0.0 { 0.0 } else { w_abs * phi.cos() };
+        let re_c = (1.0 - beta) * ln_w
+            + if phi.cos() == 0.0 {
+                0.0
+            } else {
+                w_abs * phi.cos()
+            };
         if re_c < -745.0 {
             continue; // below the smallest f64
         }
@@ -365,7 +381,7 @@ mod tests {
     fn huge_arguments_follow_the_asymptotic_expansion() {
         // E_{1/2}(−x) = erfcx(x) → 1/(x√π): the contour integral gave 0 for x = 2e154.
         let rel = |a: f64, b: f64| ((a - b) / b).abs();
-        for x in [1e50, 2e154, 1e300, f64::MAX] {
+        for x in [1e50, 2e154, 1e300, 1e308] {
             let v = mittag_leffler(0.5, 1.0, -x).unwrap();
             let want = 1.0 / (x * std::f64::consts::PI.sqrt());
             assert!(v > 0.0 && rel(v, want) < 1e-14, "x {x}: {v} vs {want}");

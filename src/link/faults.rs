@@ -57,6 +57,11 @@ impl FaultInjector {
         }
     }
 
+    /// Ends a stall in progress (a `Hello`: a host starting a session gets its answer).
+    pub fn end_stall(&mut self) {
+        self.stall_until = None;
+    }
+
     /// True when any fault is configured or a stall runs.
     pub fn active(&self) -> bool {
         let f = &self.faults;

@@ -107,6 +107,22 @@ pub enum DecodeError {
     UnknownType(u8),
     #[error("bad value in field {0}")]
     BadValue(&'static str),
+    /// A command field whose value its layout does not allow (an axis byte 7, an unknown
+    /// signal id): the device answers NACK Malformed with this text as the reason.
+    #[error("invalid {field} = {value}: allowed {allowed}")]
+    Invalid {
+        field: &'static str,
+        value: u32,
+        allowed: &'static str,
+    },
+    /// A command field of a valid layout whose value is outside its range (a divider of 0):
+    /// NACK OutOfRange with this text as the reason.
+    #[error("invalid {field} = {value}: allowed {allowed}")]
+    OutOfRange {
+        field: &'static str,
+        value: u32,
+        allowed: &'static str,
+    },
     #[error("trailing bytes after the payload")]
     Trailing,
     #[error("frame does not fit the maximum frame size")]

@@ -15,6 +15,39 @@ use std::fmt;
 
 /// Message type bytes (frame header byte 1).
 pub mod kind {
+    /// The command's name for a person (`SetMode`), or `command` for a type this protocol
+    /// does not have.
+    pub fn name(kind: u8) -> &'static str {
+        const NAMES: [&str; 22] = [
+            "Hello",
+            "Heartbeat",
+            "SetMode",
+            "SetDemand",
+            "SetGenerator",
+            "GetParam",
+            "SetParam",
+            "GetAllParams",
+            "StartSweep",
+            "AbortSweep",
+            "ConfigureChannel",
+            "EStop",
+            "Stabilization",
+            "SetDisturbance",
+            "BaseMotion",
+            "SetLinkFaults",
+            "StartMultisine",
+            "SetShaping",
+            "GetShaping",
+            "SetControllerSos",
+            "SetChainSos",
+            "GetSos",
+        ];
+        match kind {
+            1..=22 => NAMES[kind as usize - 1],
+            _ => "command",
+        }
+    }
+
     pub const HELLO: u8 = 0x01;
     pub const HEARTBEAT: u8 = 0x02;
     pub const SET_MODE: u8 = 0x03;
@@ -231,6 +264,55 @@ pub struct LinkFaults {
     pub stall_ms: u32,
 }
 
+impl LinkFaults {
+    /// Largest bit-flip probability per bit.
+    pub const MAX_BIT_FLIP_RATE: f64 = 0.01;
+    /// Largest drop probability per byte.
+    pub const MAX_DROP_RATE: f64 = 0.1;
+    /// Largest insertion probability per byte.
+    pub const MAX_INSERT_RATE: f64 = 0.1;
+    /// Longest stall, ms (and a `Hello` ends one: no stall keeps a device from answering it).
+    pub const MAX_STALL_MS: u32 = 60_000;
+
+    /// Checks every field against its range, the first bad one named with what is allowed
+    /// (`invalid drop_rate = 2: allowed a probability per byte in [0, 0.1]`): the device
+    /// refuses what the CLI refuses (it ACKed NaN, −1 and a 4e9 ms stall that left it mute).
+    pub fn validate(&self) -> Result<(), crate::error::ParamError> {
+        use crate::error::{Num, ParamError};
+        for (name, v, max, per) in [
+            (
+                "bit_flip_rate",
+                self.bit_flip_rate,
+                Self::MAX_BIT_FLIP_RATE,
+                "bit",
+            ),
+            ("drop_rate", self.drop_rate, Self::MAX_DROP_RATE, "byte"),
+            (
+                "insert_rate",
+                self.insert_rate,
+                Self::MAX_INSERT_RATE,
+                "byte",
+            ),
+        ] {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(ParamError::new(
+                    name,
+                    Num(v),
+                    format!("a probability per {per} in [0, {}]", Num(max)),
+                ));
+            }
+        }
+        if self.stall_ms > Self::MAX_STALL_MS {
+            return Err(ParamError::new(
+                "stall_ms",
+                self.stall_ms,
+                format!("at most {} ms", Self::MAX_STALL_MS),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Filter kind bytes of [`WireShaping`] records.
 pub mod filter_kind {
     /// Params: f_hz, zeta_zero, zeta_pole.
@@ -316,7 +398,11 @@ impl WireShaping {
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
         let len = r.u8()?;
         if len as usize > MAX_FILTERS {
-            return Err(DecodeError::BadValue("filter count"));
+            return Err(DecodeError::Invalid {
+                field: "filter count",
+                value: len.into(),
+                allowed: "0 to 4 filters",
+            });
         }
         let mut filters = [FilterSpec::LowPass1 { f_hz: 0.0 }; MAX_FILTERS];
         for f in filters.iter_mut().take(len as usize) {
@@ -334,10 +420,16 @@ impl WireShaping {
                     zero_hz: a,
                     pole_hz: b,
                 },
-                _ => return Err(DecodeError::BadValue("filter kind")),
+                other => {
+                    return Err(DecodeError::Invalid {
+                        field: "filter kind",
+                        value: other.into(),
+                        allowed: "1 notch, 2 low-pass, 3 second-order low-pass, 4 lead-lag",
+                    });
+                }
             };
         }
-        let on = read_bool(r)?;
+        let on = read_bool(r, "observer on")?;
         let (inertia_kg_m2, delay_s) = (r.f64()?, r.f64()?);
         let order = r.u8()?;
         let cutoff_hz = r.f64()?;
@@ -561,7 +653,12 @@ impl Command {
             GET_ALL_PARAMS => Command::GetAllParams,
             SET_MODE => {
                 let axis = read_axis(r)?;
-                let mode = Mode::from_u8(r.u8()?).ok_or(DecodeError::BadValue("mode"))?;
+                let m = r.u8()?;
+                let mode = Mode::from_u8(m).ok_or(DecodeError::Invalid {
+                    field: "mode",
+                    value: m.into(),
+                    allowed: "0 off, 1 torque, 2 speed, 3 position, 4 track",
+                })?;
                 Command::SetMode { axis, mode }
             }
             SET_DEMAND => Command::SetDemand {
@@ -583,7 +680,13 @@ impl Command {
                         amplitude: a,
                         frequency_hz: b,
                     },
-                    _ => return Err(DecodeError::BadValue("generator")),
+                    other => {
+                        return Err(DecodeError::Invalid {
+                            field: "generator kind",
+                            value: other.into(),
+                            allowed: "0 off, 1 step, 2 ramp, 3 sine",
+                        });
+                    }
                 };
                 Command::SetGenerator { axis, generator }
             }
@@ -639,23 +742,35 @@ impl Command {
             },
             SET_CONTROLLER_SOS => Command::SetControllerSos {
                 axis: read_axis(r)?,
-                integral: WireSections::read(r, MAX_TERM_SECTIONS)?,
-                derivative: WireSections::read(r, MAX_TERM_SECTIONS)?,
+                integral: WireSections::read(r, MAX_TERM_SECTIONS, "integral count")?,
+                derivative: WireSections::read(r, MAX_TERM_SECTIONS, "derivative count")?,
             },
             SET_CHAIN_SOS => Command::SetChainSos {
                 axis: read_axis(r)?,
-                sections: WireSections::read(r, MAX_CHAIN_SECTIONS)?,
+                sections: WireSections::read(r, MAX_CHAIN_SECTIONS, "chain count")?,
             },
-            GET_SOS => Command::GetSos {
-                axis: read_axis(r)?,
-                which: SosWhich::from_u8(r.u8()?).ok_or(DecodeError::BadValue("sos which"))?,
-            },
+            GET_SOS => {
+                let axis = read_axis(r)?;
+                let w = r.u8()?;
+                Command::GetSos {
+                    axis,
+                    which: SosWhich::from_u8(w).ok_or(DecodeError::Invalid {
+                        field: "which",
+                        value: w.into(),
+                        allowed: "0 (controller) or 1 (chain)",
+                    })?,
+                }
+            }
             CONFIGURE_CHANNEL => Command::ConfigureChannel(read_config(r)?),
             ESTOP => Command::EStop {
-                engage: read_bool(r)?,
+                engage: read_bool(r, "engage")?,
             },
-            STABILIZATION => Command::Stabilization { on: read_bool(r)? },
-            BASE_MOTION => Command::BaseMotion { on: read_bool(r)? },
+            STABILIZATION => Command::Stabilization {
+                on: read_bool(r, "on")?,
+            },
+            BASE_MOTION => Command::BaseMotion {
+                on: read_bool(r, "on")?,
+            },
             SET_DISTURBANCE => Command::SetDisturbance(Disturbance {
                 axis: read_axis(r)?,
                 slot: r.u8()?,
@@ -675,22 +790,35 @@ impl Command {
 }
 
 fn read_axis(r: &mut Reader<'_>) -> Result<Axis, DecodeError> {
-    Axis::from_u8(r.u8()?).ok_or(DecodeError::BadValue("axis"))
+    let a = r.u8()?;
+    Axis::from_u8(a).ok_or(DecodeError::Invalid {
+        field: "axis",
+        value: a.into(),
+        allowed: "0 (traverse) or 1 (elevation)",
+    })
 }
 
 fn read_sweep_loop(r: &mut Reader<'_>) -> Result<SweepLoop, DecodeError> {
     match r.u8()? {
         0 => Ok(SweepLoop::OpenTorque),
         1 => Ok(SweepLoop::ClosedSpeed),
-        _ => Err(DecodeError::BadValue("sweep loop")),
+        other => Err(DecodeError::Invalid {
+            field: "loop",
+            value: other.into(),
+            allowed: "0 (open torque) or 1 (closed speed)",
+        }),
     }
 }
 
-fn read_bool(r: &mut Reader<'_>) -> Result<bool, DecodeError> {
+fn read_bool(r: &mut Reader<'_>, field: &'static str) -> Result<bool, DecodeError> {
     match r.u8()? {
         0 => Ok(false),
         1 => Ok(true),
-        _ => Err(DecodeError::BadValue("bool")),
+        other => Err(DecodeError::Invalid {
+            field,
+            value: other.into(),
+            allowed: "0 or 1",
+        }),
     }
 }
 
@@ -706,12 +834,41 @@ fn read_config(r: &mut Reader<'_>) -> Result<ChannelConfig, DecodeError> {
     let divider = r.u16()?;
     let n = r.u8()? as usize;
     if n > MAX_SIGNALS {
-        return Err(DecodeError::BadValue("signal count"));
+        return Err(DecodeError::Invalid {
+            field: "signal count",
+            value: n as u32,
+            allowed: "at most 64 signals",
+        });
     }
     let ids = r.take(n)?;
     let mut list = [SignalId(0); MAX_SIGNALS];
     for (d, &s) in list.iter_mut().zip(ids) {
         *d = SignalId(s);
+    }
+    // The checks of ChannelConfig::new, each naming its field (as the device kit answers):
+    // the layout is fine with a divider of 0, its value is not.
+    if divider == 0 {
+        return Err(DecodeError::OutOfRange {
+            field: "divider",
+            value: 0,
+            allowed: "an integer >= 1 (frame every divider ms)",
+        });
+    }
+    for (i, s) in list[..n].iter().enumerate() {
+        if s.info().is_none() {
+            return Err(DecodeError::Invalid {
+                field: "signal",
+                value: s.0.into(),
+                allowed: "an id of the signal catalogue",
+            });
+        }
+        if list[..i].contains(s) {
+            return Err(DecodeError::Invalid {
+                field: "signal",
+                value: s.0.into(),
+                allowed: "each signal at most once",
+            });
+        }
     }
     ChannelConfig::new(divider, &list[..n]).map_err(|_| DecodeError::BadValue("channel config"))
 }
@@ -1185,13 +1342,13 @@ impl<'a> DeviceMsg<'a> {
                 },
                 2 => Event::SweepDone {
                     axis: read_axis(r)?,
-                    completed: read_bool(r)?,
+                    completed: read_bool(r, "completed")?,
                 },
                 3 => Event::Watchdog {
-                    tripped: read_bool(r)?,
+                    tripped: read_bool(r, "tripped")?,
                 },
                 4 => Event::EStop {
-                    engaged: read_bool(r)?,
+                    engaged: read_bool(r, "engaged")?,
                 },
                 5 => Event::ChannelConfig {
                     config_id: r.u8()?,

@@ -349,8 +349,8 @@ impl<B: DeviceBackend> DeviceServer<B> {
 
     fn receive(&mut self, chunk: &[u8]) {
         // Frames borrow the decoder's buffer; copy the parsed commands out first (they are Copy).
-        let mut cmds: [(u8, u32, Result<Command, NackCode>); 8] =
-            [(0, 0, Err(NackCode::Internal)); 8];
+        let mut cmds: [(u8, u32, Result<Command, Nack>); 8] =
+            [(0, 0, Err(Nack::new(NackCode::Internal, ""))); 8];
         let mut n = 0;
         let mut dec = std::mem::take(&mut self.dec);
         let mut rest = chunk;
@@ -367,11 +367,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
                             f.payload[2],
                             f.payload[3],
                         ]);
-                        let code = match e {
-                            super::frame::DecodeError::UnknownType(_) => NackCode::UnknownCommand,
-                            _ => NackCode::Malformed,
-                        };
-                        Some((f.version, id, Err(code)))
+                        Some((f.version, id, Err(decode_refusal(f.kind, e))))
                     }
                     Err(_) => None,
                 };
@@ -393,7 +389,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
         self.dec = dec;
     }
 
-    fn dispatch(&mut self, cmd_id: u32, cmd: Result<Command, NackCode>) {
+    fn dispatch(&mut self, cmd_id: u32, cmd: Result<Command, Nack>) {
         self.last_host = Some(Instant::now());
         self.last_host_tick = self.stats.ticks;
         if self.tripped {
@@ -402,8 +398,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
         }
         let cmd = match cmd {
             Ok(c) => c,
-            Err(code) => {
-                let nack = Nack::new(code, "command not understood by this protocol version");
+            Err(nack) => {
                 self.reply(cmd_id, Err(nack));
                 return;
             }
@@ -411,6 +406,8 @@ impl<B: DeviceBackend> DeviceServer<B> {
         self.stats.commands += 1;
         if matches!(cmd, Command::Hello) {
             self.dedup.clear();
+            // No command may keep the device from answering a Hello: it ends a stall.
+            self.faults.end_stall();
         } else if let Some(pos) = self.dedup.iter().position(|(id, _)| *id == cmd_id) {
             self.stats.duplicates += 1;
             if let Some(r) = self.dedup[pos].1 {
@@ -493,8 +490,13 @@ impl<B: DeviceBackend> DeviceServer<B> {
             Command::ConfigureChannel(c) => self.configure(c),
             Command::SetLinkFaults(f) => {
                 if simulated {
-                    self.faults.configure(f);
-                    Ok(AckValue::None)
+                    match f.validate() {
+                        Ok(()) => {
+                            self.faults.configure(f);
+                            Ok(AckValue::None)
+                        }
+                        Err(e) => Err(Nack::new(NackCode::OutOfRange, &e.to_string())),
+                    }
                 } else {
                     Err(Nack::new(
                         NackCode::Unsupported,
@@ -718,6 +720,34 @@ impl<B: DeviceBackend> DeviceServer<B> {
             self.stats.telemetry_dropped += 1;
             self.overrun = true;
         }
+    }
+}
+
+/// The NACK for a command frame that does not decode, with a reason naming what is wrong:
+/// the field, its value and what is allowed (`invalid axis = 7: allowed 0 (traverse) or 1
+/// (elevation)`), as the device kit answers; a type this protocol lacks is UnknownCommand.
+fn decode_refusal(kind: u8, e: super::frame::DecodeError) -> Nack {
+    use super::frame::DecodeError;
+    let name = super::message::kind::name(kind);
+    match e {
+        DecodeError::UnknownType(t) => Nack::new(
+            NackCode::UnknownCommand,
+            &format!(
+                "unknown command type 0x{t:02x} (this device speaks protocol version {})",
+                super::frame::PROTOCOL_VERSION
+            ),
+        ),
+        DecodeError::Invalid { .. } => Nack::new(NackCode::Malformed, &e.to_string()),
+        DecodeError::OutOfRange { .. } => Nack::new(NackCode::OutOfRange, &e.to_string()),
+        DecodeError::Truncated => Nack::new(
+            NackCode::Malformed,
+            &format!("malformed {name}: the payload ends inside its fields"),
+        ),
+        DecodeError::Trailing => Nack::new(
+            NackCode::Malformed,
+            &format!("malformed {name}: trailing bytes after its fields"),
+        ),
+        other => Nack::new(NackCode::Malformed, &format!("malformed {name}: {other}")),
     }
 }
 

@@ -221,11 +221,24 @@ impl WireSections {
         }
     }
 
-    /// Reads a count and its sections; a count beyond `max` is malformed.
-    pub(super) fn read(r: &mut Reader<'_>, max: usize) -> std::result::Result<Self, DecodeError> {
+    /// Reads a count and its sections; a count beyond `max` is malformed (`field` names the
+    /// count: `integral count`).
+    pub(super) fn read(
+        r: &mut Reader<'_>,
+        max: usize,
+        field: &'static str,
+    ) -> std::result::Result<Self, DecodeError> {
         let n = r.u8()? as usize;
         if n > max {
-            return Err(DecodeError::BadValue("section count"));
+            return Err(DecodeError::Invalid {
+                field,
+                value: n as u32,
+                allowed: if max == MAX_CHAIN_SECTIONS {
+                    "0 to 8 sections"
+                } else {
+                    "0 to 12 sections"
+                },
+            });
         }
         let mut out = Self::empty();
         for row in out.rows.iter_mut().take(n) {
@@ -289,10 +302,14 @@ impl WireSos {
     pub(super) fn read(r: &mut Reader<'_>) -> std::result::Result<Self, DecodeError> {
         match SosWhich::from_u8(r.u8()?).ok_or(DecodeError::BadValue("sos which"))? {
             SosWhich::Controller => Ok(WireSos::Controller {
-                integral: WireSections::read(r, MAX_TERM_SECTIONS)?,
-                derivative: WireSections::read(r, MAX_TERM_SECTIONS)?,
+                integral: WireSections::read(r, MAX_TERM_SECTIONS, "integral count")?,
+                derivative: WireSections::read(r, MAX_TERM_SECTIONS, "derivative count")?,
             }),
-            SosWhich::Chain => Ok(WireSos::Chain(WireSections::read(r, MAX_CHAIN_SECTIONS)?)),
+            SosWhich::Chain => Ok(WireSos::Chain(WireSections::read(
+                r,
+                MAX_CHAIN_SECTIONS,
+                "chain count",
+            )?)),
         }
     }
 }

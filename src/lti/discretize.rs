@@ -95,12 +95,7 @@ fn bilinear(h: &Zpk, ts: f64, c: f64) -> Result<Zpk> {
     for _ in 0..(-extra).max(0) {
         poles.push(Complex64::new(-1.0, 0.0));
     }
-    Zpk::new(
-        zeros,
-        poles,
-        h.gain * ratio.re,
-        Domain::Discrete { ts },
-    )
+    Zpk::new(zeros, poles, h.gain * ratio.re, Domain::Discrete { ts })
 }
 
 /// Matched pole-zero mapping.

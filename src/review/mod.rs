@@ -278,11 +278,11 @@ pub fn load_with(
     let manifest: Manifest =
         crate::input::read_capped(&dir.join(MANIFEST_FILE), &crate::input::SESSION_JSON)
             .map_err(anyhow::Error::from)
-        .and_then(|b| Ok(serde_json::from_slice(&b)?))
-        .map_err(|e| LoadError::NotASession {
-            dir: dir.to_path_buf(),
-            why: format!("{MANIFEST_FILE} is not a session manifest ({e})"),
-        })?;
+            .and_then(|b| Ok(serde_json::from_slice(&b)?))
+            .map_err(|e| LoadError::NotASession {
+                dir: dir.to_path_buf(),
+                why: format!("{MANIFEST_FILE} is not a session manifest ({e})"),
+            })?;
     let expected = manifest.summary.as_ref().map(|s| s.frames);
     let mut ing = ingest::Ingest::new(&manifest.known_layouts(), file_len, expected);
     let mut last_report = 0u64;

@@ -53,10 +53,10 @@ impl Shaping {
     pub fn parse(text: &str, model: &AxisModel, ts: f64) -> Result<Self> {
         let mut out = Shaping::none();
         const KINDS: &str = "notch, lowpass1, lowpass2, leadlag, observer";
-        for item in text.split(';').map(str::trim).filter(|s| !s.is_empty()) {
+        for item in crate::error::list_items("filters", text, ';', false)? {
             let (kind, rest) = item.split_once(':').unwrap_or((item, ""));
             let mut keys: Vec<(&str, f64)> = Vec::new();
-            for pair in rest.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            for pair in crate::error::list_items(kind, rest, ',', true)? {
                 let (k, v) = pair
                     .split_once('=')
                     .ok_or_else(|| Error::param(format!("{kind} parameter"), pair, "KEY=VALUE"))?;

@@ -397,6 +397,34 @@ impl AxisServo {
         self.start_excitation(Excitation::Multisine(run));
     }
 
+    /// Refuses an excitation whose peak `amplitude` the axis would clip at once: above the
+    /// torque limit in open loop (Nm), above the speed limit in closed loop (rad/s). Its FRF
+    /// would be that of a clipped sine (a sweep of 1e308 Nm gave a plausible-looking one).
+    pub fn check_excitation_amplitude(&self, amplitude: f64, sweep_loop: SweepLoop) -> Result<()> {
+        let (limit, unit, what) = match sweep_loop {
+            SweepLoop::OpenTorque => (self.torque_limit.max(), "Nm", "torque"),
+            SweepLoop::ClosedSpeed => (
+                self.settings
+                    .speed_limit
+                    .unwrap_or(self.plant.model().actuator.speed_limit_rad_s),
+                "rad/s",
+                "speed",
+            ),
+        };
+        if amplitude.is_finite() && amplitude > 0.0 && amplitude <= limit {
+            return Ok(());
+        }
+        Err(Error::param(
+            "amplitude",
+            amplitude,
+            format!(
+                "a peak in (0, {}] {unit}, the axis's {what} limit (a larger sine is clipped \
+                 there and its FRF is not the plant's)",
+                crate::error::Num(limit)
+            ),
+        ))
+    }
+
     /// Starts a stepped sine or a multisine (replacing whichever ran).
     pub fn start_excitation(&mut self, run: Excitation) {
         let mode = match run.sweep_loop() {

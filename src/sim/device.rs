@@ -497,24 +497,32 @@ impl DeviceBackend for SimDevice {
             }
             Command::SetDisturbance(d) => {
                 let axis = d.axis;
-                let slot = self.disturbances[axis as usize]
-                    .get_mut(d.slot as usize)
-                    .ok_or_else(|| {
-                        refuse(
-                            NackCode::OutOfRange,
-                            format!("invalid slot = {}: allowed 0..3", d.slot),
-                        )
-                    })?;
+                // Checked before it is kept: a refused sine must not stay in its slot (every
+                // later SetDisturbance of the axis was refused for it).
+                let mut slots = self.disturbances[axis as usize];
+                let slot = slots.get_mut(d.slot as usize).ok_or_else(|| {
+                    refuse(
+                        NackCode::OutOfRange,
+                        format!("invalid slot = {}: allowed 0..3", d.slot),
+                    )
+                })?;
                 *slot = if d.amplitude_nm == 0.0 {
                     None
                 } else {
-                    Some(Sine {
+                    let s = Sine {
                         freq_hz: d.frequency_hz,
                         amplitude: d.amplitude_nm,
                         phase_rad: d.phase_rad,
-                    })
+                    };
+                    s.validate(&format!("slot {}", d.slot))
+                        .map_err(|e| refuse(NackCode::OutOfRange, e))?;
+                    Some(s)
                 };
-                self.apply_disturbances(axis)?;
+                let previous = std::mem::replace(&mut self.disturbances[axis as usize], slots);
+                if let Err(n) = self.apply_disturbances(axis) {
+                    self.disturbances[axis as usize] = previous;
+                    return Err(n);
+                }
                 Ok(None)
             }
             Command::BaseMotion { on } => {

@@ -15,7 +15,7 @@ use crate::analysis::multisine_frf::estimate_multisine_frf;
 use crate::analysis::step::{StepMetrics, step_metrics};
 use crate::analysis::sweep::SweepPlan;
 use crate::control::FopidParams;
-use crate::error::{Error, Result, check_positive};
+use crate::error::{Error, Num, Result, check_positive};
 use crate::plant::{Axis, AxisModel, BaseMotion, Sine};
 use crate::shaping::Shaping;
 use crate::sim::axis::{AxisSignals, Mode, TS};
@@ -63,7 +63,87 @@ impl Scenario {
             Scenario::Track { trajectory, .. } => trajectory.duration_s(),
         })
     }
+
+    /// The scenario's name as `sim --scenario` spells it (a multisine is `sweep`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Scenario::Step { .. } => "step",
+            Scenario::Sweep { .. } | Scenario::Multisine { .. } => "sweep",
+            Scenario::Disturbance { .. } => "disturbance",
+            Scenario::Stewart { .. } => "stewart",
+            Scenario::Track { .. } => "track",
+        }
+    }
+
+    /// The shortest duration (s) whose figures mean what they say, and what it holds: the
+    /// step and 0.1 s of its response, the whole sweep or multisine (a shorter run measured
+    /// only its first frequencies), the first second of tracking (skipped: acquisition) and
+    /// 0.1 s more, 0.1 s of stabilization.
+    pub fn min_duration(&self) -> Result<(f64, String)> {
+        Ok(match self {
+            Scenario::Step { at_s, .. } => (
+                at_s + MIN_RESPONSE_S,
+                format!(
+                    "the step at {} s and {MIN_RESPONSE_S} s of its response",
+                    Num(*at_s)
+                ),
+            ),
+            Scenario::Sweep { plan, .. } => (
+                plan.duration_s()?,
+                "the whole sweep plan (a shorter run measures only its first frequencies)".into(),
+            ),
+            Scenario::Multisine { plan, .. } => (
+                plan.duration_s()?,
+                "the whole multisine (its transient and analysed periods)".into(),
+            ),
+            Scenario::Disturbance { .. } | Scenario::Stewart { .. } => (
+                MIN_RESPONSE_S,
+                format!("{MIN_RESPONSE_S} s of stabilization to measure"),
+            ),
+            Scenario::Track { .. } => (
+                TRACK_SKIP_S + MIN_RESPONSE_S,
+                format!(
+                    "the first {TRACK_SKIP_S} s, skipped (acquisition), and {MIN_RESPONSE_S} s of \
+                     tracking error to measure"
+                ),
+            ),
+        })
+    }
+
+    /// `duration` if the scenario's figures can be measured in it ([`Scenario::min_duration`],
+    /// at most [`MAX_DURATION_S`]); the error names `duration` (the CLI: `--duration`).
+    pub fn check_duration(&self, duration: f64) -> Result<f64> {
+        check_positive("duration", duration)?;
+        // Every tick is recorded (17 values, 136 bytes): an hour is about 0.5 GB of rows.
+        if duration > MAX_DURATION_S {
+            return Err(Error::param(
+                "duration",
+                duration,
+                format!("at most {MAX_DURATION_S} s (every 1 ms tick is recorded)"),
+            ));
+        }
+        let (min, why) = self.min_duration()?;
+        // Whole ticks: the run is round(duration / 1 ms) ticks long.
+        if (duration / TS).round() < (min / TS - 1e-6).ceil() {
+            return Err(Error::param(
+                "duration",
+                duration,
+                format!(
+                    "at least {} s for --scenario {}: {why}",
+                    Num((min / TS - 1e-6).ceil() / (1.0 / TS)),
+                    self.name()
+                ),
+            ));
+        }
+        Ok(duration)
+    }
 }
+
+/// Shortest response a scenario's figures are measured over, s.
+pub const MIN_RESPONSE_S: f64 = 0.1;
+
+/// The first second of `track` is acquisition: the tracking error is measured after it.
+pub const TRACK_SKIP_S: f64 = 1.0;
 
 /// A scenario run's settings.
 #[derive(Debug, Clone)]
@@ -125,6 +205,10 @@ pub struct ScenarioResult {
     pub stabilization_mrad: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tracking_mrad: Option<f64>,
+    /// What makes a figure above mean less than it says (a clipped sweep, a step the loop did
+    /// not follow, a record shorter than the base motion's period); absent when none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// The recorded rows (SI converted to the units of [`COLUMNS`]).
     #[serde(skip)]
     pub rows: Vec<[f64; 17]>,
@@ -164,17 +248,10 @@ pub fn run(config: &ScenarioConfig) -> Result<ScenarioResult> {
 /// [`run`] with the loop-shaping filters and observer of `shaping` on the axis under test.
 pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<ScenarioResult> {
     let duration = match config.duration_s {
-        Some(d) => check_positive("duration", d)?,
+        Some(d) => d,
         None => config.scenario.default_duration()?,
     };
-    // Every tick is recorded (17 values, 136 bytes): an hour is about 0.5 GB of rows.
-    if duration > MAX_DURATION_S {
-        return Err(Error::param(
-            "duration",
-            duration,
-            format!("at most {MAX_DURATION_S} s (every 1 ms tick is recorded)"),
-        ));
-    }
+    let duration = config.scenario.check_duration(duration)?;
     let mut unit_cfg = UnitConfig::thesis_defaults(config.seed)?;
     match config.axis {
         Axis::Traverse => {
@@ -224,6 +301,18 @@ pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<Scenario
     let n = (duration / TS).round() as usize;
     let mut rows = Vec::with_capacity(n);
     let mut clock = Clock::new(Pacing::AsFastAsPossible, TS);
+    // The sine of a closed-loop excitation is a speed (rad/s): its column is in deg/s, as the
+    // header says (it was written in rad/s).
+    let speed_sine = matches!(
+        config.scenario,
+        Scenario::Sweep {
+            sweep_loop: SweepLoop::ClosedSpeed,
+            ..
+        } | Scenario::Multisine {
+            sweep_loop: SweepLoop::ClosedSpeed,
+            ..
+        }
+    );
     for k in 0..n {
         if let Scenario::Step { amplitude, at_s } = config.scenario
             && k == (at_s / TS).round() as usize
@@ -232,7 +321,11 @@ pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<Scenario
         }
         unit.tick();
         clock.wait_tick();
-        rows.push(row(k as f64 * TS, unit.axis(axis).signals()));
+        let mut r = row(k as f64 * TS, unit.axis(axis).signals());
+        if speed_sine {
+            r[16] *= 180.0 / std::f64::consts::PI;
+        }
+        rows.push(r);
     }
     let rtf = clock.real_time_factor();
     let col = |c: usize| -> Vec<f64> { rows.iter().map(|r| r[c]).collect() };
@@ -245,6 +338,7 @@ pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<Scenario
         multisine: None,
         stabilization_mrad: None,
         tracking_mrad: None,
+        warnings: Vec::new(),
         rows: Vec::new(),
     };
     match &config.scenario {
@@ -261,6 +355,16 @@ pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<Scenario
             let stable = y.iter().all(|v| v.is_finite())
                 && metrics.settling_time_s.is_some()
                 && swing < 0.1 * amplitude.abs();
+            // The metrics are relative to the response's own final value: a loop that never
+            // moved (kp = 0) "settles" at once. Say so.
+            let reached = (metrics.peak_value - metrics.initial_value) / amplitude;
+            if !(reached >= 0.5) {
+                result.warnings.push(format!(
+                    "the gyro rate reached at most {:.1} % of the step: the loop did not follow \
+                     it, so these figures describe no step response",
+                    100.0 * reached.max(0.0)
+                ));
+            }
             result.step = Some(StepReport {
                 amplitude_deg_s: amplitude / rad,
                 metrics,
@@ -274,6 +378,9 @@ pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<Scenario
             let u = col(4);
             let y: Vec<f64> = col(2).iter().map(|v| v * rad).collect();
             result.frf = Some(estimate_frf(&schedule, &u, &y)?);
+            result
+                .warnings
+                .extend(clipping(&rows, config, schedule.total_samples() as usize));
         }
         Scenario::Multisine { .. } => {
             let schedule = multisine_schedule
@@ -282,20 +389,110 @@ pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<Scenario
             let y: Vec<f64> = col(2).iter().map(|v| v * rad).collect();
             result.frf = Some(estimate_multisine_frf(&schedule, &u, &y)?.points);
             result.multisine = Some(schedule.summary());
+            result
+                .warnings
+                .extend(clipping(&rows, config, schedule.total_samples() as usize));
         }
         Scenario::Disturbance { .. } | Scenario::Stewart { .. } => {
             let g: Vec<f64> = col(2).iter().map(|v| v * rad).collect();
             result.stabilization_mrad = Some(stabilization_accuracy(TS, &g)?.sigma_mrad);
+            let slowest = match &config.scenario {
+                Scenario::Disturbance { sines } => sines
+                    .iter()
+                    .map(|s| s.freq_hz)
+                    .filter(|f| *f > 0.0)
+                    .fold(f64::INFINITY, f64::min),
+                Scenario::Stewart { motion } => {
+                    // What the axis sees (docs/cli/sim.md): the traverse the yaw rate, the
+                    // elevation the pitch rate and roll × sin ψ.
+                    let seen: Vec<&Sine> = match config.axis {
+                        Axis::Traverse => vec![&motion.yaw],
+                        Axis::Elevation if motion.traverse_angle_rad.sin() != 0.0 => {
+                            vec![&motion.pitch, &motion.roll]
+                        }
+                        Axis::Elevation => vec![&motion.pitch],
+                    };
+                    seen.iter()
+                        .filter(|s| s.amplitude != 0.0 && s.freq_hz > 0.0)
+                        .map(|s| s.freq_hz)
+                        .fold(f64::INFINITY, f64::min)
+                }
+                _ => f64::INFINITY,
+            };
+            if slowest.is_finite() && duration * slowest < 1.0 {
+                result.warnings.push(format!(
+                    "the record ({} s) is shorter than one period of the slowest {} ({} s): \
+                     the linear detrend removes much of it, so the figure understates the \
+                     stabilization error",
+                    Num(duration),
+                    if matches!(config.scenario, Scenario::Stewart { .. }) {
+                        "base motion"
+                    } else {
+                        "disturbance"
+                    },
+                    Num(1.0 / slowest)
+                ));
+            }
         }
         Scenario::Track { .. } => {
             let e: Vec<f64> = col(8).iter().map(|v| v / 1e3).collect();
-            // Skip the first second: acquisition transient.
-            let skip = (1.0 / TS) as usize;
-            result.tracking_mrad = Some(tracking_accuracy(e.get(skip..).unwrap_or(&e))?.sigma_mrad);
+            // Skip the first second: acquisition transient (check_duration keeps 0.1 s more).
+            let skip = (TRACK_SKIP_S / TS).round() as usize;
+            let measured = e.get(skip..).filter(|m| m.len() >= 2).ok_or_else(|| {
+                Error::param(
+                    "duration",
+                    duration,
+                    "more than the first second (acquisition)",
+                )
+            })?;
+            result.tracking_mrad = Some(tracking_accuracy(measured)?.sigma_mrad);
         }
     }
     result.rows = rows;
     Ok(result)
+}
+
+/// Warnings for an excitation the loop clipped: torque saturation during its first
+/// `samples` ticks (either loop), and in closed loop a speed demand that is not the sine (the
+/// speed and acceleration limiters).
+fn clipping(rows: &[[f64; 17]], config: &ScenarioConfig, samples: usize) -> Vec<String> {
+    let rows = &rows[..samples.min(rows.len())];
+    let mut out = Vec::new();
+    let saturated = rows.iter().filter(|r| r[12] != 0.0).count();
+    if saturated > 0 {
+        out.push(format!(
+            "the torque command saturated in {saturated} of the excitation's {} samples (torque \
+             limit {} Nm): there the FRF is that of a clipped sine, not of the plant",
+            rows.len(),
+            Num(config.model.actuator.torque_limit_nm)
+        ));
+    }
+    let closed = matches!(
+        config.scenario,
+        Scenario::Sweep {
+            sweep_loop: SweepLoop::ClosedSpeed,
+            ..
+        } | Scenario::Multisine {
+            sweep_loop: SweepLoop::ClosedSpeed,
+            ..
+        }
+    );
+    if closed {
+        // Columns 1 (speed demand) and 16 (the sine), both deg/s here.
+        let limited = rows
+            .iter()
+            .filter(|r| (r[1] - r[16]).abs() > 1e-9 + 1e-6 * r[16].abs())
+            .count();
+        if limited > 0 {
+            out.push(format!(
+                "the speed and acceleration limiters changed the speed demand in {limited} of \
+                 the excitation's {} samples (keep amplitude · 2π f below the acceleration \
+                 limit): there the FRF is that of a clipped sine",
+                rows.len()
+            ));
+        }
+    }
+    out
 }
 
 /// The CSV text of a result: a header of `name [unit]`, then one row per tick.

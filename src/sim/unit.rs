@@ -261,6 +261,7 @@ impl ServoUnit {
             ));
         }
         let run = SweepRun::new(plan, sweep_loop, TS)?;
+        self.axes[idx(axis)].check_excitation_amplitude(plan.amplitude, sweep_loop)?;
         let d = run.schedule().duration_s();
         self.axes[idx(axis)].start_sweep(run);
         Ok(d)
@@ -282,6 +283,7 @@ impl ServoUnit {
             ));
         }
         let run = MultisineRun::new(plan, sweep_loop, TS)?;
+        self.axes[idx(axis)].check_excitation_amplitude(plan.amplitude, sweep_loop)?;
         let d = run.schedule().duration_s();
         self.axes[idx(axis)].start_multisine(run);
         Ok(d)

@@ -11,6 +11,7 @@ use crate::control::{FopidParams, Form, Structure};
 use crate::error::{Error, Result};
 use crate::plant::{Axis, AxisModel, BaseMotion, Sine};
 use crate::sim::axis::TS;
+use crate::sim::scenario::MIN_RESPONSE_S;
 
 use super::specs::Specs;
 
@@ -169,7 +170,7 @@ impl ParamBounds {
             b.add_notches(shaping);
         }
         let names: Vec<&str> = b.params.iter().map(|p| p.name()).collect();
-        for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        for item in crate::error::list_items("bounds", text, ',', true)? {
             let Some((key, range)) = item.split_once('=') else {
                 return Err(Error::param(
                     "bounds",
@@ -441,7 +442,7 @@ impl Constraints {
         }
         let mut c = Self::default();
         const KEYS: &str = "gm, pm, ms, stable, saturation, hf";
-        for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        for item in crate::error::list_items("constraints", text, ',', true)? {
             let (k, v) = item.split_once('=').ok_or_else(|| {
                 Error::param(
                     "constraints",
@@ -631,9 +632,18 @@ impl Problem {
             return Err(Error::param("scenario duration", d, "[0.2, 60] s"));
         }
         if let TuneScenario::Step { at_s, .. } = self.scenario
-            && !(at_s >= 0.0 && at_s + 0.1 < d)
+            && !(at_s >= 0.0 && at_s + MIN_RESPONSE_S <= d + 1e-9)
         {
-            return Err(Error::param("step at", at_s, format!("[0, {}] s", d - 0.1)));
+            // The step's time is fixed (0.1 s): the duration is what to change.
+            return Err(Error::param(
+                "duration",
+                d,
+                format!(
+                    "at least {} s: the step at {} s and {MIN_RESPONSE_S} s of its response",
+                    crate::error::Num(at_s.max(0.0) + MIN_RESPONSE_S),
+                    crate::error::Num(at_s)
+                ),
+            ));
         }
         if let Objective::Specs { specs } = &self.objective {
             specs.validate()?;

@@ -203,14 +203,7 @@ pub fn tune(problem: &Problem, options: &TuneOptions, monitor: &dyn Monitor) -> 
     };
     let main_budget = options.budget.saturating_sub(face_budget * faces.len());
     if main_budget < options.optimizer.min_budget() {
-        return Err(Error::param(
-            "budget",
-            options.budget,
-            format!(
-                "at least {} evaluations for this problem (its integer faces are searched too)",
-                options.optimizer.min_budget() * (faces.len() + 1) * 5
-            ),
-        ));
+        return Err(budget_error(problem, options.optimizer, options.budget));
     }
     let mut outcome = optim::minimize(
         options.optimizer,
@@ -369,6 +362,39 @@ impl Monitor for Offset<'_> {
 
 /// The integer faces of the box: (parameter index, value) for λ = −1 and μ = 1 when the box
 /// holds them and the realization is exact there.
+/// The smallest budget [`tune`] runs `problem` with by `optimizer`: the optimizer's own least
+/// budget for the box and for each integer face it also searches (λ = −1, μ = 1 when in the
+/// box): `min · (faces + 1)` (a face takes the larger of a fifth of the budget shared among
+/// the faces and `min`, so this is where the box's share first reaches `min`).
+pub fn min_budget(problem: &Problem, optimizer: optim::Optimizer) -> usize {
+    optimizer.min_budget() * (integer_faces(problem).len() + 1)
+}
+
+/// The refusal of a budget below [`min_budget`] (or above a million), naming `budget`.
+pub fn budget_error(problem: &Problem, optimizer: optim::Optimizer, budget: usize) -> Error {
+    let faces: Vec<String> = integer_faces(problem)
+        .iter()
+        .map(|&(i, v)| format!("{} = {v}", problem.bounds.params[i].name()))
+        .collect();
+    let why = if faces.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " ({0} for the box and {0} for each integer face it searches too: {1})",
+            optimizer.min_budget(),
+            faces.join(", ")
+        )
+    };
+    Error::param(
+        "budget",
+        budget,
+        format!(
+            "[{}, 1000000] evaluations for {optimizer} on this problem{why}",
+            min_budget(problem, optimizer)
+        ),
+    )
+}
+
 fn integer_faces(problem: &Problem) -> Vec<(usize, f64)> {
     use super::problem::Param;
     let b = &problem.bounds;

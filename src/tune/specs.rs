@@ -67,7 +67,7 @@ impl Specs {
             s: None,
         };
         const KEYS: &str = "wc, pm, flat, t, s";
-        for item in text.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+        for item in crate::error::list_items("specs", text, ',', true)? {
             let (k, v) = item.split_once('=').ok_or_else(|| {
                 Error::param("specs", item, format!("KEY=VALUE pairs with keys {KEYS}"))
             })?;

@@ -13,6 +13,7 @@ mod analysis_props;
 mod analysis_step;
 mod approx_properties;
 mod approx_published;
+mod bounds;
 mod cli_approx;
 mod cli_fractional;
 mod conform;

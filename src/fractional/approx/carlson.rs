@@ -43,7 +43,7 @@ pub fn carlson(beta: f64, n: usize, wb: f64, wh: f64) -> Result<Zpk> {
         return Err(Error::param(
             "alpha",
             beta,
-            format!("{allowed} (this is 1/q with q = {})", crate::error::Num(q)),
+            format!("{allowed} (this alpha needs q = 1/|alpha| > {CARLSON_MAX_Q})"),
         ));
     }
     super::check_band(wb, wh)?;
@@ -131,7 +131,7 @@ mod tests {
         assert_eq!(
             carlson(1e-300, 1, 0.1, 10.0).unwrap_err().to_string(),
             "invalid alpha = 1e-300: allowed for carlson, an integer plus or minus 1/q with q = \
-             1, 2, …, 13: e.g. ±0.5, ±1/3, 1.25 (this is 1/q with q = 1e300)"
+             1, 2, …, 13: e.g. ±0.5, ±1/3, 1.25 (this alpha needs q = 1/|alpha| > 13)"
         );
         assert!(carlson(1.0 / 13.0, 1, 0.1, 10.0).is_ok());
     }

@@ -288,7 +288,10 @@ pub fn realize(spec: &ApproxSpec, ts: Option<f64>) -> Result<Realization> {
             return Err(Error::param(
                 "wh",
                 wh,
-                format!("a finite frequency above wb = {} rad/s", crate::error::Num(wb)),
+                format!(
+                    "a finite frequency above wb = {} rad/s",
+                    crate::error::Num(wb)
+                ),
             ));
         }
     }

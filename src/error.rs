@@ -59,13 +59,21 @@ pub fn fmt_num(x: f64) -> String {
     }
 }
 
-/// A number formatted by [`fmt_num`] in `format!` arguments: `format!("[{}, {}]", Num(lo), Num(hi))`.
+/// A number in a message, in `format!` arguments: `format!("[{}, {}]", Num(lo), Num(hi))`.
+/// Round-trip exact like [`fmt_num`], and the shorter of the plain and the exponent form
+/// where the plain one is long: `0.001`, `99.999`, `1e12` (not `1000000000000`), `1e-300`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Num(pub f64);
 
 impl fmt::Display for Num {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&fmt_num(self.0))
+        let plain = fmt_num(self.0);
+        let exp = format!("{:e}", self.0);
+        if plain.len() <= 6 || plain.len() <= exp.len() || !self.0.is_finite() {
+            f.write_str(&plain)
+        } else {
+            f.write_str(&exp)
+        }
     }
 }
 
@@ -281,6 +289,11 @@ mod tests {
         );
         assert!(list_items("x", "  ", ',', true).unwrap().is_empty());
         assert_eq!(fmt_num(123.25), "123.25");
+        assert_eq!(Num(1e12).to_string(), "1e12");
+        assert_eq!(Num(0.001).to_string(), "0.001");
+        assert_eq!(Num(99.999).to_string(), "99.999");
+        assert_eq!(Num(123456.789).to_string(), "123456.789");
+        assert_eq!(Num(159154943091.89536).to_string(), "159154943091.89536");
         assert_eq!(fmt_num(f64::NAN), "NaN");
     }
 }

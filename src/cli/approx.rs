@@ -12,7 +12,8 @@ use serde_json::{Value, json};
 
 use crate::error::Error;
 use crate::fractional::approx::{
-    ApproxSpec, DEFAULT_BAND, MAX_ORDER, Method, Realization, Rule, ideal_response, realize,
+    ApproxSpec, DEFAULT_BAND, MAX_BAND_RAD_S, MAX_ORDER, Method, Realization, Rule, ideal_response,
+    realize,
 };
 use crate::lti::Discretization;
 
@@ -249,15 +250,20 @@ pub fn to_json(spec: &ApproxSpec, ts: Option<f64>, r: &Realization, bode_hz: &[f
 pub fn run(a: &ApproxArgs) -> Result<()> {
     let (spec, ts) = spec_from_args(a)?;
     let bode = a.bode.clone().unwrap_or_default();
-    let f_max = ts.map_or(f64::INFINITY, |ts| 0.5 / ts);
+    // Continuous: within the band edges a realization takes (beyond, s^α and the products
+    // of the roots leave f64: the points came out as null).
+    let f_max = ts.map_or(MAX_BAND_RAD_S / std::f64::consts::TAU, |ts| 0.5 / ts);
     if let Some(f) = bode
         .iter()
         .find(|f| !(f.is_finite() && **f > 0.0 && **f <= f_max))
     {
         return Err(Error::param(
             "--bode",
-            f,
-            format!("frequencies in Hz in (0, {f_max}] (up to Nyquist for a discrete realization)"),
+            crate::error::Num(*f),
+            format!(
+                "frequencies in Hz in (0, {}] (up to Nyquist for a discrete realization)",
+                crate::error::Num(f_max)
+            ),
         )
         .into());
     }

@@ -98,7 +98,7 @@ pub fn run(args: Args) -> Result<()> {
     if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= MAX_DURATION_S) {
         bail!(
             "invalid --duration = {}: allowed a number of seconds in (0, {MAX_DURATION_S}]",
-            args.duration
+            crate::error::Num(args.duration)
         );
     }
     check_baud(args.baud).map_err(|e| anyhow!("invalid --baud: {e}"))?;

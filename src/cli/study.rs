@@ -230,7 +230,11 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(d) = args.scenario.duration
         && !(d.is_finite() && d > 0.2 && d <= 600.0)
     {
-        bail!("invalid --duration {d}: allowed (0.2, 600] s");
+        return Err(super::invalid(
+            "duration",
+            crate::error::Num(d),
+            "(0.2, 600] s",
+        ));
     }
     if let Some(path) = &args.csv
         && path.exists()

@@ -656,6 +656,12 @@ fn every_command_field_is_checked_and_named() {
         );
         assert!(reason.contains(field), "{what}: {reason}");
     }
+    // A refused disturbance did not stay in its slot: the next good one is taken.
+    let good = [vec![0, 1], f64s(&[0.5, 10.0, 0.0])].concat();
+    assert!(matches!(
+        raw.call(2, kind::SET_DISTURBANCE, &good, WAIT).1,
+        Some(Answer::Ack(_))
+    ));
     // Nothing above stopped the device answering a Hello.
     assert!(hello_answered(&mut raw));
 }
@@ -1101,6 +1107,28 @@ fn values_are_echoed_as_given_short_and_on_one_line() {
     refused(
         &["tune", "--axis", "traverse", "--step", "-1e300"],
         "invalid --step = -1e300: allowed a non-zero speed step in deg/s, |step| ≤ 100",
+    );
+    refused(
+        &["record", "--sim", "--duration", "1e308", "--out", o],
+        "invalid --duration = 1e308: allowed a number of seconds in (0, 604800]",
+    );
+    refused(
+        &[
+            "approx",
+            "--method",
+            "oustaloup",
+            "--alpha",
+            "0.5",
+            "--order",
+            "30",
+            "--wb",
+            "1e-300",
+            "--wh",
+            "1e300",
+            "--continuous",
+            "--json",
+        ],
+        "invalid wb = 1e-300: allowed a band edge in [1e-12, 1e12] rad/s",
     );
     // Control characters are shown escaped (an ESC would recolour a terminal).
     refused(

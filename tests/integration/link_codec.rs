@@ -397,7 +397,14 @@ fn multisine_layout_and_its_host_side_check() {
         })
         .unwrap();
     dec.feed(&out[..n], |f| {
-        assert_eq!(parse_command(&f), Err(DecodeError::BadValue("sweep loop")))
+        assert_eq!(
+            parse_command(&f),
+            Err(DecodeError::Invalid {
+                field: "loop",
+                value: 2,
+                allowed: "0 (open torque) or 1 (closed speed)"
+            })
+        )
     });
 }
 

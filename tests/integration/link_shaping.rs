@@ -182,7 +182,15 @@ fn the_wire_layout_of_set_shaping() {
         assert_eq!((f.kind, f.payload.len()), (kind::GET_SHAPING, 5))
     });
     // A count above four or an unknown filter kind is malformed, not misread.
-    for (count, fkind, what) in [(5u8, 1u8, "filter count"), (1, 9, "filter kind")] {
+    for (count, fkind, want) in [
+        (5u8, 1u8, "invalid filter count = 5: allowed 0 to 4 filters"),
+        (
+            1,
+            9,
+            "invalid filter kind = 9: allowed 1 notch, 2 low-pass, 3 second-order low-pass, 4 \
+             lead-lag",
+        ),
+    ] {
         let n = enc
             .encode_with(kind::SET_SHAPING, &mut out, |w| {
                 w.u32(3);
@@ -196,7 +204,7 @@ fn the_wire_layout_of_set_shaping() {
             })
             .unwrap();
         Decoder::new().feed(&out[..n], |f| {
-            assert_eq!(parse_command(&f), Err(DecodeError::BadValue(what)))
+            assert_eq!(parse_command(&f).unwrap_err().to_string(), want)
         });
     }
 }

@@ -253,6 +253,12 @@ impl ApproxSpec {
 /// Largest order accepted (the realizations stay accurate there; beyond it nothing improves).
 pub const MAX_ORDER: usize = 30;
 
+/// Smallest band edge ωb a band-limited method takes, rad/s.
+pub const MIN_BAND_RAD_S: f64 = 1e-12;
+/// Largest band edge ωh, rad/s: with [1e-300, 1e300] ORA's ratio (ωh/ωb) left f64 and its
+/// zeros came out as −inf ("invalid zeros = -inf+0i").
+pub const MAX_BAND_RAD_S: f64 = 1e12;
+
 /// Realizes `spec` at sample period `ts` (discrete), or continuous when `ts` is `None` (only
 /// for continuous methods).
 ///
@@ -284,6 +290,19 @@ pub fn realize(spec: &ApproxSpec, ts: Option<f64>) -> Result<Realization> {
     let (wb, wh) = spec.effective_band();
     if spec.method.is_continuous() {
         crate::error::check_positive("wb", wb)?;
+        for (name, w) in [("wb", wb), ("wh", wh)] {
+            if !(MIN_BAND_RAD_S..=MAX_BAND_RAD_S).contains(&w) {
+                return Err(Error::param(
+                    name,
+                    w,
+                    format!(
+                        "a band edge in [{}, {}] rad/s",
+                        crate::error::Num(MIN_BAND_RAD_S),
+                        crate::error::Num(MAX_BAND_RAD_S)
+                    ),
+                ));
+            }
+        }
         if !(wh.is_finite() && wh > wb) {
             return Err(Error::param(
                 "wh",

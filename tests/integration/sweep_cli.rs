@@ -443,7 +443,7 @@ fn bad_input_is_refused_with_one_line_before_anything_is_created() {
         ),
         (
             sim(&["--sweep", "start=fast"]),
-            vec!["--sweep", "start=fast", "finite number"],
+            vec!["--sweep", "start = fast", "finite number"],
         ),
         (
             sim(&["--sweep", "end=600"]),

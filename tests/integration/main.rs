@@ -14,6 +14,7 @@ mod analysis_step;
 mod approx_properties;
 mod approx_published;
 mod atomic_outputs;
+mod bounds;
 mod cli_approx;
 mod cli_fractional;
 mod conform;

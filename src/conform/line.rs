@@ -308,7 +308,9 @@ fn commands(raw: &mut RawLink, rec: &mut Recorder, version: u8, caps: Capabiliti
     // out of its range named in the reason (§3: "invalid axis = 7: allowed …").
     let mo: &[NackCode] = &[NackCode::Malformed, NackCode::OutOfRange];
     let f64s = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
-    let mut cases: Vec<(&str, u8, Vec<u8>, &[NackCode], &str)> = vec![
+    // (what, type, arguments, codes allowed, the field a reason must name)
+    type Case<'a> = (&'a str, u8, Vec<u8>, &'a [NackCode], &'a str);
+    let mut cases: Vec<Case> = vec![
         ("SetMode axis 7", kind::SET_MODE, vec![7, 0], mo, "axis"),
         ("SetMode mode 9", kind::SET_MODE, vec![0, 9], mo, "mode"),
         ("EStop engage 2", kind::ESTOP, vec![2], mo, "engage"),

@@ -56,6 +56,8 @@ impl Default for ClientConfig {
 }
 
 /// An acknowledged result, owned.
+// Its `Sos` variant carries the sections inline, as the wire does.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reply {
     None,

@@ -448,6 +448,9 @@ impl WireShaping {
 
 /// A host → device command. Every command travels with a command id and is answered by one
 /// ACK or NACK with that id.
+// Inline and Copy on purpose, as `Nack`: decoding and answering never allocate (sections are
+// the large variants); clippy's large_enum_variant would box them.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Command {
     /// Opens a session; answered with the device's [`Hello`]. Clears the de-duplication memory.
@@ -1018,6 +1021,9 @@ impl<'a> ParamList<'a> {
 }
 
 /// What an ACK carries back.
+// Inline and Copy on purpose, as `Nack`: decoding and answering never allocate (sections are
+// the large variants); clippy's large_enum_variant would box them.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AckValue<'a> {
     /// Nothing beyond "applied".
@@ -1150,6 +1156,9 @@ pub enum Event {
 }
 
 /// Anything the device sends.
+// Inline and Copy on purpose, as `Nack`: decoding and answering never allocate (sections are
+// the large variants); clippy's large_enum_variant would box them.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DeviceMsg<'a> {
     Ack { cmd_id: u32, value: AckValue<'a> },

@@ -253,6 +253,9 @@ impl WireSections {
 
 /// What a device runs on one axis as sections (ACK tag 7, the answer to `SetControllerSos`,
 /// `SetChainSos` and `GetSos`).
+// Inline and Copy on purpose, as `Nack`: decoding and answering never allocate (sections are
+// the large variants); clippy's large_enum_variant would box them.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WireSos {
     Controller {

@@ -358,7 +358,7 @@ pub fn run_shaped(config: &ScenarioConfig, shaping: &Shaping) -> Result<Scenario
             // The metrics are relative to the response's own final value: a loop that never
             // moved (kp = 0) "settles" at once. Say so.
             let reached = (metrics.peak_value - metrics.initial_value) / amplitude;
-            if !(reached >= 0.5) {
+            if reached.is_nan() || reached < 0.5 {
                 result.warnings.push(format!(
                     "the gyro rate reached at most {:.1} % of the step: the loop did not follow \
                      it, so these figures describe no step response",

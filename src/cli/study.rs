@@ -204,6 +204,9 @@ pub struct StudyRow {
     /// Stabilization accuracy, mrad 1σ (disturbance and stewart scenarios, as `sim`).
     pub stabilization_mrad: Option<f64>,
     pub loop_check: LoopCheck,
+    /// `sim`'s warnings for this value (a step the loop did not follow, …); absent when none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// The whole study as `--json` prints it.
@@ -263,7 +266,8 @@ pub fn run(args: Args) -> Result<()> {
                 scenario: scenario.clone(),
                 duration_s: args.scenario.duration,
                 seed: args.seed,
-            })?;
+            })
+            .map_err(|e| super::as_option(e, "duration", "duration"))?;
             Ok((r, check_speed_loop(&model, p)?))
         })
         .collect::<Result<Vec<_>>>()?;
@@ -293,7 +297,11 @@ pub fn run(args: Args) -> Result<()> {
             indexes,
             stabilization_mrad: r.stabilization_mrad,
             loop_check: *lc,
+            warnings: r.warnings.clone(),
         });
+        for w in &r.warnings {
+            eprintln!("warning: {} = {}: {w}", vary.key, crate::error::Num(value));
+        }
     }
     if let Some(path) = &args.csv {
         write_csv(path, args.force, &vary, &values, &runs)?;

@@ -745,6 +745,35 @@ fn a_step_the_loop_never_followed_is_not_stable_and_says_so() {
 }
 
 #[test]
+fn a_study_carries_the_warning_of_each_value() {
+    let (code, out, err) = run_bin(&[
+        "study",
+        "--axis",
+        "traverse",
+        "--controller",
+        "fopid:kp=0.6,ki=19,lambda=-0.9",
+        "--vary",
+        "kp=0:0.6:2",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows[0]["stable"], false);
+    assert!(
+        rows[0]["warnings"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("the gyro rate reached")
+    );
+    assert!(rows[1].get("warnings").is_none(), "{}", rows[1]);
+    assert!(
+        err.starts_with("warning: kp = 0: the gyro rate reached at most "),
+        "{err}"
+    );
+}
+
+#[test]
 fn clipped_sweeps_are_refused_or_warned() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("x.csv");

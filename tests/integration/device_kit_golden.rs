@@ -523,6 +523,8 @@ fn device_messages(out: &mut String) {
     }
 }
 
+// 3.14159265 is a value to pack, not π: the golden vectors hold exactly this one.
+#[allow(clippy::approx_constant)]
 fn samples_and_budgets(out: &mut String) {
     out.push_str("# Packing one sample (round to the nearest LSB, clamp, NaN as 0)\n");
     let values = [

@@ -112,28 +112,27 @@ impl SessionReader {
         let manifest = read_manifest(dir)?;
         let tpath = dir.join(TELEMETRY_FILE);
         let data = fs::read(&tpath).with_context(|| format!("cannot read {}", tpath.display()))?;
-        if data.len() < FILE_MAGIC.len() || &data[..FILE_MAGIC.len()] != FILE_MAGIC {
-            bail!(
-                "{} is not a gimbal-bench telemetry file (bad magic)",
-                tpath.display()
-            );
-        }
         let index = read_index(&dir.join(INDEX_FILE));
-        let mut seq = Sequencer::new(index.as_deref());
-        let mut pieces = Vec::new();
-        let start = FILE_MAGIC.len();
-        // Reading from memory cannot fail.
-        let _ = scan_stream(&data[start..], start as u64, |raw| {
-            seq.arrive(raw, &mut |out: Out<()>| pieces.push(out.piece()));
-        });
-        let recovery = seq.finish(&mut |out: Out<()>| pieces.push(out.piece()));
-        Ok(Self::finish(
-            dir,
+        let (recovery, pieces) = sequence_bytes(&data, index.as_deref())
+            .with_context(|| format!("{}", tpath.display()))?;
+        Ok(Self::finish(dir, manifest, recovery, data, pieces, index))
+    }
+
+    /// A session from its parts in memory, read exactly as [`open`](Self::open) reads a folder:
+    /// the manifest, the bytes of `telemetry.bin` and of `index.bin` (if any); no command log
+    /// beyond the manifest's. For tools that hold a recording already, and for the fuzz
+    /// targets (`fuzz/`).
+    pub fn from_bytes(manifest: Manifest, telemetry: Vec<u8>, index: Option<&[u8]>) -> Result<Self> {
+        let index = index.map(parse_index);
+        let (recovery, pieces) = sequence_bytes(&telemetry, index.as_deref())?;
+        Ok(Self::assemble(
+            PathBuf::new(),
             manifest,
             recovery,
-            data,
+            telemetry,
             pieces,
-            index.is_some(),
+            index,
+            (Vec::new(), 0),
         ))
     }
 
@@ -144,48 +143,67 @@ impl SessionReader {
     /// [`holds_telemetry`](Self::holds_telemetry) is false) but everything else: manifest,
     /// command log, recovery, chunk times, [`parameters_at`](Self::parameters_at).
     /// For sessions too long to hold twice (the file and what is built from it).
-    pub fn open_streaming(dir: &Path, mut on: impl FnMut(ScanEvent<'_>)) -> Result<Self> {
+    pub fn open_streaming(dir: &Path, on: impl FnMut(ScanEvent<'_>)) -> Result<Self> {
         check_dir(dir)?;
         let manifest = read_manifest(dir)?;
         let tpath = dir.join(TELEMETRY_FILE);
-        let mut file =
+        let file =
             fs::File::open(&tpath).with_context(|| format!("cannot read {}", tpath.display()))?;
-        let mut magic = [0u8; FILE_MAGIC.len()];
-        if file.read_exact(&mut magic).is_err() || &magic != FILE_MAGIC {
-            bail!(
-                "{} is not a gimbal-bench telemetry file (bad magic)",
-                tpath.display()
-            );
-        }
         let index = read_index(&dir.join(INDEX_FILE));
-        let mut seq = Sequencer::<Vec<u8>>::new(index.as_deref());
-        let mut pieces = Vec::new();
-        let mut emit = |out: Out<Vec<u8>>| {
-            pieces.push(out.piece());
-            on(out.event());
-        };
-        scan_stream(file, FILE_MAGIC.len() as u64, |raw| {
-            seq.arrive(raw, &mut emit)
-        })
-        .with_context(|| format!("cannot read {}", tpath.display()))?;
-        let recovery = seq.finish(&mut emit);
-        Ok(Self::finish(
-            dir,
+        let (recovery, pieces) = sequence_stream(file, index.as_deref(), on)
+            .with_context(|| format!("{}", tpath.display()))?;
+        Ok(Self::finish(dir, manifest, recovery, Vec::new(), pieces, index))
+    }
+
+    /// [`open_streaming`](Self::open_streaming) of a telemetry stream and index held by the
+    /// caller (see [`from_bytes`](Self::from_bytes)).
+    pub fn from_stream(
+        manifest: Manifest,
+        telemetry: impl Read,
+        index: Option<&[u8]>,
+        on: impl FnMut(ScanEvent<'_>),
+    ) -> Result<Self> {
+        let index = index.map(parse_index);
+        let (recovery, pieces) = sequence_stream(telemetry, index.as_deref(), on)?;
+        Ok(Self::assemble(
+            PathBuf::new(),
             manifest,
             recovery,
             Vec::new(),
             pieces,
-            index.is_some(),
+            index,
+            (Vec::new(), 0),
         ))
     }
 
     fn finish(
         dir: &Path,
         manifest: Manifest,
+        recovery: Recovery,
+        data: Vec<u8>,
+        pieces: Vec<Piece>,
+        index: Option<Vec<(u64, u64)>>,
+    ) -> Self {
+        let commands = read_commands(&dir.join(COMMANDS_FILE));
+        Self::assemble(
+            dir.to_path_buf(),
+            manifest,
+            recovery,
+            data,
+            pieces,
+            index,
+            commands,
+        )
+    }
+
+    fn assemble(
+        dir: PathBuf,
+        manifest: Manifest,
         mut recovery: Recovery,
         data: Vec<u8>,
         pieces: Vec<Piece>,
-        has_index: bool,
+        index: Option<Vec<(u64, u64)>>,
+        (commands, bad): (Vec<CommandLogEntry>, usize),
     ) -> Self {
         let chunks: Vec<ChunkRef> = pieces
             .iter()
@@ -194,8 +212,7 @@ impl SessionReader {
                 Piece::Break(_) => None,
             })
             .collect();
-        recovery.index_rebuilt = !has_index || !index_matches(&dir.join(INDEX_FILE), &chunks);
-        let (commands, bad) = read_commands(&dir.join(COMMANDS_FILE));
+        recovery.index_rebuilt = !index.is_some_and(|i| index_matches(&i, &chunks));
         recovery.bad_command_lines = bad;
         recovery.closed_cleanly = manifest.summary.is_some();
         // The manifest's log is complete after a clean close; otherwise commands.jsonl is.
@@ -205,7 +222,7 @@ impl SessionReader {
             commands
         };
         Self {
-            dir: dir.to_path_buf(),
+            dir,
             manifest,
             commands,
             recovery,
@@ -402,6 +419,8 @@ enum Raw<'a> {
 const SCAN_WINDOW: usize = 4 << 20;
 /// Bytes a parse needs in view to decide (a whole chunk of the largest size).
 const SCAN_NEED: usize = CHUNK_HEADER + MAX_CHUNK;
+/// Bytes read into the window at a time.
+const READ_STEP: usize = 256 << 10;
 
 /// A window onto a byte source: `buf` holds the source from offset `base`.
 struct Window<R> {
@@ -423,7 +442,8 @@ impl<R: Read> Window<R> {
         let target = SCAN_NEED + SCAN_WINDOW;
         while self.buf.len() < target {
             let have = self.buf.len();
-            self.buf.resize(target, 0);
+            // Grown a step at a time, so a small file never costs the whole window.
+            self.buf.resize(target.min(have + READ_STEP), 0);
             match self.src.read(&mut self.buf[have..]) {
                 Ok(0) => {
                     self.buf.truncate(have);
@@ -824,20 +844,59 @@ fn index_in_order(entries: &[(u64, u64)]) -> bool {
             .all(|w| w[1].1 > w[0].1 && w[1].0 >= w[0].0)
 }
 
-/// The entries of `index.bin` (a torn last entry left out), or `None` without the file.
+/// The entries of `index.bin`, or `None` without the file.
 fn read_index(path: &Path) -> Option<Vec<(u64, u64)>> {
-    let bytes = fs::read(path).ok()?;
-    Some(
-        bytes
-            .chunks_exact(INDEX_ENTRY)
-            .map(|e| {
-                (
-                    u64::from_le_bytes(e[..8].try_into().unwrap_or([0; 8])),
-                    u64::from_le_bytes(e[8..].try_into().unwrap_or([0; 8])),
-                )
-            })
-            .collect(),
-    )
+    fs::read(path).ok().map(|b| parse_index(&b))
+}
+
+/// Index entries from the bytes of `index.bin` (a torn last entry left out).
+fn parse_index(bytes: &[u8]) -> Vec<(u64, u64)> {
+    bytes
+        .chunks_exact(INDEX_ENTRY)
+        .map(|e| {
+            (
+                u64::from_le_bytes(e[..8].try_into().unwrap_or([0; 8])),
+                u64::from_le_bytes(e[8..].try_into().unwrap_or([0; 8])),
+            )
+        })
+        .collect()
+}
+
+/// The pieces of a telemetry file held in memory, in order (see [`Sequencer`]).
+fn sequence_bytes(data: &[u8], index: Option<&[(u64, u64)]>) -> Result<(Recovery, Vec<Piece>)> {
+    if data.len() < FILE_MAGIC.len() || &data[..FILE_MAGIC.len()] != FILE_MAGIC {
+        bail!("not a gimbal-bench telemetry file (bad magic)");
+    }
+    let mut seq = Sequencer::new(index);
+    let mut pieces = Vec::new();
+    let start = FILE_MAGIC.len();
+    // Reading from memory cannot fail.
+    let _ = scan_stream(&data[start..], start as u64, |raw| {
+        seq.arrive(raw, &mut |out: Out<()>| pieces.push(out.piece()));
+    });
+    let recovery = seq.finish(&mut |out: Out<()>| pieces.push(out.piece()));
+    Ok((recovery, pieces))
+}
+
+/// The pieces of a telemetry stream, in order, each also handed to `on` as it is delivered.
+fn sequence_stream(
+    mut src: impl Read,
+    index: Option<&[(u64, u64)]>,
+    mut on: impl FnMut(ScanEvent<'_>),
+) -> Result<(Recovery, Vec<Piece>)> {
+    let mut magic = [0u8; FILE_MAGIC.len()];
+    if src.read_exact(&mut magic).is_err() || &magic != FILE_MAGIC {
+        bail!("not a gimbal-bench telemetry file (bad magic)");
+    }
+    let mut seq = Sequencer::<Vec<u8>>::new(index);
+    let mut pieces = Vec::new();
+    let mut emit = |out: Out<Vec<u8>>| {
+        pieces.push(out.piece());
+        on(out.event());
+    };
+    scan_stream(src, FILE_MAGIC.len() as u64, |raw| seq.arrive(raw, &mut emit))?;
+    let recovery = seq.finish(&mut emit);
+    Ok((recovery, pieces))
 }
 
 fn check_dir(dir: &Path) -> Result<()> {
@@ -864,19 +923,13 @@ fn read_manifest(dir: &Path) -> Result<Manifest> {
         .with_context(|| format!("{} is not a valid session manifest", mpath.display()))
 }
 
-/// Whether `index.bin` lists exactly the recovered chunks.
-fn index_matches(path: &Path, chunks: &[ChunkRef]) -> bool {
-    let Ok(bytes) = fs::read(path) else {
-        return false;
-    };
-    if bytes.len() != chunks.len() * INDEX_ENTRY {
-        return false;
-    }
-    bytes.chunks_exact(INDEX_ENTRY).zip(chunks).all(|(e, c)| {
-        let t = u64::from_le_bytes(e[..8].try_into().unwrap_or([0; 8]));
-        let o = u64::from_le_bytes(e[8..].try_into().unwrap_or([0; 8]));
-        t == c.host_time_us && o == c.offset
-    })
+/// Whether the index lists exactly the recovered chunks.
+fn index_matches(index: &[(u64, u64)], chunks: &[ChunkRef]) -> bool {
+    index.len() == chunks.len()
+        && index
+            .iter()
+            .zip(chunks)
+            .all(|(&(t, o), c)| t == c.host_time_us && o == c.offset)
 }
 
 /// Reads `commands.jsonl`, counting lines that do not parse.

@@ -447,8 +447,10 @@ fn an_frf_across_a_gap_keeps_the_frequencies_the_gap_does_not_cut() {
         let want = &all.iter().find(|a| a.0 == *f).unwrap().1;
         assert_eq!(q, want, "{f} Hz");
     }
+    // The gap overlaps the 40 Hz window (a chunk holds 20 ms or more of frames).
     let g = &s["gaps"][0];
-    assert!(g["from_sample"].as_u64().unwrap() > 1250 && g["from_sample"].as_u64().unwrap() < 1500);
+    let (a, n) = (g["from_sample"].as_u64().unwrap(), g["samples"].as_u64().unwrap());
+    assert!(a < 1500 && a + n > 1250, "{g}");
     assert!(err.contains("missing from telemetry.bin"), "{err}");
     assert!(err.contains("samples missing"), "{err}");
     assert!(

@@ -449,7 +449,10 @@ fn an_frf_across_a_gap_keeps_the_frequencies_the_gap_does_not_cut() {
     }
     // The gap overlaps the 40 Hz window (a chunk holds 20 ms or more of frames).
     let g = &s["gaps"][0];
-    let (a, n) = (g["from_sample"].as_u64().unwrap(), g["samples"].as_u64().unwrap());
+    let (a, n) = (
+        g["from_sample"].as_u64().unwrap(),
+        g["samples"].as_u64().unwrap(),
+    );
     assert!(a < 1500 && a + n > 1250, "{g}");
     assert!(err.contains("missing from telemetry.bin"), "{err}");
     assert!(err.contains("samples missing"), "{err}");

@@ -1183,7 +1183,8 @@ mod tests {
         let base = tmp.path().join("base");
         let sent = record(&base, 1000);
         let data = fs::read(base.join(TELEMETRY_FILE)).unwrap();
-        let case = |name: &str, f: &dyn Fn(&[&[u8]]) -> Vec<Vec<u8>>| {
+        type Damage<'a> = &'a dyn Fn(&[&[u8]]) -> Vec<Vec<u8>>;
+        let case = |name: &str, f: Damage<'_>| {
             let dir = tmp.path().join(name);
             fs::create_dir(&dir).unwrap();
             for file in [MANIFEST_FILE, INDEX_FILE, COMMANDS_FILE] {

@@ -148,7 +148,8 @@ fn export_says_what_every_damage_lost_and_reads_clean_only_when_intact() {
         /// Words stderr must hold.
         says: &'static [&'static str],
     }
-    let cases: Vec<(Case, Box<dyn Fn(&Path)>)> = vec![
+    type Damage<'a> = Box<dyn Fn(&Path) + 'a>;
+    let cases: Vec<(Case, Damage<'_>)> = vec![
         (
             Case {
                 name: "cut after a chunk",
@@ -709,12 +710,11 @@ fn apply(intact: &[u8], damages: &[Damage]) -> Vec<u8> {
         };
         match *d {
             Damage::Cut(x) => data.truncate((x * data.len() as f64) as usize),
-            Damage::Flip(x, bits) => {
-                if !data.is_empty() {
-                    let i = at(x, data.len());
-                    data[i] ^= bits;
-                }
+            Damage::Flip(x, bits) if !data.is_empty() => {
+                let i = at(x, data.len());
+                data[i] ^= bits;
             }
+            Damage::Flip(..) => {}
             Damage::Remove(x) if !chunks.is_empty() => {
                 chunks.remove(at(x, chunks.len()));
                 data = rebuild(&chunks);

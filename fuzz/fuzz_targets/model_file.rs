@@ -1,7 +1,7 @@
 //! The model-file loader (`plant::AxisModel::from_json_str`) on any text: never a panic, and a
 //! model it accepts is valid and loads again from what it writes, every number within an ulp
 //! (serde_json's default float parser may land one ulp off the shortest round-trip digits it
-//! writes; see the report of the run that found it), and exactly from then on.
+//! writes: `seeds/model_file/ulp-off-round-trip.json`, found by this target), and loads again.
 
 #![no_main]
 

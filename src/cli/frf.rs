@@ -108,7 +108,7 @@ impl Measured {
                     p.periods,
                     1.0 / p.step_hz,
                     p.amplitude,
-                    s.end.describe(),
+                    s.end_in_words(),
                     self.frf.len(),
                     self.planned
                 );
@@ -125,7 +125,7 @@ impl Measured {
             p.cycles,
             p.settle_cycles,
             p.amplitude,
-            s.end.describe(),
+            s.end_in_words(),
             self.frf.len(),
             self.planned
         )
@@ -241,7 +241,7 @@ pub fn run(args: Args) -> Result<()> {
                  it completed",
                 i + 1,
                 m.sweep.axis,
-                m.sweep.end.describe(),
+                m.sweep.end_in_words(),
                 m.frf.len(),
                 m.planned
             );

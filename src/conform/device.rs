@@ -386,7 +386,7 @@ fn channel_checks(client: &Client, hello: &Hello, opts: &Options, rec: &mut Reco
     put(
         rec,
         "6.2",
-        n >= 200 && n <= 300 && wrong == 0,
+        (200..=300).contains(&n) && wrong == 0,
         format!(
             "{n} frames in 500 ms at divider 2 (about 250 expected); {wrong} time steps ≠ 2000 µs{}",
             steps

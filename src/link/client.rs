@@ -56,6 +56,7 @@ impl Default for ClientConfig {
 }
 
 /// An acknowledged result, owned.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reply {
     None,

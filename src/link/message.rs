@@ -356,6 +356,8 @@ impl WireShaping {
 
 /// A host → device command. Every command travels with a command id and is answered by one
 /// ACK or NACK with that id.
+// Copy values on the wire's fixed-size buffers (no heap): the sections make one variant large.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Command {
     /// Opens a session; answered with the device's [`Hello`]. Clears the de-duplication memory.
@@ -861,6 +863,7 @@ impl<'a> ParamList<'a> {
 }
 
 /// What an ACK carries back.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AckValue<'a> {
     /// Nothing beyond "applied".
@@ -993,6 +996,7 @@ pub enum Event {
 }
 
 /// Anything the device sends.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DeviceMsg<'a> {
     Ack { cmd_id: u32, value: AckValue<'a> },

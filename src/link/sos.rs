@@ -240,6 +240,7 @@ impl WireSections {
 
 /// What a device runs on one axis as sections (ACK tag 7, the answer to `SetControllerSos`,
 /// `SetChainSos` and `GetSos`).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WireSos {
     Controller {

@@ -235,7 +235,7 @@ impl Integrity {
             let exact = start.is_none() || end.is_none();
             let set = |l: &mut Loss, frames: u64| {
                 l.frames = frames;
-                l.seconds = frames as f64 * l.period_s;
+                l.seconds = micro(std::iter::once(frames as f64 * l.period_s));
                 l.estimated = !exact;
             };
             if let Some(i) = start {
@@ -268,7 +268,7 @@ impl Integrity {
         }
         let damage = |l: &&Loss| l.kind.is_damage();
         let frames_lost = losses.iter().filter(|l| gap(l)).map(|l| l.frames).sum();
-        let seconds_lost = losses.iter().filter(|l| gap(l)).map(|l| l.seconds).sum();
+        let seconds_lost = micro(losses.iter().filter(|l| gap(l)).map(|l| l.seconds));
         let frames_left_out = losses
             .iter()
             .filter(|l| l.kind == LossKind::TimeBackwards)
@@ -276,7 +276,7 @@ impl Integrity {
             .sum();
         let link = |l: &&Loss| !l.kind.is_damage();
         let link_frames_lost = losses.iter().filter(link).map(|l| l.frames).sum();
-        let link_seconds_lost = losses.iter().filter(link).map(|l| l.seconds).sum();
+        let link_seconds_lost = micro(losses.iter().filter(link).map(|l| l.seconds));
 
         let mut remarks: Vec<String> = losses.iter().filter(damage).map(Loss::describe).collect();
         let mut disagrees = false;
@@ -456,6 +456,11 @@ impl Integrity {
             parts.join("; ")
         )
     }
+}
+
+/// A sum of seconds, to the µs (no `-0.0` for none, no float dust).
+fn micro(seconds: impl Iterator<Item = f64>) -> f64 {
+    (seconds.fold(0.0, |a, b| a + b) * 1e6).round() / 1e6 + 0.0
 }
 
 fn plural(n: usize) -> &'static str {

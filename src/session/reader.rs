@@ -122,7 +122,11 @@ impl SessionReader {
     /// the manifest, the bytes of `telemetry.bin` and of `index.bin` (if any); no command log
     /// beyond the manifest's. For tools that hold a recording already, and for the fuzz
     /// targets (`fuzz/`).
-    pub fn from_bytes(manifest: Manifest, telemetry: Vec<u8>, index: Option<&[u8]>) -> Result<Self> {
+    pub fn from_bytes(
+        manifest: Manifest,
+        telemetry: Vec<u8>,
+        index: Option<&[u8]>,
+    ) -> Result<Self> {
         let index = index.map(parse_index);
         let (recovery, pieces) = sequence_bytes(&telemetry, index.as_deref())?;
         Ok(Self::assemble(
@@ -152,7 +156,14 @@ impl SessionReader {
         let index = read_index(&dir.join(INDEX_FILE));
         let (recovery, pieces) = sequence_stream(file, index.as_deref(), on)
             .with_context(|| format!("{}", tpath.display()))?;
-        Ok(Self::finish(dir, manifest, recovery, Vec::new(), pieces, index))
+        Ok(Self::finish(
+            dir,
+            manifest,
+            recovery,
+            Vec::new(),
+            pieces,
+            index,
+        ))
     }
 
     /// [`open_streaming`](Self::open_streaming) of a telemetry stream and index held by the
@@ -894,7 +905,9 @@ fn sequence_stream(
         pieces.push(out.piece());
         on(out.event());
     };
-    scan_stream(src, FILE_MAGIC.len() as u64, |raw| seq.arrive(raw, &mut emit))?;
+    scan_stream(src, FILE_MAGIC.len() as u64, |raw| {
+        seq.arrive(raw, &mut emit)
+    })?;
     let recovery = seq.finish(&mut emit);
     Ok((recovery, pieces))
 }
@@ -1169,7 +1182,8 @@ mod tests {
         let base = tmp.path().join("base");
         let sent = record(&base, 1000);
         let data = fs::read(base.join(TELEMETRY_FILE)).unwrap();
-        let case = |name: &str, f: &dyn Fn(&[&[u8]]) -> Vec<Vec<u8>>| {
+        type Edit<'a> = &'a dyn Fn(&[&[u8]]) -> Vec<Vec<u8>>;
+        let case = |name: &str, f: Edit<'_>| {
             let dir = tmp.path().join(name);
             fs::create_dir(&dir).unwrap();
             for file in [MANIFEST_FILE, INDEX_FILE, COMMANDS_FILE] {

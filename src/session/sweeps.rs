@@ -282,7 +282,7 @@ impl SweepGap {
     /// In words.
     pub fn describe(&self) -> String {
         format!(
-            "samples {}–{} missing ({} frames between {:.3} s and {:.3} s)",
+            "samples {}–{} ({} frames between {:.3} s and {:.3} s)",
             self.from_sample,
             self.from_sample + self.samples - 1,
             self.samples,
@@ -293,6 +293,19 @@ impl SweepGap {
 }
 
 impl RecordedSweep {
+    /// How it ended, in words: [`SweepEnd::describe`], and the samples missing from the record.
+    pub fn end_in_words(&self) -> String {
+        let missing: u64 = self.gaps.iter().map(|g| g.samples).sum();
+        if missing == 0 {
+            self.end.describe().to_string()
+        } else {
+            format!(
+                "{}, {missing} samples missing from the recording",
+                self.end.describe()
+            )
+        }
+    }
+
     /// Whether every sample of the schedule is in the record (completed, nothing missing).
     pub fn is_complete(&self) -> bool {
         self.end == SweepEnd::Completed && self.gaps.is_empty()
@@ -763,9 +776,8 @@ fn collect(frames: &[Frame], j0: usize, schedule: &RecordedSchedule, sweep: &mut
         ));
     }
     if !sweep.gaps.is_empty() {
-        let missing: u64 = sweep.gaps.iter().map(|g| g.samples).sum();
         let gaps = format!(
-            "{missing} samples missing in {} gap{} ({}): the frequencies they cut are left out",
+            "{} gap{} in the record: {}; the frequencies they cut are left out",
             sweep.gaps.len(),
             if sweep.gaps.len() == 1 { "" } else { "s" },
             sweep
@@ -884,7 +896,10 @@ mod tests {
         assert_eq!(s.gaps.len(), 1);
         assert_eq!((s.gaps[0].from_sample, s.gaps[0].samples), (222, 3));
         assert!(
-            s.reason.as_deref().unwrap().contains("3 samples missing"),
+            s.reason
+                .as_deref()
+                .unwrap()
+                .contains("1 gap in the record: samples 222–224"),
             "{:?}",
             s.reason
         );

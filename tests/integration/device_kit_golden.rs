@@ -523,6 +523,8 @@ fn device_messages(out: &mut String) {
     }
 }
 
+// 3.14159265 is a value to pack, not π.
+#[allow(clippy::approx_constant)]
 fn samples_and_budgets(out: &mut String) {
     out.push_str("# Packing one sample (round to the nearest LSB, clamp, NaN as 0)\n");
     let values = [
@@ -791,7 +793,7 @@ fn controllers(out: &mut String) {
     ora.integral.method = Method::Oustaloup;
     ora.integral.order = 3;
     ora.integral.band = Some((0.01 * std::f64::consts::TAU, 400.0 * std::f64::consts::TAU));
-    ora.derivative = ora.integral.clone();
+    ora.derivative = ora.integral;
     let pi = FopidParams::pi(0.6562, 19.998);
     let mut no_aw = pi.clone();
     no_aw.anti_windup = AntiWindup::None;
@@ -875,8 +877,8 @@ fn controllers(out: &mut String) {
                 let gains_only = FopidParams {
                     lambda: p.lambda,
                     mu: p.mu,
-                    integral: p.integral.clone(),
-                    derivative: p.derivative.clone(),
+                    integral: p.integral,
+                    derivative: p.derivative,
                     derivative_filter: p.derivative_filter,
                     structure: p.structure,
                     kd: if p.structure.has_derivative() {

@@ -148,7 +148,8 @@ fn export_says_what_every_damage_lost_and_reads_clean_only_when_intact() {
         /// Words stderr must hold.
         says: &'static [&'static str],
     }
-    let cases: Vec<(Case, Box<dyn Fn(&Path)>)> = vec![
+    type Edit<'a> = Box<dyn Fn(&Path) + 'a>;
+    let cases: Vec<(Case, Edit<'_>)> = vec![
         (
             Case {
                 name: "cut after a chunk",
@@ -449,7 +450,10 @@ fn an_frf_across_a_gap_keeps_the_frequencies_the_gap_does_not_cut() {
     }
     // The gap overlaps the 40 Hz window (a chunk holds 20 ms or more of frames).
     let g = &s["gaps"][0];
-    let (a, n) = (g["from_sample"].as_u64().unwrap(), g["samples"].as_u64().unwrap());
+    let (a, n) = (
+        g["from_sample"].as_u64().unwrap(),
+        g["samples"].as_u64().unwrap(),
+    );
     assert!(a < 1500 && a + n > 1250, "{g}");
     assert!(err.contains("missing from telemetry.bin"), "{err}");
     assert!(err.contains("samples missing"), "{err}");
@@ -570,8 +574,9 @@ fn a_validation_skips_a_gap_and_says_so() {
     assert!(v["gaps"].as_array().unwrap().is_empty());
     assert!(err.contains("found twice"), "{err}");
     // The text output lists the gap.
-    let (code, out, _) = run_bin(&["validate", "--model", p(&model), "--session", p(&stepped)]);
+    let (code, out, err) = run_bin(&["validate", "--model", p(&model), "--session", p(&stepped)]);
     assert_eq!(code, 0);
+    println!("{err}{out}");
     assert!(
         out.contains("gaps (") && out.contains("inputs changed across it"),
         "{out}"
@@ -706,11 +711,9 @@ fn apply(intact: &[u8], damages: &[Damage]) -> Vec<u8> {
         };
         match *d {
             Damage::Cut(x) => data.truncate((x * data.len() as f64) as usize),
-            Damage::Flip(x, bits) => {
-                if !data.is_empty() {
-                    let i = at(x, data.len());
-                    data[i] ^= bits;
-                }
+            Damage::Flip(x, bits) if !data.is_empty() => {
+                let i = at(x, data.len());
+                data[i] ^= bits;
             }
             Damage::Remove(x) if !chunks.is_empty() => {
                 chunks.remove(at(x, chunks.len()));

@@ -247,7 +247,9 @@ impl SessionReader {
     /// [`StreamDecoder`] that is told of every break: `on_item` gets each message with the
     /// host time of its chunk, and the result holds the counters and the session's
     /// [`Integrity`] (every gap, repeat and reordering, with frames and seconds lost, against
-    /// the manifest and the index). Every reader of a whole session decodes through here.
+    /// the manifest and the index). Every reader of a whole session decodes through here. (A
+    /// reader from [`open_streaming`](Self::open_streaming) holds no bytes: its consumer
+    /// decodes the [`ScanEvent`]s instead, with [`StreamDecoder::mark_loss`] at each break.)
     pub fn decode_items(&self, mut on_item: impl FnMut(u64, StreamItem<'_>)) -> Decoding {
         let mut d = StreamDecoder::with_layouts(&self.manifest.known_layouts());
         for p in &self.pieces {

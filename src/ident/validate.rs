@@ -38,6 +38,8 @@ use crate::sim::unit::UnitConfig;
 const STEP_JUMP_RAD_S: f64 = 1e-3;
 /// Shortest stretch worth a figure (frames).
 const MIN_FRAMES: usize = 50;
+/// Longest a gap is ticked through, in 1 ms ticks (10 s).
+const MAX_GAP_TICKS: u64 = 10_000;
 /// Torque commands closer than this are the same input (the signal's LSB, Nm).
 const TORQUE_SAME_NM: f64 = 1.5e-3;
 
@@ -162,9 +164,11 @@ pub fn validate(reader: &SessionReader, axis: Axis, model: &AxisModel) -> Result
         if let Some(value) = value {
             command(&mut dev, Command::SetDemand { axis, value })?;
         }
-        // Lost frames: the unit ran on; tick once per millisecond of device time.
+        // Lost frames: the unit ran on; tick once per millisecond of device time (a gap of
+        // more than MAX_GAP_TICKS ms is run through as that long: the replay has settled on the
+        // held inputs by then).
         let ticks = last_time.map_or(1, |t: u64| {
-            ((f.time_us.saturating_sub(t) + 500) / 1000).max(1)
+            (f.time_us.saturating_sub(t).saturating_add(500) / 1000).clamp(1, MAX_GAP_TICKS)
         });
         for _ in 0..ticks {
             dev.tick();
@@ -224,7 +228,7 @@ fn gaps(frames: &[Frame], integrity: &Integrity) -> (Vec<Gap>, Vec<Option<usize>
         {
             open = None;
         }
-        if 2 * dt > 3 * period {
+        if dt.saturating_mul(2) > period.saturating_mul(3) {
             let (from_s, to_s) = (a.time_us as f64 / 1e6, b.time_us as f64 / 1e6);
             let frames_missing = ((dt as f64 / period as f64).round() as u64).saturating_sub(1);
             let cause = integrity
@@ -367,7 +371,8 @@ fn stretches(ctx: &Context<'_>, steps: bool) -> Vec<Stretch> {
                 && (frames[k].demand - frames[k - 1].demand).abs() > STEP_JUMP_RAD_S)
             || {
                 let (a, b) = (&frames[k - 1], &frames[k]);
-                2 * b.time_us.saturating_sub(a.time_us) > 3 * a.period_us.max(b.period_us)
+                b.time_us.saturating_sub(a.time_us).saturating_mul(2)
+                    > a.period_us.max(b.period_us).saturating_mul(3)
             }
             || ctx.after_gap[k] != ctx.after_gap[start];
         if !cut {

@@ -214,18 +214,14 @@ impl Integrity {
         }
         // A gap in the recording's telemetry (frames left out for their time are not missing).
         let gap = |l: &Loss| l.kind.is_damage() && l.kind != LossKind::TimeBackwards;
-        let frames_read = stats.telemetry + stats.unknown_layout;
+        let frames_read = stats.telemetry.saturating_add(stats.unknown_layout);
         let frames_expected = summary.map(|s| s.frames);
         // A loss at the start or the end has no frame on one side: its size is an estimate
         // from host time, and the summary, when there is one, says it exactly — what it counts
         // beyond the frames read and the gaps measured between frames (the end gets it first).
         if let Some(expected) = frames_expected {
-            let exact: u64 = losses
-                .iter()
-                .filter(|l| gap(l) && !l.estimated)
-                .map(|l| l.frames)
-                .sum();
-            let mut left = expected.saturating_sub(frames_read + exact);
+            let exact = total(losses.iter().filter(|l| gap(l) && !l.estimated));
+            let mut left = expected.saturating_sub(frames_read.saturating_add(exact));
             let end = losses.iter().rposition(|l| gap(l) && l.to_s.is_none());
             let start = losses
                 .iter()
@@ -267,15 +263,11 @@ impl Integrity {
             }
         }
         let damage = |l: &&Loss| l.kind.is_damage();
-        let frames_lost = losses.iter().filter(|l| gap(l)).map(|l| l.frames).sum();
+        let frames_lost = total(losses.iter().filter(|l| gap(l)));
         let seconds_lost = micro(losses.iter().filter(|l| gap(l)).map(|l| l.seconds));
-        let frames_left_out = losses
-            .iter()
-            .filter(|l| l.kind == LossKind::TimeBackwards)
-            .map(|l| l.frames)
-            .sum();
+        let frames_left_out = total(losses.iter().filter(|l| l.kind == LossKind::TimeBackwards));
         let link = |l: &&Loss| !l.kind.is_damage();
-        let link_frames_lost = losses.iter().filter(link).map(|l| l.frames).sum();
+        let link_frames_lost = total(losses.iter().filter(link));
         let link_seconds_lost = micro(losses.iter().filter(link).map(|l| l.seconds));
 
         let mut remarks: Vec<String> = losses.iter().filter(damage).map(Loss::describe).collect();
@@ -456,6 +448,11 @@ impl Integrity {
             parts.join("; ")
         )
     }
+}
+
+/// The frames of some losses (saturating: a damaged file's numbers can be anything).
+fn total<'a>(losses: impl Iterator<Item = &'a Loss>) -> u64 {
+    losses.fold(0u64, |a, l| a.saturating_add(l.frames))
 }
 
 /// A sum of seconds, to the µs (no `-0.0` for none, no float dust).

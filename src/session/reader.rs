@@ -813,7 +813,7 @@ impl<P: Payload> Sequencer<P> {
                 .get(self.next_index)
                 .map_or(mean_chunk, |n| n.offset.saturating_sub(e.offset));
             match &mut run {
-                Some(b) => b.len += len,
+                Some(b) => b.len = b.len.saturating_add(len),
                 None => {
                     run = Some(Break {
                         kind: LossKind::MissingChunk,

@@ -95,7 +95,7 @@ struct Pending {
 #[derive(Debug, Clone, Copy)]
 struct BackRun {
     /// Device time of the earliest frame of the run (on the session's axis, may be < 0).
-    earliest: i64,
+    earliest: i128,
     frames: u64,
 }
 
@@ -145,24 +145,26 @@ impl Track {
         };
         // The clock wraps every 2^32 µs: within intact data each frame is the one nearest
         // the previous (a small step back is a step back, never a wrap).
-        let delta = i64::from(raw.wrapping_sub(l.raw) as i32);
-        let mut full = l.full as i64 + delta;
+        let delta = i128::from(raw.wrapping_sub(l.raw) as i32);
+        let mut full = i128::from(l.full) + delta;
         if self.pending.is_some()
             && let (Some(now), Some(then)) = (self.chunk_host_us, l.host_us)
         {
             // Across a break of more than half a wrap, host time says how many wraps passed.
-            let host_advance = now as i64 - then as i64;
+            let host_advance = i128::from(now) - i128::from(then);
             let off = host_advance - delta;
-            if off.abs() > HALF_WRAP {
-                full += ((off as f64 / (1u64 << 32) as f64).round() as i64) << 32;
+            if off.abs() > i128::from(HALF_WRAP) {
+                full += ((off as f64 / (1u64 << 32) as f64).round() as i128) << 32;
             }
         }
-        if full <= l.full as i64 {
+        // Beyond the axis (a damaged clock): left out like a step back.
+        let full = full.clamp(-1, i128::from(u64::MAX));
+        if full <= i128::from(l.full) {
             let run = self.back.get_or_insert(BackRun {
                 earliest: full,
                 frames: 0,
             });
-            run.frames += 1;
+            run.frames = run.frames.saturating_add(1);
             run.earliest = run.earliest.min(full);
             return None;
         }
@@ -174,7 +176,7 @@ impl Track {
                 to_s: Some(run.earliest.max(0) as f64 / 1e6),
                 host_s: self.chunk_host_us.map(|h| h as f64 / 1e6),
                 frames: run.frames,
-                seconds: (run.frames * l.period_us) as f64 / 1e6,
+                seconds: run.frames.saturating_mul(l.period_us) as f64 / 1e6,
                 bytes: 0,
                 estimated: false,
                 period_s: l.period_us as f64 / 1e6,
@@ -189,7 +191,7 @@ impl Track {
             to_s: Some(full as f64 / 1e6),
             host_s,
             frames,
-            seconds: (frames * period) as f64 / 1e6,
+            seconds: frames.saturating_mul(period) as f64 / 1e6,
             bytes,
             estimated: false,
             period_s: period as f64 / 1e6,
@@ -200,7 +202,7 @@ impl Track {
                 p.bytes,
                 p.host_first_us.map(|h| h as f64 / 1e6),
             ));
-        } else if 2 * dt > 3 * period {
+        } else if u128::from(dt) * 2 > u128::from(period) * 3 {
             self.losses.push(loss(
                 LossKind::LinkGap,
                 0,
@@ -220,7 +222,7 @@ impl Track {
     fn mark(&mut self, kind: LossKind, bytes: u64, host_us: Option<u64>) {
         match &mut self.pending {
             Some(p) => {
-                p.bytes += bytes;
+                p.bytes = p.bytes.saturating_add(bytes);
                 // The first cause names the loss; a missing chunk inside a damaged stretch is
                 // the same loss.
                 p.host_first_us = p.host_first_us.or(host_us);
@@ -247,7 +249,7 @@ impl Track {
                 to_s: Some(run.earliest.max(0) as f64 / 1e6),
                 host_s: None,
                 frames: run.frames,
-                seconds: (run.frames * l.period_us) as f64 / 1e6,
+                seconds: run.frames.saturating_mul(l.period_us) as f64 / 1e6,
                 bytes: 0,
                 estimated: false,
                 period_s: l.period_us as f64 / 1e6,

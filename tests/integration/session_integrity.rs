@@ -574,8 +574,9 @@ fn a_validation_skips_a_gap_and_says_so() {
     assert!(v["gaps"].as_array().unwrap().is_empty());
     assert!(err.contains("found twice"), "{err}");
     // The text output lists the gap.
-    let (code, out, _) = run_bin(&["validate", "--model", p(&model), "--session", p(&stepped)]);
+    let (code, out, err) = run_bin(&["validate", "--model", p(&model), "--session", p(&stepped)]);
     assert_eq!(code, 0);
+    println!("{err}{out}");
     assert!(
         out.contains("gaps (") && out.contains("inputs changed across it"),
         "{out}"

@@ -135,10 +135,15 @@ pub fn non_json_number_at<'t>(text: &'t str, e: &serde_json::Error) -> Option<&'
     let line = text.lines().nth(e.line() - 1)?;
     // The column is 1-based and counts bytes; at "expected value" it points at the token or
     // just after its first character.
-    let col = e.column().saturating_sub(1).min(line.len());
+    // A column inside a multi-byte character (a fuzzed key) steps back to its start.
+    let mut col = e.column().saturating_sub(1).min(line.len());
+    while !line.is_char_boundary(col) {
+        col -= 1;
+    }
     let start = line[..col]
-        .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '+' || c == '-' || c == '.'))
-        .map_or(0, |i| i + 1);
+        .char_indices()
+        .rfind(|&(_, c)| !(c.is_ascii_alphanumeric() || c == '+' || c == '-' || c == '.'))
+        .map_or(0, |(i, c)| i + c.len_utf8());
     let end = line[start..]
         .find(|c: char| !(c.is_ascii_alphanumeric() || c == '+' || c == '-' || c == '.'))
         .map_or(line.len(), |i| start + i);
@@ -150,6 +155,21 @@ pub fn non_json_number_at<'t>(text: &'t str, e: &serde_json::Error) -> Option<&'
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_parse_error_inside_a_multibyte_character_is_no_panic() {
+        // Found by the model_file fuzz target: the error's column fell inside 'ޙ' of a key.
+        let text = include_str!("../fuzz/seeds/model_file/multibyte-at-error-column.json");
+        let e = crate::plant::AxisModel::from_json_str(text).unwrap_err();
+        assert!(e.to_string().starts_with("model file: "), "{e}");
+        // Every column of a line with multi-byte characters: the token found, no panic.
+        let text = "{\"ޙé\": NaN}";
+        let e = serde_json::from_str::<serde_json::Value>(text).unwrap_err();
+        assert_eq!(non_json_number_at(text, &e), Some("NaN"));
+        let text = "{\"a\": ޙ-inf}";
+        let e = serde_json::from_str::<serde_json::Value>(text).unwrap_err();
+        assert_eq!(non_json_number_at(text, &e), None);
+    }
 
     #[test]
     fn endless_and_large_files_are_refused_at_their_bound() {

@@ -11,7 +11,6 @@
 //! at 1-2-5 multiples of a power of ten.
 
 use std::ops::Range;
-use std::path::Path;
 use std::sync::OnceLock;
 
 use anyhow::{Result, anyhow, bail};
@@ -473,11 +472,28 @@ pub fn to_svg(fig: &Figure) -> Result<String> {
     Ok(out)
 }
 
-/// Draws the figure into a PNG file at `path` (created or replaced).
-pub fn to_png(fig: &Figure, path: &Path) -> Result<()> {
-    let root = BitMapBackend::new(path, (fig.width, fig.height)).into_drawing_area();
-    // The backend writes the file when the drawing is presented: name the file on failure.
-    draw(fig, root).map_err(|e| anyhow!("cannot write {}: {e}", path.display()))
+/// The figure as a PNG image (8-bit RGB). plotters draws into a pixel buffer; the `png` crate
+/// encodes it, so no image library is built for one encoder (plotters' own would bring a
+/// second version of `image`).
+pub fn to_png(fig: &Figure) -> Result<Vec<u8>> {
+    let (w, h) = (fig.width, fig.height);
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw(fig, root)?;
+    }
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc.write_header().map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
+    writer
+        .write_image_data(&rgb)
+        .map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
+    writer
+        .finish()
+        .map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
+    Ok(out)
 }
 
 #[cfg(test)]

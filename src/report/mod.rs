@@ -55,8 +55,8 @@ pub fn write(
             let svg_name = format!("{name}.svg");
             std::fs::write(fig_dir.join(&svg_name), svg).context(svg_name.clone())?;
             let png_name = format!("{name}.png");
-            figures::to_png(f, &fig_dir.join(&png_name))
-                .with_context(|| format!("figure {name}"))?;
+            let png = figures::to_png(f).with_context(|| format!("figure {name}"))?;
+            std::fs::write(fig_dir.join(&png_name), png).context(png_name.clone())?;
             names.push(svg_name);
             names.push(png_name);
         }

@@ -6,7 +6,6 @@ use std::path::Path;
 
 use anyhow::{Result, bail};
 
-use crate::output::NewFile;
 use crate::report::figures::{self, AxisSpec, Figure, Style};
 
 /// One line of a plot.
@@ -80,11 +79,7 @@ impl PlotFigure {
     /// Writes the plot as PNG to a new file, atomically (an existing one is never
     /// overwritten; complete or not at all).
     pub fn write_png(&self, path: &Path) -> Result<()> {
-        let fig = self.figure()?;
-        let f = NewFile::create(path, false)?;
-        match figures::to_png(&fig, f.temp_path()) {
-            Ok(()) => Ok(f.commit()?),
-            Err(e) => Err(f.fail(format!("{e:#}")).into()),
-        }
+        let png = figures::to_png(&self.figure()?)?;
+        Ok(crate::output::write_file(path, false, &png)?)
     }
 }

@@ -1184,6 +1184,33 @@ impl BenchApp {
         self.pending.len()
     }
 
+    /// The telemetry received since connecting.
+    pub fn store(&self) -> &TelemetryStore {
+        &self.store
+    }
+
+    /// The settings (tabs, selected axis), to change.
+    pub fn settings_mut(&mut self) -> &mut Settings {
+        &mut self.settings
+    }
+
+    /// The Filters tab of `axis`, to edit as its fields do.
+    pub fn filters_mut(&mut self, axis: Axis) -> &mut FiltersUi {
+        &mut self.filters[axis as usize]
+    }
+
+    /// True while a tuning of `axis` runs.
+    pub fn tune_running(&self, axis: Axis) -> bool {
+        self.tune[axis as usize].is_running()
+    }
+
+    /// What the Tune tab's Run does for `axis`; false when the tab's fields refused it.
+    pub fn start_tuning(&mut self, axis: Axis) -> bool {
+        let i = axis as usize;
+        self.tune[i].start(self.models.get(axis), &self.controller[i], &mut self.log);
+        self.tune[i].is_running()
+    }
+
     /// One whole frame without eframe: [`tick`](Self::tick) then the window's contents into
     /// `ui` (what eframe's `logic` + `ui` do; used by the egui_kittest tests).
     pub fn frame(&mut self, ui: &mut egui::Ui) {

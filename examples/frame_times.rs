@@ -73,10 +73,7 @@ impl eframe::App for Measured {
         let t0 = Instant::now();
         eframe::App::ui(&mut self.app, ui, frame);
         if self.editing_since.is_some() {
-            self.times
-                .lock()
-                .unwrap()
-                .push(self.logic + t0.elapsed());
+            self.times.lock().unwrap().push(self.logic + t0.elapsed());
         }
     }
 }

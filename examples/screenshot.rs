@@ -20,7 +20,6 @@ use eframe::egui;
 use gimbal_bench::gui::app::{BenchApp, CentralTab, SideTab};
 use gimbal_bench::gui::backend::{BackendChoice, LaunchOptions, seeded_simulator};
 use gimbal_bench::gui::bode_tab::BodeView;
-use gimbal_bench::gui::commands::send_demand_now;
 use gimbal_bench::gui::controller::apply_field;
 use gimbal_bench::gui::ident_workspace::IdentRequest;
 use gimbal_bench::link::{Axis, AxisParam, Command, Generator, Mode, ParamId};
@@ -109,11 +108,11 @@ impl eframe::App for Scripted {
             self.stage = 1;
         } else if self.stage == 1 && a.commands[0].acked_mode == Some(Mode::Speed) {
             a.commands[0].demand_text = "0.2".into();
-            send_demand_now(a, Axis::Traverse, 0.2);
+            a.send_demand(Axis::Traverse, 0.2);
             self.stage = 2;
         } else if self.stage == 2 && !a.steps.captures.is_empty() {
             a.commands[0].demand_text = "-0.1".into();
-            send_demand_now(a, Axis::Traverse, -0.1);
+            a.send_demand(Axis::Traverse, -0.1);
             self.stage = 3;
         } else if self.stage == 3 && a.steps.captures.len() >= 2 {
             a.send(

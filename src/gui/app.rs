@@ -7,20 +7,24 @@
 
 use eframe::egui;
 
+use super::app_command::AppCommand;
 use super::backend::{
     BackendChoice, Connection, LaunchOptions, SimFactory, builtin_simulator, connect_async,
 };
 use super::bode_tab::BodeView;
 use super::channel_panel::ChannelUi;
-use super::commands::AxisCommandUi;
+use super::commands::{AxisCommandUi, CommandsContext, Telemetry};
 use super::controller::ControllerUi;
-use super::filters_panel::FiltersUi;
+use super::filters_panel::{FiltersRequest, FiltersUi};
 use super::ident_workspace::{IdentRequest, IdentWorkspace};
+use super::job::{Job, Repaint};
 use super::log::{Log, LogKind};
 use super::loop_bode::LoopBode;
 use super::model_in_use::{ModelInUse, ModelRequest, ModelsInUse};
 use super::plots::PlotsUi;
+use super::review_view::ReviewRequest;
 use super::sessions_view::{LibraryRequest, SessionsView};
+use super::source_view::SourceView;
 use super::step_view::StepViewUi;
 use super::sweep_panel::{FrfResult, SweepUi};
 use super::tune_panel::{TuneContext, TuneRequest, TuneUi};
@@ -29,7 +33,6 @@ use crate::link::{
     SignalId, StatusFlags, Ticket,
 };
 use crate::store::{CaptureState, StepCapture, TelemetryStore};
-use crossbeam_channel::Receiver;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -67,7 +70,7 @@ struct Pending {
 /// Connection state.
 pub enum Link {
     Disconnected,
-    Connecting(Receiver<Result<Connection, String>>, BackendChoice),
+    Connecting(Job<Result<Connection, String>>, BackendChoice),
     Connected(Connection),
 }
 
@@ -168,7 +171,9 @@ pub struct BenchApp {
     pub plots: PlotsUi,
     pub steps: StepViewUi,
     pub capture: Option<StepCapture>,
-    frf_job: Option<Receiver<Result<FrfResult, String>>>,
+    frf_job: Option<Job<Result<FrfResult, String>>>,
+    /// Where background jobs ask for a frame (the window's context, attached each frame).
+    repaint: Repaint,
     /// The model in use of each axis: the one place the loop check, the Bode views, the
     /// identification's base and the simulator take their model from.
     pub models: ModelsInUse,
@@ -257,6 +262,7 @@ impl BenchApp {
             steps: StepViewUi::default(),
             capture: None,
             frf_job: None,
+            repaint: Repaint::default(),
             models: ModelsInUse::default(),
             ident: IdentWorkspace::default(),
             loop_bode: Default::default(),
@@ -281,6 +287,15 @@ impl BenchApp {
             frames: 0,
             last_drain: 0,
         };
+        // One repaint handle for every job the console starts, attached to the window's
+        // context each frame.
+        let repaint = app.repaint.clone();
+        app.ident.repaint = repaint.clone();
+        app.sessions.repaint = repaint.clone();
+        app.review.repaint = repaint.clone();
+        for t in &mut app.tune {
+            t.repaint = repaint.clone();
+        }
         if let Some(b) = options.backend {
             app.settings.backend = b;
         }
@@ -347,7 +362,12 @@ impl BenchApp {
         );
         self.sim_names = self.models.names();
         self.link = Link::Connecting(
-            connect_async(choice.clone(), self.simulator.clone(), self.models.models()),
+            connect_async(
+                choice.clone(),
+                self.simulator.clone(),
+                self.models.models(),
+                &self.repaint,
+            ),
             choice,
         );
     }
@@ -449,10 +469,10 @@ impl BenchApp {
         }
         self.sessions.poll();
         self.library_requests();
-        if let Some((axis, path)) = self.models.poll_dialog()
-            && let Some(p) = path
-        {
-            self.load_model_file(axis, &p);
+        match self.models.poll_dialog() {
+            Some((axis, Ok(Some(p)))) => self.load_model_file(axis, &p),
+            Some((_, Err(e))) => self.log.push(LogKind::Error, format!("model dialog: {e}")),
+            _ => {}
         }
         if let Link::Connected(c) = &self.link {
             let alive = c.client.is_connected();
@@ -585,12 +605,12 @@ impl BenchApp {
     }
 
     fn poll_connecting(&mut self) {
-        let Link::Connecting(rx, choice) = &self.link else {
+        let Link::Connecting(job, choice) = &mut self.link else {
             return;
         };
-        let Ok(result) = rx.try_recv() else { return };
+        let Some(result) = job.poll() else { return };
         let choice = choice.clone();
-        match result {
+        match result.and_then(|r| r) {
             Ok(c) => {
                 self.log.push(
                     LogKind::Info,
@@ -823,7 +843,7 @@ impl BenchApp {
                     let sw = &mut self.sweep[axis as usize];
                     sw.running = false;
                     if completed {
-                        match sw.start_frf(&self.store) {
+                        match sw.start_frf(&self.store, &self.repaint) {
                             Ok(job) => self.frf_job = Some(job),
                             Err(e) => self
                                 .log
@@ -1065,7 +1085,7 @@ impl BenchApp {
     /// What a "Model in use" row asked for.
     pub fn model_request(&mut self, r: ModelRequest) {
         match r {
-            ModelRequest::Load(axis) => self.models.open_dialog(axis),
+            ModelRequest::Load(axis) => self.models.open_dialog(axis, &self.repaint),
             ModelRequest::UseShipped(axis) => self.use_model(ModelInUse::shipped(axis)),
         }
     }
@@ -1154,10 +1174,10 @@ impl BenchApp {
     }
 
     fn poll_frf(&mut self) {
-        let Some(job) = &self.frf_job else { return };
-        let Ok(r) = job.try_recv() else { return };
+        let Some(job) = &mut self.frf_job else { return };
+        let Some(r) = job.poll() else { return };
         self.frf_job = None;
-        match r {
+        match r.and_then(|r| r) {
             Ok(f) => {
                 self.log.push(
                     LogKind::Info,
@@ -1177,6 +1197,12 @@ impl BenchApp {
             }
             Err(e) => self.log.push(LogKind::Error, format!("FRF: {e}")),
         }
+    }
+
+    /// Where background jobs ask for a frame: attach it to the window before the first frame
+    /// (the app attaches it on every frame too).
+    pub fn repaint(&self) -> &Repaint {
+        &self.repaint
     }
 
     /// Commands still waiting for their answer.
@@ -1214,8 +1240,193 @@ impl BenchApp {
     /// One whole frame without eframe: [`tick`](Self::tick) then the window's contents into
     /// `ui` (what eframe's `logic` + `ui` do; used by the egui_kittest tests).
     pub fn frame(&mut self, ui: &mut egui::Ui) {
+        self.repaint.attach(ui.ctx());
         self.tick();
         self.ui_impl(ui);
+    }
+
+    /// Opens `dir` in the review workspace (loads it in the background; the tab shows it).
+    pub fn open_review(&mut self, dir: std::path::PathBuf) {
+        self.log.push(
+            LogKind::Info,
+            format!("opening {} for review", dir.display()),
+        );
+        self.review.open(dir);
+        self.settings.central_tab = CentralTab::Review;
+    }
+
+    /// Opens `a` for review and `b` to compare its steps with.
+    pub fn compare_review(&mut self, a: std::path::PathBuf, b: std::path::PathBuf) {
+        self.open_review(a);
+        self.review.other_text = b.display().to_string();
+        self.review.open_other(b);
+    }
+
+    /// What the panels may know of the source.
+    pub fn source(&self) -> SourceView<'_> {
+        source_view(&self.link, self.lost, self.baud)
+    }
+
+    /// Carries out what a panel asked for, through the client API.
+    fn carry_out(&mut self, commands: Vec<AppCommand>) {
+        for c in commands {
+            match c {
+                AppCommand::Send(cmd, purpose) => {
+                    self.send(cmd, purpose);
+                }
+                AppCommand::ArmCapture(spec) => self.arm_capture(spec),
+            }
+        }
+    }
+
+    /// The live data as the command panel reads it.
+    pub fn telemetry(&self) -> Telemetry<'_> {
+        Telemetry {
+            source: self.source(),
+            store: &self.store,
+            frames: self.frames,
+            status: self.status,
+        }
+    }
+
+    /// The command panel of the selected axis; what it asks for is sent here.
+    fn commands_tab(&mut self, ui: &mut egui::Ui) {
+        let i = self.settings.axis.min(1);
+        let live = Telemetry {
+            source: source_view(&self.link, self.lost, self.baud),
+            store: &self.store,
+            frames: self.frames,
+            status: self.status,
+        };
+        let commands = super::commands::show(
+            CommandsContext {
+                cmd: &mut self.commands[i],
+                live,
+                capture_s: self.steps.duration_s,
+            },
+            ui,
+        );
+        self.carry_out(commands);
+    }
+
+    /// Sends demand `v` to `axis` as the command panel's Send demand does (a speed step also
+    /// arms a capture).
+    pub fn send_demand(&mut self, axis: Axis, v: f64) {
+        let live = Telemetry {
+            source: source_view(&self.link, self.lost, self.baud),
+            store: &self.store,
+            frames: self.frames,
+            status: self.status,
+        };
+        let commands = super::commands::demand_commands(
+            CommandsContext {
+                cmd: &mut self.commands[axis as usize],
+                live,
+                capture_s: self.steps.duration_s,
+            },
+            v,
+        );
+        self.carry_out(commands);
+    }
+
+    /// The sweep panel of the selected axis; what it asks for is sent here.
+    fn sweep_tab(&mut self, ui: &mut egui::Ui) {
+        let i = self.settings.axis.min(1);
+        let source = source_view(&self.link, self.lost, self.baud);
+        let commands = super::sweep_panel::show(
+            super::sweep_panel::SweepContext {
+                sweep: &mut self.sweep[i],
+                source,
+            },
+            ui,
+        );
+        self.carry_out(commands);
+    }
+
+    /// The test channel panel; what it asks for is done here.
+    fn channel_tab(&mut self, ui: &mut egui::Ui) {
+        let source = source_view(&self.link, self.lost, self.baud);
+        let requests = super::channel_panel::show(
+            super::channel_panel::ChannelContext {
+                channel: &mut self.channel,
+                source,
+            },
+            ui,
+        );
+        for r in requests {
+            match r {
+                super::channel_panel::ChannelRequest::Send => self.send_channel_config(),
+            }
+        }
+    }
+
+    /// Why the Filters tab's Apply is not possible now, if it is not.
+    fn shaping_blocked(&self) -> Option<String> {
+        let Some(c) = self.connection() else {
+            return Some("not connected: connect to a device to apply".into());
+        };
+        if c.client.is_passive() {
+            return Some(
+                "a replay is read-only: a recording cannot be given filters (connect to a device)"
+                    .into(),
+            );
+        }
+        if self.lost {
+            return Some("the device is not answering".into());
+        }
+        c.client.filters_supported().err().map(|e| e.to_string())
+    }
+
+    /// The Filters tab of the selected axis; what it asks for is done here.
+    fn filters_tab(&mut self, ui: &mut egui::Ui) {
+        let i = self.settings.axis.min(1);
+        let blocked = self.shaping_blocked();
+        let requests = super::filters_panel::show(
+            super::filters_panel::FiltersContext {
+                axis_index: &mut self.settings.axis,
+                filters: &mut self.filters[i],
+                controller: &mut self.controller[i],
+                model: self.models.get(Axis::ALL[i]),
+                blocked,
+            },
+            ui,
+        );
+        for r in requests {
+            match r {
+                FiltersRequest::Model(m) => self.model_request(m),
+                FiltersRequest::Apply(axis, s) => {
+                    self.apply_shaping(axis, &s);
+                }
+            }
+        }
+    }
+
+    /// The review workspace; what it asks for is done here.
+    fn review_tab(&mut self, ui: &mut egui::Ui) {
+        let requests = super::review_view::show(
+            super::review_view::ReviewContext {
+                review: &mut self.review,
+                session_text: &mut self.session_text,
+                extra: &self.plots.settings.extra,
+                log: &mut self.log,
+            },
+            ui,
+        );
+        for r in requests {
+            match r {
+                ReviewRequest::Open(dir) => self.open_review(dir),
+                ReviewRequest::Identify {
+                    axis,
+                    points,
+                    origin,
+                } => {
+                    self.ident.set_frf(axis, points, origin);
+                    self.settings.axis = axis as usize;
+                    self.settings.central_tab = CentralTab::Bode;
+                    self.settings.bode_view = BodeView::Identification;
+                }
+            }
+        }
     }
 
     /// The Tune tab of the selected axis, with the parts of the app it reads and writes; what
@@ -1284,10 +1495,10 @@ impl BenchApp {
                 egui::ScrollArea::vertical()
                     .auto_shrink([false, false])
                     .show(ui, |ui| match self.settings.side_tab {
-                        SideTab::Commands => super::commands::show(self, ui),
+                        SideTab::Commands => self.commands_tab(ui),
                         SideTab::Controller => super::controller::show(self, ui),
-                        SideTab::Sweep => super::sweep_panel::show(self, ui),
-                        SideTab::Channel => super::channel_panel::show(self, ui),
+                        SideTab::Sweep => self.sweep_tab(ui),
+                        SideTab::Channel => self.channel_tab(ui),
                         SideTab::Tune => self.tune_tab(ui),
                     });
             });
@@ -1322,12 +1533,38 @@ impl BenchApp {
             });
             ui.separator();
             match self.settings.central_tab {
-                CentralTab::Plots => super::plots::show(self, ui),
-                CentralTab::Steps => super::step_view::show(self, ui),
-                CentralTab::Bode => super::bode_tab::show(self, ui),
-                CentralTab::Filters => super::filters_panel::show(self, ui),
+                CentralTab::Plots => super::plots::show(
+                    super::plots::PlotsContext {
+                        plots: &mut self.plots,
+                        store: &self.store,
+                    },
+                    ui,
+                ),
+                CentralTab::Steps => super::step_view::show(
+                    super::step_view::StepContext {
+                        steps: &mut self.steps,
+                        capturing: self.capture.is_some(),
+                    },
+                    ui,
+                ),
+                CentralTab::Bode => {
+                    let i = self.settings.axis.min(1);
+                    super::bode_tab::show(
+                        super::bode_tab::BodeContext {
+                            view: &mut self.settings.bode_view,
+                            axis: Axis::ALL[i],
+                            ident: &mut self.ident,
+                            models: &self.models,
+                            loop_bode: &mut self.loop_bode[i],
+                            controller: &mut self.controller[i],
+                            log: &mut self.log,
+                        },
+                        ui,
+                    )
+                }
+                CentralTab::Filters => self.filters_tab(ui),
                 CentralTab::Sessions => super::sessions_view::show(&mut self.sessions, ui),
-                CentralTab::Review => super::review_view::show(self, ui),
+                CentralTab::Review => self.review_tab(ui),
             }
         });
         self.ident_requests();
@@ -1337,16 +1574,11 @@ impl BenchApp {
 
 impl eframe::App for BenchApp {
     fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        self.repaint.attach(ctx);
         self.tick();
-        // Keep draining while a device streams, even with no input events (rerun's pattern).
-        if !matches!(self.link, Link::Disconnected)
-            || self.frf_job.is_some()
-            || self.ident.is_waiting()
-            || self.models.is_waiting()
-            || self.tune.iter().any(TuneUi::is_running)
-            || self.sessions.is_waiting()
-            || self.review.is_busy()
-        {
+        // Keep draining while a device streams, even with no input events (rerun's pattern);
+        // background jobs ask for their own frames (`job::Repaint`).
+        if matches!(self.link, Link::Connected(_)) {
             ctx.request_repaint_after(Duration::from_millis(16));
         }
     }
@@ -1368,6 +1600,20 @@ impl eframe::App for BenchApp {
 
     fn on_exit(&mut self, _gl: Option<&eframe::glow::Context>) {
         self.disconnect();
+    }
+}
+
+/// The source as the panels see it (from the fields, so a panel's own state can be borrowed
+/// beside it); `baud` is the chosen rate, the connection's when connected.
+fn source_view(link: &Link, lost: bool, baud: u32) -> SourceView<'_> {
+    let connection = match link {
+        Link::Connected(c) => Some(c),
+        _ => None,
+    };
+    SourceView {
+        connection,
+        lost,
+        baud: connection.map_or(baud, |c| c.baud),
     }
 }
 

@@ -1,14 +1,14 @@
 //! Where the console's device is: the built-in simulator (in-process transport), a serial
-//! port, or a recorded session. Connecting runs on its own thread so the window never waits
-//! for a device; the result arrives on a channel that the app polls each frame.
+//! port, or a recorded session. Connecting runs as a [`Job`] so the window never waits for a
+//! device; the result arrives with a repaint and the app polls it.
 
+use super::job::{Job, Repaint};
 use crate::link::{
     Client, ClientConfig, Command, DEFAULT_BAUD, DeviceBackend, DeviceServer, Event, Hello,
     LinkError, Nack, ParamId, ServerConfig, ServerHandle, SignalId, StatusFlags, Transport,
     in_process_pair,
 };
 use crate::plant::AxisModel;
-use crossbeam_channel::{Receiver, bounded};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -211,25 +211,17 @@ impl Connection {
     }
 }
 
-/// Starts connecting on a background thread; the receiver yields the connection or the
-/// reason it failed, in words.
+/// Starts connecting in the background; the job yields the connection or the reason it
+/// failed, in words.
 pub fn connect_async(
     choice: BackendChoice,
     simulator: Option<SimFactory>,
     models: [AxisModel; 2],
-) -> Receiver<Result<Connection, String>> {
-    let (tx, rx) = bounded(1);
-    let spawned = std::thread::Builder::new()
-        .name("connect".into())
-        .spawn(move || {
-            let _ = tx.send(connect(&choice, simulator, &models));
-        });
-    if let Err(e) = spawned {
-        let (tx2, rx2) = bounded(1);
-        let _ = tx2.send(Err(format!("cannot start the connect thread: {e}")));
-        return rx2;
-    }
-    rx
+    repaint: &Repaint,
+) -> Job<Result<Connection, String>> {
+    Job::spawn("connect", repaint, move |_| {
+        connect(&choice, simulator, &models)
+    })
 }
 
 /// Connects now (blocking; call from a background thread); a simulator is built on `models`.

@@ -1,13 +1,17 @@
 //! The Bode tab: a choice between the identification workspace (the measured FRF, its fit,
 //! residuals and bi-quads: [`super::ident_view`]) and the speed loop's Bode plot (the typed
-//! controller × the model in use: [`super::loop_bode`]). It hands each view only the parts of
-//! the app that view reads and writes.
+//! controller × the model in use: [`super::loop_bode`]). It reads a [`BodeContext`] and hands
+//! each view only the parts of it that view reads and writes; the workspace's wishes go back
+//! to the app as its `requests`.
 
 use eframe::egui;
 
-use super::app::BenchApp;
+use super::controller::ControllerUi;
 use super::ident_view::{self, IdentContext};
-use super::loop_bode::{self, LoopContext};
+use super::ident_workspace::IdentWorkspace;
+use super::log::Log;
+use super::loop_bode::{self, LoopBode, LoopContext};
+use super::model_in_use::ModelsInUse;
 use crate::link::Axis;
 
 /// Which view the Bode tab shows.
@@ -20,36 +24,58 @@ pub enum BodeView {
     Loop,
 }
 
+/// What the tab reads and changes.
+pub struct BodeContext<'a> {
+    /// The view shown (a setting kept between runs).
+    pub view: &'a mut BodeView,
+    /// The selected axis (of the loop view).
+    pub axis: Axis,
+    pub ident: &'a mut IdentWorkspace,
+    pub models: &'a ModelsInUse,
+    /// The loop's cached figures and the controller typed, of `axis`.
+    pub loop_bode: &'a mut LoopBode,
+    pub controller: &'a mut ControllerUi,
+    pub log: &'a mut Log,
+}
+
 /// Draws the tab.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
-    let axis = Axis::ALL[app.settings.axis.min(1)];
+pub fn show(cx: BodeContext<'_>, ui: &mut egui::Ui) {
+    let BodeContext {
+        view,
+        axis,
+        ident,
+        models,
+        loop_bode,
+        controller,
+        log,
+    } = cx;
     ui.horizontal(|ui| {
         ui.selectable_value(
-            &mut app.settings.bode_view,
+            &mut *view,
             BodeView::Identification,
             "Plant FRF and identification",
         );
         ui.selectable_value(
-            &mut app.settings.bode_view,
+            &mut *view,
             BodeView::Loop,
             format!("Speed loop ({axis}): controller × model in use"),
         );
     });
     ui.separator();
-    match app.settings.bode_view {
+    match *view {
         BodeView::Identification => ident_view::show(
             IdentContext {
-                ws: &mut app.ident,
-                models: &app.models,
-                log: &mut app.log,
+                ws: ident,
+                models,
+                log,
             },
             ui,
         ),
         BodeView::Loop => loop_bode::show(
             LoopContext {
-                cache: &mut app.loop_bode[axis as usize],
-                controller: &mut app.controller[axis as usize],
-                model: app.models.get(axis),
+                cache: loop_bode,
+                controller,
+                model: models.get(axis),
             },
             ui,
         ),

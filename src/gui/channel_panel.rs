@@ -5,7 +5,7 @@
 
 use eframe::egui;
 
-use super::app::BenchApp;
+use super::source_view::SourceView;
 use crate::link::{Budget, ChannelConfig, SIGNALS, SignalId, frame_budget};
 use egui::{Color32, RichText};
 use std::collections::BTreeSet;
@@ -56,15 +56,32 @@ impl ChannelUi {
     }
 }
 
-/// Draws the panel.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
+/// What the panel reads and changes: its selection, and the source (its line rate, whether
+/// it can be sent to).
+pub struct ChannelContext<'a> {
+    pub channel: &'a mut ChannelUi,
+    pub source: SourceView<'a>,
+}
+
+/// What the panel asks the app for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChannelRequest {
+    /// Send the selection to the device (`ConfigureChannel`).
+    Send,
+}
+
+/// Draws the panel; returns what the app must do.
+pub fn show(cx: ChannelContext<'_>, ui: &mut egui::Ui) -> Vec<ChannelRequest> {
+    let ChannelContext { channel, source } = cx;
+    let mut requests = Vec::new();
     ui.heading("Test channel");
-    let baud = app.baud_now();
+    let baud = source.baud;
     ui.horizontal(|ui| {
-        ui.label("rate divider (frame every n ms):");
-        ui.add(egui::DragValue::new(&mut app.channel.divider).range(1..=1000));
+        let l = ui.label("rate divider (frame every n ms):");
+        ui.add(egui::DragValue::new(&mut channel.divider).range(1..=1000))
+            .labelled_by(l.id);
     });
-    match app.channel.budget(baud) {
+    match channel.budget(baud) {
         Ok((cfg, b)) => {
             let usable = b
                 .capacity_per_frame
@@ -95,11 +112,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
             }
             ui.horizontal(|ui| {
-                let read_only = app.read_only();
-                let can = b.fits && app.connection().is_some() && read_only.is_none();
+                let read_only = source.read_only();
+                let can = b.fits && source.has_connection() && read_only.is_none();
                 let why_not = match read_only {
                     Some(why) => format!("{why}: the test channel is as recorded"),
-                    None if app.connection().is_none() => "connect to a device first".into(),
+                    None if !source.has_connection() => "connect to a device first".into(),
                     None => "the selection is over the line's budget".into(),
                 };
                 if ui
@@ -107,12 +124,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                     .on_disabled_hover_text(why_not)
                     .clicked()
                 {
-                    app.channel.error = None;
-                    app.send_channel_config();
+                    channel.error = None;
+                    requests.push(ChannelRequest::Send);
                 }
                 if ui.button("Standard set").clicked() {
-                    app.channel.selected =
-                        super::app::default_channel().iter().map(|s| s.0).collect();
+                    channel.selected = super::app::default_channel().iter().map(|s| s.0).collect();
                 }
             });
         }
@@ -120,13 +136,13 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             ui.label(RichText::new(e).color(Color32::from_rgb(235, 90, 80)));
         }
     }
-    if let Some(e) = &app.channel.error {
+    if let Some(e) = &channel.error {
         ui.colored_label(
             Color32::from_rgb(230, 150, 60),
             format!("device refused: {e}"),
         );
     }
-    match &app.channel.applied {
+    match &channel.applied {
         Some((id, c)) => ui.label(format!(
             "in force: configuration {id}, {} signals, divider {}",
             c.signals().len(),
@@ -135,9 +151,13 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         None => ui.weak("in force: nothing acknowledged yet"),
     };
     ui.separator();
-    let sim = app
-        .connection()
-        .is_some_and(|c| c.hello.kind == crate::link::DeviceKind::Simulated);
+    signal_groups(ui, channel, source);
+    requests
+}
+
+/// The signals by group, each a checkbox (simulator-only ones disabled on a device).
+fn signal_groups(ui: &mut egui::Ui, channel: &mut ChannelUi, source: SourceView<'_>) {
+    let sim = source.is_simulated();
     for group in ["traverse.", "elevation.", ""] {
         let title = match group {
             "traverse." => "Traverse",
@@ -154,7 +174,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                         s.name.starts_with(group)
                     }
                 }) {
-                    let mut on = app.channel.selected.contains(&s.id.0);
+                    let mut on = channel.selected.contains(&s.id.0);
                     let label = format!(
                         "{} ({}, {} B){}",
                         s.name.trim_start_matches(group),
@@ -166,16 +186,16 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                             ""
                         }
                     );
-                    let enabled = !s.sim_only || sim || app.connection().is_none();
+                    let enabled = !s.sim_only || sim || !source.has_connection();
                     if ui
                         .add_enabled(enabled, egui::Checkbox::new(&mut on, label))
                         .on_hover_text(s.description)
                         .changed()
                     {
                         if on {
-                            app.channel.selected.insert(s.id.0);
+                            channel.selected.insert(s.id.0);
                         } else {
-                            app.channel.selected.remove(&s.id.0);
+                            channel.selected.remove(&s.id.0);
                         }
                     }
                 }

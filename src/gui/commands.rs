@@ -6,12 +6,14 @@
 
 use eframe::egui;
 
-use super::app::{BenchApp, Purpose};
+use super::app::Purpose;
+use super::app_command::AppCommand;
 use super::controller::{shown_value, value_text};
+use super::source_view::SourceView;
 use crate::link::{
     Axis, AxisParam, AxisSignal, Command, Generator, Mode, ParamId, SignalId, StatusFlags,
 };
-use crate::store::StepCaptureSpec;
+use crate::store::{StepCaptureSpec, TelemetryStore};
 use egui::{Color32, RichText};
 
 /// Which generator the panel edits.
@@ -116,8 +118,8 @@ impl AxisCommandUi {
 /// The axis's mode as the device streams it: the `<axis>.mode` signal when the test channel
 /// carries it, otherwise the status's "axis enabled" bit (mode ≠ Off), which every telemetry
 /// frame carries. `None` before the first frame.
-pub fn telemetry_mode(app: &BenchApp, axis: Axis) -> Option<String> {
-    if app.connection().is_none() || app.frames == 0 {
+pub fn telemetry_mode(app: &Telemetry<'_>, axis: Axis) -> Option<String> {
+    if !app.source.has_connection() || app.frames == 0 {
         return None;
     }
     let t = app.store.newest_time()?;
@@ -138,10 +140,86 @@ pub fn telemetry_mode(app: &BenchApp, axis: Axis) -> Option<String> {
     })
 }
 
-/// Draws the command panel for the selected axis.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
-    let i = app.settings.axis.min(1);
-    let axis = Axis::ALL[i];
+/// What the panel reads of the live data: the source, the store, the frames stored since
+/// connecting and the last status.
+#[derive(Clone, Copy)]
+pub struct Telemetry<'a> {
+    pub source: SourceView<'a>,
+    pub store: &'a TelemetryStore,
+    pub frames: u64,
+    pub status: StatusFlags,
+}
+
+/// What the command panel reads and changes: the axis's panel state, the live data, and how
+/// long a step capture runs.
+pub struct CommandsContext<'a> {
+    pub cmd: &'a mut AxisCommandUi,
+    pub live: Telemetry<'a>,
+    /// Seconds captured after a speed step (the step view's setting).
+    pub capture_s: f64,
+}
+
+/// The context while drawing, and the commands gathered.
+struct Cx<'a> {
+    cmd: &'a mut AxisCommandUi,
+    live: Telemetry<'a>,
+    capture_s: f64,
+    out: Vec<AppCommand>,
+}
+
+impl Cx<'_> {
+    fn send(&mut self, cmd: Command, purpose: Purpose) {
+        self.out.push(AppCommand::Send(cmd, purpose));
+    }
+
+    fn arm_capture(&mut self, spec: StepCaptureSpec) {
+        self.out.push(AppCommand::ArmCapture(spec));
+    }
+
+    fn read_only(&self) -> Option<&'static str> {
+        self.live.source.read_only()
+    }
+}
+
+/// The commands that send demand `v` to the panel's axis (with a step capture armed first in
+/// speed mode when the level changes), as the panel's Send demand does.
+pub fn demand_commands(cx: CommandsContext<'_>, v: f64) -> Vec<AppCommand> {
+    let CommandsContext {
+        cmd,
+        live,
+        capture_s,
+    } = cx;
+    let axis = cmd.axis;
+    let mut app = Cx {
+        cmd,
+        live,
+        capture_s,
+        out: Vec::new(),
+    };
+    send_demand_now(&mut app, axis, v);
+    app.out
+}
+
+/// Draws the command panel for the axis of its context; returns the commands to send.
+pub fn show(cx: CommandsContext<'_>, ui: &mut egui::Ui) -> Vec<AppCommand> {
+    let CommandsContext {
+        cmd,
+        live,
+        capture_s,
+    } = cx;
+    let mut app = Cx {
+        cmd,
+        live,
+        capture_s,
+        out: Vec::new(),
+    };
+    draw(&mut app, ui);
+    app.out
+}
+
+fn draw(app: &mut Cx<'_>, ui: &mut egui::Ui) {
+    let axis = app.cmd.axis;
+    let i = axis as usize;
     ui.heading(format!("Commands — {axis}"));
     let read_only = app.read_only();
     let can_send = read_only.is_none();
@@ -161,23 +239,23 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             (Mode::Position, "Position"),
             (Mode::Track, "Track"),
         ] {
-            let cur = app.commands[i].mode;
+            let cur = app.cmd.mode;
             if ui
                 .add_enabled(can_send, egui::Button::selectable(cur == m, name))
                 .on_disabled_hover_text(no_send)
                 .clicked()
                 && cur != m
             {
-                app.commands[i].mode = m;
-                app.commands[i].error = None;
+                app.cmd.mode = m;
+                app.cmd.error = None;
                 app.send(Command::SetMode { axis, mode: m }, Purpose::Mode(axis, m));
             }
         }
     });
     // The telemetry says what the device does now; an acknowledgement only what it did
     // when the command was answered.
-    let streamed = telemetry_mode(app, axis);
-    let c = &app.commands[i];
+    let streamed = telemetry_mode(&app.live, axis);
+    let c = &app.cmd;
     ui.label(format!(
         "device mode: {}",
         match (streamed, c.acked_mode) {
@@ -189,7 +267,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     ui.separator();
     let Some((unit, lo, hi)) = c.demand_range(c.mode) else {
         ui.weak("No demand in this mode. Choose torque, speed or position.");
-        show_error(app, i, ui);
+        show_error(app, ui);
         return;
     };
     ui.label(format!(
@@ -199,7 +277,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     ));
     let mut send_demand = None;
     ui.horizontal(|ui| {
-        let c = &mut app.commands[i];
+        let c = &mut app.cmd;
         let check = c.check_demand(&c.demand_text);
         let r = ui.add(egui::TextEdit::singleline(&mut c.demand_text).desired_width(90.0));
         let enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
@@ -220,12 +298,12 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             ui.label(format!("device: {} {unit}", shown_value(v, &c.demand_text)));
         }
     });
-    if let Err(e) = app.commands[i].check_demand(&app.commands[i].demand_text.clone()) {
+    if let Err(e) = app.cmd.check_demand(&app.cmd.demand_text.clone()) {
         ui.colored_label(Color32::from_rgb(230, 120, 60), e);
     }
     ui.horizontal(|ui| {
         ui.label("Jog ±");
-        let c = &mut app.commands[i];
+        let c = &mut app.cmd;
         ui.add(egui::TextEdit::singleline(&mut c.jog_text).desired_width(60.0));
         ui.label(unit);
         let jog: Option<f64> = c
@@ -259,7 +337,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     ui.label("Generator (added to the demand, same unit):");
     let mut send_gen = None;
     {
-        let c = &mut app.commands[i];
+        let c = &mut app.cmd;
         ui.horizontal(|ui| {
             ui.selectable_value(&mut c.gen_kind, GenKind::Step, "Step");
             ui.selectable_value(&mut c.gen_kind, GenKind::Ramp, "Ramp");
@@ -342,8 +420,8 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         }
     }
     if let Some(g) = send_gen {
-        if let (Generator::Step { amplitude }, Mode::Speed) = (g, app.commands[i].mode) {
-            let base = app.commands[i].acked_demand.unwrap_or(0.0);
+        if let (Generator::Step { amplitude }, Mode::Speed) = (g, app.cmd.mode) {
+            let base = app.cmd.acked_demand.unwrap_or(0.0);
             arm_speed_capture(
                 app,
                 axis,
@@ -353,11 +431,11 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         }
         app.send(Command::SetGenerator { axis, generator: g }, Purpose::Plain);
     }
-    show_error(app, i, ui);
+    show_error(app, ui);
 }
 
-fn show_error(app: &BenchApp, i: usize, ui: &mut egui::Ui) {
-    if let Some(e) = &app.commands[i].error {
+fn show_error(app: &Cx<'_>, ui: &mut egui::Ui) {
+    if let Some(e) = &app.cmd.error {
         ui.label(
             RichText::new(format!("device refused: {e}")).color(Color32::from_rgb(230, 120, 60)),
         );
@@ -365,11 +443,10 @@ fn show_error(app: &BenchApp, i: usize, ui: &mut egui::Ui) {
 }
 
 /// Sends a demand; in speed mode a change of level also arms a step-response capture.
-pub fn send_demand_now(app: &mut BenchApp, axis: Axis, v: f64) {
-    let i = axis as usize;
-    app.commands[i].error = None;
-    if app.commands[i].mode == Mode::Speed {
-        let before = app.commands[i].acked_demand.unwrap_or(0.0);
+fn send_demand_now(app: &mut Cx<'_>, axis: Axis, v: f64) {
+    app.cmd.error = None;
+    if app.cmd.mode == Mode::Speed {
+        let before = app.cmd.acked_demand.unwrap_or(0.0);
         if (v - before).abs() > 1e-9 {
             arm_speed_capture(
                 app,
@@ -382,8 +459,8 @@ pub fn send_demand_now(app: &mut BenchApp, axis: Axis, v: f64) {
     app.send(Command::SetDemand { axis, value: v }, Purpose::Demand(axis));
 }
 
-fn arm_speed_capture(app: &mut BenchApp, axis: Axis, reference: f64, label: String) {
-    let Some(now) = app.store.newest_time() else {
+fn arm_speed_capture(app: &mut Cx<'_>, axis: Axis, reference: f64, label: String) {
+    let Some(now) = app.live.store.newest_time() else {
         return;
     };
     let spec = StepCaptureSpec {
@@ -393,7 +470,7 @@ fn arm_speed_capture(app: &mut BenchApp, axis: Axis, reference: f64, label: Stri
         reference,
         commanded_at_s: now,
         pre_s: 0.1,
-        duration_s: app.steps.duration_s,
+        duration_s: app.capture_s,
         timeout_s: 2.0,
     };
     app.arm_capture(spec);

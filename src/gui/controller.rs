@@ -9,6 +9,7 @@
 use eframe::egui;
 
 use super::app::{BenchApp, Purpose};
+use super::job::{Job, Repaint};
 use super::log::LogKind;
 use super::loop_bode::{check_text, verdict_word};
 use super::model_in_use::{ModelInUse, show_row};
@@ -42,13 +43,13 @@ pub struct ParamField {
 type Cached<T> = Option<(Vec<String>, Result<T, String>)>;
 
 /// The controller panel of one axis.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ControllerUi {
     pub axis: Axis,
     pub fields: BTreeMap<u16, ParamField>,
     /// Sets the user confirmed although the loop check was red.
     pub last_preset: Option<std::path::PathBuf>,
-    dialog: Option<crossbeam_channel::Receiver<DialogResult>>,
+    dialog: Option<Job<DialogResult>>,
     /// The closed-loop check of the typed values, the texts and the model revision it is of.
     check: Option<(Vec<String>, u64, Result<LoopCheck, String>)>,
     /// The typed terms' realizations against the exact operators, and the texts they are of.
@@ -391,25 +392,23 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             }
         }
         if ui.button("Save preset…").clicked() {
-            let (tx, rx) = crossbeam_channel::bounded(1);
-            std::thread::spawn(move || {
-                let p = rfd::FileDialog::new()
-                    .add_filter("JSON", &["json"])
-                    .set_file_name("controller.json")
-                    .save_file();
-                let _ = tx.send(DialogResult::Save(p));
-            });
-            app.controller[i].dialog = Some(rx);
+            app.controller[i].dialog =
+                Some(Job::spawn("preset-dialog", &Repaint::of(ui.ctx()), |_| {
+                    let p = rfd::FileDialog::new()
+                        .add_filter("JSON", &["json"])
+                        .set_file_name("controller.json")
+                        .save_file();
+                    DialogResult::Save(p)
+                }));
         }
         if ui.button("Load preset…").clicked() {
-            let (tx, rx) = crossbeam_channel::bounded(1);
-            std::thread::spawn(move || {
-                let p = rfd::FileDialog::new()
-                    .add_filter("JSON", &["json"])
-                    .pick_file();
-                let _ = tx.send(DialogResult::Load(p));
-            });
-            app.controller[i].dialog = Some(rx);
+            app.controller[i].dialog =
+                Some(Job::spawn("preset-dialog", &Repaint::of(ui.ctx()), |_| {
+                    let p = rfd::FileDialog::new()
+                        .add_filter("JSON", &["json"])
+                        .pick_file();
+                    DialogResult::Load(p)
+                }));
         }
     });
     if read_only.is_none() {
@@ -584,11 +583,18 @@ fn term_plot(
 }
 
 fn poll_dialog(app: &mut BenchApp, i: usize) {
-    let Some(rx) = &app.controller[i].dialog else {
+    let Some(job) = &mut app.controller[i].dialog else {
         return;
     };
-    let Ok(r) = rx.try_recv() else { return };
+    let Some(r) = job.poll() else { return };
     app.controller[i].dialog = None;
+    let r = match r {
+        Ok(r) => r,
+        Err(e) => {
+            app.log.push(LogKind::Error, format!("preset dialog: {e}"));
+            return;
+        }
+    };
     match r {
         DialogResult::Save(Some(p)) => {
             let preset = app.controller[i].preset();

@@ -13,10 +13,11 @@
 
 use eframe::egui;
 
-use super::app::BenchApp;
+use super::controller::ControllerUi;
 use super::freq_axis::{frequency_axis, log_space};
+use super::job::{Latest, Repaint};
 use super::loop_bode::{check_text, verdict_word};
-use super::model_in_use::{ModelInUse, show_row};
+use super::model_in_use::{ModelInUse, ModelRequest, show_row};
 use crate::control::FopidParams;
 use crate::link::Axis;
 use crate::shaping::auto_notch::{NotchProposal, auto_notch};
@@ -224,12 +225,13 @@ impl ObserverFields {
     }
 }
 
-/// The cached figures, keyed on what they were computed from.
+/// What the figures are computed from: the controller's typed texts, the shaping (as its
+/// debug text) and the model's revision.
 type Key = (Vec<String>, String, u64);
 
+/// The tab's figures, computed in the background ([`Latest`]) from a [`Key`].
 #[derive(Debug, Default)]
 struct Figures {
-    key: Option<Key>,
     /// The check with the chain.
     check: Option<Result<LoopCheck, String>>,
     /// The loop without and with the chain.
@@ -256,7 +258,12 @@ pub struct FiltersUi {
     pub confirm_red: bool,
     /// The editor was filled from the device (once per connection).
     pub loaded: bool,
-    figures: Figures,
+    /// The figures last computed, and the computation of newer ones.
+    figures: Latest<Key, Figures>,
+    /// The key of what the fields describe now (the figures are current when theirs is it).
+    key: Option<Key>,
+    /// Where the figures' jobs ask for a frame (attached when shown).
+    repaint: Repaint,
 }
 
 impl FiltersUi {
@@ -275,7 +282,9 @@ impl FiltersUi {
             proposals: None,
             confirm_red: false,
             loaded: false,
-            figures: Figures::default(),
+            figures: Latest::default(),
+            key: None,
+            repaint: Repaint::default(),
         }
     }
 
@@ -353,21 +362,24 @@ impl FiltersUi {
         }
     }
 
-    /// The closed-loop check with the typed chain (recomputed when the controller's texts, the
-    /// chain or the model change).
+    /// The closed-loop check with the typed chain, computed now on the calling thread (what
+    /// the tab shows once its background computation of the same fields arrives).
     pub fn loop_check(
-        &mut self,
-        controller_texts: Vec<String>,
+        &self,
         controller: Result<FopidParams, String>,
         model: &ModelInUse,
     ) -> Result<LoopCheck, String> {
-        self.refresh(controller_texts, controller, model);
-        self.figures
-            .check
-            .clone()
-            .unwrap_or_else(|| Err("not computed".into()))
+        check_of(&model.model, &controller, &self.candidate())
     }
 
+    /// True while the figures shown are not of the fields as they are now (a computation of
+    /// the new ones runs, or starts on the next frame).
+    pub fn is_computing(&self) -> bool {
+        self.key.as_ref().is_none_or(|k| self.figures.is_stale(k))
+    }
+
+    /// Takes in finished figures and starts computing those of the fields as they are now,
+    /// unless current or already being computed; the last ones stay shown meanwhile.
     fn refresh(
         &mut self,
         controller_texts: Vec<String>,
@@ -376,16 +388,54 @@ impl FiltersUi {
     ) {
         let shaping = self.candidate();
         let key = (controller_texts, format!("{shaping:?}"), model.revision);
-        if self.figures.key.as_ref() == Some(&key) {
-            return;
-        }
+        let plant = model.model.clone();
+        self.figures.update(
+            &key,
+            &self.repaint,
+            |e| Figures {
+                check: Some(Err(e)),
+                ..Figures::default()
+            },
+            move || figures(&plant, &controller, &shaping),
+        );
+        self.key = Some(key);
+    }
+
+    /// The closed-loop check of the figures shown (of the fields as they were when computed).
+    fn shown_check(&self) -> Result<LoopCheck, String> {
+        self.figures
+            .value()
+            .and_then(|f| f.check.clone())
+            .unwrap_or_else(|| Err("being computed…".into()))
+    }
+}
+
+/// The check with the chain, or why there is none.
+fn check_of(
+    plant: &crate::plant::AxisModel,
+    controller: &Result<FopidParams, String>,
+    shaping: &Result<Shaping, String>,
+) -> Result<LoopCheck, String> {
+    match (controller, shaping) {
+        (Err(e), _) => Err(format!("the controller typed in the Controller tab: {e}")),
+        // The field's message is shown once, above the check.
+        (_, Err(_)) => Err("none until the field above is fixed".into()),
+        (Ok(c), Ok(s)) => check_speed_loop_shaped(plant, c, s).map_err(|e| e.to_string()),
+    }
+}
+
+/// Every figure of the tab (each filter's response, the chain's, the loop without and with it,
+/// the check): what a background job computes.
+fn figures(
+    plant: &crate::plant::AxisModel,
+    controller: &Result<FopidParams, String>,
+    shaping: &Result<Shaping, String>,
+) -> Figures {
+    {
         let f = log_space(BAND_HZ.0, BAND_HZ.1, POINTS);
         let w = |f: f64| 2.0 * std::f64::consts::PI * f;
-        let mut fig = Figures {
-            key: Some(key),
-            ..Default::default()
-        };
-        if let Ok(s) = &shaping {
+        let mut fig = Figures::default();
+        if let Ok(s) = shaping {
             for spec in &s.filters {
                 if let Ok(c) = FilterChain::new(std::slice::from_ref(spec), TS) {
                     fig.filters
@@ -396,17 +446,12 @@ impl FiltersUi {
                 fig.chain = f.iter().map(|&f| (f, c.freq_response(w(f)))).collect();
             }
         }
-        fig.check = Some(match (&controller, &shaping) {
-            (Err(e), _) => Err(format!("the controller typed in the Controller tab: {e}")),
-            // The field's message is shown once, above the check.
-            (_, Err(_)) => Err("none until the field above is fixed".into()),
-            (Ok(c), Ok(s)) => {
-                fig.without = loop_bode(&model.model, c, &f).unwrap_or_default();
-                fig.with = loop_bode_shaped(&model.model, c, s, &f).unwrap_or_default();
-                check_speed_loop_shaped(&model.model, c, s).map_err(|e| e.to_string())
-            }
-        });
-        self.figures = fig;
+        if let (Ok(c), Ok(s)) = (controller, shaping) {
+            fig.without = loop_bode(plant, c, &f).unwrap_or_default();
+            fig.with = loop_bode_shaped(plant, c, s, &f).unwrap_or_default();
+        }
+        fig.check = Some(check_of(plant, controller, shaping));
+        fig
     }
 }
 
@@ -471,45 +516,60 @@ pub fn shaping_words(s: &Shaping) -> String {
     parts.join("; ")
 }
 
-/// Why Apply is not possible now, if it is not.
-fn apply_blocked(app: &BenchApp) -> Option<String> {
-    let Some(c) = app.connection() else {
-        return Some("not connected: connect to a device to apply".into());
-    };
-    if c.client.is_passive() {
-        return Some(
-            "a replay is read-only: a recording cannot be given filters (connect to a device)"
-                .into(),
-        );
-    }
-    if app.lost {
-        return Some("the device is not answering".into());
-    }
-    c.client.filters_supported().err().map(|e| e.to_string())
+/// Draws the Filters tab for the selected axis.
+/// What the Filters tab reads and changes: the selected axis, that axis's tab, its controller
+/// as typed (the figures' controller) and its model in use, and why Apply is not possible now
+/// (the source's state, worked out by the app).
+pub struct FiltersContext<'a> {
+    /// The selected axis (0 traverse, 1 elevation), which the tab can change.
+    pub axis_index: &'a mut usize,
+    pub filters: &'a mut FiltersUi,
+    pub controller: &'a mut ControllerUi,
+    pub model: &'a ModelInUse,
+    /// Why Apply is not possible now (no device, a replay, no filter support), if it is not.
+    pub blocked: Option<String>,
 }
 
-/// Draws the Filters tab for the selected axis.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
+/// What the Filters tab asks the app for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FiltersRequest {
+    /// What the "Model in use" row asked for.
+    Model(ModelRequest),
+    /// Send this shaping to the axis (through `Client::submit_shaping`).
+    Apply(Axis, Shaping),
+}
+
+/// Draws the Filters tab for the axis of its context (the app hands it the selected axis's
+/// parts); returns what the app must do.
+pub fn show(cx: FiltersContext<'_>, ui: &mut egui::Ui) -> Vec<FiltersRequest> {
+    let FiltersContext {
+        axis_index,
+        filters: fu,
+        controller: ctl,
+        model,
+        blocked,
+    } = cx;
+    let mut requests = Vec::new();
     ui.horizontal(|ui| {
         ui.label("Axis:");
-        ui.selectable_value(&mut app.settings.axis, 0, "Traverse");
-        ui.selectable_value(&mut app.settings.axis, 1, "Elevation");
+        ui.selectable_value(axis_index, 0, "Traverse");
+        ui.selectable_value(axis_index, 1, "Elevation");
     });
-    let i = app.settings.axis.min(1);
-    let axis = Axis::ALL[i];
-    let model = app.models.get(axis).clone();
+    let axis = fu.axis;
+    let i = axis as usize;
+    let model = model.clone();
     if let Some(r) = show_row(ui, axis, &model) {
-        app.model_request(r);
+        requests.push(FiltersRequest::Model(r));
     }
-    let texts = app.controller[i].typed_texts();
-    let controller = app.controller[i].candidate();
-    let without = app.controller[i].loop_check(&model);
-    let blocked = apply_blocked(app);
-    let fu = &mut app.filters[i];
+    let texts = ctl.typed_texts();
+    let controller = ctl.candidate();
+    let without = ctl.loop_check(&model);
+    fu.repaint.attach(ui.ctx());
     if fu.observer.inertia.is_empty() {
         fu.observer.fill_from(&model);
     }
-    let check = fu.loop_check(texts, controller.clone(), &model);
+    fu.refresh(texts, controller.clone(), &model);
+    let check = fu.shown_check();
     let mut apply = None;
     ui.columns(2, |cols| {
         egui::ScrollArea::vertical()
@@ -521,8 +581,9 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         plots(&mut cols[1], fu, &model);
     });
     if let Some(s) = apply {
-        app.apply_shaping(axis, &s);
+        requests.push(FiltersRequest::Apply(axis, s));
     }
+    requests
 }
 
 /// The left column: chain, observer, check, auto-notch, Apply. Returns the shaping to apply.
@@ -682,7 +743,13 @@ fn check_section(
     if let Err(e) = &candidate {
         ui.label(RichText::new(e).color(ERROR).strong());
     }
-    ui.strong(format!("Closed-loop check on {}", model.name));
+    ui.horizontal(|ui| {
+        ui.strong(format!("Closed-loop check on {}", model.name));
+        if fu.is_computing() {
+            ui.spinner();
+            ui.weak("computing… (the last figures are shown)");
+        }
+    });
     let line = |ui: &mut egui::Ui, what: &str, c: &Result<LoopCheck, String>| match c {
         Ok(c) => {
             let (color, word) = verdict_word(c.verdict);
@@ -702,6 +769,64 @@ fn check_section(
     line(ui, "without the chain:", without);
     line(ui, "with the chain:", check);
 
+    auto_notch_rows(ui, fu, model, controller);
+    ui.separator();
+    let red = matches!(check, Ok(c) if c.verdict == Verdict::Red);
+    if red {
+        ui.checkbox(
+            &mut fu.confirm_red,
+            "apply although the closed-loop check is RED",
+        );
+    }
+    let why_not = blocked.clone().or_else(|| match &candidate {
+        Err(_) => Some("fix the field above first".into()),
+        // Apply acts on the check it shows: never on one of other fields.
+        Ok(_) if fu.is_computing() => Some("the check is being computed".into()),
+        Ok(_) if red && !fu.confirm_red => Some("the check is RED: confirm above first".into()),
+        Ok(_) => None,
+    });
+    let mut apply = None;
+    ui.horizontal_wrapped(|ui| {
+        let r = ui
+            .add_enabled(why_not.is_none(), egui::Button::new("Apply"))
+            .on_hover_text("Send the whole chain and the observer to the device at once");
+        if r.clicked()
+            && let Ok(s) = &candidate
+        {
+            apply = Some(s.clone());
+        }
+        if let Some(w) = &why_not {
+            ui.weak(format!("Apply disabled: {w}"));
+        }
+    });
+    match &fu.acked {
+        Some(a) => {
+            let same = candidate.as_ref().is_ok_and(|c| shaping_close(c, a));
+            ui.label(
+                RichText::new(format!("device applied: {}", shaping_words(a))).color(if same {
+                    OK
+                } else {
+                    Color32::from_rgb(200, 170, 60)
+                }),
+            );
+        }
+        None => {
+            ui.weak("device: nothing applied from this tab yet");
+        }
+    }
+    if let Some(n) = &fu.nack {
+        ui.label(RichText::new(format!("refused: {n}")).color(SENS));
+    }
+    apply
+}
+
+/// Auto-notch: the button and the proposals to accept or drop.
+fn auto_notch_rows(
+    ui: &mut egui::Ui,
+    fu: &mut FiltersUi,
+    model: &ModelInUse,
+    controller: Result<FopidParams, String>,
+) {
     ui.separator();
     ui.horizontal(|ui| {
         if ui
@@ -749,53 +874,6 @@ fn check_section(
     if let Some(k) = drop {
         fu.drop_proposal(k);
     }
-
-    ui.separator();
-    let red = matches!(check, Ok(c) if c.verdict == Verdict::Red);
-    if red {
-        ui.checkbox(
-            &mut fu.confirm_red,
-            "apply although the closed-loop check is RED",
-        );
-    }
-    let why_not = blocked.clone().or_else(|| match &candidate {
-        Err(_) => Some("fix the field above first".into()),
-        Ok(_) if red && !fu.confirm_red => Some("the check is RED: confirm above first".into()),
-        Ok(_) => None,
-    });
-    let mut apply = None;
-    ui.horizontal_wrapped(|ui| {
-        let r = ui
-            .add_enabled(why_not.is_none(), egui::Button::new("Apply"))
-            .on_hover_text("Send the whole chain and the observer to the device at once");
-        if r.clicked()
-            && let Ok(s) = &candidate
-        {
-            apply = Some(s.clone());
-        }
-        if let Some(w) = &why_not {
-            ui.weak(format!("Apply disabled: {w}"));
-        }
-    });
-    match &fu.acked {
-        Some(a) => {
-            let same = candidate.as_ref().is_ok_and(|c| shaping_close(c, a));
-            ui.label(
-                RichText::new(format!("device applied: {}", shaping_words(a))).color(if same {
-                    OK
-                } else {
-                    Color32::from_rgb(200, 170, 60)
-                }),
-            );
-        }
-        None => {
-            ui.weak("device: nothing applied from this tab yet");
-        }
-    }
-    if let Some(n) = &fu.nack {
-        ui.label(RichText::new(format!("refused: {n}")).color(SENS));
-    }
-    apply
 }
 
 /// Equal up to the rounding of the shown texts.
@@ -831,16 +909,41 @@ fn shaping_close(a: &Shaping, b: &Shaping) -> bool {
 
 /// The right column: the filters' Bode and the loop's with and without the chain.
 fn plots(ui: &mut egui::Ui, fu: &FiltersUi, model: &ModelInUse) {
-    let fig = &fu.figures;
-    let db = |z: num_complex::Complex64| 20.0 * z.norm().log10();
-    let x = |f: f64| f.log10();
-    let phase = |pts: &[(f64, num_complex::Complex64)]| -> Vec<[f64; 2]> {
-        let mut p: Vec<f64> = pts.iter().map(|(_, z)| z.arg().to_degrees()).collect();
-        crate::analysis::frf::unwrap_phase_deg(&mut p);
-        pts.iter().zip(p).map(|((f, _), p)| [x(*f), p]).collect()
-    };
+    let empty = Figures::default();
+    let fig = fu.figures.value().unwrap_or(&empty);
     let h = ((ui.available_height() - 40.0) / 4.0).max(110.0);
     let group = egui::Id::unique(("filters_x", fu.axis as u8));
+    filter_plots(ui, fu, fig, h, group);
+    ui.strong(format!(
+        "The speed loop: controller × {} without and with the chain",
+        model.name
+    ));
+    if fig.with.is_empty() {
+        ui.weak("no loop to draw (see the check's message)");
+        return;
+    }
+    loop_plots(ui, fu, fig, h, group);
+}
+
+/// Magnitude in dB.
+fn db(z: num_complex::Complex64) -> f64 {
+    20.0 * z.norm().log10()
+}
+
+/// The plots' x: log10 of the frequency.
+fn x(f: f64) -> f64 {
+    f.log10()
+}
+
+/// The unwrapped phase of a response, in degrees, against [`x`].
+fn phase(pts: &[(f64, num_complex::Complex64)]) -> Vec<[f64; 2]> {
+    let mut p: Vec<f64> = pts.iter().map(|(_, z)| z.arg().to_degrees()).collect();
+    crate::analysis::frf::unwrap_phase_deg(&mut p);
+    pts.iter().zip(p).map(|((f, _), p)| [x(*f), p]).collect()
+}
+
+/// Each filter's Bode and the chain's.
+fn filter_plots(ui: &mut egui::Ui, fu: &FiltersUi, fig: &Figures, h: f32, group: egui::Id) {
     ui.strong("The filters (discrete, at 1 ms)");
     frequency_axis(Plot::new(("filters_mag", fu.axis as u8)), None, "dB")
         .height(h)
@@ -894,14 +997,10 @@ fn plots(ui: &mut egui::Ui, fu: &FiltersUi, model: &ModelInUse) {
                 );
             }
         });
-    ui.strong(format!(
-        "The speed loop: controller × {} without and with the chain",
-        model.name
-    ));
-    if fig.with.is_empty() {
-        ui.weak("no loop to draw (see the check's message)");
-        return;
-    }
+}
+
+/// The loop's Bode without and with the chain (and the sensitivity with it).
+fn loop_plots(ui: &mut egui::Ui, fu: &FiltersUi, fig: &Figures, h: f32, group: egui::Id) {
     let mag = |pts: &[LoopPoint], pick: fn(&LoopPoint) -> num_complex::Complex64| {
         pts.iter()
             .map(|q| [x(q.f_hz), db(pick(q))])

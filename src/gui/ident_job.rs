@@ -1,14 +1,15 @@
 //! One identification running off the UI thread: `ident::identify` on a worker thread, then,
 //! on the same thread, what the workspace draws of the fit (its curve over the FRF's band and
-//! its residual at each point); the result arrives on a channel that the app polls each frame
-//! (in `logic`), with the time taken so far for the spinner. Dropping the job abandons the
-//! result (the thread finishes alone).
+//! its residual at each point), as a [`Job`]: the result arrives with a repaint and the app
+//! polls it (in `logic`), with the time taken so far for the spinner. Dropping the job abandons
+//! the result (the thread finishes alone).
 
 use crate::analysis::FrfPoint;
 use crate::ident::{Fit, FitOptions, identify};
 use crate::plant::AxisModel;
-use crossbeam_channel::{Receiver, TryRecvError};
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use super::job::{Job, Repaint};
 
 use super::frf_curves::{Curve, Residual, curve, residuals};
 
@@ -25,53 +26,36 @@ pub struct Identified {
 /// An identification in flight.
 #[derive(Debug)]
 pub struct IdentJob {
-    rx: Receiver<Result<Identified, String>>,
-    started: Instant,
+    job: Job<Result<Identified, String>>,
 }
 
 impl IdentJob {
-    /// Starts identifying `frf` on `base` with `options` on a worker thread.
-    pub fn start(frf: Vec<FrfPoint>, base: AxisModel, options: FitOptions) -> Self {
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        let spawned = std::thread::Builder::new()
-            .name("identify".into())
-            .spawn(move || {
-                let r = identify(&frf, &base, &options)
-                    .map(|fit| Identified {
-                        residuals: residuals(&fit.model, &frf),
-                        curve: curve(&fit.model, &frf),
-                        fit,
-                    })
-                    .map_err(|e| e.to_string());
-                let _ = tx.send(r);
-            });
-        if let Err(e) = spawned {
-            let (tx, rx2) = crossbeam_channel::bounded(1);
-            let _ = tx.send(Err(format!("cannot start the identification thread: {e}")));
-            return IdentJob {
-                rx: rx2,
-                started: Instant::now(),
-            };
-        }
-        IdentJob {
-            rx,
-            started: Instant::now(),
-        }
+    /// Starts identifying `frf` on `base` with `options` in the background.
+    pub fn start(
+        frf: Vec<FrfPoint>,
+        base: AxisModel,
+        options: FitOptions,
+        repaint: &Repaint,
+    ) -> Self {
+        let job = Job::spawn("identify", repaint, move |_| {
+            identify(&frf, &base, &options)
+                .map(|fit| Identified {
+                    residuals: residuals(&fit.model, &frf),
+                    curve: curve(&fit.model, &frf),
+                    fit,
+                })
+                .map_err(|e| e.to_string())
+        });
+        IdentJob { job }
     }
 
     /// How long it has run.
     pub fn elapsed(&self) -> Duration {
-        self.started.elapsed()
+        self.job.elapsed()
     }
 
     /// The result, once there is one.
-    pub fn poll(&self) -> Option<Result<Identified, String>> {
-        match self.rx.try_recv() {
-            Ok(r) => Some(r),
-            Err(TryRecvError::Empty) => None,
-            Err(TryRecvError::Disconnected) => Some(Err(
-                "the identification thread ended without a result".into(),
-            )),
-        }
+    pub fn poll(&mut self) -> Option<Result<Identified, String>> {
+        self.job.poll().map(|r| r.and_then(|r| r))
     }
 }

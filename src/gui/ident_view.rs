@@ -41,6 +41,7 @@ pub struct IdentContext<'a> {
 /// Draws the workspace.
 pub fn show(cx: IdentContext<'_>, ui: &mut egui::Ui) {
     let IdentContext { ws, models, log } = cx;
+    ws.repaint.attach(ui.ctx());
     egui::Panel::right("ident_controls")
         .resizable(true)
         .default_size(390.0)

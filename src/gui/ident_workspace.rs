@@ -9,11 +9,11 @@ use crate::analysis::FrfPoint;
 use crate::ident::{Fit, FitOptions, record_sources};
 use crate::link::Axis;
 use crate::plant::{AxisModel, MAX_BIQUADS};
-use crossbeam_channel::Receiver;
 use std::path::{Path, PathBuf};
 
 use super::frf_curves::{Curve, Residual};
 use super::ident_job::{IdentJob, Identified};
+use super::job::{Job, Repaint};
 use super::log::{Log, LogKind};
 use super::model_in_use::{ModelInUse, ModelRequest, file_name, next_revision};
 
@@ -152,8 +152,10 @@ pub struct IdentWorkspace {
     pub marker_screen: Vec<(usize, Marker, eframe::egui::Pos2)>,
     /// A save that would replace this file, waiting for the user's answer.
     pub confirm_overwrite: Option<PathBuf>,
-    open_dialog: Option<Receiver<Option<PathBuf>>>,
-    save_dialog: Option<Receiver<Option<PathBuf>>>,
+    open_dialog: Option<Job<Option<PathBuf>>>,
+    save_dialog: Option<Job<Option<PathBuf>>>,
+    /// Where the workspace's jobs ask for a frame (the app's, or attached by the view).
+    pub(crate) repaint: Repaint,
     /// Requests for the app, drained each frame.
     pub requests: Vec<IdentRequest>,
     /// The model in use's curve over the FRF's band: (model revision, FRF revision, curve).
@@ -193,12 +195,6 @@ impl IdentWorkspace {
         self.running.is_some()
     }
 
-    /// True while something will arrive without user input (an identification, a dialog's
-    /// answer): the app keeps repainting.
-    pub fn is_waiting(&self) -> bool {
-        self.running.is_some() || self.open_dialog.is_some() || self.save_dialog.is_some()
-    }
-
     /// Seconds the running identification has taken so far.
     pub fn running_s(&self) -> Option<f64> {
         self.running.as_ref().map(|r| r.job.elapsed().as_secs_f64())
@@ -234,7 +230,12 @@ impl IdentWorkspace {
         }
         let options = self.fit_options()?;
         self.running = Some(Running {
-            job: IdentJob::start(frf.points.clone(), base.model.clone(), options),
+            job: IdentJob::start(
+                frf.points.clone(),
+                base.model.clone(),
+                options,
+                &self.repaint,
+            ),
             axis: frf.axis,
             frf_revision: frf.revision,
             origin: frf.origin.clone(),
@@ -246,7 +247,7 @@ impl IdentWorkspace {
 
     /// Per-frame work (the app's `logic`): the identification's result, the file dialogs'.
     pub fn poll(&mut self, log: &mut Log) {
-        if let Some(r) = &self.running
+        if let Some(r) = &mut self.running
             && let Some(result) = r.job.poll()
         {
             let r = self.running.take().expect("running");
@@ -258,11 +259,11 @@ impl IdentWorkspace {
                 }
             }
         }
-        if let Some(rx) = &self.open_dialog
-            && let Ok(p) = rx.try_recv()
+        if let Some(job) = &mut self.open_dialog
+            && let Some(p) = job.poll()
         {
             self.open_dialog = None;
-            if let Some(p) = p {
+            if let Some(p) = dialog_answer(p, log) {
                 let axis = self.file_axis.unwrap_or(Axis::Traverse);
                 match self.open_frf_file(&p, axis) {
                     Ok(n) => log.push(
@@ -276,11 +277,11 @@ impl IdentWorkspace {
                 }
             }
         }
-        if let Some(rx) = &self.save_dialog
-            && let Ok(p) = rx.try_recv()
+        if let Some(job) = &mut self.save_dialog
+            && let Some(p) = job.poll()
         {
             self.save_dialog = None;
-            if let Some(p) = p {
+            if let Some(p) = dialog_answer(p, log) {
                 self.save_model(&p, false, log);
             }
         }
@@ -409,31 +410,25 @@ impl IdentWorkspace {
     /// Opens the FRF file dialog (never in tests).
     pub fn open_frf_dialog(&mut self, axis: Axis) {
         self.file_axis = Some(axis);
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        std::thread::spawn(move || {
-            let p = rfd::FileDialog::new()
+        self.open_dialog = Some(Job::spawn("frf-dialog", &self.repaint, |_| {
+            rfd::FileDialog::new()
                 .set_title("Open a measured FRF")
                 .add_filter("FRF (sim --json, CSV)", &["json", "csv"])
-                .pick_file();
-            let _ = tx.send(p);
-        });
-        self.open_dialog = Some(rx);
+                .pick_file()
+        }));
     }
 
     /// Opens the save dialog for the fit (never in tests).
     pub fn save_dialog(&mut self) {
         let Some(fit) = &self.fit else { return };
         let name = format!("{}-identified.json", fit.axis);
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        std::thread::spawn(move || {
-            let p = rfd::FileDialog::new()
+        self.save_dialog = Some(Job::spawn("model-dialog", &self.repaint, |_| {
+            rfd::FileDialog::new()
                 .set_title("Save the identified model")
                 .add_filter("model JSON", &["json"])
                 .set_file_name(name)
-                .save_file();
-            let _ = tx.send(p);
-        });
-        self.save_dialog = Some(rx);
+                .save_file()
+        }));
     }
 
     /// Writes the fit as a model file at `path`. An existing file is replaced only when
@@ -500,6 +495,15 @@ impl IdentWorkspace {
 /// Today's date, YYYY-MM-DD (UTC).
 fn today() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()[..10].to_string()
+}
+
+/// The path a file dialog answered, or `None` (cancelled, or the dialog's thread failed:
+/// logged).
+fn dialog_answer(answer: Result<Option<PathBuf>, String>, log: &mut Log) -> Option<PathBuf> {
+    answer.unwrap_or_else(|e| {
+        log.push(LogKind::Error, format!("file dialog: {e}"));
+        None
+    })
 }
 
 #[cfg(test)]

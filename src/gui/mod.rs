@@ -17,6 +17,7 @@
 use eframe::egui;
 
 pub mod app;
+pub mod app_command;
 pub mod backend;
 pub mod bode_tab;
 pub mod channel_panel;
@@ -29,6 +30,7 @@ pub mod frf_curves;
 pub mod ident_job;
 pub mod ident_view;
 pub mod ident_workspace;
+pub mod job;
 pub mod log;
 pub mod loop_bode;
 pub mod model_in_use;
@@ -36,6 +38,7 @@ pub mod plots;
 pub mod review_job;
 pub mod review_view;
 pub mod sessions_view;
+pub mod source_view;
 pub mod step_view;
 pub mod sweep_panel;
 pub mod tune_job;
@@ -67,6 +70,7 @@ fn run_with(options: LaunchOptions, review: Option<std::path::PathBuf>) -> anyho
         native,
         Box::new(move |cc| {
             let mut app = BenchApp::new(options, cc.storage);
+            app.repaint().attach(&cc.egui_ctx);
             if let Some(dir) = review {
                 app.open_review(dir);
             }

@@ -7,9 +7,9 @@
 
 use eframe::egui;
 
+use super::job::{Job, Repaint};
 use crate::link::Axis;
 use crate::plant::AxisModel;
-use crossbeam_channel::Receiver;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -94,7 +94,7 @@ pub enum ModelRequest {
 #[derive(Debug)]
 pub struct ModelsInUse {
     axes: [ModelInUse; 2],
-    dialog: Option<(Axis, Receiver<Option<PathBuf>>)>,
+    dialog: Option<(Axis, Job<Option<PathBuf>>)>,
 }
 
 impl Default for ModelsInUse {
@@ -143,28 +143,22 @@ impl ModelsInUse {
         [self.axes[0].name.clone(), self.axes[1].name.clone()]
     }
 
-    /// Opens the model-file dialog for `axis` on its own thread (never in tests).
-    pub fn open_dialog(&mut self, axis: Axis) {
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        std::thread::spawn(move || {
-            let p = rfd::FileDialog::new()
+    /// Opens the model-file dialog for `axis` as a background job (never in tests).
+    pub fn open_dialog(&mut self, axis: Axis, repaint: &Repaint) {
+        let job = Job::spawn("model-dialog", repaint, move |_| {
+            rfd::FileDialog::new()
                 .set_title(format!("Load a {axis} model"))
                 .add_filter("model JSON", &["json"])
-                .pick_file();
-            let _ = tx.send(p);
+                .pick_file()
         });
-        self.dialog = Some((axis, rx));
+        self.dialog = Some((axis, job));
     }
 
-    /// True while the model-file dialog is open.
-    pub fn is_waiting(&self) -> bool {
-        self.dialog.is_some()
-    }
-
-    /// The file the dialog returned, when it has (`Some((axis, None))`: cancelled).
-    pub fn poll_dialog(&mut self) -> Option<(Axis, Option<PathBuf>)> {
-        let (axis, rx) = self.dialog.as_ref()?;
-        let r = rx.try_recv().ok()?;
+    /// The file the dialog returned, when it has (`Ok(None)`: cancelled; `Err`: the dialog's
+    /// thread failed).
+    pub fn poll_dialog(&mut self) -> Option<(Axis, Result<Option<PathBuf>, String>)> {
+        let (axis, job) = self.dialog.as_mut()?;
+        let r = job.poll()?;
         let axis = *axis;
         self.dialog = None;
         Some((axis, r))

@@ -5,8 +5,8 @@
 
 use eframe::egui;
 
-use super::app::BenchApp;
 use crate::link::{Axis, AxisSignal, SIGNALS, SignalId};
+use crate::store::TelemetryStore;
 use crate::store::decimate::{Columns, decimate_into};
 use crate::store::{PlotPoints, ViewWindow};
 use egui::Color32;
@@ -136,11 +136,98 @@ pub(crate) fn plot_specs(axes: &[Axis], extra: &[u8]) -> Vec<(String, String, Ve
 }
 
 /// Draws the plots.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
-    let newest = app.store.newest_time();
-    let oldest = app.store.oldest_time();
+/// What the live plots read and change: their own state and the telemetry store (read-only).
+/// They ask the app for nothing.
+pub struct PlotsContext<'a> {
+    pub plots: &'a mut PlotsUi,
+    pub store: &'a TelemetryStore,
+}
+
+/// Draws the live plots.
+pub fn show(cx: PlotsContext<'_>, ui: &mut egui::Ui) {
+    let PlotsContext { plots, store } = cx;
+    let newest = store.newest_time();
+    let oldest = store.oldest_time();
+    toolbar(ui, plots, newest);
+    let (Some(oldest), Some(newest)) = (oldest, newest) else {
+        ui.weak("No telemetry yet. Connect to a device; the plots scroll as data arrive.");
+        return;
+    };
+    let (t0, t1) = plots.view.range(oldest, newest);
+    let axes: Vec<Axis> = match plots.settings.axes {
+        0 => vec![Axis::Traverse],
+        1 => vec![Axis::Elevation],
+        _ => vec![Axis::Traverse, Axis::Elevation],
+    };
+    let specs = plot_specs(&axes, &plots.settings.extra);
+    let width_px = ui.available_width().max(100.0) as usize;
+    let cols = Columns::new(store, t0, t1, width_px);
+    let readout_h = 44.0;
+    let h = ((ui.available_height() - readout_h) / specs.len() as f32 - 4.0).max(80.0);
+    let group = egui::Id::unique("live_time");
+    let mut hover_t = None;
+    plots.last_points.clear();
+    let n = specs.len();
+    for (k, (title, unit, traces)) in specs.iter().enumerate() {
+        let mut lines = Vec::new();
+        for tr in traces {
+            decimate_into(store, tr.id.0, &cols, &mut plots.buf);
+            plots.last_points.push((tr.name.clone(), plots.buf.len()));
+            lines.push(Line::new(tr.name.clone(), plots.buf.clone()).color(tr.color));
+        }
+        let last = k + 1 == n;
+        let resp = Plot::new(("live", k))
+            .height(h)
+            .legend(Legend::default())
+            .link_axis(group, [true, false])
+            .link_cursor(group, [true, false])
+            .allow_drag(false)
+            .allow_zoom(false)
+            .allow_scroll(false)
+            .allow_boxed_zoom(false)
+            .y_axis_label(format!("{title} ({unit})"))
+            .x_axis_label(if last { "device time (s)" } else { "" })
+            .show_x(true)
+            .show(ui, |p| {
+                p.set_plot_bounds_x(t0..=t1);
+                p.set_auto_bounds([false, true]);
+                for l in lines {
+                    p.line(l);
+                }
+                p.pointer_coordinate().map(|c| c.x)
+            });
+        if let Some(x) = resp.inner {
+            hover_t = Some(x);
+        }
+    }
+    // Cursor readout of every trace at the hovered time.
+    ui.horizontal_wrapped(|ui| match hover_t {
+        Some(t) => {
+            ui.monospace(format!("cursor t = {t:.3} s:"));
+            for (_, _, traces) in &specs {
+                for tr in traces {
+                    if let Some((_, v)) = store.sample_near(tr.id.0, t).filter(|(_, v)| !v.is_nan())
+                    {
+                        let unit = tr.id.info().map_or("", |i| i.unit);
+                        ui.monospace(format!("{} = {v:.5} {unit}", tr.name));
+                    }
+                }
+            }
+        }
+        None => {
+            ui.weak(format!(
+                "hover a plot for a cursor readout · {} frames held ({:.1} s), store {:.1} MB",
+                store.len(),
+                newest - oldest,
+                store.memory_bytes() as f64 / 1e6
+            ));
+        }
+    });
+}
+
+/// The toolbar: axes, window, pause and scroll, extra signals.
+fn toolbar(ui: &mut egui::Ui, p: &mut PlotsUi, newest: Option<f64>) {
     ui.horizontal(|ui| {
-        let p = &mut app.plots;
         ui.label("Axis:");
         ui.selectable_value(&mut p.settings.axes, 0, "Traverse");
         ui.selectable_value(&mut p.settings.axes, 1, "Elevation");
@@ -212,85 +299,6 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             })
             .response
             .labelled_by(l.id);
-    });
-    let (Some(oldest), Some(newest)) = (oldest, newest) else {
-        ui.weak("No telemetry yet. Connect to a device; the plots scroll as data arrive.");
-        return;
-    };
-    let (t0, t1) = app.plots.view.range(oldest, newest);
-    let axes: Vec<Axis> = match app.plots.settings.axes {
-        0 => vec![Axis::Traverse],
-        1 => vec![Axis::Elevation],
-        _ => vec![Axis::Traverse, Axis::Elevation],
-    };
-    let specs = plot_specs(&axes, &app.plots.settings.extra);
-    let width_px = ui.available_width().max(100.0) as usize;
-    let cols = Columns::new(&app.store, t0, t1, width_px);
-    let readout_h = 44.0;
-    let h = ((ui.available_height() - readout_h) / specs.len() as f32 - 4.0).max(80.0);
-    let group = egui::Id::unique("live_time");
-    let mut hover_t = None;
-    app.plots.last_points.clear();
-    let n = specs.len();
-    for (k, (title, unit, traces)) in specs.iter().enumerate() {
-        let mut lines = Vec::new();
-        for tr in traces {
-            decimate_into(&app.store, tr.id.0, &cols, &mut app.plots.buf);
-            app.plots
-                .last_points
-                .push((tr.name.clone(), app.plots.buf.len()));
-            lines.push(Line::new(tr.name.clone(), app.plots.buf.clone()).color(tr.color));
-        }
-        let last = k + 1 == n;
-        let resp = Plot::new(("live", k))
-            .height(h)
-            .legend(Legend::default())
-            .link_axis(group, [true, false])
-            .link_cursor(group, [true, false])
-            .allow_drag(false)
-            .allow_zoom(false)
-            .allow_scroll(false)
-            .allow_boxed_zoom(false)
-            .y_axis_label(format!("{title} ({unit})"))
-            .x_axis_label(if last { "device time (s)" } else { "" })
-            .show_x(true)
-            .show(ui, |p| {
-                p.set_plot_bounds_x(t0..=t1);
-                p.set_auto_bounds([false, true]);
-                for l in lines {
-                    p.line(l);
-                }
-                p.pointer_coordinate().map(|c| c.x)
-            });
-        if let Some(x) = resp.inner {
-            hover_t = Some(x);
-        }
-    }
-    // Cursor readout of every trace at the hovered time.
-    ui.horizontal_wrapped(|ui| match hover_t {
-        Some(t) => {
-            ui.monospace(format!("cursor t = {t:.3} s:"));
-            for (_, _, traces) in &specs {
-                for tr in traces {
-                    if let Some((_, v)) = app
-                        .store
-                        .sample_near(tr.id.0, t)
-                        .filter(|(_, v)| !v.is_nan())
-                    {
-                        let unit = tr.id.info().map_or("", |i| i.unit);
-                        ui.monospace(format!("{} = {v:.5} {unit}", tr.name));
-                    }
-                }
-            }
-        }
-        None => {
-            ui.weak(format!(
-                "hover a plot for a cursor readout · {} frames held ({:.1} s), store {:.1} MB",
-                app.store.len(),
-                newest - oldest,
-                app.store.memory_bytes() as f64 / 1e6
-            ));
-        }
     });
 }
 

@@ -1,79 +1,49 @@
 //! Background work of the review workspace: loading a whole session (`review::load_with`) and
-//! writing an export, each on its own thread. The UI drains a bounded channel once per frame
-//! (progress may be dropped when the channel is full; the result never is) and asks for a
-//! repaint while a job runs, so the window stays responsive however long the session.
+//! writing an export, each a [`Job`]. Progress arrives on the job's bounded channel (a point
+//! may be dropped when it is full; the result never is) and every arrival asks for a repaint,
+//! so the window stays responsive however long the session.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use crossbeam_channel::{Receiver, TryRecvError, bounded};
-
+use super::job::{Job, Repaint};
 use crate::review::{LoadError, LoadOptions, Progress, Review};
-
-/// Messages of a load.
-enum LoadMsg {
-    Progress(Progress),
-    Done(Box<Result<Review, LoadError>>),
-}
 
 /// A session loading off the UI thread.
 pub struct LoadJob {
     pub dir: PathBuf,
-    rx: Receiver<LoadMsg>,
+    job: Job<Result<Review, LoadError>, Progress>,
     pub progress: Option<Progress>,
-    started: Instant,
 }
 
 impl LoadJob {
     /// Starts loading `dir`.
-    pub fn start(dir: PathBuf, options: LoadOptions) -> LoadJob {
-        let (tx, rx) = bounded(16);
+    pub fn start(dir: PathBuf, options: LoadOptions, repaint: &Repaint) -> LoadJob {
         let d = dir.clone();
-        let spawned = std::thread::Builder::new()
-            .name("review-load".into())
-            .spawn({
-                let tx = tx.clone();
-                move || {
-                    let r = crate::review::load_with(&d, &options, |p| {
-                        let _ = tx.try_send(LoadMsg::Progress(p));
-                    });
-                    let _ = tx.send(LoadMsg::Done(Box::new(r)));
-                }
-            });
-        if let Err(e) = spawned {
-            let _ = tx.try_send(LoadMsg::Done(Box::new(Err(LoadError::Unreadable {
-                dir: dir.clone(),
-                why: format!("cannot start the loading thread: {e}"),
-            }))));
-        }
+        let job = Job::spawn("review-load", repaint, move |w| {
+            crate::review::load_with(&d, &options, |p| w.progress(p))
+        });
         LoadJob {
             dir,
-            rx,
+            job,
             progress: None,
-            started: Instant::now(),
         }
     }
 
     /// Drains what arrived; the result once the load has finished.
     pub fn poll(&mut self) -> Option<Result<Review, LoadError>> {
-        loop {
-            match self.rx.try_recv() {
-                Ok(LoadMsg::Progress(p)) => self.progress = Some(p),
-                Ok(LoadMsg::Done(r)) => return Some(*r),
-                Err(TryRecvError::Empty) => return None,
-                Err(TryRecvError::Disconnected) => {
-                    return Some(Err(LoadError::Unreadable {
-                        dir: self.dir.clone(),
-                        why: "the loading thread ended without a result".into(),
-                    }));
-                }
-            }
+        if let Some(p) = self.job.drain_progress().pop() {
+            self.progress = Some(p);
         }
+        let dir = self.dir.clone();
+        self.job
+            .poll()
+            .map(|r| r.unwrap_or_else(|why| Err(LoadError::Unreadable { dir, why })))
     }
 
     /// Time since the start.
     pub fn elapsed(&self) -> Duration {
-        self.started.elapsed()
+        self.job.elapsed()
     }
 
     /// Share of the file read, 0 … 1.
@@ -86,33 +56,22 @@ impl LoadJob {
 
 /// A file being written off the UI thread: the message for the log, or the error.
 pub struct WriteJob {
-    rx: Receiver<Result<String, String>>,
+    job: Job<Result<String, String>>,
 }
 
 impl WriteJob {
-    /// Runs `work` on its own thread.
-    pub fn start(work: impl FnOnce() -> Result<String, String> + Send + 'static) -> WriteJob {
-        let (tx, rx) = bounded(1);
-        let t = tx.clone();
-        if let Err(e) = std::thread::Builder::new()
-            .name("review-export".into())
-            .spawn(move || {
-                let _ = t.send(work());
-            })
-        {
-            let _ = tx.try_send(Err(format!("cannot start the export thread: {e}")));
+    /// Runs `work` in the background.
+    pub fn start(
+        work: impl FnOnce() -> Result<String, String> + Send + 'static,
+        repaint: &Repaint,
+    ) -> WriteJob {
+        WriteJob {
+            job: Job::spawn("review-export", repaint, move |_| work()),
         }
-        WriteJob { rx }
     }
 
     /// The result once done.
-    pub fn poll(&self) -> Option<Result<String, String>> {
-        match self.rx.try_recv() {
-            Ok(r) => Some(r),
-            Err(TryRecvError::Empty) => None,
-            Err(TryRecvError::Disconnected) => {
-                Some(Err("the export thread ended without a result".into()))
-            }
-        }
+    pub fn poll(&mut self) -> Option<Result<String, String>> {
+        self.job.poll().map(|r| r.and_then(|r| r))
     }
 }

@@ -7,8 +7,10 @@
 //! every sweep, to open in the identification workspace; two step groups (of two sessions or
 //! two parameter sets) side by side; export of the span as CSV and of a plot as PNG/SVG.
 //!
-//! Entry points for other views (the sessions library): [`BenchApp::open_review`] and
-//! [`BenchApp::compare_review`].
+//! The view reads a [`ReviewContext`] (its own state, the session folder typed, the live plots'
+//! extra signals, the log) and returns [`ReviewRequest`]s: opening a session, or a sweep's FRF
+//! in the identification workspace, are the app's to do (`BenchApp::open_review`,
+//! `BenchApp::compare_review` are the entry points for other views).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -17,8 +19,7 @@ use eframe::egui;
 use egui::{Color32, RichText};
 use egui_plot::{Legend, Line, Plot, Span, VLine};
 
-use super::app::{BenchApp, CentralTab};
-use super::bode_tab::BodeView;
+use super::job::Repaint;
 use super::log::{Log, LogKind};
 use super::plots::plot_specs;
 use super::review_job::{LoadJob, WriteJob};
@@ -75,6 +76,8 @@ pub struct ReviewUi {
     /// The points last drawn per trace (tests read them).
     pub last_points: Vec<(String, usize)>,
     pub options: LoadOptions,
+    /// Where the workspace's jobs ask for a frame (the app's, or attached when shown).
+    pub(crate) repaint: Repaint,
 }
 
 impl Default for ReviewUi {
@@ -99,6 +102,7 @@ impl Default for ReviewUi {
             hovered_command: None,
             last_points: Vec::new(),
             options: LoadOptions::default(),
+            repaint: Repaint::default(),
         }
     }
 }
@@ -107,18 +111,13 @@ impl ReviewUi {
     /// Starts loading `dir` for review (replacing the one shown).
     pub fn open(&mut self, dir: PathBuf) {
         self.error = None;
-        self.load = Some(LoadJob::start(dir, self.options.clone()));
+        self.load = Some(LoadJob::start(dir, self.options.clone(), &self.repaint));
     }
 
     /// Starts loading `dir` as the session to compare with.
     pub fn open_other(&mut self, dir: PathBuf) {
         self.error = None;
-        self.load_other = Some(LoadJob::start(dir, self.options.clone()));
-    }
-
-    /// Whether a load or an export is running (the app repaints meanwhile).
-    pub fn is_busy(&self) -> bool {
-        self.load.is_some() || self.load_other.is_some() || self.write.is_some()
+        self.load_other = Some(LoadJob::start(dir, self.options.clone(), &self.repaint));
     }
 
     /// Drains the background jobs (once per frame).
@@ -156,7 +155,7 @@ impl ReviewUi {
                 }
             }
         }
-        if let Some(w) = &self.write
+        if let Some(w) = &mut self.write
             && let Some(r) = w.poll()
         {
             self.write = None;
@@ -239,16 +238,19 @@ impl ReviewUi {
             &format!("{}_{t0:.3}-{t1:.3}s", r.name()),
             "csv",
         );
-        self.write = Some(WriteJob::start(move || {
-            crate::review::export::export_span_csv(&r, t0, t1, &path)
-                .map(|n| {
-                    format!(
-                        "exported {n} rows ({t0:.3} … {t1:.3} s) to {}",
-                        path.display()
-                    )
-                })
-                .map_err(|e| format!("{e:#}"))
-        }));
+        self.write = Some(WriteJob::start(
+            move || {
+                crate::review::export::export_span_csv(&r, t0, t1, &path)
+                    .map(|n| {
+                        format!(
+                            "exported {n} rows ({t0:.3} … {t1:.3} s) to {}",
+                            path.display()
+                        )
+                    })
+                    .map_err(|e| format!("{e:#}"))
+            },
+            &self.repaint,
+        ));
     }
 
     /// Writes plot `k` of the span as PNG and SVG, off the UI thread.
@@ -278,19 +280,22 @@ impl ReviewUi {
             free_path(&self.export_dir, &stem, "svg"),
         );
         let title = title.clone();
-        self.write = Some(WriteJob::start(move || {
-            fig.write_png(&png).map_err(|e| format!("{e:#}"))?;
-            // Both or neither: the PNG (a new file, never a replaced one) goes with the SVG.
-            fig.write_svg(&svg).map_err(|e| {
-                let _ = std::fs::remove_file(&png);
-                format!("{e:#}")
-            })?;
-            Ok(format!(
-                "exported the {title} plot to {} and {}",
-                png.display(),
-                svg.display()
-            ))
-        }));
+        self.write = Some(WriteJob::start(
+            move || {
+                fig.write_png(&png).map_err(|e| format!("{e:#}"))?;
+                // Both or neither: the PNG (a new file, never a replaced one) goes with the SVG.
+                fig.write_svg(&svg).map_err(|e| {
+                    let _ = std::fs::remove_file(&png);
+                    format!("{e:#}")
+                })?;
+                Ok(format!(
+                    "exported the {title} plot to {} and {}",
+                    png.display(),
+                    svg.display()
+                ))
+            },
+            &self.repaint,
+        ));
     }
 
     fn axes_shown(&self) -> Vec<Axis> {
@@ -349,25 +354,6 @@ fn announce(r: &Review, secs: f64, log: &mut Log) {
     }
 }
 
-impl BenchApp {
-    /// Opens `dir` in the review workspace (loads it in the background; the tab shows it).
-    pub fn open_review(&mut self, dir: PathBuf) {
-        self.log.push(
-            LogKind::Info,
-            format!("opening {} for review", dir.display()),
-        );
-        self.review.open(dir);
-        self.settings.central_tab = CentralTab::Review;
-    }
-
-    /// Opens `a` for review and `b` to compare its steps with.
-    pub fn compare_review(&mut self, a: PathBuf, b: PathBuf) {
-        self.open_review(a);
-        self.review.other_text = b.display().to_string();
-        self.review.open_other(b);
-    }
-}
-
 /// One row of the comparison table: a summary in words.
 type SummaryCell = fn(&Summary) -> String;
 
@@ -384,7 +370,59 @@ fn command_color(o: &Outcome) -> Color32 {
 }
 
 /// Draws the workspace.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
+/// What the review workspace reads and may change.
+pub struct ReviewContext<'a> {
+    pub review: &'a mut ReviewUi,
+    /// The session folder typed (the connection bar's session field too).
+    pub session_text: &'a mut String,
+    /// The live plots' extra signals (the review plots them too).
+    pub extra: &'a [u8],
+    pub log: &'a mut Log,
+}
+
+/// What the review workspace asks the app for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReviewRequest {
+    /// Open this session folder for review.
+    Open(PathBuf),
+    /// Show this FRF (a recorded sweep's) in the identification workspace.
+    Identify {
+        axis: Axis,
+        points: Vec<crate::analysis::FrfPoint>,
+        origin: String,
+    },
+}
+
+/// The context and the requests gathered while drawing.
+struct Cx<'a> {
+    review: &'a mut ReviewUi,
+    session_text: &'a mut String,
+    extra: &'a [u8],
+    log: &'a mut Log,
+    requests: Vec<ReviewRequest>,
+}
+
+/// Draws the workspace; returns what the app must do.
+pub fn show(cx: ReviewContext<'_>, ui: &mut egui::Ui) -> Vec<ReviewRequest> {
+    let ReviewContext {
+        review,
+        session_text,
+        extra,
+        log,
+    } = cx;
+    review.repaint.attach(ui.ctx());
+    let mut app = Cx {
+        review,
+        session_text,
+        extra,
+        log,
+        requests: Vec::new(),
+    };
+    draw(&mut app, ui);
+    app.requests
+}
+
+fn draw(app: &mut Cx<'_>, ui: &mut egui::Ui) {
     let Some(r) = app.review.review.clone() else {
         empty(app, ui);
         return;
@@ -402,7 +440,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     plots(app, ui, &r);
 }
 
-fn empty(app: &mut BenchApp, ui: &mut egui::Ui) {
+fn empty(app: &mut Cx<'_>, ui: &mut egui::Ui) {
     if let Some(job) = &app.review.load {
         ui.horizontal(|ui| {
             ui.spinner();
@@ -415,16 +453,16 @@ fn empty(app: &mut BenchApp, ui: &mut egui::Ui) {
     ui.weak("Open a recorded session for review: `gimbal-bench --review sessions/NAME`, or type its folder here.");
     ui.horizontal(|ui| {
         let l = ui.label("session folder:");
-        ui.text_edit_singleline(&mut app.session_text)
+        ui.text_edit_singleline(&mut *app.session_text)
             .labelled_by(l.id);
         if ui.button("Review").clicked() && !app.session_text.trim().is_empty() {
             let dir = PathBuf::from(app.session_text.trim());
-            app.open_review(dir);
+            app.requests.push(ReviewRequest::Open(dir));
         }
     });
 }
 
-fn header(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn header(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     let (t0, t1) = r.span().unwrap_or((0.0, 0.0));
     ui.horizontal_wrapped(|ui| {
         ui.strong(format!("Review: {}", r.name()));
@@ -491,7 +529,7 @@ fn header(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
 }
 
 /// The whole recording, one speed plot high: click or drag to move the cursor and the span.
-fn overview(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn overview(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     let Some((a, b)) = r.span() else {
         ui.weak("The session holds no telemetry.");
         return;
@@ -534,9 +572,9 @@ fn overview(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
     }
 }
 
-fn plots(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn plots(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     let axes = app.review.axes_shown();
-    let specs = plot_specs(&axes, &app.plots.settings.extra);
+    let specs = plot_specs(&axes, &app.extra);
     let (t0, t1) = app.review.view;
     let width_px = ui.available_width().max(100.0);
     let cols = crate::store::decimate::Columns::new(&r.store, t0, t1, width_px as usize);
@@ -614,7 +652,7 @@ fn plots(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
 }
 
 /// Values and parameters at the cursor.
-fn readout(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn readout(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     let Some(t) = app.review.cursor_s else { return };
     ui.horizontal_wrapped(|ui| {
         ui.monospace(format!("cursor t = {t:.3} s:"));
@@ -634,7 +672,7 @@ fn readout(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
     });
 }
 
-fn side_panel(app: &mut BenchApp, ui: &mut egui::Ui, r: &Arc<Review>) {
+fn side_panel(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Arc<Review>) {
     exports(app, ui);
     ui.separator();
     parameters(app, ui, r);
@@ -648,7 +686,7 @@ fn side_panel(app: &mut BenchApp, ui: &mut egui::Ui, r: &Arc<Review>) {
     commands(app, ui, r);
 }
 
-fn parameters(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn parameters(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     let t = app.review.cursor_s.unwrap_or(0.0);
     let set = r.param_set_at(t);
     ui.strong(format!(
@@ -719,7 +757,7 @@ fn metric_cells(ui: &mut egui::Ui, rec: &Result<StepRecord, String>) {
     }
 }
 
-fn steps(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn steps(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     ui.strong(format!("Speed steps ({})", r.steps.len()));
     if r.steps.is_empty() {
         ui.weak(
@@ -790,7 +828,7 @@ fn steps(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
 }
 
 /// The groups a comparison side can take: (label, review side, group).
-fn choices(app: &BenchApp) -> Vec<(String, Side, usize)> {
+fn choices(app: &Cx<'_>) -> Vec<(String, Side, usize)> {
     let mut out = Vec::new();
     for side in [Side::This, Side::Other] {
         if let Some(r) = app.review.side(side) {
@@ -802,7 +840,7 @@ fn choices(app: &BenchApp) -> Vec<(String, Side, usize)> {
     out
 }
 
-fn comparison(app: &mut BenchApp, ui: &mut egui::Ui) {
+fn comparison(app: &mut Cx<'_>, ui: &mut egui::Ui) {
     ui.strong("Compare steps");
     ui.horizontal(|ui| {
         let l = ui.label("with session:");
@@ -911,7 +949,7 @@ fn comparison(app: &mut BenchApp, ui: &mut egui::Ui) {
         });
 }
 
-fn sweeps(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn sweeps(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     ui.strong(format!("Sweeps ({})", r.sweeps.len()));
     for remark in &r.sweep_remarks {
         ui.weak(remark);
@@ -953,14 +991,15 @@ fn sweeps(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
             LogKind::Info,
             format!("FRF of {origin} opened in the identification workspace"),
         );
-        app.ident.set_frf(s.axis, points.clone(), origin);
-        app.settings.axis = s.axis as usize;
-        app.settings.central_tab = CentralTab::Bode;
-        app.settings.bode_view = BodeView::Identification;
+        app.requests.push(ReviewRequest::Identify {
+            axis: s.axis,
+            points: points.clone(),
+            origin,
+        });
     }
 }
 
-fn commands(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
+fn commands(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     let mut jump = None;
     egui::CollapsingHeader::new(format!("Command log ({})", r.commands.len()))
         .id_salt("review_commands")
@@ -984,7 +1023,7 @@ fn commands(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
     }
 }
 
-fn exports(app: &mut BenchApp, ui: &mut egui::Ui) {
+fn exports(app: &mut Cx<'_>, ui: &mut egui::Ui) {
     ui.strong("Export");
     let u = &mut app.review;
     ui.horizontal(|ui| {

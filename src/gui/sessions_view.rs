@@ -11,7 +11,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crossbeam_channel::Receiver;
+use super::job::{Job, Repaint};
 use eframe::egui;
 use egui::{Color32, RichText};
 
@@ -45,7 +45,7 @@ pub struct Editor {
 /// A recovery check of one session (`SessionReader::open`, which reads the whole recording).
 struct RecoveryCheck {
     dir: PathBuf,
-    job: Option<Receiver<Result<Recovery, String>>>,
+    job: Option<Job<Result<Recovery, String>>>,
     result: Option<Result<Recovery, String>>,
 }
 
@@ -67,10 +67,12 @@ pub struct SessionsView {
     pub editor: Option<Editor>,
     /// Requests for the app, drained after each frame.
     pub requests: Vec<LibraryRequest>,
-    listing: Option<Receiver<Vec<Result<Listing, String>>>>,
+    listing: Option<Job<Vec<Result<Listing, String>>>>,
     loaded: bool,
-    dialog: Option<Receiver<Option<PathBuf>>>,
+    dialog: Option<Job<Option<PathBuf>>>,
     recovery: Option<RecoveryCheck>,
+    /// Where the view's jobs ask for a frame (the app's, or attached when shown).
+    pub(crate) repaint: Repaint,
 }
 
 impl SessionsView {
@@ -91,6 +93,7 @@ impl SessionsView {
             loaded: false,
             dialog: None,
             recovery: None,
+            repaint: Repaint::default(),
         }
     }
 
@@ -120,33 +123,25 @@ impl SessionsView {
         self.refresh();
     }
 
-    /// Lists every root again, on a background thread.
+    /// Lists every root again, as a background job.
     pub fn refresh(&mut self) {
         let roots = self.roots.clone();
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        let spawned = std::thread::Builder::new()
-            .name("sessions-list".into())
-            .spawn(move || {
-                let all = roots
-                    .iter()
-                    .enumerate()
-                    .map(|(i, r)| {
-                        // No home folder yet is no sessions yet: the first recording makes it.
-                        if i == 0 && !r.exists() {
-                            return Ok(Listing {
-                                root: r.clone(),
-                                ..Listing::default()
-                            });
-                        }
-                        library::list_sessions(r).map_err(|e| e.to_string())
-                    })
-                    .collect();
-                let _ = tx.send(all);
-            });
-        match spawned {
-            Ok(_) => self.listing = Some(rx),
-            Err(e) => self.root_errors = vec![format!("cannot list the sessions: {e}")],
-        }
+        self.listing = Some(Job::spawn("sessions-list", &self.repaint, move |_| {
+            roots
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    // No home folder yet is no sessions yet: the first recording makes it.
+                    if i == 0 && !r.exists() {
+                        return Ok(Listing {
+                            root: r.clone(),
+                            ..Listing::default()
+                        });
+                    }
+                    library::list_sessions(r).map_err(|e| e.to_string())
+                })
+                .collect()
+        }));
     }
 
     /// Lists again if the list was shown before (e.g. a recording just closed).
@@ -156,7 +151,8 @@ impl SessionsView {
         }
     }
 
-    /// True while the listing, a recovery check or the folder dialog is running.
+    /// True while the listing, a recovery check or the folder dialog is running (what a test
+    /// waits for; the jobs ask for their own repaints).
     pub fn is_waiting(&self) -> bool {
         self.listing.is_some()
             || self.dialog.is_some()
@@ -170,10 +166,11 @@ impl SessionsView {
 
     /// Takes in what the background work finished.
     pub fn poll(&mut self) {
-        if let Some(rx) = &self.listing
-            && let Ok(all) = rx.try_recv()
+        if let Some(job) = &mut self.listing
+            && let Some(all) = job.poll()
         {
             self.listing = None;
+            let all = all.unwrap_or_else(|e| vec![Err(format!("cannot list the sessions: {e}"))]);
             self.loaded = true;
             self.entries.clear();
             self.root_errors.clear();
@@ -195,20 +192,24 @@ impl SessionsView {
                 self.editor = None;
             }
         }
-        if let Some(rx) = &self.dialog
-            && let Ok(picked) = rx.try_recv()
+        if let Some(job) = &mut self.dialog
+            && let Some(picked) = job.poll()
         {
             self.dialog = None;
+            let picked = picked.unwrap_or_else(|e| {
+                self.root_errors.push(format!("folder dialog: {e}"));
+                None
+            });
             if let Some(dir) = picked {
                 self.add_root(dir);
             }
         }
         if let Some(check) = &mut self.recovery
-            && let Some(rx) = &check.job
-            && let Ok(r) = rx.try_recv()
+            && let Some(job) = &mut check.job
+            && let Some(r) = job.poll()
         {
             check.job = None;
-            check.result = Some(r);
+            check.result = Some(r.and_then(|r| r));
         }
     }
 
@@ -258,21 +259,15 @@ impl SessionsView {
         });
         // What a damaged session recovers needs its whole recording read: in the background.
         if info.condition != Condition::Clean {
-            let (tx, rx) = crossbeam_channel::bounded(1);
             let d = dir.to_path_buf();
-            let job = std::thread::Builder::new()
-                .name("sessions-recovery".into())
-                .spawn(move || {
-                    let r = crate::session::SessionReader::open(&d)
-                        .map(|r| r.recovery)
-                        .map_err(|e| format!("{e:#}"));
-                    let _ = tx.send(r);
-                })
-                .ok()
-                .map(|_| rx);
+            let job = Job::spawn("sessions-recovery", &self.repaint, move |_| {
+                crate::session::SessionReader::open(&d)
+                    .map(|r| r.recovery)
+                    .map_err(|e| format!("{e:#}"))
+            });
             self.recovery = Some(RecoveryCheck {
                 dir: dir.to_path_buf(),
-                job,
+                job: Some(job),
                 result: None,
             });
         }
@@ -311,15 +306,9 @@ impl SessionsView {
     }
 
     fn open_dialog(&mut self) {
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        let spawned = std::thread::Builder::new()
-            .name("sessions-dialog".into())
-            .spawn(move || {
-                let _ = tx.send(rfd::FileDialog::new().pick_folder());
-            });
-        if spawned.is_ok() {
-            self.dialog = Some(rx);
-        }
+        self.dialog = Some(Job::spawn("sessions-dialog", &self.repaint, |_| {
+            rfd::FileDialog::new().pick_folder()
+        }));
     }
 
     /// The checked sessions that can be opened.
@@ -369,6 +358,7 @@ fn notes_cell(notes: &str) -> String {
 
 /// Draws the view.
 pub fn show(view: &mut SessionsView, ui: &mut egui::Ui) {
+    view.repaint.attach(ui.ctx());
     if !view.loaded && view.listing.is_none() {
         view.refresh();
     }

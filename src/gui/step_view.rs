@@ -3,7 +3,6 @@
 
 use eframe::egui;
 
-use super::app::BenchApp;
 use crate::store::StepRecord;
 use egui_plot::{Legend, Line, Plot};
 
@@ -27,26 +26,34 @@ fn opt(v: Option<f64>, scale: f64, unit: &str) -> String {
     v.map_or("—".into(), |x| format!("{:.2} {unit}", x * scale))
 }
 
+/// What the view reads and changes: its captures, and whether a capture is armed. It asks
+/// the app for nothing.
+pub struct StepContext<'a> {
+    pub steps: &'a mut StepViewUi,
+    pub capturing: bool,
+}
+
 /// Draws the view.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
+pub fn show(cx: StepContext<'_>, ui: &mut egui::Ui) {
+    let StepContext { steps, capturing } = cx;
     ui.horizontal(|ui| {
         ui.label("capture length after the step:");
         ui.add(
-            egui::DragValue::new(&mut app.steps.duration_s)
+            egui::DragValue::new(&mut steps.duration_s)
                 .range(0.1..=10.0)
                 .suffix(" s")
                 .speed(0.05),
         );
-        if app.capture.is_some() {
+        if capturing {
             ui.spinner();
             ui.label("capturing…");
         }
         if ui.button("Clear").clicked() {
-            app.steps.captures.clear();
+            steps.captures.clear();
         }
     });
     ui.weak("A speed step (new demand or step generator in speed mode) is captured automatically.");
-    if app.steps.captures.is_empty() {
+    if steps.captures.is_empty() {
         ui.weak("No captures yet.");
         return;
     }
@@ -66,7 +73,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 ui.strong(h);
             }
             ui.end_row();
-            for c in &app.steps.captures {
+            for c in &steps.captures {
                 ui.label(&c.label);
                 match &c.metrics {
                     Ok(m) => {
@@ -99,7 +106,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         .x_axis_label("time from the step (s)")
         .y_axis_label("gyro rate (rad/s)")
         .show(ui, |p| {
-            for c in &app.steps.captures {
+            for c in &steps.captures {
                 let pts: Vec<[f64; 2]> =
                     c.t.iter().zip(&c.response).map(|(&t, &y)| [t, y]).collect();
                 p.line(Line::new(c.label.clone(), pts));

@@ -9,7 +9,10 @@
 
 use eframe::egui;
 
-use super::app::{BenchApp, Purpose};
+use super::app::Purpose;
+use super::app_command::AppCommand;
+use super::job::{Job, Repaint};
+use super::source_view::SourceView;
 use crate::analysis::multisine::{
     DEFAULT_PERIODS, DEFAULT_TRANSIENT_PERIODS, MAX_PERIODS, MultisinePlan,
 };
@@ -18,7 +21,6 @@ use crate::link::{
     Axis, AxisSignal, Capabilities, Command, MultisineSpec, SignalId, SweepLoop, SweepSpec,
 };
 use crate::store::TelemetryStore;
-use crossbeam_channel::Receiver;
 use egui::Color32;
 
 /// A finished FRF.
@@ -168,12 +170,13 @@ impl SweepUi {
         }
     }
 
-    /// Starts the FRF estimation of the completed excitation on a background thread: the plan
+    /// Starts the FRF estimation of the completed excitation as a background job: the plan
     /// started, the torque command and gyro rate the store holds from its sample 0 on.
     pub fn start_frf(
         &self,
         store: &TelemetryStore,
-    ) -> Result<Receiver<Result<FrfResult, String>>, String> {
+        repaint: &Repaint,
+    ) -> Result<Job<Result<FrfResult, String>>, String> {
         let plan = match &self.started {
             Some(p) => p.clone(),
             None => self.panel_plan()?,
@@ -190,9 +193,8 @@ impl SweepUi {
             return Err("the test channel did not carry torque_command and gyro_rate of the axis for the whole sweep".into());
         }
         let axis = self.axis;
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        std::thread::spawn(move || {
-            let r = match plan {
+        Ok(Job::spawn("frf", repaint, move |_| {
+            match plan {
                 PanelPlan::Stepped(p) => p
                     .schedule(1e-3)
                     .and_then(|s| estimate_frf(&s, &u, &y))
@@ -210,19 +212,26 @@ impl SweepUi {
                         excitation: "multisine",
                     }),
             }
-            .map_err(|e| e.to_string());
-            let _ = tx.send(r);
-        });
-        Ok(rx)
+            .map_err(|e| e.to_string())
+        }))
     }
 }
 
-/// Draws the sweep panel for the selected axis.
-pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
-    let i = app.settings.axis.min(1);
-    let axis = Axis::ALL[i];
+/// What the sweep panel reads and changes: the axis's sweep state and the source (its
+/// capabilities, whether it is read-only).
+pub struct SweepContext<'a> {
+    pub sweep: &'a mut SweepUi,
+    pub source: SourceView<'a>,
+}
+
+/// Draws the sweep panel for the axis of its context; returns the commands to send.
+pub fn show(cx: SweepContext<'_>, ui: &mut egui::Ui) -> Vec<AppCommand> {
+    let SweepContext { sweep, source } = cx;
+    let mut commands = Vec::new();
+    let axis = sweep.axis;
+    let i = axis as usize;
     ui.heading(format!("Frequency sweep — {axis}"));
-    let sw = &mut app.sweep[i];
+    let sw = &mut *sweep;
     ui.horizontal(|ui| {
         ui.label("excitation");
         ui.radio_value(&mut sw.excitation, ExcitationKind::Stepped, "stepped sine");
@@ -283,8 +292,8 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
     }
     // A device without the multisine would answer UnknownCommand: say so, send nothing.
     let lacks_multisine = multisine
-        && app
-            .connection()
+        && source
+            .connection
             .is_some_and(|c| !c.hello.capabilities.has(Capabilities::MULTISINE));
     if lacks_multisine {
         ui.colored_label(
@@ -294,14 +303,14 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         );
     }
     // A replay sends nothing: say so instead of letting the device's refusal show in the log.
-    let read_only = app.read_only();
+    let read_only = source.read_only();
     if let Some(why) = read_only {
         ui.colored_label(
             Color32::from_rgb(200, 170, 60),
             format!("{why}: no sweep can be started"),
         );
     }
-    let sw = &app.sweep[i];
+    let sw = &*sweep;
     let running = sw.running;
     let mut start = None;
     let mut abort = false;
@@ -381,7 +390,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 .map(Command::StartMultisine)
                 .map_err(|e| e.to_string()),
         };
-        let sw = &mut app.sweep[i];
+        let sw = &mut *sweep;
         match cmd {
             Ok(cmd) => {
                 sw.error = None;
@@ -390,12 +399,16 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
                 sw.record_start_s = None;
                 sw.started = Some(p);
                 sw.running = true;
-                app.send(cmd, Purpose::Sweep(axis));
+                commands.push(AppCommand::Send(cmd, Purpose::Sweep(axis)));
             }
             Err(e) => sw.error = Some(e),
         }
     }
     if abort {
-        app.send(Command::AbortSweep { axis }, Purpose::Plain);
+        commands.push(AppCommand::Send(
+            Command::AbortSweep { axis },
+            Purpose::Plain,
+        ));
     }
+    commands
 }

@@ -20,6 +20,7 @@
 use eframe::egui;
 
 use super::controller::ControllerUi;
+use super::job::{Latest, Repaint};
 use super::log::{Log, LogKind};
 use super::loop_bode::verdict_word;
 use super::model_in_use::{ModelInUse, ModelRequest, show_row};
@@ -86,10 +87,10 @@ struct Running {
     budget: usize,
 }
 
-/// What the preview draws, and what it was computed from.
+/// What the preview draws (computed in the background from its key: the controller's typed
+/// texts, the run, the model and the measured step).
 #[derive(Debug, Clone, Default)]
 struct Preview {
-    key: Vec<String>,
     candidate: Option<Result<Vec<[f64; 2]>, String>>,
     current: Option<Result<Vec<[f64; 2]>, String>>,
     /// The measured step: label and response.
@@ -128,6 +129,8 @@ pub struct TuneUi {
     /// The last run's outcome in words.
     pub status: Option<String>,
     running: Option<Running>,
+    /// Where the tab's jobs ask for a frame (the app's, or attached when shown).
+    pub(crate) repaint: Repaint,
     /// The running job's last progress and its best cost against evaluations.
     pub progress: Option<Progress>,
     pub live: Vec<[f64; 2]>,
@@ -135,7 +138,7 @@ pub struct TuneUi {
     pub rows: Vec<TuneRow>,
     pub selected: Option<u64>,
     runs: u64,
-    preview: Preview,
+    preview: Latest<Vec<String>, Preview>,
 }
 
 impl TuneUi {
@@ -164,12 +167,13 @@ impl TuneUi {
             error: None,
             status: None,
             running: None,
+            repaint: Repaint::default(),
             progress: None,
             live: Vec::new(),
             rows: Vec::new(),
             selected: None,
             runs: 0,
-            preview: Preview::default(),
+            preview: Latest::default(),
         };
         let c = Constraints::default();
         t.gm_db = fmt_opt(c.gm_db, 6.0);
@@ -379,7 +383,7 @@ impl TuneUi {
                 self.progress = None;
                 self.live.clear();
                 self.running = Some(Running {
-                    job: TuneJob::start(problem, options),
+                    job: TuneJob::start(problem, options, &self.repaint),
                     id: self.runs,
                     realization: self.realization,
                     order,
@@ -400,7 +404,7 @@ impl TuneUi {
 
     /// Per-frame work (the app's `logic`): the progress and the result of the run in flight.
     pub fn poll(&mut self, log: &mut Log) {
-        let Some(r) = &self.running else { return };
+        let Some(r) = &mut self.running else { return };
         for p in r.job.drain_progress() {
             if p.best_cost.is_finite() && p.best_cost > 0.0 {
                 self.live.push([p.evaluations as f64, p.best_cost]);
@@ -554,6 +558,7 @@ pub fn show(cx: TuneContext<'_>, ui: &mut egui::Ui) -> Vec<TuneRequest> {
     } = cx;
     let mut requests = Vec::new();
     let axis = tune.axis;
+    tune.repaint.attach(ui.ctx());
     tune.follow_controller(controller);
     ui.heading(format!("Tune — {axis}"));
     if let Some(r) = show_row(ui, axis, model) {
@@ -945,7 +950,7 @@ fn preview(
     key.push(row.id.to_string());
     key.push(model.revision.to_string());
     key.push(measured.map_or(String::new(), |m| format!("{}@{}", m.label, m.step_time_s)));
-    if t.preview.key != key {
+    {
         let default_amplitude = match TuneScenario::step_default() {
             TuneScenario::Step {
                 amplitude_rad_s, ..
@@ -967,35 +972,45 @@ fn preview(
                 amplitude: default_amplitude,
                 after_s: 1.5,
             });
-        let current = controller
-            .candidate()
-            .and_then(|p| predicted_step(axis, &model.model, &p, shape));
-        t.preview = Preview {
-            key,
-            candidate: Some(predicted_step(
-                axis,
-                &model.model,
-                &row.result.best.controller,
-                shape,
-            )),
-            current: Some(current),
-            measured: measured.map(|m| {
-                let response = m.t.iter().zip(&m.response).map(|(&t, &y)| [t, y]).collect();
-                (m.label.clone(), response)
-            }),
-            demand: vec![
-                [-PREVIEW_AT_S, shape.base],
-                [0.0, shape.base],
-                [0.0, shape.base + shape.amplitude],
-                [shape.after_s, shape.base + shape.amplitude],
-            ],
-        };
+        // Two full simulator runs: in the background, the last preview shown meanwhile.
+        let current_params = controller.candidate();
+        let run_params = row.result.best.controller.clone();
+        let plant = model.model.clone();
+        let measured = measured.map(|m| {
+            let response = m.t.iter().zip(&m.response).map(|(&t, &y)| [t, y]).collect();
+            (m.label.clone(), response)
+        });
+        t.preview.update(
+            &key,
+            &t.repaint,
+            |e| Preview {
+                candidate: Some(Err(e)),
+                ..Preview::default()
+            },
+            move || Preview {
+                candidate: Some(predicted_step(axis, &plant, &run_params, shape)),
+                current: Some(current_params.and_then(|p| predicted_step(axis, &plant, &p, shape))),
+                measured,
+                demand: vec![
+                    [-PREVIEW_AT_S, shape.base],
+                    [0.0, shape.base],
+                    [0.0, shape.base + shape.amplitude],
+                    [shape.after_s, shape.base + shape.amplitude],
+                ],
+            },
+        );
     }
     ui.strong(format!(
         "Predicted step on {}: run {} against the current controller",
         model.name, row.id
     ));
-    let p = &t.preview;
+    if t.preview.is_stale(&key) {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.weak("computing the predicted step…");
+        });
+    }
+    let Some(p) = t.preview.value() else { return };
     for (what, r) in [("run", &p.candidate), ("current controller", &p.current)] {
         if let Some(Err(e)) = r {
             ui.label(RichText::new(format!("{what}: {e}")).color(ERROR));

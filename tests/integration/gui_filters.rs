@@ -43,9 +43,18 @@ fn on_the_filters_tab(model: Option<ModelInUse>) -> Harness<'static, BenchApp> {
 /// The check with the typed chain, as the tab computes it.
 fn check(a: &mut BenchApp) -> Result<LoopCheck, String> {
     let m = a.models.get(Axis::Traverse).clone();
-    let texts = a.controller[0].typed_texts();
     let c = a.controller[0].candidate();
-    a.filters[0].loop_check(texts, c, &m)
+    a.filters[0].loop_check(c, &m)
+}
+
+/// Steps until the tab shows the figures of the fields as they are (computed in the
+/// background), then draws them.
+fn figures_shown(h: &mut Harness<'static, BenchApp>) {
+    h.step();
+    step_until(h, "the figures of the fields", |a| {
+        !a.filters[0].is_computing()
+    });
+    h.step();
 }
 
 fn apply_disabled(h: &Harness<'static, BenchApp>) -> bool {
@@ -65,8 +74,7 @@ fn a_notch_changes_the_check_and_the_device_acknowledges_it() {
     assert_eq!(h.state().filters[0].rows[0].kind, FilterKind::Notch);
     // A wide deep notch near the crossover: the check (shown before Apply) changes.
     h.state_mut().filters[0].rows[0].texts = ["6".into(), "6".into(), "-20".into()];
-    h.step();
-    h.step();
+    figures_shown(&mut h);
     let notched = check(h.state_mut()).unwrap();
     assert_ne!(check_text(&plain), check_text(&notched));
     h.get_by_label(&check_text(&plain));
@@ -163,6 +171,7 @@ fn an_invalid_field_is_named_and_disables_apply() {
     h.run_steps(2);
     h.get_by_label("Add notch").click();
     h.run_steps(2);
+    figures_shown(&mut h);
     assert!(!apply_disabled(&h));
     // A notch above what 1 ms can realize.
     h.state_mut().filters[0].rows[1].texts[0] = "600".into();
@@ -184,7 +193,7 @@ fn an_invalid_field_is_named_and_disables_apply() {
     // Row 2's Up (row 1's is disabled: it is first already).
     h.get_all_by_label("Up").nth(1).unwrap().click();
     h.run_steps(2);
-    h.step();
+    figures_shown(&mut h);
     assert_eq!(h.state().filters[0].rows[0].kind, FilterKind::Notch);
     assert!(!apply_disabled(&h));
     assert!(

@@ -254,7 +254,8 @@ fn on_a_replay_every_sending_control_is_disabled_and_the_mode_comes_from_telemet
     }
     // The recording's device went into speed mode: the panel shows it with no ACK at all.
     step_until(&mut h, "the mode from telemetry", |a| {
-        gimbal_bench::gui::commands::telemetry_mode(a, Axis::Traverse).as_deref() == Some("Speed")
+        gimbal_bench::gui::commands::telemetry_mode(&a.telemetry(), Axis::Traverse).as_deref()
+            == Some("Speed")
     });
     h.step();
     h.get_by_label("device mode: Speed (telemetry)");
@@ -309,7 +310,8 @@ fn on_connect_the_mode_shows_from_telemetry_and_a_typed_500_prints_as_500() {
     h.get_by_label("Speed").click();
     step_until(&mut h, "speed mode in telemetry", |a| {
         a.commands[0].acked_mode == Some(Mode::Speed)
-            && gimbal_bench::gui::commands::telemetry_mode(a, Axis::Traverse).as_deref()
+            && gimbal_bench::gui::commands::telemetry_mode(&a.telemetry(), Axis::Traverse)
+                .as_deref()
                 == Some("Speed")
     });
     h.step();

@@ -30,6 +30,7 @@ mod gui_ident;
 mod gui_review;
 mod gui_sessions;
 mod gui_tune;
+mod gui_views;
 mod ident_recovery;
 mod link_codec;
 mod link_doc;

@@ -1272,7 +1272,7 @@ impl BenchApp {
         for c in commands {
             match c {
                 AppCommand::Send(cmd, purpose) => {
-                    self.send(cmd, purpose);
+                    self.send(*cmd, purpose);
                 }
                 AppCommand::ArmCapture(spec) => self.arm_capture(spec),
             }

@@ -9,8 +9,9 @@ use crate::store::StepCaptureSpec;
 /// A panel's request that reaches the device.
 #[derive(Debug, Clone)]
 pub enum AppCommand {
-    /// Submit `Command`; its answer updates what `Purpose` names.
-    Send(Command, Purpose),
+    /// Submit `Command`; its answer updates what `Purpose` names (boxed: a command can carry
+    /// a whole shaping or a set of sections).
+    Send(Box<Command>, Purpose),
     /// Arm a step-response capture on the telemetry (before the speed step is sent).
     ArmCapture(StepCaptureSpec),
 }

@@ -169,7 +169,7 @@ struct Cx<'a> {
 
 impl Cx<'_> {
     fn send(&mut self, cmd: Command, purpose: Purpose) {
-        self.out.push(AppCommand::Send(cmd, purpose));
+        self.out.push(AppCommand::Send(Box::new(cmd), purpose));
     }
 
     fn arm_capture(&mut self, spec: StepCaptureSpec) {

@@ -574,7 +574,7 @@ fn overview(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
 
 fn plots(app: &mut Cx<'_>, ui: &mut egui::Ui, r: &Review) {
     let axes = app.review.axes_shown();
-    let specs = plot_specs(&axes, &app.extra);
+    let specs = plot_specs(&axes, app.extra);
     let (t0, t1) = app.review.view;
     let width_px = ui.available_width().max(100.0);
     let cols = crate::store::decimate::Columns::new(&r.store, t0, t1, width_px as usize);

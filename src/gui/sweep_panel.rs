@@ -399,14 +399,14 @@ pub fn show(cx: SweepContext<'_>, ui: &mut egui::Ui) -> Vec<AppCommand> {
                 sw.record_start_s = None;
                 sw.started = Some(p);
                 sw.running = true;
-                commands.push(AppCommand::Send(cmd, Purpose::Sweep(axis)));
+                commands.push(AppCommand::Send(Box::new(cmd), Purpose::Sweep(axis)));
             }
             Err(e) => sw.error = Some(e),
         }
     }
     if abort {
         commands.push(AppCommand::Send(
-            Command::AbortSweep { axis },
+            Box::new(Command::AbortSweep { axis }),
             Purpose::Plain,
         ));
     }

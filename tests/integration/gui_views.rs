@@ -225,7 +225,7 @@ fn the_command_panel_returns_the_commands_clicked() {
         .out
         .iter()
         .filter_map(|c| match c {
-            AppCommand::Send(cmd, p) => Some((cmd.clone(), *p)),
+            AppCommand::Send(cmd, p) => Some((**cmd, *p)),
             AppCommand::ArmCapture(_) => None,
         })
         .collect();
@@ -279,7 +279,10 @@ fn the_sweep_panel_asks_to_start_the_planned_sweep() {
     h.get_by_label("Start sweep").click();
     h.run_steps(2);
     match h.state().out.as_slice() {
-        [AppCommand::Send(Command::StartSweep(spec), Purpose::Sweep(Axis::Elevation))] => {
+        [AppCommand::Send(cmd, Purpose::Sweep(Axis::Elevation))] => {
+            let Command::StartSweep(spec) = &**cmd else {
+                panic!("{cmd:?}")
+            };
             assert_eq!(spec.axis, Axis::Elevation);
             assert_eq!(
                 (spec.start_hz, spec.end_hz, spec.step_hz),

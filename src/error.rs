@@ -190,6 +190,46 @@ pub fn list_items<'a>(
     Ok(items)
 }
 
+/// The `KEY=VALUE` pairs of a spec string (`--sweep`, `--disturbance`, `--specs`, a filter's
+/// parameters, …) — the one tokenizer of them all: the items of [`list_items`] (none empty,
+/// each key once), each split at its first `=` and trimmed. An item without `=` is refused
+/// naming `field` and the item, and, where `keys` lists the keys allowed, so is any other key;
+/// both in the one style of [`ParamError`]: what, the value as given, what is allowed.
+/// `pair` says what a pair looks like in the message (`KEY=VALUE`, `KEY=LO:HI`).
+pub fn key_values<'a>(
+    field: &str,
+    text: &'a str,
+    sep: char,
+    pair: &str,
+    keys: &[&str],
+) -> Result<Vec<(&'a str, &'a str)>> {
+    let with_keys = if keys.is_empty() {
+        String::new()
+    } else {
+        format!(" with keys {}", keys.join(", "))
+    };
+    let mut out = Vec::new();
+    for item in list_items(field, text, sep, true)? {
+        let Some((k, v)) = item.split_once('=') else {
+            return Err(Error::param(
+                field,
+                item,
+                format!("{pair} pairs separated by '{sep}'{with_keys}"),
+            ));
+        };
+        let k = k.trim();
+        if !keys.is_empty() && !keys.contains(&k) {
+            return Err(Error::param(
+                format!("{field} key"),
+                k,
+                format!("one of {}", keys.join(", ")),
+            ));
+        }
+        out.push((k, v.trim()));
+    }
+    Ok(out)
+}
+
 /// Checks that `value` is finite and within `[lo, hi]`; the error names `name` and the range.
 pub fn check_range(name: &str, value: f64, lo: f64, hi: f64) -> Result<f64> {
     if value.is_finite() && value >= lo && value <= hi {
@@ -288,6 +328,36 @@ mod tests {
             vec!["a=1", "a=2"]
         );
         assert!(list_items("x", "  ", ',', true).unwrap().is_empty());
+        assert_eq!(
+            key_values(
+                "--sweep",
+                " start = 10 ,end=20",
+                ',',
+                "KEY=VALUE",
+                &["start", "end"]
+            )
+            .unwrap(),
+            vec![("start", "10"), ("end", "20")]
+        );
+        assert_eq!(
+            key_values(
+                "--sweep",
+                "start=10,foo=1",
+                ',',
+                "KEY=VALUE",
+                &["start", "end"]
+            )
+            .unwrap_err()
+            .to_string(),
+            "invalid --sweep key = foo: allowed one of start, end"
+        );
+        assert_eq!(
+            key_values("bounds", "kp", ',', "KEY=LO:HI", &[])
+                .unwrap_err()
+                .to_string(),
+            "invalid bounds = kp: allowed KEY=LO:HI pairs separated by ','"
+        );
+        assert!(key_values("x", "a=1,a=2", ',', "KEY=VALUE", &[]).is_err());
         assert_eq!(fmt_num(123.25), "123.25");
         assert_eq!(Num(1e12).to_string(), "1e12");
         assert_eq!(Num(0.001).to_string(), "0.001");

@@ -14,6 +14,7 @@ pub mod cli;
 pub mod conform;
 pub mod control;
 pub mod error;
+pub mod excitation;
 pub mod fractional;
 #[cfg(feature = "gui")]
 pub mod gui;
@@ -28,7 +29,10 @@ pub mod review;
 pub mod session;
 pub mod shaping;
 pub mod sim;
+pub mod source;
 pub mod store;
+pub mod table;
 pub mod tune;
+pub mod unit;
 
 pub use error::{Error, Result};

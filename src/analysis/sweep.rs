@@ -34,8 +34,9 @@
 use crate::error::{Error, Result, check_positive};
 use std::borrow::Cow;
 
-/// Sample period of the servo unit's loops and of the test channel (1 kHz), in seconds.
-pub const SERVO_SAMPLE_PERIOD_S: f64 = 1e-3;
+/// Sample period of the servo unit's loops and of the test channel (1 kHz), in seconds
+/// ([`crate::unit::TS`]).
+pub const SERVO_SAMPLE_PERIOD_S: f64 = crate::unit::TS;
 
 /// Largest number of frequency steps a plan may have (guards against a tiny `step_hz`).
 pub const MAX_SWEEP_STEPS: usize = 100_000;

@@ -169,11 +169,7 @@ impl Measured {
 /// overwrites; complete or not at all).
 pub(crate) fn write_csv(path: &Path, frf: &[FrfPoint]) -> Result<()> {
     super::write_output("csv", path, None, |w| {
-        writeln!(w, "f_hz,mag_db,phase_deg,coherence")?;
-        for p in frf {
-            writeln!(w, "{},{},{},{}", p.f_hz, p.mag_db, p.phase_deg, p.coherence)?;
-        }
-        Ok(())
+        Ok(crate::ident::data::write_csv(frf, w)?)
     })
 }
 

@@ -11,12 +11,9 @@ use anyhow::{Result, anyhow, bail};
 use clap::Args as ClapArgs;
 
 use crate::link::channel::check_baud;
-use crate::link::{
-    ChannelConfig, Client, ClientConfig, DEFAULT_BAUD, DeviceServer, Pacing, ServerConfig,
-    SignalId, frame_budget, in_process_pair, serial,
-};
+use crate::link::{ChannelConfig, DEFAULT_BAUD, SignalId, frame_budget};
 use crate::session::{Recorder, RecorderOptions};
-use crate::sim::device::SimDevice;
+use crate::source::{Source, SourceChoice, SourceError, simulated_gimbal};
 
 /// The default channel: the speed loop of both axes (40 sample bytes of the 71 a 1 kHz frame
 /// carries at 921 600 baud).
@@ -110,31 +107,20 @@ pub fn run(args: Args) -> Result<()> {
             args.out.display()
         );
     }
-    // Keep the simulator's server alive for the whole recording.
-    let mut _server = None;
-    let client = if args.sim {
-        let device = SimDevice::new(args.seed).map_err(|e| anyhow!("--sim: {e}"))?;
-        let (host, dev) = in_process_pair();
-        let server = DeviceServer::new(
-            device,
-            dev,
-            ServerConfig {
-                pacing: Pacing::RealTime,
-                baud: args.baud,
-                ..ServerConfig::default()
-            },
-        )
-        .spawn();
-        _server = Some(server);
-        connect(host, args.baud, "the simulator")?
+    let source = if args.sim {
+        let device =
+            simulated_gimbal(args.seed, [None, None]).map_err(|e| anyhow!("--sim: {e}"))?;
+        SourceChoice::Simulator(Box::new(device))
     } else {
-        let path = args.port.as_deref().unwrap_or_default();
-        let transport =
-            serial::open(path, args.baud).map_err(|e| anyhow!("invalid --port = {path}: {e}"))?;
-        connect(transport, args.baud, path)?
+        SourceChoice::Serial {
+            port: args.port.clone().unwrap_or_default(),
+        }
     };
+    // The source (and the simulator's server) stays open for the whole recording.
+    let source = open_source(source, args.baud)?;
+    let client = &source.client;
     let recorder = Recorder::start(
-        &client,
+        client,
         RecorderOptions {
             dir: args.out.clone(),
             channel: Some(channel),
@@ -152,7 +138,7 @@ pub fn run(args: Args) -> Result<()> {
     let (summary, closed) = recorder.stop_with_summary();
     // Leave the channel off: the next user of the port starts from a quiet line.
     let _ = client.configure_channel(ChannelConfig::off());
-    client.close();
+    source.close();
     let s = summary
         .or_else(|| closed.as_ref().ok().and_then(|m| m.summary.clone()))
         .unwrap_or_default();
@@ -186,19 +172,22 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-pub(crate) fn connect(transport: crate::link::Transport, baud: u32, what: &str) -> Result<Client> {
-    Client::connect(
-        transport,
-        ClientConfig {
-            baud,
-            ..ClientConfig::default()
-        },
-    )
-    .map_err(|e| {
-        anyhow!(
-            "no device answered on {what} at {baud} baud: {e} ({})",
+/// Opens the device of `record` and `sweep` at `baud` ([`Source::open`]), the failure
+/// worded for their options: `--port` for a port that cannot be opened, "no device answered"
+/// (with the hint for a silent line) when the handshake fails.
+pub(crate) fn open_source(choice: SourceChoice, baud: u32) -> Result<Source> {
+    let what = match &choice {
+        SourceChoice::Serial { port } => port.clone(),
+        SourceChoice::Simulator(_) => "the simulator".to_string(),
+        SourceChoice::Session { path, .. } => path.display().to_string(),
+    };
+    Source::open(choice, baud).map_err(|e| match e {
+        SourceError::Port(e) => anyhow!("invalid --port = {what}: {e}"),
+        SourceError::NoAnswer { error, .. } => anyhow!(
+            "no device answered on {what} at {baud} baud: {error} ({})",
             crate::link::serial::silence_hint(baud)
-        )
+        ),
+        SourceError::Session(e) => anyhow!("{what}: {e}"),
     })
 }
 

@@ -72,26 +72,15 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Parses `key=value,key=value` into pairs, naming the option on error.
+/// Parses `key=value,key=value` into pairs ([`crate::error::key_values`]), naming the option.
 fn pairs<'a>(option: &str, text: &'a str, keys: &[&str]) -> Result<Vec<(&'a str, &'a str)>> {
-    let mut out = Vec::new();
-    for p in crate::error::list_items(&format!("--{option}"), text, ',', true)? {
-        let Some((k, v)) = p.split_once('=') else {
-            bail!(
-                "invalid --{option} item '{p}': allowed KEY=VALUE with keys {}",
-                keys.join(", ")
-            );
-        };
-        if !keys.contains(&k.trim()) {
-            bail!(
-                "invalid --{option} key '{}': allowed {}",
-                k.trim(),
-                keys.join(", ")
-            );
-        }
-        out.push((k.trim(), v.trim()));
-    }
-    Ok(out)
+    Ok(crate::error::key_values(
+        &format!("--{option}"),
+        text,
+        ',',
+        "KEY=VALUE",
+        keys,
+    )?)
 }
 
 fn number(option: &str, key: &str, v: &str) -> Result<f64> {

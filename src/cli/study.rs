@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::analysis::{PerformanceIndex, PerformanceIndexes, performance_indexes_uniform};
 use crate::control::spec::{format_controller, parse_controller};
-use crate::control::{FopidParams, Structure};
+use crate::control::{ControllerParam, FopidParams, Structure};
 use crate::error::Error;
 use crate::plant::Axis;
 use crate::sim::axis::TS;
@@ -57,6 +57,9 @@ pub struct Args {
 /// The keys `--vary` accepts.
 const KEYS: &str = "kp, ki, kd, lambda, mu or order";
 
+/// The keys `--vary` takes.
+const VARIED: [&str; 6] = ["kp", "ki", "kd", "lambda", "mu", "order"];
+
 /// Values per study at most: each is a full simulation and a loop check.
 pub const MAX_COUNT: usize = 100;
 
@@ -72,13 +75,10 @@ pub struct Vary {
 impl Vary {
     /// `KEY=FROM:TO:COUNT`; every error names `--vary` and what is allowed.
     pub fn parse(text: &str) -> Result<Self> {
-        let Some((key, range)) = text.split_once('=') else {
-            bail!("invalid --vary {text}: allowed KEY=FROM:TO:COUNT with KEY one of {KEYS}");
+        let pairs = crate::error::key_values("--vary", text, ',', "KEY=FROM:TO:COUNT", &VARIED)?;
+        let [(key, range)] = pairs[..] else {
+            bail!("invalid --vary = {text}: allowed one KEY=FROM:TO:COUNT with KEY one of {KEYS}");
         };
-        let key = key.trim();
-        if !["kp", "ki", "kd", "lambda", "mu", "order"].contains(&key) {
-            bail!("invalid --vary key '{key}': allowed {KEYS}");
-        }
         let parts: Vec<&str> = range.split(':').map(str::trim).collect();
         let [from, to, count] = parts[..] else {
             bail!("invalid --vary {text}: allowed KEY=FROM:TO:COUNT (three fields after '=')");
@@ -148,7 +148,7 @@ pub fn controller_at(base: &FopidParams, key: &str, v: f64) -> Result<FopidParam
             "lambda" => "use a fopid SPEC",
             _ => "use a fopid SPEC, or exact=false",
         };
-        let allowed: Vec<&str> = ["kp", "ki", "kd", "lambda", "mu", "order"]
+        let allowed: Vec<&str> = VARIED
             .into_iter()
             .filter(|k| key_applies(base, k))
             .collect();
@@ -158,23 +158,24 @@ pub fn controller_at(base: &FopidParams, key: &str, v: f64) -> Result<FopidParam
             allowed.join(", ")
         );
     }
-    let mut p = base.clone();
-    match key {
-        "kp" => p.kp = v,
-        "ki" => p.ki = v,
-        "kd" => p.kd = v,
-        "lambda" => p.lambda = v,
-        "mu" => p.mu = v,
+    let change = match key {
+        "kp" => ControllerParam::Kp(v),
+        "ki" => ControllerParam::Ki(v),
+        "kd" => ControllerParam::Kd(v),
+        "lambda" => ControllerParam::Lambda(v),
+        "mu" => ControllerParam::Mu(v),
         _ => {
             if !(v >= 1.0 && v.fract() == 0.0) {
                 bail!(
                     "invalid --vary order={v}: allowed whole numbers ≥ 1 (choose FROM, TO and COUNT so that every value is whole)"
                 );
             }
-            p.integral.order = v as usize;
-            p.derivative.order = v as usize;
+            ControllerParam::Order(v as usize)
         }
-    }
+    };
+    let p = base
+        .with_param(change)
+        .map_err(|e| anyhow!("invalid --vary {key}={v}: {e}"))?;
     p.validate().map_err(|e| {
         let e = e.to_string();
         // The realization's own message starts "invalid lambda = 0: …": name --vary once.
@@ -341,15 +342,14 @@ fn write_csv(
             .map(|v| format!("gyro_rate {}={v} [deg/s]", vary.key)),
     );
     super::write_output("csv", path, Some(force), |w| {
-        writeln!(w, "{}", header.join(","))?;
+        use crate::table::Sci;
+        let mut t = crate::table::Writer::new(w, "", &header)?;
         let n = runs.iter().map(|(r, _)| r.rows.len()).min().unwrap_or(0);
         for k in 0..n {
-            write!(w, "{:.9e}", runs[0].0.rows[k][0])?;
-            for (r, _) in runs {
-                write!(w, ",{:.9e}", r.rows[k][2])?;
-            }
-            w.write_all(b"\n")?;
+            let time = std::iter::once(Some(Sci(runs[0].0.rows[k][0], 9)));
+            t.row(time.chain(runs.iter().map(|(r, _)| Some(Sci(r.rows[k][2], 9)))))?;
         }
+        t.finish()?;
         Ok(())
     })
 }

@@ -24,22 +24,23 @@ use crossbeam_channel::RecvTimeoutError;
 use serde_json::json;
 
 use super::frf::Measured;
-use super::record::{connect, on_interrupt};
+use super::record::{on_interrupt, open_source};
 use super::sim::SweepRequest;
 use crate::error::Error;
+use crate::excitation::{
+    DeviceFacts, PreflightError, SampleZero, amplitude_limit, check_plan, preflight,
+};
 use crate::link::channel::check_baud;
 use crate::link::{
-    Axis, AxisParam, AxisSignal, Capabilities, ChannelConfig, Client, Command, DEFAULT_BAUD,
-    DeviceServer, Event, GlobalSignal, Mode, Pacing, ParamId, ServerConfig, SignalId, StatusFlags,
-    SweepLoop, SweepSpec, frame_budget, in_process_pair, serial,
+    Axis, AxisSignal, ChannelConfig, Client, Command, DEFAULT_BAUD, Event, GlobalSignal, Mode,
+    ParamId, SignalId, SweepLoop, SweepSpec, frame_budget,
 };
 use crate::session::sweeps::{
     RecordedSchedule, SweepExcitation, find_sweeps, loop_name, plan_note,
 };
 use crate::session::{Recorder, RecorderOptions, SessionReader};
-use crate::sim::device::SimDevice;
 use crate::sim::generator::SweepLoop as SimSweepLoop;
-use crate::sim::unit::UnitConfig;
+use crate::source::{SourceChoice, simulated_gimbal};
 
 /// Arguments of `sweep`.
 #[derive(Debug, ClapArgs)]
@@ -139,26 +140,14 @@ pub fn run(args: Args) -> Result<()> {
         .map_err(|e: Error| anyhow!("invalid --axis: {e}"))?;
     let (request, sim_loop) = super::sim::parse_sweep(axis, args.sweep.as_deref())?;
     let excitation = match request {
-        SweepRequest::Stepped(plan) => {
-            if plan.cycles > u16::MAX as u32 {
-                bail!(
-                    "invalid --sweep cycles={}: allowed at most {} (the StartSweep command \
-                     carries a u16)",
-                    plan.cycles,
-                    u16::MAX
-                );
-            }
-            SweepExcitation::Stepped(plan)
-        }
+        SweepRequest::Stepped(plan) => SweepExcitation::Stepped(plan),
         SweepRequest::Multisine(plan) => SweepExcitation::Multisine(plan),
     };
     let sweep_loop = match sim_loop {
         SimSweepLoop::OpenTorque => SweepLoop::OpenTorque,
         SimSweepLoop::ClosedSpeed => SweepLoop::ClosedSpeed,
     };
-    let schedule = excitation
-        .schedule()
-        .map_err(|e| anyhow!("invalid --sweep: {e}"))?;
+    let schedule = check_plan(&excitation).map_err(|e| preflight_error(e, ""))?;
     check_baud(args.baud).map_err(|e| anyhow!("invalid --baud: {e}"))?;
     let channel = sweep_channel(axis, args.baud)?;
     if !args.sim {
@@ -187,359 +176,412 @@ pub fn run(args: Args) -> Result<()> {
 
     // Connect: the simulator exactly as the console's default backend serves it (in-process,
     // real time), or the port.
-    let mut _server = None;
-    let (client, source) = if args.sim {
-        let mut config = UnitConfig::thesis_defaults(args.seed.unwrap_or(1))?;
-        if let Some(m) = model {
-            match axis {
-                Axis::Traverse => config.traverse = m,
-                Axis::Elevation => config.elevation = m,
-            }
-        }
-        let device = SimDevice::with_config(config).map_err(|e| anyhow!("--sim: {e}"))?;
-        let (host, dev) = in_process_pair();
-        _server = Some(
-            DeviceServer::new(
-                device,
-                dev,
-                ServerConfig {
-                    pacing: Pacing::RealTime,
-                    baud: args.baud,
-                    ..ServerConfig::default()
-                },
-            )
-            .spawn(),
-        );
+    let (choice, source) = if args.sim {
+        let mut models = [None, None];
+        models[axis as usize] = model;
+        let device =
+            simulated_gimbal(args.seed.unwrap_or(1), models).map_err(|e| anyhow!("--sim: {e}"))?;
         (
-            connect(host, args.baud, "the simulator")?,
+            SourceChoice::Simulator(Box::new(device)),
             "the simulator".to_string(),
         )
     } else {
-        let path = args.port.as_deref().unwrap_or_default();
-        let transport =
-            serial::open(path, args.baud).map_err(|e| anyhow!("invalid --port = {path}: {e}"))?;
-        (connect(transport, args.baud, path)?, path.to_string())
+        let port = args.port.clone().unwrap_or_default();
+        (SourceChoice::Serial { port: port.clone() }, port)
     };
-    let result = sweep_on(
-        &client,
-        &args,
-        &source,
+    let opened = open_source(choice, args.baud)?;
+    let run = Run {
+        client: &opened.client,
+        args: &args,
+        source: &source,
         axis,
-        &excitation,
+        excitation: &excitation,
         sweep_loop,
-        &schedule,
-        &channel,
-        &interrupted,
-    );
+        schedule: &schedule,
+        interrupted: &interrupted,
+    };
+    let result = run.sweep(&channel);
     // Leave the channel off: the next user of the port starts from a quiet line.
-    let _ = client.configure_channel(ChannelConfig::off());
-    client.close();
+    let _ = opened.client.configure_channel(ChannelConfig::off());
+    opened.close();
     result
 }
 
-/// Checks the plan against the device, records, sweeps, reports.
-#[allow(clippy::too_many_arguments)]
-fn sweep_on(
-    client: &Client,
-    args: &Args,
-    source: &str,
-    axis: Axis,
-    excitation: &SweepExcitation,
-    sweep_loop: SweepLoop,
-    schedule: &RecordedSchedule,
-    channel: &ChannelConfig,
-    interrupted: &AtomicBool,
-) -> Result<()> {
-    let hello = client.hello();
-    if hello.capabilities.0 & Capabilities::SWEEP == 0 {
-        bail!(
+/// A preflight refusal in the words of `sweep`'s options; `source` names the device.
+fn preflight_error(e: PreflightError, source: &str) -> anyhow::Error {
+    match e {
+        PreflightError::Plan(e) => anyhow!("invalid --sweep: {e}"),
+        PreflightError::Cycles(n) => anyhow!(
+            "invalid --sweep cycles={n}: allowed at most {} (the StartSweep command carries a \
+             u16)",
+            u16::MAX
+        ),
+        PreflightError::NoSweeps => anyhow!(
             "the device on {source} does not offer frequency sweeps (its hello lacks the sweep capability)"
-        );
-    }
-    if matches!(excitation, SweepExcitation::Multisine(_))
-        && !hello.capabilities.has(Capabilities::MULTISINE)
-    {
-        bail!(
+        ),
+        PreflightError::NoMultisine => anyhow!(
             "invalid --sweep excitation=multisine: the device on {source} does not offer the \
              multisine (its hello lacks capability bit 7); allowed excitation=stepped"
-        );
-    }
-    let amplitude = match excitation {
-        SweepExcitation::Stepped(p) => p.amplitude,
-        SweepExcitation::Multisine(p) => p.amplitude,
-    };
-    // The sine must not saturate: its amplitude within the axis's torque (or speed) limit.
-    let (limit_param, unit, what) = match sweep_loop {
-        SweepLoop::OpenTorque => (AxisParam::TorqueLimit, "Nm", "torque"),
-        SweepLoop::ClosedSpeed => (AxisParam::SpeedLimit, "rad/s", "speed"),
-    };
-    let limit = client
-        .get_param(ParamId::axis(axis, limit_param))
-        .map_err(|e| anyhow!("reading {axis}.{what}_limit from the device: {e}"))?;
-    if amplitude > limit {
-        bail!(
+        ),
+        PreflightError::Amplitude {
+            axis,
+            amplitude,
+            limit,
+            quantity,
+            unit,
+            what,
+        } => anyhow!(
             "invalid --sweep amplitude={amplitude}: allowed at most the device's \
-             {axis}.{what}_limit = {limit} {unit} (the {} would saturate)",
-            match excitation {
-                SweepExcitation::Stepped(_) => "sine",
-                // Its amplitude is its largest sample.
-                SweepExcitation::Multisine(_) => "multisine's peak",
-            }
-        );
+             {axis}.{quantity}_limit = {limit} {unit} (the {what} would saturate)"
+        ),
     }
-    let recorder = Recorder::start(
-        client,
-        RecorderOptions {
-            dir: args.out.clone(),
-            channel: Some(*channel),
-            duration: None,
-        },
-    )
-    .map_err(|e| anyhow!("recording --out {}: {e:#}", args.out.display()))?;
-    let out = args.out.display().to_string();
-    let n_freq = schedule.points();
-    let unit_of_loop = if sweep_loop == SweepLoop::OpenTorque {
-        "Nm"
-    } else {
-        "rad/s"
-    };
-    match (excitation, schedule) {
-        (SweepExcitation::Stepped(plan), _) => {
-            recorder.note(&plan_note(axis, plan, sweep_loop));
-            eprintln!(
-                "sweep: {axis}, loop {}, {}–{} Hz in {} Hz steps ({n_freq} frequencies), {} \
-                 cycles, {} {unit_of_loop}: {} on {source}; recording to {out}",
-                loop_name(sweep_loop),
+}
+
+/// One sweep on a connected device: what it runs, where, and the flag that interrupts it.
+struct Run<'a> {
+    client: &'a Client,
+    args: &'a Args,
+    source: &'a str,
+    axis: Axis,
+    excitation: &'a SweepExcitation,
+    sweep_loop: SweepLoop,
+    schedule: &'a RecordedSchedule,
+    interrupted: &'a AtomicBool,
+}
+
+/// What the monitoring saw: how it ended, and the last sample reached.
+struct Followed {
+    ending: Ending,
+    last_k: Option<u64>,
+}
+
+impl Run<'_> {
+    /// Checks the plan against the device, records, sweeps, stops the axis, reports.
+    fn sweep(&self, channel: &ChannelConfig) -> Result<()> {
+        self.preflight()?;
+        let recorder = Recorder::start(
+            self.client,
+            RecorderOptions {
+                dir: self.args.out.clone(),
+                channel: Some(*channel),
+                duration: None,
+            },
+        )
+        .map_err(|e| anyhow!("recording --out {}: {e:#}", self.args.out.display()))?;
+        self.announce(&recorder)?;
+        let out = self.args.out.display().to_string();
+        if self.interrupted.load(Ordering::Relaxed) {
+            let _ = recorder.stop();
+            bail!(
+                "interrupted before the sweep started (nothing was sent to the axis); the session is in {out}"
+            );
+        }
+        // Subscribed before the start, so that no frame of the excitation is missed.
+        let telemetry = self.client.telemetry();
+        let events = self.client.events();
+        if let Err(e) = self.start() {
+            let _ = recorder.stop();
+            bail!(
+                "the device refused the {}: {e} (the session with the refusal is in {out})",
+                self.excitation.name_in_words()
+            );
+        }
+        let followed = self.follow(&telemetry, &events, &recorder);
+        let stop_errors = self.stop_axis(followed.ending);
+        // Let the frames that show the axis stopped reach the recording.
+        let lost = matches!(followed.ending, Ending::Lost(_));
+        std::thread::sleep(Duration::from_millis(if lost { 0 } else { 50 }));
+        let manifest = recorder.stop()?;
+        self.report(
+            &followed,
+            &stop_errors,
+            manifest.summary.unwrap_or_default(),
+        )
+    }
+
+    /// The shared preflight ([`preflight`]) with what the device says of itself: its hello's
+    /// capabilities and the axis's torque (or speed) limit.
+    fn preflight(&self) -> Result<()> {
+        let mut facts = DeviceFacts {
+            capabilities: self.client.hello().capabilities,
+            limit: None,
+        };
+        let check = |facts: &DeviceFacts| {
+            preflight(self.axis, self.excitation, self.sweep_loop, facts)
+                .map(|_| ())
+                .map_err(|e| preflight_error(e, self.source))
+        };
+        // The capabilities first: a device without sweeps is not asked for its limit.
+        check(&facts)?;
+        let (param, quantity, _) = amplitude_limit(self.sweep_loop);
+        let axis = self.axis;
+        facts.limit = Some(
+            self.client
+                .get_param(ParamId::axis(axis, param))
+                .map_err(|e| anyhow!("reading {axis}.{quantity}_limit from the device: {e}"))?,
+        );
+        check(&facts)
+    }
+
+    /// The plan note (a stepped sine's settling allowance) and the line on stderr.
+    fn announce(&self, recorder: &Recorder) -> Result<()> {
+        let (axis, source, schedule) = (self.axis, self.source, self.schedule);
+        let out = self.args.out.display().to_string();
+        let n_freq = schedule.points();
+        let unit_of_loop = amplitude_limit(self.sweep_loop).2;
+        let loop_ = loop_name(self.sweep_loop);
+        match (self.excitation, schedule) {
+            (SweepExcitation::Stepped(plan), _) => {
+                recorder.note(&plan_note(axis, plan, self.sweep_loop));
+                eprintln!(
+                    "sweep: {axis}, loop {loop_}, {}–{} Hz in {} Hz steps ({n_freq} frequencies), \
+                     {} cycles, {} {unit_of_loop}: {} on {source}; recording to {out}",
+                    plan.start_hz,
+                    plan.end_hz,
+                    plan.step_hz,
+                    plan.cycles,
+                    plan.amplitude,
+                    clock(schedule.duration_s()),
+                );
+            }
+            // No plan note: `StartMultisine` carries all six numbers of the plan, periods and
+            // transient periods included, and the command log keeps them.
+            (SweepExcitation::Multisine(plan), RecordedSchedule::Multisine(ms)) => eprintln!(
+                "sweep: {axis}, loop {loop_}, multisine {}–{} Hz in {} Hz lines ({n_freq} lines, \
+                 crest factor {:.2}), {} transient + {} analysed periods of {} s, peak {} \
+                 {unit_of_loop}: {} on {source}; recording to {out}",
                 plan.start_hz,
                 plan.end_hz,
                 plan.step_hz,
-                plan.cycles,
+                ms.crest_factor(),
+                plan.transient_periods,
+                plan.periods,
+                ms.period_s(),
                 plan.amplitude,
                 clock(schedule.duration_s()),
-            );
+            ),
+            (SweepExcitation::Multisine(_), RecordedSchedule::Stepped(_)) => {
+                bail!("internal: a multisine with a stepped schedule")
+            }
         }
-        // No plan note: `StartMultisine` carries all six numbers of the plan, periods and
-        // transient periods included, and the command log keeps them.
-        (SweepExcitation::Multisine(plan), RecordedSchedule::Multisine(ms)) => eprintln!(
-            "sweep: {axis}, loop {}, multisine {}–{} Hz in {} Hz lines ({n_freq} lines, crest \
-             factor {:.2}), {} transient + {} analysed periods of {} s, peak {} {unit_of_loop}: \
-             {} on {source}; recording to {out}",
-            loop_name(sweep_loop),
-            plan.start_hz,
-            plan.end_hz,
-            plan.step_hz,
-            ms.crest_factor(),
-            plan.transient_periods,
-            plan.periods,
-            ms.period_s(),
-            plan.amplitude,
-            clock(schedule.duration_s()),
-        ),
-        (SweepExcitation::Multisine(_), RecordedSchedule::Stepped(_)) => {
-            bail!("internal: a multisine with a stepped schedule")
+        Ok(())
+    }
+
+    /// Sends the start command (acknowledged when it returns).
+    fn start(&self) -> Result<(), crate::link::LinkError> {
+        let axis = self.axis;
+        match self.excitation {
+            SweepExcitation::Stepped(plan) => self
+                .client
+                .call(Command::StartSweep(SweepSpec {
+                    axis,
+                    start_hz: plan.start_hz,
+                    end_hz: plan.end_hz,
+                    step_hz: plan.step_hz,
+                    // The preflight checked that the cycles fit.
+                    cycles: plan.cycles.min(u16::MAX as u32) as u16,
+                    amplitude: plan.amplitude,
+                    loop_kind: self.sweep_loop,
+                }))
+                .map(|_| ()),
+            SweepExcitation::Multisine(plan) => self
+                .client
+                .start_multisine(axis, plan, self.sweep_loop)
+                .map(|_| ()),
         }
     }
-    let telemetry = client.telemetry();
-    let events = client.events();
-    if interrupted.load(Ordering::Relaxed) {
-        let _ = recorder.stop();
-        bail!(
-            "interrupted before the sweep started (nothing was sent to the axis); the session is in {out}"
-        );
-    }
-    let start = match excitation {
-        SweepExcitation::Stepped(plan) => client
-            .call(Command::StartSweep(SweepSpec {
-                axis,
-                start_hz: plan.start_hz,
-                end_hz: plan.end_hz,
-                step_hz: plan.step_hz,
-                cycles: plan.cycles as u16,
-                amplitude: plan.amplitude,
-                loop_kind: sweep_loop,
-            }))
-            .map(|_| ()),
-        SweepExcitation::Multisine(plan) => {
-            client.start_multisine(axis, plan, sweep_loop).map(|_| ())
-        }
-    };
-    if let Err(e) = start {
-        let _ = recorder.stop();
-        bail!(
-            "the device refused the {}: {e} (the session with the refusal is in {out})",
-            excitation.name_in_words()
-        );
-    }
-    let mut progress = Progress::of(schedule, std::io::stderr().is_terminal());
-    let total = schedule.total_samples();
-    let mut t0: Option<u64> = None;
-    let mut last_k: Option<u64> = None;
-    let mut last_frame = Instant::now();
-    let mut ended_at: Option<Instant> = None;
-    let mut reported: Option<Ending> = None;
-    let started = Instant::now();
-    let ending = loop {
-        match telemetry.recv_timeout(Duration::from_millis(20)) {
-            Ok(first) => {
-                for s in std::iter::once(first).chain(telemetry.try_iter()) {
-                    last_frame = Instant::now();
-                    let active = s.status.axis_has(axis, StatusFlags::SWEEP_ACTIVE);
-                    if t0.is_none() && active {
-                        t0 = Some(s.time_us);
-                    }
-                    if let Some(t0) = t0 {
-                        let k = s.time_us.saturating_sub(t0) / 1000;
-                        last_k = Some(k);
-                        if !active && reported.is_none() {
-                            // The last sample's frame shows the sweep already off the axis.
-                            reported = Some(Ending::Done {
-                                completed: k + 1 >= total,
-                            });
+
+    /// Follows the excitation in the telemetry from its sample 0 ([`SampleZero`]) until the
+    /// device reports its end, the user interrupts, or the device or the recording is lost;
+    /// shows the progress meanwhile.
+    fn follow(
+        &self,
+        telemetry: &crossbeam_channel::Receiver<crate::link::TelemetrySample>,
+        events: &crossbeam_channel::Receiver<Event>,
+        recorder: &Recorder,
+    ) -> Followed {
+        let (axis, client) = (self.axis, self.client);
+        let mut progress = Progress::of(self.schedule, std::io::stderr().is_terminal());
+        let total = self.schedule.total_samples();
+        let mut zero = SampleZero::new(axis);
+        let mut last_k: Option<u64> = None;
+        let mut last_frame = Instant::now();
+        let mut ended_at: Option<Instant> = None;
+        let mut reported: Option<Ending> = None;
+        let started = Instant::now();
+        let ending = loop {
+            match telemetry.recv_timeout(Duration::from_millis(20)) {
+                Ok(first) => {
+                    for s in std::iter::once(first).chain(telemetry.try_iter()) {
+                        last_frame = Instant::now();
+                        zero.is_sample_zero(s.time_us, s.status);
+                        if let Some(t0) = zero.time_us() {
+                            let k = s.time_us.saturating_sub(t0) / 1000;
+                            last_k = Some(k);
+                            if !SampleZero::shows_running(axis, s.status) && reported.is_none() {
+                                // The last sample's frame shows the sweep already off the axis.
+                                reported = Some(Ending::Done {
+                                    completed: k + 1 >= total,
+                                });
+                            }
                         }
                     }
                 }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break Ending::Lost("the link closed"),
             }
-            Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => break Ending::Lost("the link closed"),
-        }
-        for e in events.try_iter() {
-            if let Event::SweepDone { axis: a, completed } = e
-                && a == axis
-            {
-                reported = Some(Ending::Done { completed });
+            for e in events.try_iter() {
+                if let Event::SweepDone { axis: a, completed } = e
+                    && a == axis
+                {
+                    reported = Some(Ending::Done { completed });
+                }
             }
-        }
-        if let Some(k) = last_k {
-            progress.show(k);
-        }
-        if interrupted.load(Ordering::Relaxed) {
-            break Ending::Interrupted;
-        }
-        if !client.is_connected() {
-            break Ending::Lost("the link went silent");
-        }
-        if last_frame.elapsed() > SILENCE {
-            break Ending::Lost("telemetry stopped");
-        }
-        if !recorder.is_running() {
-            break Ending::Lost("the recording stopped");
-        }
-        if t0.is_none() && started.elapsed() > Duration::from_secs(2) {
-            break Ending::Lost(
-                "no telemetry frame showed the sweep running within 2 s of its ACK",
-            );
-        }
-        if let Some(e) = reported {
-            // The device announces the end before it sends the last frame: wait for it.
-            let at = *ended_at.get_or_insert_with(Instant::now);
-            if last_k.is_some_and(|k| k + 1 >= total) || at.elapsed() > LAST_FRAME_WAIT {
-                break e;
+            if let Some(k) = last_k {
+                progress.show(k);
             }
-        }
-    };
-    progress.finish();
-    // Stop the axis: abort (if still running), demand 0, mode off — also after a completed
-    // sweep, which leaves the axis in torque (or speed) mode.
-    let lost = matches!(ending, Ending::Lost(_));
-    let mut stop_errors = Vec::new();
-    let mut stop = |cmd: Command| {
-        let r = if lost {
-            client.submit(cmd).wait(Duration::from_millis(300))
-        } else {
-            client.call(cmd)
-        };
-        if let Err(e) = r {
-            stop_errors.push(format!("{cmd:?}: {e}"));
-        }
-    };
-    if !matches!(ending, Ending::Done { .. }) {
-        stop(Command::AbortSweep { axis });
-    }
-    stop(Command::SetDemand { axis, value: 0.0 });
-    stop(Command::SetMode {
-        axis,
-        mode: Mode::Off,
-    });
-    // Let the frames that show the axis stopped reach the recording.
-    std::thread::sleep(Duration::from_millis(if lost { 0 } else { 50 }));
-    let manifest = recorder.stop()?;
-    let summary = manifest.summary.unwrap_or_default();
-
-    // The FRF, read back from what was recorded (the same path as `gimbal-bench frf`).
-    let reader = SessionReader::open(&args.out)?;
-    let found = find_sweeps(&reader, None)?;
-    let sweep = found
-        .sweeps
-        .into_iter()
-        .next_back()
-        .ok_or_else(|| anyhow!("the session {out} holds no sweep"))?;
-    let measured = Measured::of(sweep)?;
-    let mut stdout = std::io::stdout().lock();
-    if args.json {
-        let mut v = measured.json();
-        v["session"] = json!(out);
-        v["frames"] = json!(summary.frames);
-        v["lost"] = json!(summary.lost);
-        v["crc_errors"] = json!(summary.crc_errors);
-        v["duration_s"] = json!(summary.duration_s);
-        writeln!(stdout, "{v}")?;
-    } else {
-        measured.table(
-            &mut stdout,
-            &format!("--json, or gimbal-bench frf --session {out} --csv FILE,"),
-        )?;
-        writeln!(
-            stdout,
-            "session {out}: {} frames, {} lost, {} CRC errors, {:.1} s",
-            summary.frames, summary.lost, summary.crc_errors, summary.duration_s
-        )?;
-    }
-    drop(stdout);
-    let where_ = match (last_k, schedule) {
-        (None, _) => "before it started".to_string(),
-        (Some(k), RecordedSchedule::Stepped(sch)) => match sch.step_at_sample(k) {
-            Some(s) => format!("at {} Hz (frequency {} of {n_freq})", s.f_hz, s.index + 1),
-            None => "before it started".to_string(),
-        },
-        (Some(k), RecordedSchedule::Multisine(_)) => {
-            format!("at the multisine's {}", schedule.position(k))
-        }
-    };
-    let stopped = if stop_errors.is_empty() {
-        format!("the sweep was aborted and the {axis} axis set to demand 0, mode off")
-    } else {
-        format!(
-            "stopping the {axis} axis failed ({}); the device's watchdog sets torque 0 and every \
-             axis off after 250 ms without the host",
-            stop_errors.join("; ")
-        )
-    };
-    let measured_part = format!(
-        "{} of {n_freq} frequencies measured; the session is in {out}",
-        measured.frf.len()
-    );
-    let what = excitation.name_in_words();
-    match ending {
-        Ending::Done { completed: true } if measured.frf.len() == n_freq => {
-            if !stop_errors.is_empty() {
-                eprintln!(
-                    "warning: switching the {axis} axis off failed: {}",
-                    stop_errors.join("; ")
+            if self.interrupted.load(Ordering::Relaxed) {
+                break Ending::Interrupted;
+            }
+            if !client.is_connected() {
+                break Ending::Lost("the link went silent");
+            }
+            if last_frame.elapsed() > SILENCE {
+                break Ending::Lost("telemetry stopped");
+            }
+            if !recorder.is_running() {
+                break Ending::Lost("the recording stopped");
+            }
+            if zero.time_us().is_none() && started.elapsed() > Duration::from_secs(2) {
+                break Ending::Lost(
+                    "no telemetry frame showed the sweep running within 2 s of its ACK",
                 );
             }
-            Ok(())
+            if let Some(e) = reported {
+                // The device announces the end before it sends the last frame: wait for it.
+                let at = *ended_at.get_or_insert_with(Instant::now);
+                if last_k.is_some_and(|k| k + 1 >= total) || at.elapsed() > LAST_FRAME_WAIT {
+                    break e;
+                }
+            }
+        };
+        progress.finish();
+        Followed { ending, last_k }
+    }
+
+    /// Stops the axis: abort (if still running), demand 0, mode off — also after a completed
+    /// sweep, which leaves the axis in torque (or speed) mode. Gives what failed.
+    fn stop_axis(&self, ending: Ending) -> Vec<String> {
+        let (axis, client) = (self.axis, self.client);
+        let lost = matches!(ending, Ending::Lost(_));
+        let mut stop_errors = Vec::new();
+        let mut stop = |cmd: Command| {
+            let r = if lost {
+                client.submit(cmd).wait(Duration::from_millis(300))
+            } else {
+                client.call(cmd)
+            };
+            if let Err(e) = r {
+                stop_errors.push(format!("{cmd:?}: {e}"));
+            }
+        };
+        if !matches!(ending, Ending::Done { .. }) {
+            stop(Command::AbortSweep { axis });
         }
-        Ending::Done { .. } => bail!(
-            "the device ended the {what} early {where_} ({}); {measured_part}",
-            measured
-                .sweep
-                .reason
-                .as_deref()
-                .unwrap_or("not all frequencies were recorded")
-        ),
-        Ending::Interrupted => bail!("interrupted {where_}: {stopped}; {measured_part}"),
-        Ending::Lost(why) => {
-            bail!("the device was lost {where_} ({why}): {stopped}; {measured_part}")
+        stop(Command::SetDemand { axis, value: 0.0 });
+        stop(Command::SetMode {
+            axis,
+            mode: Mode::Off,
+        });
+        stop_errors
+    }
+
+    /// The FRF read back from what was recorded (the same path as `gimbal-bench frf`),
+    /// printed; an error unless the excitation completed and every point was measured.
+    fn report(
+        &self,
+        followed: &Followed,
+        stop_errors: &[String],
+        summary: crate::session::manifest::Summary,
+    ) -> Result<()> {
+        let (axis, schedule, args) = (self.axis, self.schedule, self.args);
+        let out = args.out.display().to_string();
+        let n_freq = schedule.points();
+        let reader = SessionReader::open(&args.out)?;
+        let found = find_sweeps(&reader, None)?;
+        let sweep = found
+            .sweeps
+            .into_iter()
+            .next_back()
+            .ok_or_else(|| anyhow!("the session {out} holds no sweep"))?;
+        let measured = Measured::of(sweep)?;
+        let mut stdout = std::io::stdout().lock();
+        if args.json {
+            let mut v = measured.json();
+            v["session"] = json!(out);
+            v["frames"] = json!(summary.frames);
+            v["lost"] = json!(summary.lost);
+            v["crc_errors"] = json!(summary.crc_errors);
+            v["duration_s"] = json!(summary.duration_s);
+            writeln!(stdout, "{v}")?;
+        } else {
+            measured.table(
+                &mut stdout,
+                &format!("--json, or gimbal-bench frf --session {out} --csv FILE,"),
+            )?;
+            writeln!(
+                stdout,
+                "session {out}: {} frames, {} lost, {} CRC errors, {:.1} s",
+                summary.frames, summary.lost, summary.crc_errors, summary.duration_s
+            )?;
+        }
+        drop(stdout);
+        let where_ = match (followed.last_k, schedule) {
+            (None, _) => "before it started".to_string(),
+            (Some(k), RecordedSchedule::Stepped(sch)) => match sch.step_at_sample(k) {
+                Some(s) => format!("at {} Hz (frequency {} of {n_freq})", s.f_hz, s.index + 1),
+                None => "before it started".to_string(),
+            },
+            (Some(k), RecordedSchedule::Multisine(_)) => {
+                format!("at the multisine's {}", schedule.position(k))
+            }
+        };
+        let stopped = if stop_errors.is_empty() {
+            format!("the sweep was aborted and the {axis} axis set to demand 0, mode off")
+        } else {
+            format!(
+                "stopping the {axis} axis failed ({}); the device's watchdog sets torque 0 and \
+                 every axis off after 250 ms without the host",
+                stop_errors.join("; ")
+            )
+        };
+        let measured_part = format!(
+            "{} of {n_freq} frequencies measured; the session is in {out}",
+            measured.frf.len()
+        );
+        let what = self.excitation.name_in_words();
+        match followed.ending {
+            Ending::Done { completed: true } if measured.frf.len() == n_freq => {
+                if !stop_errors.is_empty() {
+                    eprintln!(
+                        "warning: switching the {axis} axis off failed: {}",
+                        stop_errors.join("; ")
+                    );
+                }
+                Ok(())
+            }
+            Ending::Done { .. } => bail!(
+                "the device ended the {what} early {where_} ({}); {measured_part}",
+                measured
+                    .sweep
+                    .reason
+                    .as_deref()
+                    .unwrap_or("not all frequencies were recorded")
+            ),
+            Ending::Interrupted => bail!("interrupted {where_}: {stopped}; {measured_part}"),
+            Ending::Lost(why) => {
+                bail!("the device was lost {where_} ({why}): {stopped}; {measured_part}")
+            }
         }
     }
 }

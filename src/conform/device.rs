@@ -1060,7 +1060,7 @@ fn same_sos(a: &WireSos, b: &WireSos) -> bool {
 /// The device's controller as parameters (tuning form), from what it holds.
 fn device_controller(client: &Client, axis: Axis) -> Option<crate::control::FopidParams> {
     let all = client.get_all_params().ok()?;
-    crate::sim::device::controller_from_params(axis, |id| {
+    crate::link::controller::controller_from_params(axis, |id| {
         all.iter().find(|(i, _)| *i == id).map(|&(_, v)| v)
     })
     .ok()

@@ -410,7 +410,7 @@ impl BenchApp {
             }
             self.sos_due[i] = false;
             let held = |id: ParamId| self.params_now.get(&id.0).copied();
-            let cmd = crate::sim::device::controller_from_params(axis, held)
+            let cmd = crate::link::controller::controller_from_params(axis, held)
                 .map_err(|e| e.to_string())
                 .and_then(|p| {
                     crate::link::Client::controller_sos_command(axis, &p).map_err(|e| e.to_string())
@@ -756,9 +756,10 @@ impl BenchApp {
             self.status = s.status;
             for (i, sw) in self.sweep.iter_mut().enumerate() {
                 let axis = Axis::ALL[i];
+                // Sample 0 as `excitation::SampleZero` defines it, from the start's sending on.
                 if sw.running
                     && sw.record_start_s.is_none()
-                    && s.status.axis_has(axis, StatusFlags::SWEEP_ACTIVE)
+                    && crate::excitation::SampleZero::shows_running(axis, s.status)
                 {
                     sw.record_start_s = Some(t);
                 }

@@ -2,12 +2,9 @@
 //! port, or a recorded session. Connecting runs on its own thread so the window never waits
 //! for a device; the result arrives on a channel that the app polls each frame.
 
-use crate::link::{
-    Client, ClientConfig, Command, DEFAULT_BAUD, DeviceBackend, DeviceServer, Event, Hello,
-    LinkError, Nack, ParamId, ServerConfig, ServerHandle, SignalId, StatusFlags, Transport,
-    in_process_pair,
-};
+use crate::link::{DEFAULT_BAUD, DeviceBackend};
 use crate::plant::AxisModel;
+use crate::source::SourceChoice;
 use crossbeam_channel::{Receiver, bounded};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -36,11 +33,7 @@ pub fn seeded_simulator(seed: u64) -> SimFactory {
 
 /// The thesis's simulated gimbal on `models`.
 fn simulated_gimbal(seed: u64, models: &[AxisModel; 2]) -> Result<Box<dyn DeviceBackend>, String> {
-    let mut config = crate::sim::unit::UnitConfig::thesis_defaults(seed)
-        .map_err(|e| format!("building the simulated gimbal: {e}"))?;
-    config.traverse = models[0].clone();
-    config.elevation = models[1].clone();
-    crate::sim::device::SimDevice::with_config(config)
+    crate::source::simulated_gimbal(seed, [Some(models[0].clone()), Some(models[1].clone())])
         .map(|d| Box::new(d) as Box<dyn DeviceBackend>)
         .map_err(|e| format!("building the simulated gimbal: {e}"))
 }
@@ -108,108 +101,9 @@ pub struct LaunchOptions {
     pub ephemeral: bool,
 }
 
-/// Adapter so a boxed backend can run in a [`DeviceServer`].
-pub struct DynBackend(pub Box<dyn DeviceBackend>);
-
-impl DeviceBackend for DynBackend {
-    fn hello(&self) -> Hello {
-        self.0.hello()
-    }
-    fn handle(&mut self, cmd: &Command) -> Result<Option<f64>, Nack> {
-        self.0.handle(cmd)
-    }
-    fn get_param(&self, id: ParamId) -> Option<f64> {
-        self.0.get_param(id)
-    }
-    fn set_param(&mut self, id: ParamId, value: f64) -> Result<f64, Nack> {
-        self.0.set_param(id, value)
-    }
-    fn tick(&mut self) {
-        self.0.tick()
-    }
-    fn signal(&self, id: SignalId) -> f64 {
-        self.0.signal(id)
-    }
-    fn supports_signal(&self, id: SignalId) -> bool {
-        self.0.supports_signal(id)
-    }
-    fn status(&self) -> StatusFlags {
-        self.0.status()
-    }
-    fn poll_event(&mut self) -> Option<Event> {
-        self.0.poll_event()
-    }
-    fn watchdog_tripped(&mut self) {
-        self.0.watchdog_tripped()
-    }
-    fn set_shaping(
-        &mut self,
-        axis: crate::link::Axis,
-        shaping: &crate::shaping::Shaping,
-    ) -> Result<crate::shaping::Shaping, Nack> {
-        self.0.set_shaping(axis, shaping)
-    }
-    fn shaping(&self, axis: crate::link::Axis) -> Result<crate::shaping::Shaping, Nack> {
-        self.0.shaping(axis)
-    }
-    fn set_controller_sos(
-        &mut self,
-        axis: crate::link::Axis,
-        integral: &crate::link::WireSections,
-        derivative: &crate::link::WireSections,
-    ) -> Result<crate::link::WireSos, Nack> {
-        self.0.set_controller_sos(axis, integral, derivative)
-    }
-    fn set_chain_sos(
-        &mut self,
-        axis: crate::link::Axis,
-        sections: &crate::link::WireSections,
-    ) -> Result<crate::link::WireSos, Nack> {
-        self.0.set_chain_sos(axis, sections)
-    }
-    fn sos(
-        &self,
-        axis: crate::link::Axis,
-        which: crate::link::SosWhich,
-    ) -> Result<crate::link::WireSos, Nack> {
-        self.0.sos(axis, which)
-    }
-}
-
-/// A live connection: the client, and the in-process device server when simulating.
-pub struct Connection {
-    pub client: Client,
-    pub hello: Hello,
-    pub description: String,
-    /// Keeps the simulator's server thread alive; dropped (stopped) on disconnect.
-    server: Option<ServerHandle<DynBackend>>,
-    /// Keeps a session replay running; dropped (stopped) on disconnect.
-    replay: Option<crate::session::replay::Replay>,
-    /// Line rate, for the test channel budget.
-    pub baud: u32,
-}
-
-impl Connection {
-    /// True when the device is the in-process simulator (built on the models given to
-    /// [`connect`]).
-    pub fn is_simulated(&self) -> bool {
-        self.server.is_some()
-    }
-
-    /// The replay behind this connection, if it is one.
-    pub fn replay(&self) -> Option<&crate::session::replay::Replay> {
-        self.replay.as_ref()
-    }
-
-    /// Closes the link and stops the simulator, if any.
-    pub fn close(mut self) {
-        self.client.close();
-        if let Some(s) = self.server.take() {
-            let _ = s.stop();
-        }
-        drop(self.replay.take());
-    }
-}
+/// A live connection: the client, and the in-process device server when simulating (the
+/// library's [`crate::source::Source`], opened as the CLI opens it).
+pub use crate::source::{DynBackend, Source as Connection};
 
 /// Starts connecting on a background thread; the receiver yields the connection or the
 /// reason it failed, in words.
@@ -238,70 +132,28 @@ pub fn connect(
     simulator: Option<SimFactory>,
     models: &[AxisModel; 2],
 ) -> Result<Connection, String> {
-    let (transport, server, baud): (Transport, Option<ServerHandle<DynBackend>>, u32) = match choice
-    {
+    let source = match choice {
         BackendChoice::Simulator => {
             let make = simulator.ok_or_else(|| {
                 "the built-in simulator is not part of this build yet; choose a serial port"
                     .to_string()
             })?;
-            let (host, device) = in_process_pair();
-            let server =
-                DeviceServer::new(DynBackend(make(models)?), device, ServerConfig::default())
-                    .spawn();
-            (host, Some(server), DEFAULT_BAUD)
+            SourceChoice::Simulator(make(models)?)
         }
-        BackendChoice::Serial { port, baud } => {
-            let t = crate::link::serial::open(port, *baud).map_err(|e| e.to_string())?;
-            (t, None, *baud)
-        }
+        BackendChoice::Serial { port, .. } => SourceChoice::Serial { port: port.clone() },
         BackendChoice::Session {
             path,
             from_s,
             speed,
-        } => {
-            // A replay is a passive client fed from the recording at its recorded pace.
-            use crate::session::reader::SessionReader;
-            use crate::session::replay::{Replay, ReplayPacing};
-            let reader = SessionReader::open(path).map_err(|e| format!("{e:#}"))?;
-            let replay = Replay::start_at(
-                &reader,
-                ReplayPacing::RecordedTime { speed: *speed },
-                *from_s,
-            )
-            .map_err(|e| format!("{e:#}"))?;
-            let client = replay.client().clone();
-            let hello = client.hello();
-            return Ok(Connection {
-                client,
-                hello,
-                description: format!("replay of {}", path.display()),
-                server: None,
-                replay: Some(replay),
-                baud: DEFAULT_BAUD,
-            });
-        }
+        } => SourceChoice::Session {
+            path: path.clone(),
+            from_s: *from_s,
+            speed: *speed,
+        },
     };
-    let description = transport.description.clone();
-    let config = ClientConfig {
-        baud,
-        ..ClientConfig::default()
+    let baud = match choice {
+        BackendChoice::Serial { baud, .. } => *baud,
+        _ => DEFAULT_BAUD,
     };
-    let serial = matches!(choice, BackendChoice::Serial { .. });
-    let client = Client::connect(transport, config).map_err(|e: LinkError| {
-        if serial {
-            format!("{e} ({})", crate::link::serial::silence_hint(baud))
-        } else {
-            e.to_string()
-        }
-    })?;
-    let hello = client.hello();
-    Ok(Connection {
-        client,
-        hello,
-        description,
-        server,
-        replay: None,
-        baud,
-    })
+    Connection::open(source, baud).map_err(|e| e.with_hint())
 }

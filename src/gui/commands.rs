@@ -77,6 +77,11 @@ impl AxisCommandUi {
         }
     }
 
+    /// The torque limit the device holds (Nm), once it reported one (0 means none set).
+    pub fn device_torque_limit(&self) -> Option<f64> {
+        (self.torque_limit > 0.0).then_some(self.torque_limit)
+    }
+
     /// Unit and allowed range of the demand in `mode`.
     pub fn demand_range(&self, mode: Mode) -> Option<(&'static str, f64, f64)> {
         // A limit of 0 means the device has none set: the table's range applies.

@@ -16,9 +16,9 @@ use crate::control::FopidParams;
 use crate::control::realization::{
     Term, TermComparison, TermPoint, compare_terms, log_frequencies,
 };
+use crate::link::controller::with_wire_param;
 use crate::link::params::{CONTROLLER_STRUCTURES, REALIZATIONS};
 use crate::link::{Axis, AxisParam, Command, ParamId, ParamKind};
-use crate::sim::device::with_controller_param;
 use crate::sim::loop_check::{LoopCheck, Verdict, check_speed_loop};
 use egui::{Color32, RichText};
 use egui_plot::{Legend, Line, Plot};
@@ -133,7 +133,7 @@ impl ControllerUi {
                 .map(|f| f.text.as_str())
                 .unwrap_or("");
             let v = check_field(id, text)?;
-            p = with_controller_param(&p, k, v).map_err(|n| n.reason.to_string())?;
+            p = with_wire_param(&p, k, v).map_err(|n| n.reason.to_string())?;
         }
         p.validate().map_err(|e| e.to_string())?;
         Ok(p)

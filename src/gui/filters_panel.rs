@@ -6,7 +6,7 @@
 //! (named in the tab): each filter's Bode, the loop's Bode with and without the chain
 //! (`sim::loop_check::loop_bode_shaped` / `loop_bode`) and the closed-loop check
 //! (`check_speed_loop_shaped`), shown before anything is applied. Auto-notch lists the
-//! proposals of `shaping::auto_notch` to accept (they join the chain, to edit) or drop. Apply
+//! proposals of `sim::auto_notch` to accept (they join the chain, to edit) or drop. Apply
 //! sends the whole shaping through the client API (`Client::submit_shaping`: checked on the
 //! host, then `SetShaping` over the link); the ACK's applied values are shown. An invalid field
 //! gives one message naming it and what is allowed, and disables Apply; so does a replay.
@@ -19,8 +19,8 @@ use super::loop_bode::{check_text, verdict_word};
 use super::model_in_use::{ModelInUse, show_row};
 use crate::control::FopidParams;
 use crate::link::Axis;
-use crate::shaping::auto_notch::{NotchProposal, auto_notch};
 use crate::shaping::{FilterChain, FilterSpec, MAX_FILTERS, ObserverSpec, Shaping};
+use crate::sim::auto_notch::{NotchProposal, auto_notch};
 use crate::sim::axis::TS;
 use crate::sim::loop_check::{
     LoopCheck, LoopPoint, Verdict, check_speed_loop_shaped, loop_bode, loop_bode_shaped,

@@ -371,10 +371,6 @@ impl BenchApp {
 /// One row of the comparison table: a summary in words.
 type SummaryCell = fn(&Summary) -> String;
 
-fn fmt_opt(v: Option<f64>, scale: f64, unit: &str) -> String {
-    v.map_or("—".into(), |x| format!("{:.2} {unit}", x * scale))
-}
-
 fn command_color(o: &Outcome) -> Color32 {
     match o {
         Outcome::Ack(_) => Color32::from_rgb(110, 200, 120),
@@ -685,37 +681,12 @@ fn parameters(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
 }
 
 fn metric_cells(ui: &mut egui::Ui, rec: &Result<StepRecord, String>) {
-    match rec {
-        Ok(c) => {
-            match &c.metrics {
-                Ok(m) => {
-                    ui.label(fmt_opt(m.rise_time_s, 1e3, "ms"));
-                    ui.label(format!("{:.1} %", m.overshoot_pct));
-                    ui.label(fmt_opt(m.settling_time_s, 1e3, "ms"));
-                    ui.label(
-                        m.steady_state_error
-                            .map_or("not settled".into(), |e| format!("{e:.4}")),
-                    );
-                }
-                Err(e) => {
-                    ui.label(e);
-                    ui.label("");
-                    ui.label("");
-                    ui.label("");
-                }
-            }
-            ui.label(
-                c.indexes
-                    .as_ref()
-                    .map_or_else(|e| e.clone(), |i| format!("{:.3e}", i.itse)),
-            );
-        }
-        Err(e) => {
-            ui.label(e);
-            for _ in 0..4 {
-                ui.label("");
-            }
-        }
+    let cells = match rec {
+        Ok(c) => crate::store::step_row::row(c),
+        Err(e) => crate::store::step_row::failed_row(e),
+    };
+    for cell in cells {
+        ui.label(cell);
     }
 }
 
@@ -732,16 +703,10 @@ fn steps(app: &mut BenchApp, ui: &mut egui::Ui, r: &Review) {
         .striped(true)
         .num_columns(8)
         .show(ui, |ui| {
-            for h in [
-                "",
-                "step",
-                "rise 10–90 %",
-                "overshoot",
-                "settling 2 %",
-                "ss error",
-                "ITSE",
-                "",
-            ] {
+            let headers = ["", "step"]
+                .into_iter()
+                .chain(crate::store::step_row::HEADERS);
+            for h in headers.chain([""]) {
                 ui.strong(h);
             }
             ui.end_row();
@@ -866,9 +831,11 @@ fn comparison(app: &mut BenchApp, ui: &mut egui::Ui) {
             ui.end_row();
             let rows: [(&str, SummaryCell); 6] = [
                 ("steps measured", |s| s.steps.to_string()),
-                ("rise 10–90 %", |s| fmt_opt(s.rise_s, 1e3, "ms")),
-                ("overshoot", |s| fmt_opt(s.overshoot_pct, 1.0, "%")),
-                ("settling 2 %", |s| fmt_opt(s.settling_s, 1e3, "ms")),
+                ("rise 10–90 %", |s| crate::store::step_row::ms(s.rise_s)),
+                ("overshoot", |s| {
+                    crate::store::step_row::overshoot(s.overshoot_pct)
+                }),
+                ("settling 2 %", |s| crate::store::step_row::ms(s.settling_s)),
                 ("|ss error|", |s| {
                     s.steady_state_error
                         .map_or("—".into(), |e| format!("{e:.4} rad/s"))

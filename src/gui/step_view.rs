@@ -5,6 +5,7 @@ use eframe::egui;
 
 use super::app::BenchApp;
 use crate::store::StepRecord;
+use crate::store::step_row;
 use egui_plot::{Legend, Line, Plot};
 
 /// Captures shown.
@@ -21,10 +22,6 @@ impl Default for StepViewUi {
             duration_s: 1.0,
         }
     }
-}
-
-fn opt(v: Option<f64>, scale: f64, unit: &str) -> String {
-    v.map_or("—".into(), |x| format!("{:.2} {unit}", x * scale))
 }
 
 /// Draws the view.
@@ -54,42 +51,16 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         .striped(true)
         .num_columns(7)
         .show(ui, |ui| {
-            for h in [
-                "capture",
-                "rise 10–90 %",
-                "overshoot",
-                "settling 2 %",
-                "steady-state error",
-                "ITSE",
-                "",
-            ] {
+            let headers = std::iter::once("capture").chain(step_row::HEADERS);
+            for h in headers.chain([""]) {
                 ui.strong(h);
             }
             ui.end_row();
             for c in &app.steps.captures {
                 ui.label(&c.label);
-                match &c.metrics {
-                    Ok(m) => {
-                        ui.label(opt(m.rise_time_s, 1e3, "ms"));
-                        ui.label(format!("{:.1} %", m.overshoot_pct));
-                        ui.label(opt(m.settling_time_s, 1e3, "ms"));
-                        ui.label(
-                            m.steady_state_error
-                                .map_or("not settled".into(), |e| format!("{e:.4} rad/s")),
-                        );
-                    }
-                    Err(e) => {
-                        ui.label(e);
-                        ui.label("");
-                        ui.label("");
-                        ui.label("");
-                    }
+                for cell in step_row::row(c) {
+                    ui.label(cell);
                 }
-                ui.label(
-                    c.indexes
-                        .as_ref()
-                        .map_or_else(|e| e.clone(), |i| format!("{:.3e}", i.itse)),
-                );
                 ui.label("");
                 ui.end_row();
             }

@@ -14,9 +14,7 @@ use crate::analysis::multisine::{
     DEFAULT_PERIODS, DEFAULT_TRANSIENT_PERIODS, MAX_PERIODS, MultisinePlan,
 };
 use crate::analysis::{FrfPoint, SweepPlan, estimate_frf, estimate_multisine_frf};
-use crate::link::{
-    Axis, AxisSignal, Capabilities, Command, MultisineSpec, SignalId, SweepLoop, SweepSpec,
-};
+use crate::link::{Axis, AxisSignal, Command, MultisineSpec, SignalId, SweepLoop, SweepSpec};
 use crate::store::TelemetryStore;
 use crossbeam_channel::Receiver;
 use egui::Color32;
@@ -281,17 +279,27 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
             ui.colored_label(Color32::from_rgb(235, 90, 80), e);
         }
     }
-    // A device without the multisine would answer UnknownCommand: say so, send nothing.
-    let lacks_multisine = multisine
-        && app
-            .connection()
-            .is_some_and(|c| !c.hello.capabilities.has(Capabilities::MULTISINE));
-    if lacks_multisine {
-        ui.colored_label(
-            Color32::from_rgb(235, 90, 80),
-            "the device does not offer the multisine (its hello lacks capability bit 7): choose \
-             the stepped sine",
-        );
+    // The preflight `gimbal-bench sweep` runs too (`excitation::preflight`): a device without
+    // the multisine would answer UnknownCommand, an amplitude above the axis's torque limit
+    // would saturate. Say so, send nothing.
+    let refusal = match (&plan, app.connection()) {
+        (Ok(p), Some(c)) => crate::excitation::preflight(
+            axis,
+            &match p {
+                PanelPlan::Stepped(p) => crate::excitation::SweepExcitation::Stepped(p.clone()),
+                PanelPlan::Multisine(m) => crate::excitation::SweepExcitation::Multisine(m.clone()),
+            },
+            SweepLoop::OpenTorque,
+            &crate::excitation::DeviceFacts {
+                capabilities: c.hello.capabilities,
+                limit: app.commands[i].device_torque_limit(),
+            },
+        )
+        .err(),
+        _ => None,
+    };
+    if let Some(e) = &refusal {
+        ui.colored_label(Color32::from_rgb(235, 90, 80), e.to_string());
     }
     // A replay sends nothing: say so instead of letting the device's refusal show in the log.
     let read_only = app.read_only();
@@ -313,7 +321,7 @@ pub fn show(app: &mut BenchApp, ui: &mut egui::Ui) {
         });
         if ui
             .add_enabled(
-                plan.is_ok() && !running && !lacks_multisine && read_only.is_none(),
+                plan.is_ok() && !running && refusal.is_none() && read_only.is_none(),
                 egui::Button::new("Start sweep"),
             )
             .on_disabled_hover_text(why_not)

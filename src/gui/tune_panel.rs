@@ -26,10 +26,10 @@ use super::model_in_use::{ModelInUse, ModelRequest, show_row};
 use super::tune_job::TuneJob;
 use crate::analysis::PerformanceIndex;
 use crate::control::{FopidParams, Structure};
+use crate::link::controller::with_wire_param;
 use crate::link::params::REALIZATIONS;
 use crate::link::{Axis, AxisParam, ParamId};
 use crate::sim::axis::TS;
-use crate::sim::device::with_controller_param;
 use crate::store::StepRecord;
 use crate::tune::optim::{Optimizer, Progress};
 use crate::tune::run::{TuneOptions, TuneResult};
@@ -260,12 +260,11 @@ impl TuneUi {
         // (the shipped defaults before the device reported them).
         let base = controller.candidate().unwrap_or_default();
         let refused = |n: crate::link::Nack| format!("realization: {}", n.reason);
-        let realized =
-            with_controller_param(&base, AxisParam::Realization, self.realization as f64)
-                .map_err(refused)?;
-        let template =
-            with_controller_param(&realized, AxisParam::ApproximationOrder, order as f64)
-                .map_err(refused)?;
+        let realized = with_wire_param(&base, AxisParam::Realization, self.realization as f64)
+            .map_err(refused)?;
+        let template = realized
+            .with_param(crate::control::ControllerParam::Order(order))
+            .map_err(|e| format!("realization: {e}"))?;
         let mut pairs = Vec::new();
         for b in &self.bounds {
             let num = |which: &str, s: &str| -> Result<f64, String> {
@@ -294,17 +293,15 @@ impl TuneUi {
                     info.max
                 ));
             }
-            pairs.push(format!("{}={lo}:{hi}", b.param.name()));
+            pairs.push((b.param, lo, hi));
         }
-        let bounds =
-            ParamBounds::parse(self.structure, &pairs.join(",")).map_err(|e| e.to_string())?;
+        let bounds = ParamBounds::with_ranges(self.structure, &pairs).map_err(|e| e.to_string())?;
         let objective = match self.objective {
             ObjectiveKind::Cost => Objective::Cost { index: self.index },
             ObjectiveKind::Specs => {
                 let wc = named_number("specs wc (Hz)", &self.wc_hz)?;
                 let pm = named_number("specs pm (degrees)", &self.pm_deg)?;
-                let specs = Specs::parse(&format!("wc={wc},pm={pm}")).map_err(|e| e.to_string())?;
-                specs.validate().map_err(|e| e.to_string())?;
+                let specs = Specs::margins(wc, pm).map_err(|e| e.to_string())?;
                 Objective::Specs { specs }
             }
         };
@@ -312,7 +309,7 @@ impl TuneUi {
             let gm = named_number("constraint GM (dB)", &self.gm_db)?;
             let pm = named_number("constraint PM (degrees)", &self.pm_min_deg)?;
             let ms = named_number("constraint Ms", &self.ms_max)?;
-            Constraints::parse(&format!("gm={gm},pm={pm},ms={ms}")).map_err(|e| e.to_string())?
+            Constraints::margins(gm, pm, ms).map_err(|e| e.to_string())?
         } else {
             Constraints::none()
         };
@@ -515,7 +512,7 @@ fn device_param(p: Param) -> Option<AxisParam> {
 fn realization_index_of(p: &FopidParams) -> usize {
     (0..REALIZATIONS.len())
         .find(|&i| {
-            with_controller_param(p, AxisParam::Realization, i as f64).is_ok_and(|q| {
+            with_wire_param(p, AxisParam::Realization, i as f64).is_ok_and(|q| {
                 q.integral.method == p.integral.method && q.integral.rule == p.integral.rule
             })
         })

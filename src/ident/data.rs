@@ -85,39 +85,26 @@ impl JsonPoint {
 }
 
 fn parse_csv(text: &str) -> Result<Vec<FrfPoint>> {
-    let mut points = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        let numbers: std::result::Result<Vec<f64>, _> =
-            cells.iter().map(|c| c.parse::<f64>()).collect();
-        let Ok(numbers) = numbers else {
-            if points.is_empty() && cells.first().is_some_and(|c| c.starts_with('f')) {
-                continue; // the header
-            }
-            return Err(Error::Other(format!(
-                "CSV line {}: '{line}' is not numbers: allowed f_hz,mag_db,phase_deg[,coherence]",
-                i + 1
-            )));
-        };
-        if !(3..=4).contains(&numbers.len()) {
-            return Err(Error::Other(format!(
-                "CSV line {}: {} columns: allowed 3 or 4 (f_hz,mag_db,phase_deg[,coherence])",
-                i + 1,
-                numbers.len()
-            )));
-        }
-        points.push(FrfPoint {
-            f_hz: numbers[0],
-            mag_db: numbers[1],
-            phase_deg: numbers[2],
-            coherence: numbers.get(3).copied().unwrap_or(1.0),
-        });
-    }
-    Ok(points)
+    // As `Other`, so that `load_frf` names the file before the line and column.
+    let other = |e: Error| Error::Other(e.to_string());
+    let table = crate::table::read("CSV", text).map_err(other)?;
+    table
+        .check(
+            "CSV",
+            3..=4,
+            "3 or 4 columns (f_hz,mag_db,phase_deg[,coherence])",
+        )
+        .map_err(other)?;
+    Ok(table
+        .rows
+        .iter()
+        .map(|r| FrfPoint {
+            f_hz: r.values[0],
+            mag_db: r.values[1],
+            phase_deg: r.values[2],
+            coherence: r.values.get(3).copied().unwrap_or(1.0),
+        })
+        .collect())
 }
 
 /// Every point finite, frequencies positive and increasing, coherence in [0, 1].
@@ -223,11 +210,11 @@ pub fn select_band(points: &[FrfPoint], band: Option<(f64, f64)>) -> Result<Vec<
 
 /// The FRF as CSV `f_hz,mag_db,phase_deg,coherence` with a header, which [`parse_frf`] reads.
 pub fn write_csv(points: &[FrfPoint], w: &mut impl std::io::Write) -> std::io::Result<()> {
-    writeln!(w, "f_hz,mag_db,phase_deg,coherence")?;
+    let mut t = crate::table::Writer::new(w, "", &["f_hz", "mag_db", "phase_deg", "coherence"])?;
     for p in points {
-        writeln!(w, "{},{},{},{}", p.f_hz, p.mag_db, p.phase_deg, p.coherence)?;
+        t.numbers(&[p.f_hz, p.mag_db, p.phase_deg, p.coherence])?;
     }
-    Ok(())
+    t.finish().map(|_| ())
 }
 
 #[cfg(test)]

@@ -598,12 +598,10 @@ impl Client {
         axis: super::signals::Axis,
         shaping: &crate::shaping::Shaping,
     ) -> Result<Ticket, LinkError> {
-        shaping
-            .validate(crate::sim::axis::TS)
-            .map_err(|e| match e {
-                crate::error::Error::Param(p) => LinkError::Param(p),
-                other => LinkError::Protocol(other.to_string()),
-            })?;
+        shaping.validate(crate::unit::TS).map_err(|e| match e {
+            crate::error::Error::Param(p) => LinkError::Param(p),
+            other => LinkError::Protocol(other.to_string()),
+        })?;
         // validate() has bounded the chain by MAX_FILTERS, so the wire form exists.
         let wire = super::message::WireShaping::from_shaping(shaping).ok_or_else(|| {
             LinkError::Protocol(format!(
@@ -708,7 +706,7 @@ impl Client {
         axis: super::signals::Axis,
         params: &crate::control::FopidParams,
     ) -> Result<Command, LinkError> {
-        let ts = crate::sim::axis::TS;
+        let ts = crate::unit::TS;
         let param = |e: crate::error::Error| match e {
             crate::error::Error::Param(p) => LinkError::Param(p),
             other => LinkError::Protocol(other.to_string()),
@@ -767,8 +765,7 @@ impl Client {
             crate::error::Error::Param(p) => LinkError::Param(p),
             other => LinkError::Protocol(other.to_string()),
         };
-        let chain =
-            crate::shaping::FilterChain::new(filters, crate::sim::axis::TS).map_err(param)?;
+        let chain = crate::shaping::FilterChain::new(filters, crate::unit::TS).map_err(param)?;
         let sections = match chain.sections() {
             Some(s) => super::sos::WireSections::from_sos(s, "chain").map_err(param)?,
             None => super::sos::WireSections::empty(),
@@ -818,7 +815,7 @@ impl Client {
         } else {
             None
         };
-        let list = crate::sim::device::controller_params(params).map_err(|e| match e {
+        let list = super::controller::controller_params(params).map_err(|e| match e {
             crate::error::Error::Param(p) => LinkError::Param(p),
             other => LinkError::Protocol(other.to_string()),
         })?;

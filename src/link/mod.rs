@@ -4,7 +4,8 @@
 //! Layers, bottom up (the protocol itself is specified in `docs/protocol.md`):
 //! - [`cobs`], [`frame`]: COBS framing with a 0x00 delimiter, CRC-32, sequence numbers; the
 //!   streaming [`Decoder`] (fixed buffer, no allocation per frame).
-//! - [`signals`], [`params`]: the signal catalogue and the parameter table.
+//! - [`signals`], [`params`]: the signal catalogue and the parameter table; [`controller`]: a
+//!   controller's parameters on the wire.
 //! - [`channel`]: test channel configuration and its line budget ([`frame_budget`]).
 //! - [`message`]: commands, ACK/NACK, telemetry, events and their payload layouts; [`sos`]:
 //!   second-order sections on the wire (capability bit 9) and the checks a device applies.
@@ -15,6 +16,7 @@
 
 pub mod channel;
 pub mod cobs;
+pub mod controller;
 pub mod frame;
 pub mod message;
 pub mod params;

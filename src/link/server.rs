@@ -164,7 +164,7 @@ impl Default for ServerConfig {
         ServerConfig {
             pacing: Pacing::RealTime,
             baud: DEFAULT_BAUD,
-            watchdog: Duration::from_millis(250),
+            watchdog: Duration::from_secs_f64(crate::unit::WATCHDOG_S),
             fault_seed: 1,
         }
     }
@@ -589,7 +589,7 @@ impl<B: DeviceBackend> DeviceServer<B> {
     fn set_shaping(&mut self, axis: Axis, wire: &WireShaping) -> Result<AckValue<'static>, Nack> {
         self.shaping_capable()?;
         let shaping = wire.to_shaping();
-        if let Err(e) = shaping.validate(crate::sim::axis::TS) {
+        if let Err(e) = shaping.validate(crate::unit::TS) {
             return Err(Nack::new(NackCode::OutOfRange, &e.to_string()));
         }
         let applied = self.backend.set_shaping(axis, &shaping)?;

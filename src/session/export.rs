@@ -58,14 +58,19 @@ pub fn columns(samples: &[TelemetrySample]) -> Vec<SignalId> {
     cols
 }
 
-/// The header line: `time [s]`, then `name [unit]` per column.
-pub fn header(cols: &[SignalId]) -> String {
-    let mut h = String::from("time [s]");
+/// The column names: `time [s]`, then `name [unit]` per signal.
+fn column_names(cols: &[SignalId]) -> Vec<String> {
+    let mut names = vec![String::from("time [s]")];
     for id in cols {
         let unit = id.info().map(|i| i.unit).unwrap_or("-");
-        h.push_str(&format!(",{id} [{unit}]"));
+        names.push(format!("{id} [{unit}]"));
     }
-    h
+    names
+}
+
+/// The header line: `time [s]`, then `name [unit]` per column.
+pub fn header(cols: &[SignalId]) -> String {
+    column_names(cols).join(",")
 }
 
 /// Writes the samples as CSV; returns the number of rows.
@@ -80,22 +85,13 @@ pub fn write_csv_columns(
     cols: &[SignalId],
     out: &mut impl Write,
 ) -> Result<usize> {
-    let cols = cols.to_vec();
-    writeln!(out, "{}", header(&cols)).context("writing the CSV header")?;
-    let mut line = String::new();
+    let mut t = crate::table::Writer::new(out, "", &column_names(cols))
+        .context("writing the CSV header")?;
     for s in samples {
-        line.clear();
-        line.push_str(&format!("{}", s.time_us as f64 / 1e6));
-        for &id in &cols {
-            line.push(',');
-            if let Some(v) = s.get(id) {
-                line.push_str(&format!("{v}"));
-            }
-        }
-        line.push('\n');
-        out.write_all(line.as_bytes())
+        let time = std::iter::once(Some(s.time_us as f64 / 1e6));
+        t.row(time.chain(cols.iter().map(|&id| s.get(id))))
             .context("writing a CSV row")?;
     }
-    out.flush().context("writing the CSV")?;
+    t.finish().context("writing the CSV")?;
     Ok(samples.len())
 }

@@ -13,7 +13,8 @@
 //! before the excitation and the first frame of it. The command log keeps each command's wire
 //! id (`cmd_id`), and the ACK in `telemetry.bin` carries the same id: sample 0 of the schedule
 //! is the first telemetry frame after that ACK whose status shows SWEEP_ACTIVE on the axis (a
-//! multisine sets the same bit). (The simulator draws sample 0 in the first tick after the
+//! multisine sets the same bit) — the one definition of sample 0, [`SampleZero`], which the
+//! console and `gimbal-bench sweep` apply live. (The simulator draws sample 0 in the first tick after the
 //! command, so that is the very next frame; a device that starts a tick or a few later is
 //! followed, up to [`START_SEARCH_FRAMES`] frames.) Sample k is then the frame at device time
 //! `time_us(sample 0) + k ms`. Where the recording carries the `sweep_frequency` signal, every
@@ -51,10 +52,10 @@ use anyhow::{Result, bail};
 use serde::Serialize;
 
 use crate::analysis::frf::{FrfPoint, estimate_frf_over_gaps};
-use crate::analysis::multisine::{MultisinePlan, MultisineSchedule};
+use crate::analysis::multisine::MultisinePlan;
 use crate::analysis::multisine_frf::estimate_multisine_frf;
 use crate::analysis::sweep::{
-    DEFAULT_SETTLE_CYCLES, SERVO_SAMPLE_PERIOD_S, SweepPlan, SweepSchedule,
+    DEFAULT_SETTLE_CYCLES, SweepPlan,
 };
 use crate::link::{Axis, AxisSignal, GlobalSignal, SignalId, StatusFlags, SweepLoop};
 use crate::session::integrity::Integrity;
@@ -132,109 +133,8 @@ pub enum SettleSource {
     Command,
 }
 
-/// What a recorded sweep played: the plan of its start command.
-#[derive(Debug, Clone, PartialEq)]
-pub enum SweepExcitation {
-    /// `StartSweep`: a stepped sine, with the settling allowance of `settle_from`.
-    Stepped(SweepPlan),
-    /// `StartMultisine`: a periodic multisine (transient and analysed periods from the command).
-    Multisine(MultisinePlan),
-}
-
-impl SweepExcitation {
-    /// `stepped` or `multisine`, as the CLI and JSON name it.
-    pub fn name(&self) -> &'static str {
-        match self {
-            SweepExcitation::Stepped(_) => "stepped",
-            SweepExcitation::Multisine(_) => "multisine",
-        }
-    }
-
-    /// `sweep` or `multisine`, for messages.
-    pub fn name_in_words(&self) -> &'static str {
-        match self {
-            SweepExcitation::Stepped(_) => "sweep",
-            SweepExcitation::Multisine(_) => "multisine",
-        }
-    }
-
-    /// The plan as JSON (a [`SweepPlan`] or a [`MultisinePlan`]).
-    pub fn plan_json(&self) -> serde_json::Value {
-        match self {
-            SweepExcitation::Stepped(p) => serde_json::json!(p),
-            SweepExcitation::Multisine(p) => serde_json::json!(p),
-        }
-    }
-
-    /// The sample-exact schedule at the servo unit's 1 kHz.
-    pub fn schedule(&self) -> crate::error::Result<RecordedSchedule> {
-        Ok(match self {
-            SweepExcitation::Stepped(p) => {
-                RecordedSchedule::Stepped(p.schedule(SERVO_SAMPLE_PERIOD_S)?)
-            }
-            SweepExcitation::Multisine(p) => {
-                RecordedSchedule::Multisine(p.schedule(SERVO_SAMPLE_PERIOD_S)?)
-            }
-        })
-    }
-}
-
-/// The schedule of a recorded sweep, either kind.
-#[derive(Debug, Clone)]
-pub enum RecordedSchedule {
-    Stepped(SweepSchedule),
-    Multisine(MultisineSchedule),
-}
-
-impl RecordedSchedule {
-    /// Samples of the whole excitation.
-    pub fn total_samples(&self) -> u64 {
-        match self {
-            RecordedSchedule::Stepped(s) => s.total_samples(),
-            RecordedSchedule::Multisine(s) => s.total_samples(),
-        }
-    }
-
-    /// Duration of the whole excitation (s).
-    pub fn duration_s(&self) -> f64 {
-        match self {
-            RecordedSchedule::Stepped(s) => s.duration_s(),
-            RecordedSchedule::Multisine(s) => s.duration_s(),
-        }
-    }
-
-    /// FRF points a complete record gives: the stepped sine's frequencies, the multisine's lines.
-    pub fn points(&self) -> usize {
-        match self {
-            RecordedSchedule::Stepped(s) => s.steps().len(),
-            RecordedSchedule::Multisine(s) => s.lines().len(),
-        }
-    }
-
-    /// Sample k as the device reports it: (`sweep_frequency`, value) — the stepped sine's
-    /// frequency, or a multisine's fundamental 1/period.
-    pub fn value_at_sample(&self, k: u64) -> Option<(f64, f64)> {
-        match self {
-            RecordedSchedule::Stepped(s) => s.value_at_sample(k),
-            RecordedSchedule::Multisine(s) => s.value_at_sample(k).map(|v| (s.fundamental_hz(), v)),
-        }
-    }
-
-    /// Where sample k lies, in words: "12.5 Hz, frequency 31 of 781" or "period 3 of 7".
-    pub fn position(&self, k: u64) -> String {
-        match self {
-            RecordedSchedule::Stepped(s) => {
-                let (hz, step) = s.step_at_sample(k).map_or((0.0, 0), |s| (s.f_hz, s.index));
-                format!("{hz} Hz, frequency {} of {}", step + 1, s.steps().len())
-            }
-            RecordedSchedule::Multisine(s) => format!(
-                "period {} of {}",
-                s.period_at_sample(k).map_or(0, |p| p + 1),
-                s.total_periods()
-            ),
-        }
-    }
-}
+use crate::excitation::SampleZero;
+pub use crate::excitation::{RecordedSchedule, SweepExcitation};
 
 /// One sweep of a session, with the record of its swept axis.
 #[derive(Debug, Clone)]
@@ -376,7 +276,7 @@ struct Frame {
 
 impl Frame {
     fn active(&self, axis: Axis) -> bool {
-        self.status.axis_has(axis, StatusFlags::SWEEP_ACTIVE)
+        SampleZero::shows_running(axis, self.status)
     }
 }
 
@@ -649,13 +549,15 @@ fn locate_start(
     from: usize,
 ) -> Option<usize> {
     if let Some(&a) = s.cmd_id.and_then(|id| acks.get(&id)) {
+        // The one definition of sample 0 (`excitation::SampleZero`), from the ACK on.
         let a = a.max(from);
+        let mut zero = SampleZero::new(s.axis);
         return frames
             .iter()
             .enumerate()
             .skip(a)
             .take(START_SEARCH_FRAMES)
-            .find(|(_, f)| f.active(s.axis))
+            .find(|(_, f)| zero.is_sample_zero(f.time_us, f.status))
             .map(|(j, _)| j);
     }
     // No wire id (an older session) or no ACK recorded: the first rising edge from the chunks

@@ -2,14 +2,13 @@
 //! (notch, low-pass, lead-lag) between the speed controller and the torque saturation, and a
 //! disturbance observer, each designed here, run by the simulated firmware (`sim::axis`),
 //! included in the loop check, the loop's Bode and tuning, and placed automatically from a
-//! model (`shaping::auto_notch`).
+//! model (`sim::auto_notch`, beside the loop check it uses).
 //!
 //! The text form (`sim --filters`, `tune --filters`) is a `;`-separated list:
 //! `notch:f=HZ,width=HZ,depth=DB` (or `notch:f=HZ,zeta_zero=Z,zeta_pole=Z`),
 //! `lowpass1:f=HZ`, `lowpass2:f=HZ[,zeta=Z]`, `leadlag:zero=HZ,pole=HZ`,
 //! `observer:cutoff=HZ[,order=N][,j=KGM2][,delay=S]` (J and delay default to the axis model's).
 
-pub mod auto_notch;
 pub mod filter;
 pub mod observer;
 
@@ -56,19 +55,13 @@ impl Shaping {
         for item in crate::error::list_items("filters", text, ';', false)? {
             let (kind, rest) = item.split_once(':').unwrap_or((item, ""));
             let mut keys: Vec<(&str, f64)> = Vec::new();
-            for pair in crate::error::list_items(kind, rest, ',', true)? {
-                let (k, v) = pair
-                    .split_once('=')
-                    .ok_or_else(|| Error::param(format!("{kind} parameter"), pair, "KEY=VALUE"))?;
+            for (k, v) in crate::error::key_values(kind, rest, ',', "KEY=VALUE", &[])? {
                 let v: f64 = v
-                    .trim()
                     .parse()
                     .ok()
                     .filter(|x: &f64| x.is_finite())
-                    .ok_or_else(|| {
-                        Error::param(format!("{kind} {}", k.trim()), v.trim(), "a finite number")
-                    })?;
-                keys.push((k.trim(), v));
+                    .ok_or_else(|| Error::param(format!("{kind} {k}"), v, "a finite number"))?;
+                keys.push((k, v));
             }
             let get = |k: &str| keys.iter().find(|(n, _)| *n == k).map(|(_, v)| *v);
             let need = |k: &str| {

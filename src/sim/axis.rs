@@ -18,8 +18,9 @@ use crate::sim::generator::{
 };
 use crate::sim::tracker::wrap_pi;
 
-/// Servo-unit period (s): the 1 kHz of the loops, the sweep plans and the test channel.
-pub const TS: f64 = crate::analysis::sweep::SERVO_SAMPLE_PERIOD_S;
+/// Servo-unit period (s): the 1 kHz of the loops, the sweep plans and the test channel
+/// (defined in [`crate::unit`]).
+pub use crate::unit::TS;
 
 /// Operating mode of an axis.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]

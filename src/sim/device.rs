@@ -13,8 +13,8 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use crate::analysis::sweep::SweepPlan;
-use crate::control::{AntiWindup, FopidParams, Structure};
-use crate::fractional::approx::{Method, Rule};
+use crate::control::{AntiWindup, FopidParams};
+use crate::link::controller::{realization_index, structure_index, with_wire_param};
 use crate::link::frame::PROTOCOL_VERSION;
 use crate::link::message::{
     Capabilities, Command, DeviceKind, Event, Generator as WireGenerator, Hello, Mode as WireMode,
@@ -51,43 +51,6 @@ fn mode_of(m: WireMode) -> Mode {
 
 fn refuse(code: NackCode, e: impl std::fmt::Display) -> Nack {
     Nack::new(code, &e.to_string())
-}
-
-/// Protocol realization index → (method, rule).
-fn realization(index: f64) -> Option<(Method, Option<Rule>)> {
-    Some(match index as u32 {
-        0 => (Method::Muir, None),
-        1 => (Method::Oustaloup, None),
-        2 => (Method::Cfe, Some(Rule::Tustin)),
-        3 => (Method::Cfe, Some(Rule::AlAlaoui)),
-        4 => (Method::Pse, Some(Rule::BackwardEuler)),
-        5 => (Method::RefinedOustaloup, None),
-        6 => (Method::Carlson, None),
-        7 => (Method::Matsuda, None),
-        _ => return None,
-    })
-}
-
-fn realization_index(method: Method, rule: Option<Rule>) -> f64 {
-    match (method, rule) {
-        (Method::Muir, _) => 0.0,
-        (Method::Oustaloup, _) => 1.0,
-        (Method::Cfe, Some(Rule::AlAlaoui)) => 3.0,
-        (Method::Cfe, _) => 2.0,
-        (Method::Pse, _) => 4.0,
-        (Method::RefinedOustaloup, _) => 5.0,
-        (Method::Carlson, _) => 6.0,
-        (Method::Matsuda, _) => 7.0,
-    }
-}
-
-fn structure_index(s: Structure) -> f64 {
-    match s {
-        Structure::Pi => 0.0,
-        Structure::PiLambda => 1.0,
-        Structure::Pid => 2.0,
-        Structure::PiLambdaDmu => 3.0,
-    }
 }
 
 const HZ: f64 = std::f64::consts::TAU;
@@ -136,7 +99,7 @@ impl SimDevice {
         kind: AxisParam,
         value: f64,
     ) -> Result<f64, Nack> {
-        let p = with_controller_param(self.unit.axis(axis).controller().params(), kind, value)?;
+        let p = with_wire_param(self.unit.axis(axis).controller().params(), kind, value)?;
         self.unit
             .set_controller(axis, p)
             .map_err(|e| refuse(NackCode::OutOfRange, e))?;
@@ -177,150 +140,6 @@ impl SimDevice {
             .set_torque_disturbance(axis, &sines)
             .map_err(|e| refuse(NackCode::OutOfRange, e))
     }
-}
-
-/// The controller parameters with one protocol parameter changed (not yet validated as a
-/// whole: [`FopidParams::validate`] does that). The GUI's closed-loop check builds its
-/// candidate controller with this too, so it checks exactly what the device would run.
-pub fn with_controller_param(
-    current: &FopidParams,
-    kind: AxisParam,
-    value: f64,
-) -> Result<FopidParams, Nack> {
-    let mut p = current.clone();
-    match kind {
-        AxisParam::ControllerStructure => {
-            p.structure = match value as u32 {
-                0 => Structure::Pi,
-                1 => Structure::PiLambda,
-                2 => Structure::Pid,
-                _ => Structure::PiLambdaDmu,
-            };
-            if !p.structure.free_lambda() {
-                p.lambda = -1.0;
-            }
-            if !p.structure.has_derivative() {
-                p.kd = 0.0;
-            } else if !p.structure.free_mu() {
-                p.mu = 1.0;
-            }
-        }
-        AxisParam::Kp => p.kp = value,
-        AxisParam::Ki => p.ki = value,
-        AxisParam::Kd => p.kd = value,
-        AxisParam::Lambda => p.lambda = value,
-        AxisParam::Mu => p.mu = value,
-        AxisParam::Realization => {
-            let (m, r) = realization(value)
-                .ok_or_else(|| refuse(NackCode::OutOfRange, "unknown realization"))?;
-            for t in [&mut p.integral, &mut p.derivative] {
-                t.method = m;
-                t.rule = r;
-            }
-        }
-        AxisParam::ApproximationOrder => {
-            p.integral.order = value as usize;
-            p.derivative.order = value as usize;
-        }
-        AxisParam::OraLowHz | AxisParam::OraHighHz => {
-            // Without a band the realization uses the default one: the other edge is its.
-            let (lo, hi) = p
-                .integral
-                .band
-                .unwrap_or(crate::fractional::approx::DEFAULT_BAND);
-
-            let band = if kind == AxisParam::OraLowHz {
-                (value * HZ, hi)
-            } else {
-                (lo, value * HZ)
-            };
-            if band.0 >= band.1 {
-                return Err(refuse(
-                    NackCode::Conflict,
-                    format!(
-                        "ORA band low {} Hz must be below high {} Hz",
-                        band.0 / HZ,
-                        band.1 / HZ
-                    ),
-                ));
-            }
-            p.integral.band = Some(band);
-            p.derivative.band = Some(band);
-        }
-        AxisParam::AntiWindup => {
-            p.anti_windup = if value != 0.0 {
-                AntiWindup::Clamp
-            } else {
-                AntiWindup::None
-            }
-        }
-        _ => return Err(refuse(NackCode::UnknownParam, "not a controller parameter")),
-    }
-    Ok(p)
-}
-
-/// The protocol parameters (§6) that describe the controller `p` — the inverse of
-/// [`with_controller_param`] over the controller's fields — in the order a device takes them
-/// (the structure first, as it resets λ, μ and Kd; gains in tuning form). The ORA band is
-/// included only when `p` sets one.
-pub fn controller_params(p: &FopidParams) -> crate::error::Result<Vec<(AxisParam, f64)>> {
-    let t = p.to_form(crate::control::Form::Tuning)?;
-    let mut out = vec![
-        (AxisParam::ControllerStructure, structure_index(t.structure)),
-        (AxisParam::Kp, t.kp),
-        (AxisParam::Ki, t.ki),
-        (AxisParam::Kd, t.kd),
-        (AxisParam::Lambda, t.lambda),
-        (AxisParam::Mu, t.mu),
-        (
-            AxisParam::Realization,
-            realization_index(t.integral.method, t.integral.rule),
-        ),
-        (AxisParam::ApproximationOrder, t.integral.order as f64),
-    ];
-    if let Some((lo, hi)) = t.integral.band {
-        out.push((AxisParam::OraLowHz, lo / HZ));
-        out.push((AxisParam::OraHighHz, hi / HZ));
-    }
-    out.push((
-        AxisParam::AntiWindup,
-        if t.anti_windup == AntiWindup::None {
-            0.0
-        } else {
-            1.0
-        },
-    ));
-    Ok(out)
-}
-
-/// The controller the parameters a device holds describe (`held` gives a parameter's value,
-/// `None` where the device lacks it): [`with_controller_param`] applied to each controller
-/// field, structure first, from the default controller; validated as a whole.
-pub fn controller_from_params(
-    axis: Axis,
-    held: impl Fn(ParamId) -> Option<f64>,
-) -> crate::error::Result<FopidParams> {
-    let mut p = FopidParams::default();
-    for k in [
-        AxisParam::ControllerStructure,
-        AxisParam::Kp,
-        AxisParam::Ki,
-        AxisParam::Kd,
-        AxisParam::Lambda,
-        AxisParam::Mu,
-        AxisParam::Realization,
-        AxisParam::ApproximationOrder,
-        AxisParam::OraLowHz,
-        AxisParam::OraHighHz,
-        AxisParam::AntiWindup,
-    ] {
-        if let Some(v) = held(ParamId::axis(axis, k)) {
-            p = with_controller_param(&p, k, v)
-                .map_err(|n| crate::error::Error::Other(n.reason.as_str().to_string()))?;
-        }
-    }
-    p.validate()?;
-    Ok(p)
 }
 
 impl DeviceBackend for SimDevice {

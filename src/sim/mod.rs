@@ -8,7 +8,10 @@
 //! - [`tracker`]: the video tracker model, [`trajectory`]: target LOS trajectories
 //! - [`clock`]: as-fast-as-possible and real-time pacing
 //! - [`scenario`]: headless experiments (step, sweep or multisine, disturbance, Stewart, track)
+//! - [`loop_check`]: the closed-loop check before a controller change; [`auto_notch`]: notches
+//!   placed from a model and checked with it
 
+pub mod auto_notch;
 pub mod axis;
 pub mod clock;
 pub mod device;

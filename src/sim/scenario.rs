@@ -507,15 +507,9 @@ pub fn to_csv(result: &ScenarioResult) -> String {
 /// in memory.
 pub fn write_csv<W: std::io::Write>(result: &ScenarioResult, w: &mut W) -> std::io::Result<()> {
     let header: Vec<String> = COLUMNS.iter().map(|(n, u)| format!("{n} [{u}]")).collect();
-    writeln!(w, "{}", header.join(","))?;
+    let mut t = crate::table::Writer::new(w, "", &header)?;
     for r in &result.rows {
-        for (i, v) in r.iter().enumerate() {
-            if i > 0 {
-                w.write_all(b",")?;
-            }
-            write!(w, "{v:.9e}")?;
-        }
-        w.write_all(b"\n")?;
+        t.row(r.iter().map(|&v| Some(crate::table::Sci(v, 9))))?;
     }
-    Ok(())
+    t.finish().map(|_| ())
 }

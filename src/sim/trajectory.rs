@@ -170,60 +170,55 @@ impl LosTrajectory {
     /// CSV text: `#` comment lines, a header, then `t_s,azimuth_rad,elevation_rad,
     /// azimuth_rate_rad_s,elevation_rate_rad_s`.
     pub fn to_csv(&self, comment: &str) -> String {
-        let mut s = String::new();
-        for line in comment.lines() {
-            s.push_str("# ");
-            s.push_str(line);
-            s.push('\n');
-        }
-        s.push_str("t_s,azimuth_rad,elevation_rad,azimuth_rate_rad_s,elevation_rate_rad_s\n");
-        for i in 0..self.azimuth.len() {
-            s.push_str(&format!(
-                "{:.3},{:.9},{:.9},{:.9},{:.9}\n",
-                i as f64 * self.dt,
-                self.azimuth[i],
-                self.elevation[i],
-                self.azimuth_rate[i],
-                self.elevation_rate[i]
-            ));
-        }
-        s
+        let columns = [
+            "t_s",
+            "azimuth_rad",
+            "elevation_rad",
+            "azimuth_rate_rad_s",
+            "elevation_rate_rad_s",
+        ];
+        use crate::table::Fixed;
+        let write = || -> std::io::Result<Vec<u8>> {
+            let mut t = crate::table::Writer::new(Vec::new(), comment, &columns)?;
+            for i in 0..self.azimuth.len() {
+                t.row([
+                    Some(Fixed(i as f64 * self.dt, 3)),
+                    Some(Fixed(self.azimuth[i], 9)),
+                    Some(Fixed(self.elevation[i], 9)),
+                    Some(Fixed(self.azimuth_rate[i], 9)),
+                    Some(Fixed(self.elevation_rate[i], 9)),
+                ])?;
+            }
+            t.finish()
+        };
+        // Writing into a Vec cannot fail, and the text is ASCII.
+        write()
+            .ok()
+            .and_then(|b| String::from_utf8(b).ok())
+            .unwrap_or_default()
     }
 
     /// Parses the CSV form (uniform time steps required).
     pub fn from_csv(text: &str) -> Result<Self> {
-        let mut rows: Vec<[f64; 5]> = Vec::new();
-        let mut header_seen = false;
-        for (n, line) in text.lines().enumerate() {
-            let line = line.trim();
-            if line.is_empty() || line.starts_with('#') {
-                continue;
-            }
-            if !header_seen {
-                header_seen = true;
-                if line.starts_with("t_s") {
-                    continue;
-                }
-            }
-            let vals: Vec<f64> = line.split(',').map(|v| v.trim().parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| {
-                Error::param(format!("trajectory line {}", n + 1), line, "five comma-separated numbers: t_s, azimuth, elevation, azimuth rate, elevation rate")
-            })?;
-            let row: [f64; 5] = vals.try_into().map_err(|_| {
-                Error::param(
-                    format!("trajectory line {}", n + 1),
-                    line,
-                    "exactly five columns",
-                )
-            })?;
-            if row.iter().any(|v| !v.is_finite()) {
-                return Err(Error::param(
-                    format!("trajectory line {}", n + 1),
-                    line,
-                    "finite numbers",
-                ));
-            }
-            rows.push(row);
-        }
+        let table = crate::table::read("trajectory", text)?;
+        table.check(
+            "trajectory",
+            5..=5,
+            "five columns: t_s, azimuth, elevation, azimuth rate, elevation rate",
+        )?;
+        let rows: Vec<[f64; 5]> = table
+            .rows
+            .iter()
+            .map(|r| {
+                [
+                    r.values[0],
+                    r.values[1],
+                    r.values[2],
+                    r.values[3],
+                    r.values[4],
+                ]
+            })
+            .collect();
         if rows.len() < 2 {
             return Err(Error::param(
                 "trajectory",

@@ -8,11 +8,13 @@
 //! - [`decimate`]: min/max decimation per pixel column of a visible time window, so a plot gets
 //!   about two points per column however long the window is.
 //! - [`view`]: the visible window (1 s … 10 min), pause and scroll-back.
-//! - [`step`]: capture of a step response after a step the user commanded, with its metrics.
+//! - [`step`]: capture of a step response after a step the user commanded, with its metrics;
+//!   [`step_row`]: one row of its metrics, with one set of units, for every table of steps.
 
 pub mod decimate;
 pub mod series;
 pub mod step;
+pub mod step_row;
 pub mod view;
 
 pub use decimate::{Columns, PlotPoints};

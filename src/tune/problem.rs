@@ -158,6 +158,38 @@ impl ParamBounds {
         Self::parse_with(structure, &crate::shaping::Shaping::none(), false, text)
     }
 
+    /// The defaults with each `(parameter, lo, hi)` of `ranges` applied — the typed form of
+    /// [`ParamBounds::parse`] (the console builds values, not text), with its checks.
+    pub fn with_ranges(structure: Structure, ranges: &[(Param, f64, f64)]) -> Result<Self> {
+        let mut b = Self::defaults(structure);
+        for &(param, lo, hi) in ranges {
+            let i = b.index_of(structure, param.name())?;
+            b.lo[i] = lo;
+            b.hi[i] = hi;
+        }
+        b.validate()?;
+        Ok(b)
+    }
+
+    /// Where the parameter `key` is, or the error naming the structure's parameters.
+    fn index_of(&self, structure: Structure, key: &str) -> Result<usize> {
+        self.params
+            .iter()
+            .position(|p| p.name() == key)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.params.iter().map(|p| p.name()).collect();
+                Error::param(
+                    "bounds key",
+                    key,
+                    format!(
+                        "one of {} (the {} structure's parameters)",
+                        names.join(", "),
+                        structure
+                    ),
+                )
+            })
+    }
+
     /// [`ParamBounds::parse`] over [`ParamBounds::with_notches`] when `tune_filters`.
     pub fn parse_with(
         structure: Structure,
@@ -169,26 +201,9 @@ impl ParamBounds {
         if tune_filters {
             b.add_notches(shaping);
         }
-        let names: Vec<&str> = b.params.iter().map(|p| p.name()).collect();
-        for item in crate::error::list_items("bounds", text, ',', true)? {
-            let Some((key, range)) = item.split_once('=') else {
-                return Err(Error::param(
-                    "bounds",
-                    item,
-                    format!("KEY=LO:HI pairs, keys {}", names.join(", ")),
-                ));
-            };
-            let Some(i) = b.params.iter().position(|p| p.name() == key.trim()) else {
-                return Err(Error::param(
-                    "bounds key",
-                    key.trim(),
-                    format!(
-                        "one of {} (the {} structure's parameters)",
-                        names.join(", "),
-                        structure
-                    ),
-                ));
-            };
+        // The keys are checked here: the message names the structure they belong to.
+        for (key, range) in crate::error::key_values("bounds", text, ',', "KEY=LO:HI", &[])? {
+            let i = b.index_of(structure, key)?;
             let (lo, hi) = range
                 .split_once(':')
                 .and_then(|(a, b)| {
@@ -395,6 +410,28 @@ pub struct HfGain {
     pub hz: f64,
 }
 
+/// The range of each margin constraint, with what a message says is allowed.
+const MARGINS: [(&str, f64, f64, &str); 3] = [
+    ("gm", 0.0, 40.0, "dB in [0, 40], or off"),
+    ("pm", 0.0, 90.0, "degrees in [0, 90], or off"),
+    ("ms", 1.0, 10.0, "a peak in [1, 10], or off"),
+];
+
+/// `v` checked against the range of the margin `key` (one of [`MARGINS`]).
+fn margin(key: &str, v: f64) -> Result<f64> {
+    let (_, lo, hi, allowed) = MARGINS.iter().find(|m| m.0 == key).copied().unwrap_or((
+        key,
+        f64::NAN,
+        f64::NAN,
+        "a known margin",
+    ));
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(Error::param(format!("constraints {key}"), v, allowed))
+    }
+}
+
 impl Default for Constraints {
     /// The console's GREEN (stable, GM ≥ 6 dB, PM ≥ 40°, Ms ≤ 2), no saturation, and
     /// |C| ≤ 20 dB (10 Nm per rad/s) from 100 Hz: the thesis's gyro noise of 1e-5 rad/s/√Hz
@@ -432,6 +469,18 @@ impl Constraints {
         self.gm_db.is_some() || self.pm_deg.is_some() || self.ms.is_some()
     }
 
+    /// The defaults with the margins set: GM at least `gm_db` (dB, in [0, 40]), PM at least
+    /// `pm_deg` (degrees, in [0, 90]), Ms at most `ms` (in [1, 10]) — the typed form of
+    /// `gm=…,pm=…,ms=…` in [`Constraints::parse`], with its ranges.
+    pub fn margins(gm_db: f64, pm_deg: f64, ms: f64) -> Result<Self> {
+        Ok(Self {
+            gm_db: Some(margin("gm", gm_db)?),
+            pm_deg: Some(margin("pm", pm_deg)?),
+            ms: Some(margin("ms", ms)?),
+            ..Self::default()
+        })
+    }
+
     /// `default`, `none`, or KEY=VALUE pairs over the defaults' switches:
     /// `gm=6,pm=40,ms=2,stable=on,saturation=off,hf=20@100` (a key given `off` drops it).
     pub fn parse(text: &str) -> Result<Self> {
@@ -441,45 +490,28 @@ impl Constraints {
             _ => {}
         }
         let mut c = Self::default();
-        const KEYS: &str = "gm, pm, ms, stable, saturation, hf";
-        for item in crate::error::list_items("constraints", text, ',', true)? {
-            let (k, v) = item.split_once('=').ok_or_else(|| {
-                Error::param(
-                    "constraints",
-                    item,
-                    format!("default, none, or KEY=VALUE pairs with keys {KEYS}"),
-                )
-            })?;
-            let (k, v) = (k.trim(), v.trim());
+        const KEYS: [&str; 6] = ["gm", "pm", "ms", "stable", "saturation", "hf"];
+        for (k, v) in crate::error::key_values(
+            "constraints",
+            text,
+            ',',
+            "default, none, or KEY=VALUE",
+            &KEYS,
+        )? {
             let off = v == "off";
-            let num = |lo: f64, hi: f64, allowed: &str| -> Result<f64> {
-                v.parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite() && *x >= lo && *x <= hi)
-                    .ok_or_else(|| Error::param(format!("constraints {k}"), v, allowed))
+            // The typed constructor's ranges ([`Constraints::margins`]); text that is no
+            // number is refused with the same words.
+            let margin_of = |key: &str| -> Result<f64> {
+                let allowed = MARGINS.iter().find(|m| m.0 == key).map_or("", |m| m.3);
+                let x = v
+                    .parse::<f64>()
+                    .map_err(|_| Error::param(format!("constraints {k}"), v, allowed))?;
+                margin(key, x)
             };
             match k {
-                "gm" => {
-                    c.gm_db = if off {
-                        None
-                    } else {
-                        Some(num(0.0, 40.0, "dB in [0, 40], or off")?)
-                    }
-                }
-                "pm" => {
-                    c.pm_deg = if off {
-                        None
-                    } else {
-                        Some(num(0.0, 90.0, "degrees in [0, 90], or off")?)
-                    }
-                }
-                "ms" => {
-                    c.ms = if off {
-                        None
-                    } else {
-                        Some(num(1.0, 10.0, "a peak in [1, 10], or off")?)
-                    }
-                }
+                "gm" => c.gm_db = if off { None } else { Some(margin_of("gm")?) },
+                "pm" => c.pm_deg = if off { None } else { Some(margin_of("pm")?) },
+                "ms" => c.ms = if off { None } else { Some(margin_of("ms")?) },
                 "stable" | "saturation" => {
                     let on = match v {
                         "on" => true,
@@ -514,7 +546,13 @@ impl Constraints {
                         Some(HfGain { db, hz })
                     }
                 }
-                _ => return Err(Error::param("constraints key", k, format!("one of {KEYS}"))),
+                _ => {
+                    return Err(Error::param(
+                        "constraints key",
+                        k,
+                        format!("one of {}", KEYS.join(", ")),
+                    ));
+                }
             }
         }
         Ok(c)

@@ -56,6 +56,20 @@ pub struct SpecResult {
 }
 
 impl Specs {
+    /// A crossover at `wc_hz` with phase margin `pm_deg`, nothing else — the typed form of
+    /// `wc=HZ,pm=DEG` in [`Specs::parse`], checked as it is.
+    pub fn margins(wc_hz: f64, pm_deg: f64) -> Result<Self> {
+        let s = Specs {
+            wc_hz,
+            pm_deg,
+            flat: false,
+            t: None,
+            s: None,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
     /// Parses `wc=HZ,pm=DEG[,flat=1][,t=DB@HZ][,s=DB@HZ]`.
     pub fn parse(text: &str) -> Result<Self> {
         let (mut wc, mut pm) = (None, None);
@@ -66,12 +80,8 @@ impl Specs {
             t: None,
             s: None,
         };
-        const KEYS: &str = "wc, pm, flat, t, s";
-        for item in crate::error::list_items("specs", text, ',', true)? {
-            let (k, v) = item.split_once('=').ok_or_else(|| {
-                Error::param("specs", item, format!("KEY=VALUE pairs with keys {KEYS}"))
-            })?;
-            let (k, v) = (k.trim(), v.trim());
+        const KEYS: [&str; 5] = ["wc", "pm", "flat", "t", "s"];
+        for (k, v) in crate::error::key_values("specs", text, ',', "KEY=VALUE", &KEYS)? {
             let num = |allowed: &str| -> Result<f64> {
                 v.parse::<f64>()
                     .ok()
@@ -97,7 +107,13 @@ impl Specs {
                 }
                 "t" => s.t = Some(bound()?),
                 "s" => s.s = Some(bound()?),
-                _ => return Err(Error::param("specs key", k, format!("one of {KEYS}"))),
+                _ => {
+                    return Err(Error::param(
+                        "specs key",
+                        k,
+                        format!("one of {}", KEYS.join(", ")),
+                    ));
+                }
             }
         }
         s.wc_hz = wc.ok_or_else(|| Error::param("specs", text, "wc=HZ and pm=DEG at least"))?;

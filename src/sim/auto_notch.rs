@@ -1,7 +1,8 @@
 //! Auto-notch: from the model in use (identified or shipped) and a controller, proposes a
 //! notch at every resonance that limits the loop — where the open loop |L| comes within
 //! [`NEAR_DB`] of 0 dB, or where the sensitivity peaks — and reports the loop before and after
-//! each, so the user can accept, edit or drop them.
+//! each, so the user can accept, edit or drop them. It sits beside the loop check it relies on
+//! (not in `shaping`, which the simulated firmware runs: that would close a circle).
 
 use serde::Serialize;
 
@@ -10,7 +11,7 @@ use crate::error::Result;
 use crate::plant::AxisModel;
 use crate::sim::loop_check::{LoopCheck, check_speed_loop_shaped, loop_bode_shaped};
 
-use super::{FilterSpec, MAX_FILTERS, Shaping};
+use crate::shaping::{FilterSpec, MAX_FILTERS, Shaping};
 
 /// A resonance whose open-loop gain is within this of 0 dB limits the loop.
 pub const NEAR_DB: f64 = 12.0;
@@ -58,7 +59,7 @@ pub fn auto_notch(
         if gain_db < -NEAR_DB && !near_peak {
             continue;
         }
-        if b.pole_freq_hz > super::filter::max_freq_hz(crate::sim::axis::TS) {
+        if b.pole_freq_hz > crate::shaping::filter::max_freq_hz(crate::unit::TS) {
             continue;
         }
         // Deep enough to bring |L| to the target; as wide as the resonance, and at least a

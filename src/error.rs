@@ -219,11 +219,7 @@ pub fn key_values<'a>(
         };
         let k = k.trim();
         if !keys.is_empty() && !keys.contains(&k) {
-            return Err(Error::param(
-                format!("{field} key"),
-                k,
-                format!("one of {}", keys.join(", ")),
-            ));
+            return Err(Error::param(format!("{field} key"), k, keys.join(", ")));
         }
         out.push((k, v.trim()));
     }
@@ -349,7 +345,7 @@ mod tests {
             )
             .unwrap_err()
             .to_string(),
-            "invalid --sweep key = foo: allowed one of start, end"
+            "invalid --sweep key = foo: allowed start, end"
         );
         assert_eq!(
             key_values("bounds", "kp", ',', "KEY=LO:HI", &[])

@@ -67,7 +67,7 @@ pub fn read(file: &str, text: &str) -> Result<Table> {
 
 impl Table {
     /// Checks that every row has a width in `widths` (`what` names the columns in the
-    /// message) and every value is finite; the error names the file and the line.
+    /// message); the error names the file and the line.
     pub fn check(
         &self,
         file: &str,
@@ -82,6 +82,13 @@ impl Table {
                     what,
                 ));
             }
+        }
+        Ok(())
+    }
+
+    /// Checks that every value is finite; the error names the file, the line and the column.
+    pub fn check_finite(&self, file: &str) -> Result<()> {
+        for r in &self.rows {
             if let Some(c) = r.values.iter().position(|v| !v.is_finite()) {
                 return Err(Error::param(
                     format!("{file} line {}, column {}", r.line, c + 1),
@@ -218,6 +225,10 @@ mod tests {
             "invalid t.csv line 1 = 3 columns: allowed two columns"
         );
         let t = read("t.csv", "1,inf\n").unwrap();
-        assert!(t.check("t.csv", 2..=2, "two").is_err());
+        t.check("t.csv", 2..=2, "two").unwrap();
+        assert_eq!(
+            t.check_finite("t.csv").unwrap_err().to_string(),
+            "invalid t.csv line 1, column 2 = inf: allowed a finite number"
+        );
     }
 }

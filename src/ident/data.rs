@@ -253,7 +253,8 @@ mod tests {
         assert!(err("").contains("empty"));
         assert!(err("{\"step\": {}}").contains("without an \"frf\" array"));
         assert!(err("5,1\n").contains("2 columns"));
-        assert!(err("5,1,x\n").contains("not numbers"));
+        // The one CSV reader names the line and the column of the bad number.
+        assert!(err("5,1,x\n").contains("line 1, column 3 = x: allowed a number"));
         assert!(err("5,1,2\n4,1,2\n").contains("increasing"));
         assert!(err("5,1,2,1.5\n").contains("coherence"));
         assert!(err("[{\"f_hz\": 5, \"mag_db\": null, \"phase_deg\": 1}]").contains("frf entries"));

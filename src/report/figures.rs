@@ -486,7 +486,9 @@ pub fn to_png(fig: &Figure) -> Result<Vec<u8>> {
     let mut enc = png::Encoder::new(&mut out, w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut writer = enc.write_header().map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
+    let mut writer = enc
+        .write_header()
+        .map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
     writer
         .write_image_data(&rgb)
         .map_err(|e| anyhow!("cannot encode PNG: {e}"))?;

@@ -54,9 +54,7 @@ use serde::Serialize;
 use crate::analysis::frf::{FrfPoint, estimate_frf_over_gaps};
 use crate::analysis::multisine::MultisinePlan;
 use crate::analysis::multisine_frf::estimate_multisine_frf;
-use crate::analysis::sweep::{
-    DEFAULT_SETTLE_CYCLES, SweepPlan,
-};
+use crate::analysis::sweep::{DEFAULT_SETTLE_CYCLES, SweepPlan};
 use crate::link::{Axis, AxisSignal, GlobalSignal, SignalId, StatusFlags, SweepLoop};
 use crate::session::integrity::Integrity;
 use crate::session::manifest::CommandLogEntry;

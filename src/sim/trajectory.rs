@@ -206,6 +206,7 @@ impl LosTrajectory {
             5..=5,
             "five columns: t_s, azimuth, elevation, azimuth rate, elevation rate",
         )?;
+        table.check_finite("trajectory")?;
         let rows: Vec<[f64; 5]> = table
             .rows
             .iter()

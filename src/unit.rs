@@ -15,10 +15,19 @@ pub const WATCHDOG_S: f64 = 0.25;
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
+    // The watchdog spans many loop periods, or one late frame would trip it.
+    const _: () = assert!(WATCHDOG_S > 100.0 * TS);
+
     #[test]
-    fn rate_and_period_agree() {
-        assert_eq!(super::RATE_HZ, 1000.0);
-        assert_eq!(super::TS * super::RATE_HZ, 1.0);
-        assert!(super::WATCHDOG_S > 100.0 * super::TS);
+    fn the_simulator_and_the_link_take_the_units_figures() {
+        assert_eq!(RATE_HZ, 1000.0);
+        assert_eq!(crate::sim::axis::TS, TS);
+        assert_eq!(crate::analysis::sweep::SERVO_SAMPLE_PERIOD_S, TS);
+        assert_eq!(
+            crate::link::ServerConfig::default().watchdog,
+            std::time::Duration::from_secs_f64(WATCHDOG_S)
+        );
     }
 }

@@ -268,6 +268,7 @@ fn the_sweep_panel_asks_to_start_the_planned_sweep() {
                 SweepContext {
                     sweep: &mut s.sweep,
                     source: offline(),
+                    torque_limit: None,
                 },
                 ui,
             );

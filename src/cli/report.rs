@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 
-use crate::report::{self, session, sim, sim_doc};
+use crate::report::{self, session, session_doc, sim, sim_doc};
 
 /// Arguments of `report`.
 #[derive(Debug, ClapArgs)]
@@ -63,8 +63,8 @@ pub fn run(args: Args) -> Result<()> {
         for (k, reader) in readers.iter().enumerate() {
             let r = session::analyse(reader)?;
             let prefix = format!("session{}", k + 1);
-            md.push_str(&session::markdown(&r, &prefix));
-            figs.extend(session::figures(&r, &prefix));
+            md.push_str(&session_doc::markdown(&r, &prefix));
+            figs.extend(session_doc::figures(&r, &prefix));
         }
         (md, figs)
     };

@@ -311,7 +311,8 @@ pub(crate) fn load_model_of(
     Ok(model)
 }
 
-/// Runs `sim`.
+/// Runs `sim`: the arguments checked in turn (the first wrong one named), the scenario run on
+/// the servo unit's model, the CSV written, the figures printed.
 pub fn run(args: Args) -> Result<()> {
     let axis: Axis = args.axis.parse().map_err(|e: Error| anyhow::anyhow!(e))?;
     super::check_output(
@@ -320,6 +321,50 @@ pub fn run(args: Args) -> Result<()> {
         crate::output::Kind::File,
         Some(args.force),
     )?;
+    let model = model_of(&args, axis)?;
+    let controller = controller_of(&args, axis)?;
+    refuse_other_scenarios_options(&args)?;
+    let scenario = scenario_of(&args, axis)?;
+    if let Some(d) = args.duration {
+        scenario
+            .check_duration(d)
+            .map_err(|e| super::as_option(e, "duration", "duration"))?;
+    }
+    let shaping = match &args.filters {
+        Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
+            .map_err(|e| anyhow::anyhow!("invalid --filters: {e}"))?,
+        None => crate::shaping::Shaping::none(),
+    };
+    let result = scenario::run_shaped(
+        &ScenarioConfig {
+            axis,
+            model,
+            controller,
+            scenario,
+            duration_s: args.duration,
+            seed: args.seed,
+        },
+        &shaping,
+    )
+    // The servo unit refuses an excitation it would clip, naming its amplitude.
+    .map_err(|e| super::as_option(e, "amplitude", "sweep amplitude"))?;
+    write_new(&args.out, &result, args.force)?;
+    super::print_warnings(&result.warnings);
+    if args.json {
+        println!("{}", serde_json::to_string(&result)?);
+    } else {
+        eprintln!(
+            "wrote {} rows to {} ({:.0}× real time)",
+            result.rows.len(),
+            args.out.display(),
+            result.real_time_factor
+        );
+    }
+    Ok(())
+}
+
+/// The axis's model (`--model` or the shipped one) with the `--gyro-period` given.
+fn model_of(args: &Args, axis: Axis) -> Result<AxisModel> {
     let mut model = load_model(args.model.as_deref(), axis)?;
     if let Some(p) = args.gyro_period {
         if !(p.is_finite() && (0.5e-3..=2e-3).contains(&p)) {
@@ -332,15 +377,23 @@ pub fn run(args: Args) -> Result<()> {
         model.gyro.period_s = p;
         model.validate()?;
     }
+    Ok(model)
+}
+
+/// The `--controller` SPEC, or the servo unit's default controller of the axis.
+fn controller_of(args: &Args, axis: Axis) -> Result<FopidParams> {
     let defaults = UnitConfig::thesis_defaults(args.seed)?;
-    let controller: FopidParams = match &args.controller {
+    Ok(match &args.controller {
         Some(spec) => parse_controller(spec)?,
         None => match axis {
             Axis::Traverse => defaults.traverse_controller,
             Axis::Elevation => defaults.elevation_controller,
         },
-    };
-    // An option of another scenario would be silently ignored: refuse it instead.
+    })
+}
+
+/// An option of another scenario would be silently ignored: refused instead.
+fn refuse_other_scenarios_options(args: &Args) -> Result<()> {
     for (option, given, scenarios) in [
         ("step", args.step.is_some(), &["step"][..]),
         ("sweep", args.sweep.is_some(), &["sweep"][..]),
@@ -362,8 +415,14 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// The `--scenario` with its own option (`--step`, `--sweep`, `--disturbance`, `--stewart`,
+/// `--track`).
+fn scenario_of(args: &Args, axis: Axis) -> Result<Scenario> {
     let deg = std::f64::consts::PI / 180.0;
-    let scenario = match args.scenario.as_str() {
+    Ok(match args.scenario.as_str() {
         "step" => {
             let a = args.step.unwrap_or(10.0);
             if !(a.is_finite() && a != 0.0 && a.abs() <= 1e4) {
@@ -403,43 +462,7 @@ pub fn run(args: Args) -> Result<()> {
                 "step, sweep, disturbance, stewart or track",
             ));
         }
-    };
-    if let Some(d) = args.duration {
-        scenario
-            .check_duration(d)
-            .map_err(|e| super::as_option(e, "duration", "duration"))?;
-    }
-    let shaping = match &args.filters {
-        Some(text) => crate::shaping::Shaping::parse(text, &model, crate::sim::axis::TS)
-            .map_err(|e| anyhow::anyhow!("invalid --filters: {e}"))?,
-        None => crate::shaping::Shaping::none(),
-    };
-    let result = scenario::run_shaped(
-        &ScenarioConfig {
-            axis,
-            model,
-            controller,
-            scenario,
-            duration_s: args.duration,
-            seed: args.seed,
-        },
-        &shaping,
-    )
-    // The servo unit refuses an excitation it would clip, naming its amplitude.
-    .map_err(|e| super::as_option(e, "amplitude", "sweep amplitude"))?;
-    write_new(&args.out, &result, args.force)?;
-    super::print_warnings(&result.warnings);
-    if args.json {
-        println!("{}", serde_json::to_string(&result)?);
-    } else {
-        eprintln!(
-            "wrote {} rows to {} ({:.0}× real time)",
-            result.rows.len(),
-            args.out.display(),
-            result.real_time_factor
-        );
-    }
-    Ok(())
+    })
 }
 
 /// Writes the CSV atomically: a file that exists is kept unless `force`, and then until the new

@@ -127,6 +127,17 @@ pub struct Panel {
     pub markers: Vec<Marker>,
 }
 
+impl Panel {
+    /// A panel of `series` without markers.
+    pub fn new(y: AxisSpec, series: Vec<Series>) -> Self {
+        Self {
+            y,
+            series,
+            markers: Vec::new(),
+        }
+    }
+}
+
 /// A figure: panels stacked top to bottom over one x axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Figure {
@@ -144,14 +155,39 @@ impl Figure {
         Self {
             title: title.to_string(),
             x,
-            panels: vec![Panel {
-                y,
-                series,
-                markers: Vec::new(),
-            }],
+            panels: vec![Panel::new(y, series)],
             width: 900,
             height: 520,
         }
+    }
+
+    /// Panels stacked over one x axis, of the default size of a stacked figure.
+    pub fn stacked(title: &str, x: AxisSpec, panels: Vec<Panel>) -> Self {
+        Self {
+            title: title.to_string(),
+            x,
+            panels,
+            width: 900,
+            height: 720,
+        }
+    }
+
+    /// A Bode plot: the magnitude (its y axis labelled `mag_label`) over the phase in degrees.
+    pub fn bode(
+        title: &str,
+        x: AxisSpec,
+        mag_label: &str,
+        mag: Vec<Series>,
+        phase: Vec<Series>,
+    ) -> Self {
+        Self::stacked(
+            title,
+            x,
+            vec![
+                Panel::new(AxisSpec::linear(mag_label), mag),
+                Panel::new(AxisSpec::linear("phase (°)"), phase),
+            ],
+        )
     }
 }
 
@@ -277,11 +313,17 @@ fn tick_label(v: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
-/// The finite points of `s` the axes can show (> 0 on log axes).
+/// Whether the axes can show the point: finite, and > 0 on a log axis.
+fn shown(x: f64, y: f64, xlog: bool, ylog: bool) -> bool {
+    x.is_finite() && y.is_finite() && (!xlog || x > 0.0) && (!ylog || y > 0.0)
+}
+
+/// The points of `s` the axes can show ([`shown`]).
 fn visible(points: &[(f64, f64)], xlog: bool, ylog: bool) -> impl Iterator<Item = (f64, f64)> {
-    points.iter().copied().filter(move |&(x, y)| {
-        x.is_finite() && y.is_finite() && (!xlog || x > 0.0) && (!ylog || y > 0.0)
-    })
+    points
+        .iter()
+        .copied()
+        .filter(move |&(x, y)| shown(x, y, xlog, ylog))
 }
 
 /// The range of an axis: given, or from `values` (a 5 % margin on a linear axis; whole
@@ -330,7 +372,11 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("cannot draw the figure: {e:?}")
 }
 
-/// Draws `fig` on any plotters backend.
+/// A chart of one panel: the figure's x axis against the panel's y axis.
+type PanelChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<Axis125, Axis125>>;
+
+/// Draws `fig` on any plotters backend: the title, then each panel top to bottom over the
+/// shared x axis (labelled on the bottom panel only).
 fn draw<DB: DrawingBackend>(
     fig: &Figure,
     root: DrawingArea<DB, plotters::coord::Shift>,
@@ -358,107 +404,162 @@ where
     let areas = root.split_evenly((fig.panels.len(), 1));
     let last = fig.panels.len() - 1;
     for (i, (panel, area)) in fig.panels.iter().zip(areas).enumerate() {
-        let ylog = panel.y.scale == Scale::Log;
-        let y = resolve(
-            &panel.y,
-            panel
-                .series
-                .iter()
-                .flat_map(|s| visible(&s.points, xlog, ylog).map(|p| p.1))
-                .chain(panel.markers.iter().map(|m| m.y)),
-            "y",
-        )?;
-        let mut chart = ChartBuilder::on(&area)
-            .margin(8)
-            .x_label_area_size(if i == last { 44 } else { 14 })
-            .y_label_area_size(70)
-            .build_cartesian_2d(x, y)
-            .map_err(draw_err)?;
-        let xl = |v: &f64| tick_label(*v);
-        let yl = |v: &f64| tick_label(*v);
-        let mut mesh = chart.configure_mesh();
-        mesh.x_label_formatter(&xl)
-            .y_label_formatter(&yl)
-            .y_desc(panel.y.label.as_str())
-            .label_style((FAMILY, 13).into_font())
-            .axis_desc_style((FAMILY, 14).into_font())
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(200, 200, 200));
-        if i == last {
-            mesh.x_desc(fig.x.label.as_str());
-        } else {
-            mesh.x_labels(0);
-        }
-        mesh.draw().map_err(draw_err)?;
-        let mut legend = false;
-        for s in &panel.series {
-            let c = color(s.color);
-            let pts: Vec<(f64, f64)> = s.points.clone();
-            // A line breaks where a point cannot be shown.
-            let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-            for &(px, py) in &pts {
-                let ok =
-                    px.is_finite() && py.is_finite() && (!xlog || px > 0.0) && (!ylog || py > 0.0);
-                match (ok, runs.last_mut()) {
-                    (true, Some(r)) => r.push((px, py)),
-                    (false, Some(r)) if !r.is_empty() => runs.push(Vec::new()),
-                    _ => {}
-                }
-            }
-            let mut first = true;
-            for run in runs.into_iter().filter(|r| !r.is_empty()) {
-                let drawn = match s.style {
-                    Style::Line => chart
-                        .draw_series(LineSeries::new(run, c.stroke_width(2)))
-                        .map_err(draw_err)?,
-                    Style::Dashed => chart
-                        .draw_series(DashedLineSeries::new(run, 6, 4, c.stroke_width(2)))
-                        .map_err(draw_err)?,
-                    Style::Points => chart
-                        .draw_series(run.into_iter().map(|p| Circle::new(p, 3, c.filled())))
-                        .map_err(draw_err)?,
-                };
-                if first && !s.name.is_empty() {
-                    legend = true;
-                    let style = s.style;
-                    drawn.label(s.name.as_str()).legend(move |(lx, ly)| {
-                        // One element type for both: a line sample, or a dot on no line.
-                        let (path, r) = if style == Style::Points {
-                            (vec![(10, 0), (10, 0)], 3)
-                        } else {
-                            (vec![(0, 0), (20, 0)], 0)
-                        };
-                        EmptyElement::at((lx, ly))
-                            + PathElement::new(path, c.stroke_width(2))
-                            + Circle::new((10, 0), r, c.filled())
-                    });
-                }
-                first = false;
-            }
-        }
-        for (k, m) in panel.markers.iter().enumerate() {
-            // Staggered labels: markers close together (crossovers) stay readable.
-            let dy = -16 - 15 * (k as i32 % 4);
-            chart
-                .draw_series(std::iter::once(
-                    EmptyElement::at((m.x, m.y))
-                        + Cross::new((0, 0), 5, BLACK.stroke_width(2))
-                        + Text::new(m.label.clone(), (7, dy), (FAMILY, 13).into_font()),
-                ))
-                .map_err(draw_err)?;
-        }
-        if legend {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(180, 180, 180))
-                .label_font((FAMILY, 13).into_font())
-                .draw()
-                .map_err(draw_err)?;
-        }
+        draw_panel(&fig.x, x, panel, &area, i == last)?;
     }
     root.present().map_err(draw_err)?;
+    Ok(())
+}
+
+/// One panel: its grid and axes, its series (a legend if any is named), its markers.
+fn draw_panel<DB: DrawingBackend>(
+    x_spec: &AxisSpec,
+    x: Axis125,
+    panel: &Panel,
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    bottom: bool,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let ylog = panel.y.scale == Scale::Log;
+    let y = resolve(
+        &panel.y,
+        panel
+            .series
+            .iter()
+            .flat_map(|s| visible(&s.points, x.log, ylog).map(|p| p.1))
+            .chain(panel.markers.iter().map(|m| m.y)),
+        "y",
+    )?;
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .x_label_area_size(if bottom { 44 } else { 14 })
+        .y_label_area_size(70)
+        .build_cartesian_2d(x, y)
+        .map_err(draw_err)?;
+    draw_mesh(&mut chart, x_spec, &panel.y, bottom)?;
+    let mut legend = false;
+    for s in &panel.series {
+        legend |= draw_series(&mut chart, s, x.log, ylog)?;
+    }
+    draw_markers(&mut chart, &panel.markers)?;
+    if legend {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font((FAMILY, 13).into_font())
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// The grid, the tick labels and the axis descriptions (the x axis's on the bottom panel).
+fn draw_mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut PanelChart<'a, DB>,
+    x_spec: &AxisSpec,
+    y_spec: &AxisSpec,
+    bottom: bool,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let xl = |v: &f64| tick_label(*v);
+    let yl = |v: &f64| tick_label(*v);
+    let mut mesh = chart.configure_mesh();
+    mesh.x_label_formatter(&xl)
+        .y_label_formatter(&yl)
+        .y_desc(y_spec.label.as_str())
+        .label_style((FAMILY, 13).into_font())
+        .axis_desc_style((FAMILY, 14).into_font())
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(200, 200, 200));
+    if bottom {
+        mesh.x_desc(x_spec.label.as_str());
+    } else {
+        mesh.x_labels(0);
+    }
+    mesh.draw().map_err(draw_err)
+}
+
+/// The runs of `points` a line can join: a line breaks where a point cannot be shown.
+fn line_runs(points: &[(f64, f64)], xlog: bool, ylog: bool) -> Vec<Vec<(f64, f64)>> {
+    let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    for &(px, py) in points {
+        match (shown(px, py, xlog, ylog), runs.last_mut()) {
+            (true, Some(r)) => r.push((px, py)),
+            (false, Some(r)) if !r.is_empty() => runs.push(Vec::new()),
+            _ => {}
+        }
+    }
+    runs.retain(|r| !r.is_empty());
+    runs
+}
+
+/// One series in its style; true if it put an entry in the legend (it has a name and a point).
+fn draw_series<'a, DB: DrawingBackend + 'a>(
+    chart: &mut PanelChart<'a, DB>,
+    s: &Series,
+    xlog: bool,
+    ylog: bool,
+) -> Result<bool>
+where
+    DB::ErrorType: 'static,
+{
+    let c = color(s.color);
+    let mut legend = false;
+    for (k, run) in line_runs(&s.points, xlog, ylog).into_iter().enumerate() {
+        let drawn = match s.style {
+            Style::Line => chart
+                .draw_series(LineSeries::new(run, c.stroke_width(2)))
+                .map_err(draw_err)?,
+            Style::Dashed => chart
+                .draw_series(DashedLineSeries::new(run, 6, 4, c.stroke_width(2)))
+                .map_err(draw_err)?,
+            Style::Points => chart
+                .draw_series(run.into_iter().map(|p| Circle::new(p, 3, c.filled())))
+                .map_err(draw_err)?,
+        };
+        if k == 0 && !s.name.is_empty() {
+            legend = true;
+            let style = s.style;
+            drawn.label(s.name.as_str()).legend(move |(lx, ly)| {
+                // One element type for both: a line sample, or a dot on no line.
+                let (path, r) = if style == Style::Points {
+                    (vec![(10, 0), (10, 0)], 3)
+                } else {
+                    (vec![(0, 0), (20, 0)], 0)
+                };
+                EmptyElement::at((lx, ly))
+                    + PathElement::new(path, c.stroke_width(2))
+                    + Circle::new((10, 0), r, c.filled())
+            });
+        }
+    }
+    Ok(legend)
+}
+
+/// Labelled crosses; labels staggered so that markers close together (crossovers) stay
+/// readable.
+fn draw_markers<'a, DB: DrawingBackend + 'a>(
+    chart: &mut PanelChart<'a, DB>,
+    markers: &[Marker],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (k, m) in markers.iter().enumerate() {
+        let dy = -16 - 15 * (k as i32 % 4);
+        chart
+            .draw_series(std::iter::once(
+                EmptyElement::at((m.x, m.y))
+                    + Cross::new((0, 0), 5, BLACK.stroke_width(2))
+                    + Text::new(m.label.clone(), (7, dy), (FAMILY, 13).into_font()),
+            ))
+            .map_err(draw_err)?;
+    }
     Ok(())
 }
 
@@ -486,7 +587,9 @@ pub fn to_png(fig: &Figure) -> Result<Vec<u8>> {
     let mut enc = png::Encoder::new(&mut out, w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut writer = enc.write_header().map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
+    let mut writer = enc
+        .write_header()
+        .map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
     writer
         .write_image_data(&rgb)
         .map_err(|e| anyhow!("cannot encode PNG: {e}"))?;

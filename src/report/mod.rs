@@ -4,7 +4,8 @@
 //! - [`figures`]: a figure as plain data, drawn to SVG or PNG (shared with any plot export).
 //! - [`sim`]: the experiments and their figures, computed by the library in the run.
 //! - [`sim_doc`]: the simulated gimbal's document (docs/sim-report.md is its output).
-//! - [`session`]: a recorded session's report.
+//! - [`session`]: a recorded session's report, gathered from the recording.
+//! - [`session_doc`]: that report as a document (its Markdown section and figures).
 //! - [`markdown`]: tables and number formats.
 //!
 //! [`write`] puts a document and its figures into a new output folder.
@@ -12,6 +13,7 @@
 pub mod figures;
 pub mod markdown;
 pub mod session;
+pub mod session_doc;
 pub mod sim;
 pub mod sim_doc;
 

@@ -26,7 +26,10 @@ fn worst(h: &Zpk, alpha: f64, w0: f64, w1: f64) -> (f64, f64) {
 /// All roots strictly inside the unit circle, except at most `at_one` roots at z = 1 and
 /// `at_minus_one` at z = −1 (the exact integer part and Tustin's zeros at −1).
 fn inside_except(roots: &[Complex64], at_one: usize, at_minus_one: usize) -> bool {
-    let near = |r: &Complex64, x: f64| (r - x).norm() < 1e-9;
+    // The integer part's roots are placed exactly at ±1 (0 apart in every realization); an
+    // approximant's own root near DC (Matsuda's for α = −0.998 at 1 − 9.4e-10) is strictly
+    // inside and must not count as one of them.
+    let near = |r: &Complex64, x: f64| (r - x).norm() < 1e-12;
     let ones = roots.iter().filter(|r| near(r, 1.0)).count();
     let minus = roots.iter().filter(|r| near(r, -1.0)).count();
     ones <= at_one
@@ -59,6 +62,20 @@ fn promising_methods() -> Vec<(Method, Option<Rule>)> {
     ];
     v.extend(Rule::ALL.iter().map(|r| (Method::Cfe, Some(*r))));
     v
+}
+
+/// Found by the property below: α close to −1 puts Matsuda's lowest pole near DC (1 − 9.4e-10
+/// in z); it is inside the circle, and the realization has no integer part to place at 1.
+#[test]
+fn a_near_integrator_pole_is_inside_the_circle_not_on_it() {
+    let alpha = -0.99812015815311;
+    let h = realize(&spec(Method::Matsuda, alpha, 8, None), Some(TS))
+        .unwrap()
+        .zpk;
+    let largest = h.poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
+    assert!(largest < 1.0 && largest > 1.0 - 1e-8, "{:?}", h.poles);
+    assert!(inside_except(&h.poles, 0, 0), "{:?}", h.poles);
+    assert!(inside_except(&h.zeros, 0, 1), "{:?}", h.zeros);
 }
 
 proptest! {
